@@ -1,0 +1,147 @@
+//! Command-line front end: clap options turned into validated models, then handed to the
+//! library. Every command prints a readable table, or JSON with `--json`.
+
+mod linear_cmds;
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+use crate::model::{preset, Model, PresetError};
+
+#[derive(Debug, Parser)]
+#[command(name = "pantoscope", version, about = "Parameter-space explorer for railway pantograph dynamics")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Complex modes at the static sliding state: frequency, damping ratio, growth rate, dominant DOFs.
+    Modes(ModesArgs),
+    /// Friction stability boundary along mu, by bisection, on either running direction.
+    Boundary(BoundaryArgs),
+    /// Vertical accelerance at the strip, free and in contact: CSV, PNG with labelled peaks.
+    Frf(FrfArgs),
+    /// Eigenvalues along a parameter path, modes tracked by MAC, the coupling pair highlighted.
+    Track(TrackArgs),
+}
+
+/// Which preset, with which overrides.
+#[derive(Debug, Args, Clone)]
+pub struct ModelArgs {
+    /// Preset file, or the name of a bundled preset (frame-flutter, double-mass, single-mass-thesis, two-mass-thesis).
+    #[arg(long)]
+    pub preset: String,
+    /// Override a preset parameter or effect, validated like the file: --set mu=-0.9 --set frame_elastic=false.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub overrides: Vec<String>,
+}
+
+impl ModelArgs {
+    pub fn load(&self) -> Result<Model, PresetError> {
+        let mut model = preset::load(&self.preset)?;
+        preset::apply_overrides(&mut model, &self.overrides)?;
+        Ok(model)
+    }
+}
+
+#[derive(Debug, Args)]
+pub struct ModesArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum SideArg {
+    Kb,
+    Kf,
+    Both,
+}
+
+#[derive(Debug, Args)]
+pub struct BoundaryArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    #[arg(long, value_enum, default_value = "both")]
+    pub side: SideArg,
+    /// Largest |mu| examined.
+    #[arg(long, default_value_t = 3.0)]
+    pub mu_max: f64,
+    /// Bisection tolerance on mu.
+    #[arg(long, default_value_t = 1e-4)]
+    pub tol: f64,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct FrfArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Output directory (created): frf.csv, frf.png, frf.json.
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long, default_value_t = 0.5)]
+    pub fmin: f64,
+    #[arg(long, default_value_t = 200.0)]
+    pub fmax: f64,
+    /// Number of log-spaced frequencies.
+    #[arg(long, default_value_t = 4000)]
+    pub points: usize,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct TrackArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Parameter to vary (any preset parameter; aliases such as ks, a accepted).
+    #[arg(long, default_value = "mu")]
+    pub param: String,
+    #[arg(long, allow_hyphen_values = true)]
+    pub from: f64,
+    #[arg(long, allow_hyphen_values = true)]
+    pub to: f64,
+    /// Number of intervals along the path.
+    #[arg(long, default_value_t = 240)]
+    pub steps: usize,
+    /// Hide modes above this frequency in the plot (Hz); the CSV has them all.
+    #[arg(long, default_value_t = 60.0)]
+    pub plot_fmax: f64,
+    /// Output directory (created): track.csv, track.png, track.json.
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Run a parsed command line.
+pub fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Modes(a) => linear_cmds::modes(a),
+        Command::Boundary(a) => linear_cmds::boundary(a),
+        Command::Frf(a) => linear_cmds::frf(a),
+        Command::Track(a) => linear_cmds::track(a),
+    }
+}
+
+/// Exit code for an error: 2 for bad input (preset, override, argument), 1 otherwise.
+pub fn exit_code(err: &anyhow::Error) -> i32 {
+    if err.chain().any(|e| e.downcast_ref::<PresetError>().is_some() || e.downcast_ref::<InputError>().is_some()) {
+        2
+    } else {
+        1
+    }
+}
+
+/// A command-line value that is well-formed but unusable.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct InputError(pub String);

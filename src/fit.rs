@@ -1,0 +1,118 @@
+//! Nonlinear least squares: a thin layer over the `levenberg-marquardt` crate that takes a
+//! residual closure, differentiates it numerically and returns the fit with its covariance.
+//!
+//! Used to derive presets from reference responses (the double-mass model's FRF fit) and, later,
+//! to calibrate models against measured data.
+
+use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
+use nalgebra::{DMatrix, DVector, Dyn, Owned};
+
+/// The outcome of a fit.
+#[derive(Debug, Clone)]
+pub struct Fit {
+    pub params: Vec<f64>,
+    /// Sum of squared residuals at the optimum.
+    pub cost: f64,
+    /// Number of residuals.
+    pub residuals: usize,
+    /// Covariance estimate `s^2 (J^T J)^-1`, `s^2 = cost / (m - n)`; None where J^T J is singular.
+    pub covariance: Option<DMatrix<f64>>,
+    pub evaluations: usize,
+    pub converged: bool,
+}
+
+impl Fit {
+    /// One-sigma uncertainty of each parameter (NaN where unknown).
+    pub fn std_errors(&self) -> Vec<f64> {
+        match &self.covariance {
+            Some(c) => (0..self.params.len()).map(|i| c[(i, i)].max(0.0).sqrt()).collect(),
+            None => vec![f64::NAN; self.params.len()],
+        }
+    }
+}
+
+struct Problem<F: Fn(&[f64]) -> Vec<f64>> {
+    f: F,
+    x: DVector<f64>,
+    r: DVector<f64>,
+}
+
+impl<F: Fn(&[f64]) -> Vec<f64>> Problem<F> {
+    fn eval(&self, x: &DVector<f64>) -> DVector<f64> {
+        DVector::from_vec((self.f)(x.as_slice()))
+    }
+
+    fn jacobian_at(&self, x: &DVector<f64>, r: &DVector<f64>) -> DMatrix<f64> {
+        let mut jac = DMatrix::zeros(r.len(), x.len());
+        for j in 0..x.len() {
+            let h = 1e-6 * x[j].abs().max(1e-3);
+            let mut xp = x.clone();
+            xp[j] += h;
+            let rp = self.eval(&xp);
+            jac.set_column(j, &((rp - r) / h));
+        }
+        jac
+    }
+}
+
+impl<F: Fn(&[f64]) -> Vec<f64>> LeastSquaresProblem<f64, Dyn, Dyn> for Problem<F> {
+    type ResidualStorage = Owned<f64, Dyn>;
+    type JacobianStorage = Owned<f64, Dyn, Dyn>;
+    type ParameterStorage = Owned<f64, Dyn>;
+
+    fn set_params(&mut self, x: &DVector<f64>) {
+        self.x = x.clone();
+        self.r = self.eval(x);
+    }
+
+    fn params(&self) -> DVector<f64> {
+        self.x.clone()
+    }
+
+    fn residuals(&self) -> Option<DVector<f64>> {
+        self.r.iter().all(|v| v.is_finite()).then(|| self.r.clone())
+    }
+
+    fn jacobian(&self) -> Option<DMatrix<f64>> {
+        let j = self.jacobian_at(&self.x, &self.r);
+        j.iter().all(|v| v.is_finite()).then_some(j)
+    }
+}
+
+/// Minimise the sum of squares of `residuals(x)` from `x0`.
+pub fn least_squares(residuals: impl Fn(&[f64]) -> Vec<f64>, x0: &[f64]) -> Fit {
+    let x = DVector::from_row_slice(x0);
+    let mut problem = Problem { f: residuals, x: x.clone(), r: DVector::zeros(0) };
+    problem.set_params(&x);
+    let (problem, report) = LevenbergMarquardt::new().with_patience(200).minimize(problem);
+    let r = &problem.r;
+    let m = r.len();
+    let n = problem.x.len();
+    let cost = r.norm_squared();
+    let jac = problem.jacobian_at(&problem.x, r);
+    let covariance =
+        if m > n { (jac.transpose() * &jac).try_inverse().map(|inv| inv * (cost / (m - n) as f64)) } else { None };
+    Fit {
+        params: problem.x.as_slice().to_vec(),
+        cost,
+        residuals: m,
+        covariance,
+        evaluations: report.number_of_evaluations,
+        converged: report.termination.was_successful(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn recovers_an_exponential_decay() {
+        // y = 3 exp(-0.7 t) sampled without noise: the fit must find (3, 0.7) and zero cost.
+        let t: Vec<f64> = (0..40).map(|i| i as f64 * 0.1).collect();
+        let y: Vec<f64> = t.iter().map(|t| 3.0 * (-0.7 * t).exp()).collect();
+        let fit = least_squares(|p| t.iter().zip(&y).map(|(t, y)| p[0] * (-p[1] * t).exp() - y).collect(), &[1.0, 0.1]);
+        assert!((fit.params[0] - 3.0).abs() < 1e-6 && (fit.params[1] - 0.7).abs() < 1e-6, "{:?}", fit.params);
+        assert!(fit.cost < 1e-12, "cost {}", fit.cost);
+    }
+}

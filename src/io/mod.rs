@@ -1,0 +1,130 @@
+//! Output files: written whole or not at all.
+//!
+//! Every file goes to a temporary sibling first and is renamed into place, so a run that fails
+//! (or is killed) midway never leaves a half-written CSV or PNG that looks complete.
+
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+
+/// Write `bytes` to `path` atomically (temp file in the same directory, fsync, rename).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create directory {}", dir.display()))?;
+    let name = path.file_name().with_context(|| format!("{} is not a file path", path.display()))?;
+    let tmp: PathBuf = dir.join(format!(".{}.tmp-{}", name.to_string_lossy(), std::process::id()));
+    let result = (|| -> std::io::Result<()> {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// A CSV table built in memory, then written atomically. Floats use Rust's shortest
+/// round-trip formatting, so the same numbers always give the same bytes.
+#[derive(Debug, Clone, Default)]
+pub struct Csv {
+    text: String,
+    columns: usize,
+}
+
+impl Csv {
+    pub fn new(header: &[&str]) -> Self {
+        Csv { text: header.join(",") + "\n", columns: header.len() }
+    }
+
+    pub fn row(&mut self, cells: &[Cell]) {
+        assert_eq!(cells.len(), self.columns, "CSV row width must match the header");
+        for (i, c) in cells.iter().enumerate() {
+            if i > 0 {
+                self.text.push(',');
+            }
+            match c {
+                Cell::F(v) => write!(self.text, "{v:?}").expect("write to String"),
+                Cell::I(v) => write!(self.text, "{v}").expect("write to String"),
+                Cell::S(s) => {
+                    if s.contains([',', '"', '\n']) {
+                        write!(self.text, "\"{}\"", s.replace('"', "\"\"")).expect("write to String")
+                    } else {
+                        self.text.push_str(s)
+                    }
+                }
+            }
+        }
+        self.text.push('\n');
+    }
+
+    pub fn as_str(&self) -> &str {
+        &self.text
+    }
+
+    pub fn write(&self, path: &Path) -> Result<()> {
+        write_atomic(path, self.text.as_bytes())
+    }
+}
+
+/// One CSV cell.
+#[derive(Debug, Clone)]
+pub enum Cell {
+    F(f64),
+    I(i64),
+    S(String),
+}
+
+/// Provenance recorded beside every output: what produced it.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Provenance {
+    pub pantoscope_version: &'static str,
+    pub command: String,
+    pub preset: String,
+    pub model: String,
+    pub kind: &'static str,
+    pub parameters: Vec<(&'static str, f64)>,
+    pub effects: Vec<(&'static str, bool)>,
+    pub precision: &'static str,
+}
+
+impl Provenance {
+    pub fn new(command: &str, model: &crate::model::Model) -> Self {
+        Provenance {
+            pantoscope_version: crate::VERSION,
+            command: command.to_string(),
+            preset: model.origin.clone(),
+            model: model.name.clone(),
+            kind: model.kind.key(),
+            parameters: model.params.iter().collect(),
+            effects: model.params.effects_iter().collect(),
+            precision: "f64",
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn atomic_write_replaces_and_leaves_no_temp() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("a.csv");
+        write_atomic(&p, b"one").unwrap();
+        write_atomic(&p, b"two").unwrap();
+        assert_eq!(std::fs::read(&p).unwrap(), b"two");
+        let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+        assert_eq!(names.len(), 1, "temp files left: {names:?}");
+    }
+
+    #[test]
+    fn csv_quotes_and_round_trips_floats() {
+        let mut c = Csv::new(&["x", "name"]);
+        c.row(&[Cell::F(0.1), Cell::S("a,b".into())]);
+        assert_eq!(c.as_str(), "x,name\n0.1,\"a,b\"\n");
+    }
+}

@@ -1,0 +1,18 @@
+//! pantoscope: a parameter-space explorer for railway pantograph dynamics.
+//!
+//! Rooms, from the physics up (see ARCHITECTURE.md):
+//! - [`model`]: presets, parameters with units, assembled equations of motion;
+//! - [`linear`]: complex eigenvalue analysis, stability boundaries, mode tracking, FRFs;
+//! - [`render`]: PNG plots from result types;
+//! - [`io`]: atomic output files, CSV;
+//! - [`cli`]: the command-line front end.
+
+pub mod cli;
+pub mod fit;
+pub mod io;
+pub mod linear;
+pub mod model;
+pub mod render;
+
+/// Version recorded in every output.
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");
