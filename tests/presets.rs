@@ -54,7 +54,7 @@ fn unknown_key() {
         ),
         "{e}"
     );
-    assert!(e.ends_with("stribeck_a, stribeck_v_m_per_s"), "{e}");
+    assert!(e.ends_with("stribeck_a, stribeck_v_m_per_s, wire_amplitude_mm, wire_wavelength_m"), "{e}");
 }
 
 #[test]
@@ -62,7 +62,7 @@ fn unknown_table() {
     let e = err(&format!("{}\n[extra]\nx = 1\n", base()));
     assert_eq!(
         e,
-        "presets/bad.toml:57: unknown key `extra` in the file: expected one of [model], [parameters], [effects]"
+        "presets/bad.toml:59: unknown key `extra` in the file: expected one of [model], [parameters], [effects]"
     );
 }
 
@@ -88,7 +88,7 @@ fn wrong_type() {
     );
     assert_eq!(
         err(&replaced("frame_elastic = true", "frame_elastic = 1")),
-        "presets/bad.toml:54: [effects] frame_elastic = 1 has the wrong type: expected true or false"
+        "presets/bad.toml:56: [effects] frame_elastic = 1 has the wrong type: expected true or false"
     );
 }
 

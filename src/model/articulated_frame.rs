@@ -86,7 +86,8 @@ pub(crate) fn assemble(p: &Params) -> Result<System, ModelError> {
     // Pan-head body, CG hh above J: (x_J - hh theta, z_J).
     let head_x = row([1.0, 0.0, kappa, 1.0, -hh, 0.0, 0.0]);
     let head_z = row([0.0, 1.0, 1.0, 0.0, 0.0, 0.0, 0.0]);
-    add_translation(&mut mass, p.get("mh_kg"), &head_x, &head_z);
+    let mh = p.get("mh_kg");
+    add_translation(&mut mass, mh, &head_x, &head_z);
     mass += p.get("ih_kg_m2") * e(4) * e(4).transpose();
     // Strips: rigid with the head in X and pitch, own vertical DOFs (z_p, q_b) with a consistent block.
     let h = row([1.0, 0.0, kappa, 1.0, -l, 0.0, 0.0]);
@@ -110,6 +111,9 @@ pub(crate) fn assemble(p: &Params) -> Result<System, ModelError> {
     ];
     let stiffness = System::stiffness_of(N, &springs);
     let g = row([0.0, 0.0, 0.0, 0.0, a, 1.0, 1.0]);
+    // Pan-head section = head body + strips: its inertia forces, seen by the joint transducers.
+    let joint_x = -(mh * &head_x + mp * &h);
+    let joint_z = -(mh * &head_z + mp * (e(5) + PSI_MEAN * e(6)));
     let (contact, friction) = contact_and_friction(p);
 
     let keep =
@@ -123,6 +127,8 @@ pub(crate) fn assemble(p: &Params) -> Result<System, ModelError> {
         damping: DMatrix::zeros(N, N),
         g,
         h,
+        joint_x,
+        joint_z,
         contact,
         friction,
     }

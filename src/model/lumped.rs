@@ -33,6 +33,8 @@ pub(crate) fn assemble_two_mass(p: &Params) -> System {
         damping,
         g: DVector::from_row_slice(&[1.0, 0.0]),
         h: DVector::zeros(2),
+        joint_x: DVector::zeros(2),
+        joint_z: DVector::from_row_slice(&[-p.get("m_head_kg"), 0.0]),
         contact,
         friction,
     }
@@ -49,8 +51,10 @@ pub(crate) fn assemble_single_mass(p: &Params) -> System {
         stiffness: System::stiffness_of(1, &springs),
         springs,
         damping: dashpot(1, p.get("c_n_s_per_m"), &b),
+        joint_z: -p.get("m_kg") * &b,
         g: b,
         h: DVector::zeros(1),
+        joint_x: DVector::zeros(1),
         contact,
         friction,
     }

@@ -170,6 +170,11 @@ pub struct System {
     pub g: DVector<f64>,
     /// Contact-point horizontal (travel-direction) displacement row.
     pub h: DVector<f64>,
+    /// Joint forces on the frame from the pan-head section, as the seed's force transducers
+    /// measure them: `f_x = f_X + joint_x . q''`, `f_z = -f_c + joint_z . q''` (minus the
+    /// head's inertia forces), so that `mu_est = f_x / f_z`.
+    pub joint_x: DVector<f64>,
+    pub joint_z: DVector<f64>,
     pub contact: Contact,
     pub friction: Friction,
 }
@@ -206,6 +211,8 @@ impl System {
         self.stiffness = Self::stiffness_of(idx.len(), &self.springs);
         self.g = pick_v(&self.g);
         self.h = pick_v(&self.h);
+        self.joint_x = pick_v(&self.joint_x);
+        self.joint_z = pick_v(&self.joint_z);
         self.dof_names = idx.iter().map(|&i| self.dof_names[i]).collect();
         self.dof_units = idx.iter().map(|&i| self.dof_units[i]).collect();
         self
