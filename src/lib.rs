@@ -7,12 +7,14 @@
 //! - [`io`]: atomic output files, CSV;
 //! - [`cli`]: the command-line front end.
 
+pub mod backend;
 pub mod cli;
 pub mod fit;
 pub mod io;
 pub mod linear;
 pub mod model;
 pub mod render;
+pub mod sim;
 
 /// Version recorded in every output.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");

@@ -3,7 +3,7 @@
 
 use nalgebra::{DMatrix, DVector};
 use pantoscope::linear::{self, contact_stiffness, state_matrix};
-use pantoscope::model::{preset, Contact, Friction, System};
+use pantoscope::model::{preset, Contact, Friction, System, Wire};
 
 #[test]
 fn friction_stiffness_is_the_seeds_eq_5() {
@@ -56,6 +56,7 @@ fn hoffmann(mu: f64, c: f64) -> System {
         contact: Contact { alpha, beta: 0.0, f0: 10.0, beta_in_linear: false },
         // v_eps tiny so the regularised sign is exactly +-1 here.
         friction: Friction { mu, speed: 1.0, v_eps: 1e-9, stribeck_a: 0.0, stribeck_v: 1.0 },
+        wire: Wire { amplitude_m: 0.0, wavelength_m: 1.0 },
     }
 }
 

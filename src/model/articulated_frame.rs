@@ -114,7 +114,7 @@ pub(crate) fn assemble(p: &Params) -> Result<System, ModelError> {
     // Pan-head section = head body + strips: its inertia forces, seen by the joint transducers.
     let joint_x = -(mh * &head_x + mp * &h);
     let joint_z = -(mh * &head_z + mp * (e(5) + PSI_MEAN * e(6)));
-    let (contact, friction) = contact_and_friction(p);
+    let (contact, friction, wire) = contact_and_friction(p);
 
     let keep =
         [p.effect("shaft_compliant"), p.effect("shaft_compliant"), true, p.effect("frame_elastic"), true, true, true];
@@ -131,6 +131,7 @@ pub(crate) fn assemble(p: &Params) -> Result<System, ModelError> {
         joint_z,
         contact,
         friction,
+        wire,
     }
     .reduce(&keep);
     // Rayleigh damping on the reduced structure, so removed DOFs leave no trace in C_s.

@@ -23,7 +23,7 @@ pub(crate) fn assemble_two_mass(p: &Params) -> System {
     ];
     let damping =
         dashpot(2, p.get("c_head_n_s_per_m"), &head_to_frame) + dashpot(2, p.get("c_frame_n_s_per_m"), &frame_to_roof);
-    let (contact, friction) = contact_and_friction(p);
+    let (contact, friction, wire) = contact_and_friction(p);
     System {
         dof_names: vec!["z_head", "z_frame"],
         dof_units: vec!["m", "m"],
@@ -37,13 +37,14 @@ pub(crate) fn assemble_two_mass(p: &Params) -> System {
         joint_z: DVector::from_row_slice(&[-p.get("m_head_kg"), 0.0]),
         contact,
         friction,
+        wire,
     }
 }
 
 pub(crate) fn assemble_single_mass(p: &Params) -> System {
     let b = DVector::from_row_slice(&[1.0]);
     let springs = vec![Spring { name: "k", k: p.get("k_n_per_m"), b: b.clone() }];
-    let (contact, friction) = contact_and_friction(p);
+    let (contact, friction, wire) = contact_and_friction(p);
     System {
         dof_names: vec!["z"],
         dof_units: vec!["m"],
@@ -57,5 +58,6 @@ pub(crate) fn assemble_single_mass(p: &Params) -> System {
         joint_x: DVector::zeros(1),
         contact,
         friction,
+        wire,
     }
 }

@@ -156,6 +156,13 @@ impl Friction {
     }
 }
 
+/// Wire-height profile seen by the strip: `z_w = A sin(2 pi x / lambda)`, `x = V t`.
+#[derive(Debug, Clone, Copy)]
+pub struct Wire {
+    pub amplitude_m: f64,
+    pub wavelength_m: f64,
+}
+
 /// An assembled model: everything downstream needs, in SI units.
 #[derive(Debug, Clone)]
 pub struct System {
@@ -177,6 +184,7 @@ pub struct System {
     pub joint_z: DVector<f64>,
     pub contact: Contact,
     pub friction: Friction,
+    pub wire: Wire,
 }
 
 impl System {
@@ -256,8 +264,8 @@ impl Model {
     }
 }
 
-/// Contact and friction parameters common to every kind, in SI.
-pub(crate) fn contact_and_friction(p: &Params) -> (Contact, Friction) {
+/// Contact, friction and wire parameters common to every kind, in SI.
+pub(crate) fn contact_and_friction(p: &Params) -> (Contact, Friction, Wire) {
     (
         Contact {
             alpha: p.get("alpha_n_per_m"),
@@ -272,5 +280,6 @@ pub(crate) fn contact_and_friction(p: &Params) -> (Contact, Friction) {
             stribeck_a: p.get("stribeck_a"),
             stribeck_v: p.get("stribeck_v_m_per_s"),
         },
+        Wire { amplitude_m: p.get("wire_amplitude_mm") * 1e-3, wavelength_m: p.get("wire_wavelength_m") },
     )
 }

@@ -1,0 +1,23 @@
+use pantoscope::backend::{cpu::run_blocks, Backend, cpu::CpuBackend, Precision};
+use pantoscope::model::preset;
+use pantoscope::sim::{classify, Batch, RunConfig};
+fn main() {
+    let m = preset::load("frame-flutter").unwrap();
+    let mus = [-0.9, -0.3, 0.9, -0.8, -0.72, -0.69];
+    let systems: Vec<_> = mus.iter().map(|&mu| m.with("mu", mu).unwrap().system().unwrap()).collect();
+    let cfg = RunConfig::default();
+    let batch = Batch::from_systems(&systems, &cfg).unwrap();
+    for p in [Precision::F64, Precision::F32] {
+        let t = std::time::Instant::now();
+        let acc = CpuBackend::new(p).run(&batch, &cfg).unwrap();
+        println!("{:?} {:.2}s", p, t.elapsed().as_secs_f64());
+        for (mu, a) in mus.iter().zip(&acc) {
+            let o = classify(a, &cfg);
+            if *mu == -0.3 { println!("{:?}", a); }
+            println!("mu={mu}: {:?} growth {:.3} loss {:.3} f {:.3} peak {:.1} gap {:.3}mm mu_est {:.4} first {:.3} ev {}", o.class, o.growth_rate_per_s, o.contact_loss_fraction, o.frequency_hz, o.peak_contact_force_n, o.largest_gap_m*1e3, o.mu_estimate, o.first_contact_loss_s, o.events);
+        }
+    }
+    let t = std::time::Instant::now();
+    let _ = run_blocks::<f64, 1>(&batch, &cfg, false);
+    println!("scalar f64 {:.2}s", t.elapsed().as_secs_f64());
+}

@@ -1,0 +1,53 @@
+//! CPU backend: blocks of variants (8 lanes in f32, 4 in f64, the SIMD width of AVX2) spread
+//! over all cores with rayon. Each block integrates its whole run with its data in L1; every
+//! lane's arithmetic is sequential and independent of the others, so results do not depend on
+//! the thread count.
+
+use anyhow::Result;
+use rayon::prelude::*;
+
+use super::{Backend, Precision};
+use crate::sim::kernel::{run_block, Real};
+use crate::sim::{Accum, Batch, RunConfig, SysData, VarData};
+
+pub struct CpuBackend {
+    precision: Precision,
+}
+
+impl CpuBackend {
+    pub fn new(precision: Precision) -> Self {
+        CpuBackend { precision }
+    }
+}
+
+/// Integrate variants in blocks of `L`; the last block is padded with copies of its last lane.
+pub fn run_blocks<T: Real, const L: usize>(batch: &Batch, cfg: &RunConfig, parallel: bool) -> Vec<Accum> {
+    let one = |chunk: &[VarData]| -> Vec<Accum> {
+        let vars: [&VarData; L] = std::array::from_fn(|l| &chunk[l.min(chunk.len() - 1)]);
+        let systems: [&SysData; L] = std::array::from_fn(|l| &batch.systems[vars[l].sys as usize]);
+        let acc = run_block::<T, L>(&systems, &vars, cfg, |_, _, _| {});
+        acc[..chunk.len()].to_vec()
+    };
+    if parallel {
+        batch.variants.par_chunks(L).flat_map_iter(one).collect()
+    } else {
+        batch.variants.chunks(L).flat_map(one).collect()
+    }
+}
+
+impl Backend for CpuBackend {
+    fn name(&self) -> String {
+        format!("cpu ({} threads, {})", rayon::current_num_threads(), self.precision.label())
+    }
+
+    fn precision(&self) -> Precision {
+        self.precision
+    }
+
+    fn run(&self, batch: &Batch, cfg: &RunConfig) -> Result<Vec<Accum>> {
+        Ok(match self.precision {
+            Precision::F32 => run_blocks::<f32, 8>(batch, cfg, true),
+            Precision::F64 => run_blocks::<f64, 4>(batch, cfg, true),
+        })
+    }
+}

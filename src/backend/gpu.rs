@@ -1,0 +1,1 @@
+pub struct GpuBackend; impl GpuBackend { pub fn new(_a: bool) -> anyhow::Result<Self> { anyhow::bail!("todo") } } impl super::Backend for GpuBackend { fn name(&self) -> String { "gpu".into() } fn precision(&self) -> super::Precision { super::Precision::F32 } fn run(&self, _b: &crate::sim::Batch, _c: &crate::sim::RunConfig) -> anyhow::Result<Vec<crate::sim::Accum>> { todo!() } }

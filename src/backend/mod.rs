@@ -1,0 +1,74 @@
+//! Executors of [`crate::sim`] over batches: `cpu` (all cores, SIMD blocks, f32 or f64) and
+//! `gpu` (wgpu compute, WGSL in `shaders/`, f32). Both return the same per-variant
+//! accumulators, classified by the one [`crate::sim::classify`].
+
+pub mod cpu;
+pub mod gpu;
+
+use anyhow::Result;
+use serde::Serialize;
+
+use crate::sim::{Accum, Batch, RunConfig};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Precision {
+    F32,
+    F64,
+}
+
+impl Precision {
+    pub fn label(self) -> &'static str {
+        match self {
+            Precision::F32 => "f32",
+            Precision::F64 => "f64",
+        }
+    }
+}
+
+/// Something that integrates a batch.
+pub trait Backend {
+    /// Human-readable name, with the device where there is one.
+    fn name(&self) -> String;
+    fn precision(&self) -> Precision;
+    /// Integrate every variant of `batch`; one accumulator per variant, in order.
+    fn run(&self, batch: &Batch, cfg: &RunConfig) -> Result<Vec<Accum>>;
+}
+
+/// What `--backend` asks for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum BackendChoice {
+    /// A hardware GPU if there is one, else the CPU.
+    Auto,
+    Cpu,
+    /// A GPU adapter; software adapters (lavapipe) only with --allow-software-gpu.
+    Gpu,
+}
+
+/// Pick a backend. `auto` never takes a software adapter; `gpu` fails clearly without one.
+pub fn select(
+    choice: BackendChoice,
+    precision: Precision,
+    allow_software_gpu: bool,
+) -> Result<Box<dyn Backend>> {
+    match choice {
+        BackendChoice::Cpu => Ok(Box::new(cpu::CpuBackend::new(precision))),
+        BackendChoice::Gpu => {
+            if precision == Precision::F64 {
+                anyhow::bail!("the gpu backend computes in f32 only (WGSL has no portable f64): use --precision f32 or --backend cpu");
+            }
+            Ok(Box::new(gpu::GpuBackend::new(allow_software_gpu)?))
+        }
+        BackendChoice::Auto => {
+            if precision == Precision::F32 {
+                if let Ok(g) = gpu::GpuBackend::new(allow_software_gpu) {
+                    eprintln!("pantoscope: backend auto -> {}", g.name());
+                    return Ok(Box::new(g));
+                }
+            }
+            let c = cpu::CpuBackend::new(precision);
+            eprintln!("pantoscope: backend auto -> {} (no hardware GPU adapter)", c.name());
+            Ok(Box::new(c))
+        }
+    }
+}

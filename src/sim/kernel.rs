@@ -1,0 +1,747 @@
+//! The integrator, written once over a block of `L` lanes (variants) in precision `T`.
+//!
+//! Lanes are the innermost array dimension (`[T; L]`), so every loop over lanes is a straight
+//! SIMD loop: the CPU backend runs blocks of 8 (f32) or 4 (f64) variants, the history recorder
+//! and the scalar baseline run blocks of 1. `shaders/integrate.wgsl` is the same algorithm for
+//! one lane per invocation; `tests/gpu_cpu.rs` holds the two together.
+//!
+//! Step: an RK4 trial of `dt` for every lane in the contact state it starts in; a lane whose
+//! trial ends in the other state is redone alone with the switch instant bisected. Inside
+//! contact the damping term is `beta max(y', 0)`, continuous in the state, so only the contact
+//! switches themselves (where the force jumps on impact) need locating.
+
+// Lane loops index several parallel arrays at once (`acc[l] = a[i][l] * q[i][l]`): that is the
+// shape LLVM vectorises, and iterator chains over four arrays would hide it.
+#![allow(clippy::needless_range_loop)]
+
+use num_traits::Float;
+
+use super::batch::{SysData, VarData, MAX_DOF};
+use super::{Accum, RunConfig};
+
+/// Floating-point type of a run.
+pub trait Real: Float + Default + Send + Sync + std::fmt::Debug + 'static {
+    fn c(x: f64) -> Self;
+    fn f64(self) -> f64;
+}
+
+impl Real for f32 {
+    #[inline(always)]
+    fn c(x: f64) -> Self {
+        x as f32
+    }
+    #[inline(always)]
+    fn f64(self) -> f64 {
+        self as f64
+    }
+}
+
+impl Real for f64 {
+    #[inline(always)]
+    fn c(x: f64) -> Self {
+        x
+    }
+    #[inline(always)]
+    fn f64(self) -> f64 {
+        self
+    }
+}
+
+type V<T, const L: usize> = [T; L];
+type Vn<T, const L: usize> = [[T; L]; MAX_DOF];
+
+/// Contact states. The right-hand side is continuous inside each; it jumps between them
+/// (an impact starts with `f_c = beta y' > 0`).
+pub const SEPARATED: u8 = 0;
+pub const CONTACT: u8 = 1;
+
+/// Most contact switches located inside one step; later ones in the same step are taken at
+/// the step's end.
+pub const MAX_EVENTS_PER_STEP: u32 = 4;
+
+#[inline(always)]
+pub fn mode_of<T: Real>(y: T) -> u8 {
+    if y > T::zero() {
+        CONTACT
+    } else {
+        SEPARATED
+    }
+}
+
+/// A block's systems, lane-interleaved.
+#[derive(Clone)]
+pub struct BlockSys<T, const L: usize> {
+    pub n: usize,
+    ak: [Vn<T, L>; MAX_DOF],
+    ac: [Vn<T, L>; MAX_DOF],
+    mg: Vn<T, L>,
+    mh: Vn<T, L>,
+    g: Vn<T, L>,
+    h: Vn<T, L>,
+    jxk: Vn<T, L>,
+    jxc: Vn<T, L>,
+    jzk: Vn<T, L>,
+    jzc: Vn<T, L>,
+    jx_mg: V<T, L>,
+    jx_mh: V<T, L>,
+    jz_mg: V<T, L>,
+    jz_mh: V<T, L>,
+}
+
+/// A block's per-variant scalars, lane-interleaved.
+#[derive(Clone)]
+pub struct BlockVar<T, const L: usize> {
+    alpha: V<T, L>,
+    beta: V<T, L>,
+    f0: V<T, L>,
+    y0: V<T, L>,
+    v_base: V<T, L>,
+    mu_abs: V<T, L>,
+    eps2: V<T, L>,
+    str_a: V<T, L>,
+    inv_vs: V<T, L>,
+    /// exp(-V / v_s): makes mu_k(V) = |mu| exactly.
+    e_v: V<T, L>,
+    wire_amp: V<T, L>,
+    /// Wire phase rate k V (rad/s).
+    wire_w: V<T, L>,
+    y_static: V<T, L>,
+    probe: Vn<T, L>,
+    /// Any lane with Stribeck friction / a wire profile: skips exp and sin where none has.
+    any_stribeck: bool,
+    any_wire: bool,
+}
+
+/// Positions and velocities of a block.
+#[derive(Clone, Copy)]
+pub struct State<T, const L: usize> {
+    pub q: Vn<T, L>,
+    pub qd: Vn<T, L>,
+}
+
+/// Contact and friction quantities of one evaluation of the right-hand side.
+#[derive(Clone, Copy)]
+pub struct Forces<T, const L: usize> {
+    pub y: V<T, L>,
+    pub yd: V<T, L>,
+    pub fc: V<T, L>,
+    pub fx: V<T, L>,
+}
+
+fn zero<T: Real, const L: usize>() -> V<T, L> {
+    [T::zero(); L]
+}
+
+fn zero_n<T: Real, const L: usize>() -> Vn<T, L> {
+    [[T::zero(); L]; MAX_DOF]
+}
+
+impl<T: Real, const L: usize> BlockSys<T, L> {
+    pub fn gather(systems: &[&SysData; L]) -> Self {
+        let mut b = BlockSys {
+            n: systems.iter().map(|s| s.n).max().unwrap_or(1),
+            ak: [zero_n(); MAX_DOF],
+            ac: [zero_n(); MAX_DOF],
+            mg: zero_n(),
+            mh: zero_n(),
+            g: zero_n(),
+            h: zero_n(),
+            jxk: zero_n(),
+            jxc: zero_n(),
+            jzk: zero_n(),
+            jzc: zero_n(),
+            jx_mg: zero(),
+            jx_mh: zero(),
+            jz_mg: zero(),
+            jz_mh: zero(),
+        };
+        for (l, s) in systems.iter().enumerate() {
+            for i in 0..MAX_DOF {
+                for j in 0..MAX_DOF {
+                    b.ak[i][j][l] = T::c(s.ak[i][j]);
+                    b.ac[i][j][l] = T::c(s.ac[i][j]);
+                }
+                b.mg[i][l] = T::c(s.mg[i]);
+                b.mh[i][l] = T::c(s.mh[i]);
+                b.g[i][l] = T::c(s.g[i]);
+                b.h[i][l] = T::c(s.h[i]);
+                b.jxk[i][l] = T::c(s.jxk[i]);
+                b.jxc[i][l] = T::c(s.jxc[i]);
+                b.jzk[i][l] = T::c(s.jzk[i]);
+                b.jzc[i][l] = T::c(s.jzc[i]);
+            }
+            b.jx_mg[l] = T::c(s.jx_mg);
+            b.jx_mh[l] = T::c(s.jx_mh);
+            b.jz_mg[l] = T::c(s.jz_mg);
+            b.jz_mh[l] = T::c(s.jz_mh);
+        }
+        b
+    }
+
+    /// Lane `l` as a block of one.
+    pub fn lane(&self, l: usize) -> BlockSys<T, 1> {
+        let pick = |v: &Vn<T, L>| {
+            let mut o = [[T::zero(); 1]; MAX_DOF];
+            for i in 0..MAX_DOF {
+                o[i][0] = v[i][l];
+            }
+            o
+        };
+        let mut ak = [[[T::zero(); 1]; MAX_DOF]; MAX_DOF];
+        let mut ac = ak;
+        for i in 0..MAX_DOF {
+            for j in 0..MAX_DOF {
+                ak[i][j][0] = self.ak[i][j][l];
+                ac[i][j][0] = self.ac[i][j][l];
+            }
+        }
+        BlockSys {
+            n: self.n,
+            ak,
+            ac,
+            mg: pick(&self.mg),
+            mh: pick(&self.mh),
+            g: pick(&self.g),
+            h: pick(&self.h),
+            jxk: pick(&self.jxk),
+            jxc: pick(&self.jxc),
+            jzk: pick(&self.jzk),
+            jzc: pick(&self.jzc),
+            jx_mg: [self.jx_mg[l]],
+            jx_mh: [self.jx_mh[l]],
+            jz_mg: [self.jz_mg[l]],
+            jz_mh: [self.jz_mh[l]],
+        }
+    }
+}
+
+impl<T: Real, const L: usize> BlockVar<T, L> {
+    pub fn gather(vars: &[&VarData; L]) -> Self {
+        let f = |g: &dyn Fn(&VarData) -> f64| {
+            let mut o = [T::zero(); L];
+            for (l, v) in vars.iter().enumerate() {
+                o[l] = T::c(g(v));
+            }
+            o
+        };
+        BlockVar {
+            alpha: f(&|v| v.alpha),
+            beta: f(&|v| v.beta),
+            f0: f(&|v| v.f0),
+            y0: f(&|v| v.y0),
+            v_base: f(&|v| v.v_base),
+            mu_abs: f(&|v| v.mu_abs),
+            eps2: f(&|v| v.v_eps * v.v_eps),
+            str_a: f(&|v| v.stribeck_a),
+            inv_vs: f(&|v| 1.0 / v.stribeck_v),
+            e_v: f(&|v| (-v.speed / v.stribeck_v).exp()),
+            wire_amp: f(&|v| v.wire_amp),
+            wire_w: f(&|v| v.wire_k * v.speed),
+            y_static: f(&|v| v.y_static),
+            probe: {
+                let mut p = zero_n();
+                for (l, v) in vars.iter().enumerate() {
+                    for i in 0..MAX_DOF {
+                        p[i][l] = T::c(v.probe[i]);
+                    }
+                }
+                p
+            },
+            any_stribeck: vars.iter().any(|v| v.stribeck_a != 0.0),
+            any_wire: vars.iter().any(|v| v.wire_amp != 0.0),
+        }
+    }
+
+    pub fn lane(&self, l: usize) -> BlockVar<T, 1> {
+        BlockVar {
+            alpha: [self.alpha[l]],
+            beta: [self.beta[l]],
+            f0: [self.f0[l]],
+            y0: [self.y0[l]],
+            v_base: [self.v_base[l]],
+            mu_abs: [self.mu_abs[l]],
+            eps2: [self.eps2[l]],
+            str_a: [self.str_a[l]],
+            inv_vs: [self.inv_vs[l]],
+            e_v: [self.e_v[l]],
+            wire_amp: [self.wire_amp[l]],
+            wire_w: [self.wire_w[l]],
+            y_static: [self.y_static[l]],
+            probe: {
+                let mut p = [[T::zero(); 1]; MAX_DOF];
+                for i in 0..MAX_DOF {
+                    p[i][0] = self.probe[i][l];
+                }
+                p
+            },
+            any_stribeck: self.str_a[l] != T::zero(),
+            any_wire: self.wire_amp[l] != T::zero(),
+        }
+    }
+}
+
+impl<T: Real, const L: usize> State<T, L> {
+    pub fn gather(vars: &[&VarData; L]) -> Self {
+        let mut s = State { q: zero_n(), qd: zero_n() };
+        for (l, v) in vars.iter().enumerate() {
+            for i in 0..MAX_DOF {
+                s.q[i][l] = T::c(v.q0[i]);
+                s.qd[i][l] = T::c(v.qd0[i]);
+            }
+        }
+        s
+    }
+
+    pub fn lane(&self, l: usize) -> State<T, 1> {
+        let mut s = State { q: [[T::zero(); 1]; MAX_DOF], qd: [[T::zero(); 1]; MAX_DOF] };
+        for i in 0..MAX_DOF {
+            s.q[i][0] = self.q[i][l];
+            s.qd[i][0] = self.qd[i][l];
+        }
+        s
+    }
+
+    pub fn set_lane(&mut self, l: usize, s: &State<T, 1>) {
+        for i in 0..MAX_DOF {
+            self.q[i][l] = s.q[i][0];
+            self.qd[i][l] = s.qd[i][0];
+        }
+    }
+}
+
+/// Penetration, contact force and friction of a state, for the per-lane contact factor `on`
+/// (1 in contact, 0 separated).
+#[inline(always)]
+pub fn forces<T: Real, const L: usize>(
+    s: &BlockSys<T, L>,
+    v: &BlockVar<T, L>,
+    t: T,
+    x: &State<T, L>,
+    on: &V<T, L>,
+) -> Forces<T, L> {
+    let n = s.n;
+    let mut y = v.y0;
+    let mut yd = zero::<T, L>();
+    let mut hv = v.v_base;
+    for i in 0..n {
+        for l in 0..L {
+            y[l] = y[l] + s.g[i][l] * x.q[i][l];
+            yd[l] = yd[l] + s.g[i][l] * x.qd[i][l];
+            hv[l] = hv[l] + s.h[i][l] * x.qd[i][l];
+        }
+    }
+    if v.any_wire {
+        for l in 0..L {
+            let ph = v.wire_w[l] * t;
+            y[l] = y[l] - v.wire_amp[l] * ph.sin();
+            yd[l] = yd[l] - v.wire_amp[l] * v.wire_w[l] * ph.cos();
+        }
+    }
+    let mut fc = zero::<T, L>();
+    let mut fx = zero::<T, L>();
+    for l in 0..L {
+        fc[l] = on[l] * (v.alpha[l] * y[l] + v.beta[l] * yd[l].max(T::zero()));
+        let sgn = hv[l] / (hv[l] * hv[l] + v.eps2[l]).sqrt();
+        fx[l] = -v.mu_abs[l] * fc[l] * sgn;
+    }
+    if v.any_stribeck {
+        for l in 0..L {
+            let s = v.str_a[l] * ((-hv[l].abs() * v.inv_vs[l]).exp() - v.e_v[l]);
+            fx[l] = fx[l] * (T::one() + s);
+        }
+    }
+    Forces { y, yd, fc, fx }
+}
+
+/// State derivative: (q', q'') = (qd, -A_k q - A_c qd + (F0 - f_c) m_g + f_X m_h).
+#[inline(always)]
+fn rhs<T: Real, const L: usize>(
+    s: &BlockSys<T, L>,
+    v: &BlockVar<T, L>,
+    t: T,
+    x: &State<T, L>,
+    on: &V<T, L>,
+) -> State<T, L> {
+    let n = s.n;
+    let f = forces(s, v, t, x, on);
+    let mut d = State { q: x.qd, qd: zero_n() };
+    for i in 0..n {
+        let mut acc = zero::<T, L>();
+        for l in 0..L {
+            acc[l] = (v.f0[l] - f.fc[l]) * s.mg[i][l] + f.fx[l] * s.mh[i][l];
+        }
+        for j in 0..n {
+            for l in 0..L {
+                acc[l] = acc[l] - s.ak[i][j][l] * x.q[j][l] - s.ac[i][j][l] * x.qd[j][l];
+            }
+        }
+        d.qd[i] = acc;
+    }
+    d
+}
+
+#[inline(always)]
+fn axpy<T: Real, const L: usize>(n: usize, x: &State<T, L>, h: T, d: &State<T, L>) -> State<T, L> {
+    let mut o = *x;
+    for i in 0..n {
+        for l in 0..L {
+            o.q[i][l] = x.q[i][l] + h * d.q[i][l];
+            o.qd[i][l] = x.qd[i][l] + h * d.qd[i][l];
+        }
+    }
+    o
+}
+
+/// One classical RK4 step of length `h` with contact modes held fixed.
+#[inline(always)]
+pub fn rk4<T: Real, const L: usize>(
+    s: &BlockSys<T, L>,
+    v: &BlockVar<T, L>,
+    t: T,
+    h: T,
+    x: &State<T, L>,
+    modes: &[u8; L],
+) -> State<T, L> {
+    let n = s.n;
+    let on = contact_factor(modes);
+    let half = T::c(0.5) * h;
+    let k1 = rhs(s, v, t, x, &on);
+    let k2 = rhs(s, v, t + half, &axpy(n, x, half, &k1), &on);
+    let k3 = rhs(s, v, t + half, &axpy(n, x, half, &k2), &on);
+    let k4 = rhs(s, v, t + h, &axpy(n, x, h, &k3), &on);
+    let sixth = h / T::c(6.0);
+    let two = T::c(2.0);
+    let mut o = *x;
+    for i in 0..n {
+        for l in 0..L {
+            o.q[i][l] = x.q[i][l] + sixth * (k1.q[i][l] + two * (k2.q[i][l] + k3.q[i][l]) + k4.q[i][l]);
+            o.qd[i][l] = x.qd[i][l] + sixth * (k1.qd[i][l] + two * (k2.qd[i][l] + k3.qd[i][l]) + k4.qd[i][l]);
+        }
+    }
+    o
+}
+
+#[inline(always)]
+fn contact_factor<T: Real, const L: usize>(modes: &[u8; L]) -> V<T, L> {
+    let mut on = zero::<T, L>();
+    for l in 0..L {
+        on[l] = if modes[l] == CONTACT { T::one() } else { T::zero() };
+    }
+    on
+}
+
+/// Contact state of every lane of a state.
+#[inline(always)]
+pub fn modes_of<T: Real, const L: usize>(s: &BlockSys<T, L>, v: &BlockVar<T, L>, t: T, x: &State<T, L>) -> [u8; L] {
+    let f = forces(s, v, t, x, &[T::zero(); L]);
+    let mut m = [SEPARATED; L];
+    for l in 0..L {
+        m[l] = mode_of(f.y[l]);
+    }
+    m
+}
+
+/// What one lane's step did besides moving the state.
+#[derive(Clone, Copy, Default)]
+pub struct StepReport<T> {
+    /// Time spent separated in this step.
+    pub separated: T,
+    pub events: u32,
+    /// Time of the first switch into separation within the step, if any.
+    pub first_separation: Option<T>,
+}
+
+/// One lane, one step of `dt` from `t0`, locating contact switches by bisection.
+pub fn step_events<T: Real>(
+    s: &BlockSys<T, 1>,
+    v: &BlockVar<T, 1>,
+    t0: T,
+    dt: T,
+    x: &mut State<T, 1>,
+    mode: &mut u8,
+    bisect_iters: u32,
+) -> StepReport<T> {
+    let mut rep = StepReport { separated: T::zero(), events: 0, first_separation: None };
+    let t_end = t0 + dt;
+    let mut t = t0;
+    for _ in 0..MAX_EVENTS_PER_STEP {
+        let h = t_end - t;
+        let trial = rk4(s, v, t, h, x, &[*mode]);
+        if modes_of(s, v, t + h, &trial)[0] == *mode {
+            if *mode == SEPARATED {
+                rep.separated = rep.separated + h;
+            }
+            *x = trial;
+            return rep;
+        }
+        let (mut lo, mut hi) = (T::zero(), h);
+        let mut x_hi = trial;
+        for _ in 0..bisect_iters {
+            let mid = T::c(0.5) * (lo + hi);
+            let xm = rk4(s, v, t, mid, x, &[*mode]);
+            if modes_of(s, v, t + mid, &xm)[0] == *mode {
+                lo = mid;
+            } else {
+                hi = mid;
+                x_hi = xm;
+            }
+        }
+        if *mode == SEPARATED {
+            rep.separated = rep.separated + hi;
+        }
+        t = t + hi;
+        *x = x_hi;
+        *mode = modes_of(s, v, t, x)[0];
+        rep.events += 1;
+        if *mode == SEPARATED && rep.first_separation.is_none() {
+            rep.first_separation = Some(t);
+        }
+    }
+    // Switch budget spent: finish the step in the current mode.
+    let h = t_end - t;
+    *x = rk4(s, v, t, h, x, &[*mode]);
+    if *mode == SEPARATED {
+        rep.separated = rep.separated + h;
+    }
+    *mode = modes_of(s, v, t_end, x)[0];
+    rep
+}
+
+/// A sample at a step's end, for history recording.
+#[derive(Clone, Copy, Debug)]
+pub struct Sample<T> {
+    pub t: T,
+    pub y: T,
+    pub fc: T,
+    pub f_friction: T,
+    /// Joint forces from the pan-head section (seed's transducers).
+    pub f_x: T,
+    pub f_z: T,
+    pub mode: u8,
+}
+
+/// Per-lane accumulators in the run's precision.
+#[derive(Clone, Copy)]
+struct Acc<T, const L: usize> {
+    status: [u32; L],
+    first_loss: V<T, L>,
+    events: [u32; L],
+    win_max: V<T, L>,
+    win_pos: V<T, L>,
+    win_neg: V<T, L>,
+    prev_win_max: V<T, L>,
+    prev_pos: V<T, L>,
+    prev_neg: V<T, L>,
+    reg: [V<T, L>; 5],
+    first_win_max: V<T, L>,
+    loss_time: V<T, L>,
+    peak_fc: V<T, L>,
+    max_gap: V<T, L>,
+    sum_fx: V<T, L>,
+    sum_fz: V<T, L>,
+    samples: [u32; L],
+    armed: [bool; L],
+    d_prev: V<T, L>,
+    /// Upward crossings over the evaluation window [0] and over the whole live run [1].
+    crossings: [[u32; L]; 2],
+    t_first: [V<T, L>; 2],
+    t_last: [V<T, L>; 2],
+}
+
+/// Envelope below this fraction of the first fitted window counts as died out: no longer
+/// fitted nor used for frequency, so f32 rounding noise never reads as vibration.
+pub const ENVELOPE_FLOOR: f64 = 1e-2;
+
+/// Integrate one block of lanes through the whole run. `observe` sees every step's end state
+/// (lane 0) — used to record histories; pass a no-op for batches.
+pub fn run_block<T: Real, const L: usize>(
+    systems: &[&SysData; L],
+    vars: &[&VarData; L],
+    cfg: &RunConfig,
+    mut observe: impl FnMut(u32, &State<T, L>, &Sample<T>),
+) -> [Accum; L] {
+    let s = BlockSys::<T, L>::gather(systems);
+    let v = BlockVar::<T, L>::gather(vars);
+    let mut x = State::<T, L>::gather(vars);
+    let dt = T::c(cfg.dt);
+    let n = s.n;
+    let mut modes = modes_of(&s, &v, T::zero(), &x);
+    let mut acc = Acc::<T, L> {
+        status: [0; L],
+        first_loss: [T::c(-1.0); L],
+        events: [0; L],
+        win_max: zero(),
+        win_pos: zero(),
+        win_neg: zero(),
+        prev_win_max: zero(),
+        prev_pos: zero(),
+        prev_neg: zero(),
+        reg: [zero(); 5],
+        first_win_max: zero(),
+        loss_time: zero(),
+        peak_fc: zero(),
+        max_gap: [T::c(f64::NEG_INFINITY); L],
+        sum_fx: zero(),
+        sum_fz: zero(),
+        samples: [0; L],
+        armed: [false; L],
+        d_prev: zero(),
+        crossings: [[0; L]; 2],
+        t_first: [zero(); 2],
+        t_last: [zero(); 2],
+    };
+    let floor = T::c(ENVELOPE_FLOOR);
+    let lanes: Vec<(BlockSys<T, 1>, BlockVar<T, 1>)> = (0..L).map(|l| (s.lane(l), v.lane(l))).collect();
+    let win_len = T::c(cfg.window_steps as f64 * cfg.dt);
+    for k in 0..cfg.steps {
+        let t = T::c(k as f64 * cfg.dt);
+        let t1 = T::c((k + 1) as f64 * cfg.dt);
+        let in_eval = k >= cfg.eval_begin_step;
+        let trial = rk4(&s, &v, t, dt, &x, &modes);
+        let new_modes = modes_of(&s, &v, t1, &trial);
+        let prev = x;
+        x = trial;
+        for l in 0..L {
+            if acc.status[l] != 0 {
+                x.set_lane(l, &prev.lane(l));
+                continue;
+            }
+            if new_modes[l] == modes[l] {
+                if modes[l] == SEPARATED && in_eval {
+                    acc.loss_time[l] = acc.loss_time[l] + dt;
+                }
+                continue;
+            }
+            let (ls, lv) = &lanes[l];
+            let mut xl = prev.lane(l);
+            let mut m = modes[l];
+            let rep = step_events(ls, lv, t, dt, &mut xl, &mut m, cfg.bisect_iters);
+            x.set_lane(l, &xl);
+            modes[l] = m;
+            acc.events[l] += rep.events;
+            if in_eval {
+                acc.loss_time[l] = acc.loss_time[l] + rep.separated;
+            }
+            if let Some(ts) = rep.first_separation {
+                if acc.first_loss[l] < T::zero() {
+                    acc.first_loss[l] = ts;
+                }
+            }
+        }
+        // Step-end quantities: contact force and friction in the mode each lane is now in.
+        let f = forces(&s, &v, t1, &x, &contact_factor(&modes));
+        // Joint forces: f_x = f_X + joint_x . q'', with q'' expanded (see SysData).
+        let mut fxj = zero::<T, L>();
+        let mut fzj = zero::<T, L>();
+        for l in 0..L {
+            let load = v.f0[l] - f.fc[l];
+            fxj[l] = f.fx[l] + load * s.jx_mg[l] + f.fx[l] * s.jx_mh[l];
+            fzj[l] = -f.fc[l] + load * s.jz_mg[l] + f.fx[l] * s.jz_mh[l];
+        }
+        for i in 0..n {
+            for l in 0..L {
+                fxj[l] = fxj[l] - s.jxk[i][l] * x.q[i][l] - s.jxc[i][l] * x.qd[i][l];
+                fzj[l] = fzj[l] - s.jzk[i][l] * x.q[i][l] - s.jzc[i][l] * x.qd[i][l];
+            }
+        }
+        let mut sig = zero::<T, L>();
+        for i in 0..n {
+            for l in 0..L {
+                sig[l] = sig[l] + v.probe[i][l] * x.qd[i][l];
+            }
+        }
+        let window_end = (k + 1) % cfg.window_steps == 0;
+        // Index of the window this step ends in.
+        let w = k / cfg.window_steps;
+        for l in 0..L {
+            if acc.status[l] != 0 {
+                continue;
+            }
+            let (y, yd) = (f.y[l], f.yd[l]);
+            if !(y.is_finite() && yd.is_finite()) || y.abs() > T::one() || yd.abs() > T::c(1e3) {
+                acc.status[l] = 1;
+                continue;
+            }
+            let d = sig[l];
+            acc.win_max[l] = acc.win_max[l].max(d.abs());
+            acc.win_pos[l] = acc.win_pos[l].max(d);
+            acc.win_neg[l] = acc.win_neg[l].max(-d);
+            if in_eval {
+                acc.peak_fc[l] = acc.peak_fc[l].max(f.fc[l]);
+                acc.max_gap[l] = acc.max_gap[l].max(-y);
+                acc.sum_fx[l] = acc.sum_fx[l] + fxj[l];
+                acc.sum_fz[l] = acc.sum_fz[l] + fzj[l];
+                acc.samples[l] += 1;
+            }
+            // Upward crossings of d, with hysteresis of a quarter of the last window's excursions,
+            // while the vibration is alive.
+            let fitted = acc.reg[0][l] > T::zero();
+            let alive = w >= cfg.skip_windows && (!fitted || acc.prev_win_max[l] >= floor * acc.first_win_max[l]);
+            if alive {
+                let (lo, hi) = (T::c(0.25) * acc.prev_neg[l], T::c(0.25) * acc.prev_pos[l]);
+                if d < -lo {
+                    acc.armed[l] = true;
+                }
+                if acc.armed[l] && d >= hi && acc.d_prev[l] < hi {
+                    let tc = t + dt * (hi - acc.d_prev[l]) / (d - acc.d_prev[l]);
+                    for c in [0, 1] {
+                        if c == 0 && !in_eval {
+                            continue;
+                        }
+                        if acc.crossings[c][l] == 0 {
+                            acc.t_first[c][l] = tc;
+                        }
+                        acc.t_last[c][l] = tc;
+                        acc.crossings[c][l] += 1;
+                    }
+                    acc.armed[l] = false;
+                }
+            }
+            acc.d_prev[l] = d;
+            if window_end {
+                let wm = acc.win_max[l];
+                let above_floor = !fitted || wm >= floor * acc.first_win_max[l];
+                if w >= cfg.skip_windows && acc.first_loss[l] < T::zero() && wm > T::zero() && above_floor {
+                    let tc = (T::c(w as f64) + T::c(0.5)) * win_len;
+                    let ly = wm.ln();
+                    if !fitted {
+                        acc.first_win_max[l] = wm;
+                    }
+                    acc.reg[0][l] = acc.reg[0][l] + T::one();
+                    acc.reg[1][l] = acc.reg[1][l] + tc;
+                    acc.reg[2][l] = acc.reg[2][l] + tc * tc;
+                    acc.reg[3][l] = acc.reg[3][l] + ly;
+                    acc.reg[4][l] = acc.reg[4][l] + tc * ly;
+                }
+                acc.prev_win_max[l] = wm;
+                acc.prev_pos[l] = acc.win_pos[l];
+                acc.prev_neg[l] = acc.win_neg[l];
+                acc.win_max[l] = T::zero();
+                acc.win_pos[l] = T::zero();
+                acc.win_neg[l] = T::zero();
+            }
+        }
+        observe(
+            k,
+            &x,
+            &Sample { t: t1, y: f.y[0], fc: f.fc[0], f_friction: f.fx[0], f_x: fxj[0], f_z: fzj[0], mode: modes[0] },
+        );
+    }
+    std::array::from_fn(|l| Accum {
+        status: acc.status[l],
+        first_loss_t: acc.first_loss[l].f64(),
+        events: acc.events[l],
+        reg: std::array::from_fn(|i| acc.reg[i][l].f64()),
+        first_win_max: acc.first_win_max[l].f64(),
+        last_win_max: acc.prev_win_max[l].f64(),
+        loss_time: acc.loss_time[l].f64(),
+        peak_fc: acc.peak_fc[l].f64(),
+        max_gap: acc.max_gap[l].f64(),
+        sum_fx: acc.sum_fx[l].f64(),
+        sum_fz: acc.sum_fz[l].f64(),
+        samples: acc.samples[l],
+        crossings: [acc.crossings[0][l], acc.crossings[1][l]],
+        t_first_cross: [acc.t_first[0][l].f64(), acc.t_first[1][l].f64()],
+        t_last_cross: [acc.t_last[0][l].f64(), acc.t_last[1][l].f64()],
+    })
+}
