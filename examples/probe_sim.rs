@@ -1,4 +1,4 @@
-use pantoscope::backend::{cpu::run_blocks, Backend, cpu::CpuBackend, Precision};
+use pantoscope::backend::{cpu::run_blocks, cpu::CpuBackend, Backend, Precision};
 use pantoscope::model::preset;
 use pantoscope::sim::{classify, Batch, RunConfig};
 fn main() {
@@ -13,8 +13,21 @@ fn main() {
         println!("{:?} {:.2}s", p, t.elapsed().as_secs_f64());
         for (mu, a) in mus.iter().zip(&acc) {
             let o = classify(a, &cfg);
-            if *mu == -0.3 { println!("{:?}", a); }
-            println!("mu={mu}: {:?} growth {:.3} loss {:.3} f {:.3} peak {:.1} gap {:.3}mm mu_est {:.4} first {:.3} ev {}", o.class, o.growth_rate_per_s, o.contact_loss_fraction, o.frequency_hz, o.peak_contact_force_n, o.largest_gap_m*1e3, o.mu_estimate, o.first_contact_loss_s, o.events);
+            if *mu == -0.3 {
+                println!("{:?}", a);
+            }
+            println!(
+                "mu={mu}: {:?} growth {:.3} loss {:.3} f {:.3} peak {:.1} gap {:.3}mm mu_est {:.4} first {:.3} ev {}",
+                o.class,
+                o.growth_rate_per_s,
+                o.contact_loss_fraction,
+                o.frequency_hz,
+                o.peak_contact_force_n,
+                o.largest_gap_m * 1e3,
+                o.mu_estimate,
+                o.first_contact_loss_s,
+                o.events
+            );
         }
     }
     let t = std::time::Instant::now();

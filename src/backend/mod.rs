@@ -46,11 +46,7 @@ pub enum BackendChoice {
 }
 
 /// Pick a backend. `auto` never takes a software adapter; `gpu` fails clearly without one.
-pub fn select(
-    choice: BackendChoice,
-    precision: Precision,
-    allow_software_gpu: bool,
-) -> Result<Box<dyn Backend>> {
+pub fn select(choice: BackendChoice, precision: Precision, allow_software_gpu: bool) -> Result<Box<dyn Backend>> {
     match choice {
         BackendChoice::Cpu => Ok(Box::new(cpu::CpuBackend::new(precision))),
         BackendChoice::Gpu => {

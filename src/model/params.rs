@@ -91,7 +91,12 @@ pub const COMMON_PARAMS: &[ParamSpec] = &[
         "Stribeck strength A: mu_k(|v|) = |mu| [1 + A (exp(-|v|/v_s) - exp(-V/v_s))]",
     ),
     p("stribeck_v_m_per_s", "m/s", Positive, "Stribeck speed v_s"),
-    p("wire_amplitude_mm", "mm", Range(0.0, 100.0), "wire-height profile amplitude: z_w = A sin(2 pi x / lambda), x = V t"),
+    p(
+        "wire_amplitude_mm",
+        "mm",
+        Range(0.0, 100.0),
+        "wire-height profile amplitude: z_w = A sin(2 pi x / lambda), x = V t",
+    ),
     p("wire_wavelength_m", "m", Positive, "wire-height profile wavelength lambda"),
 ];
 

@@ -1,0 +1,369 @@
+// Nonlinear pantograph integration, one variant per invocation, f32.
+//
+// The same algorithm as src/sim/kernel.rs (read the two side by side): event-located RK4 with
+// contact switches bisected, contact force alpha y + beta max(y', 0) while y > 0, regularised
+// Coulomb (optionally Stribeck) friction, and the same on-the-fly accumulators. Struct layouts
+// match src/backend/gpu.rs (checked by naga in tests/shaders.rs).
+//
+// Vectors of the 8 (padded) DOFs are vec4 pairs and 8x8 matrices four mat4x4 blocks, so the
+// linear algebra has no loops: the state stays in registers on real GPUs, and llvmpipe's limit
+// of 65535 loop iterations per invocation and dispatch is spent on steps alone. `steps_done`
+// lets the host check that every step of every dispatch really ran.
+
+const SEPARATED: u32 = 0u;
+const CONTACT: u32 = 1u;
+const MAX_EVENTS_PER_STEP: u32 = 4u;
+
+struct Params {
+    n_lanes: u32,
+    pitch: u32,            // lanes per row of the 2-D dispatch grid
+    step_begin: u32,
+    step_count: u32,
+    eval_begin: u32,
+    window_steps: u32,
+    skip_windows: u32,
+    bisect_iters: u32,
+    _n_dof: u32,
+    dt: f32,
+    floor: f32,
+    _pad: u32,
+}
+
+// A padded 8-vector.
+struct V8 {
+    lo: vec4<f32>,
+    hi: vec4<f32>,
+}
+
+// A padded 8x8 matrix as blocks [[b00, b01], [b10, b11]].
+struct M8 {
+    b00: mat4x4<f32>,
+    b01: mat4x4<f32>,
+    b10: mat4x4<f32>,
+    b11: mat4x4<f32>,
+}
+
+struct Sys {
+    ak: M8,
+    ac: M8,
+    mg: V8,
+    mh: V8,
+    g: V8,
+    h: V8,
+    jxk: V8,
+    jxc: V8,
+    jzk: V8,
+    jzc: V8,
+    jx_mg: f32,
+    jx_mh: f32,
+    jz_mg: f32,
+    jz_mh: f32,
+}
+
+struct Var {
+    sys: u32,
+    alpha: f32,
+    beta: f32,
+    f0: f32,
+    y0: f32,
+    v_base: f32,
+    mu_abs: f32,
+    eps2: f32,
+    str_a: f32,
+    inv_vs: f32,
+    e_v: f32,
+    wire_amp: f32,
+    wire_w: f32,
+    y_static: f32,
+    _pad0: f32,
+    _pad1: f32,
+    probe: V8,
+}
+
+struct Lane {
+    q: V8,
+    qd: V8,
+    mode: u32,
+    status: u32,
+    events: u32,
+    samples: u32,
+    armed: u32,
+    cross0: u32,
+    cross1: u32,
+    first_loss: f32,
+    win_max: f32,
+    win_pos: f32,
+    win_neg: f32,
+    prev_win_max: f32,
+    prev_pos: f32,
+    prev_neg: f32,
+    reg0: f32,
+    reg1: f32,
+    reg2: f32,
+    reg3: f32,
+    reg4: f32,
+    first_win_max: f32,
+    loss_time: f32,
+    peak_fc: f32,
+    max_gap: f32,
+    sum_fx: f32,
+    sum_fz: f32,
+    d_prev: f32,
+    t_first0: f32,
+    t_first1: f32,
+    t_last0: f32,
+    t_last1: f32,
+    steps_done: u32,
+    _pad: u32,
+}
+
+@group(0) @binding(0) var<uniform> P: Params;
+@group(0) @binding(1) var<storage, read> systems: array<Sys>;
+@group(0) @binding(2) var<storage, read> vars: array<Var>;
+@group(0) @binding(3) var<storage, read_write> lanes: array<Lane>;
+
+struct St {
+    q: V8,
+    qd: V8,
+}
+
+fn dot8(a: V8, b: V8) -> f32 {
+    return dot(a.lo, b.lo) + dot(a.hi, b.hi);
+}
+
+fn mv(m: M8, x: V8) -> V8 {
+    return V8(m.b00 * x.lo + m.b01 * x.hi, m.b10 * x.lo + m.b11 * x.hi);
+}
+
+fn add8(a: V8, b: V8) -> V8 {
+    return V8(a.lo + b.lo, a.hi + b.hi);
+}
+
+fn scale8(a: V8, s: f32) -> V8 {
+    return V8(a.lo * s, a.hi * s);
+}
+
+struct Fo {
+    y: f32,
+    yd: f32,
+    fc: f32,
+    fx: f32,
+}
+
+fn forces(si: u32, vi: u32, t: f32, x: St, on: f32) -> Fo {
+    let v = vars[vi];
+    let g = systems[si].g;
+    var y = v.y0 + dot8(g, x.q);
+    var yd = dot8(g, x.qd);
+    let hv = v.v_base + dot8(systems[si].h, x.qd);
+    if (v.wire_amp != 0.0) {
+        let ph = v.wire_w * t;
+        y = y - v.wire_amp * sin(ph);
+        yd = yd - v.wire_amp * v.wire_w * cos(ph);
+    }
+    let fc = on * (v.alpha * y + v.beta * max(yd, 0.0));
+    let sgn = hv / sqrt(hv * hv + v.eps2);
+    var fx = -v.mu_abs * fc * sgn;
+    if (v.str_a != 0.0) {
+        fx = fx * (1.0 + v.str_a * (exp(-abs(hv) * v.inv_vs) - v.e_v));
+    }
+    return Fo(y, yd, fc, fx);
+}
+
+fn rhs(si: u32, vi: u32, t: f32, x: St, on: f32) -> St {
+    let f = forces(si, vi, t, x, on);
+    let f0 = vars[vi].f0;
+    let load = add8(scale8(systems[si].mg, f0 - f.fc), scale8(systems[si].mh, f.fx));
+    let kq = mv(systems[si].ak, x.q);
+    let cv = mv(systems[si].ac, x.qd);
+    let qdd = V8(load.lo - kq.lo - cv.lo, load.hi - kq.hi - cv.hi);
+    return St(x.qd, qdd);
+}
+
+fn axpy(x: St, h: f32, d: St) -> St {
+    return St(add8(x.q, scale8(d.q, h)), add8(x.qd, scale8(d.qd, h)));
+}
+
+fn rk4(si: u32, vi: u32, t: f32, h: f32, x: St, mode: u32) -> St {
+    let on = select(0.0, 1.0, mode == CONTACT);
+    let half = 0.5 * h;
+    let k1 = rhs(si, vi, t, x, on);
+    let k2 = rhs(si, vi, t + half, axpy(x, half, k1), on);
+    let k3 = rhs(si, vi, t + half, axpy(x, half, k2), on);
+    let k4 = rhs(si, vi, t + h, axpy(x, h, k3), on);
+    let sixth = h / 6.0;
+    let dq = add8(add8(k1.q, scale8(add8(k2.q, k3.q), 2.0)), k4.q);
+    let dqd = add8(add8(k1.qd, scale8(add8(k2.qd, k3.qd), 2.0)), k4.qd);
+    return St(add8(x.q, scale8(dq, sixth)), add8(x.qd, scale8(dqd, sixth)));
+}
+
+fn mode_of(si: u32, vi: u32, t: f32, x: St) -> u32 {
+    let f = forces(si, vi, t, x, 0.0);
+    return select(SEPARATED, CONTACT, f.y > 0.0);
+}
+
+@compute @workgroup_size(64)
+fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let lane = gid.x + gid.y * P.pitch;
+    if (lane >= P.n_lanes) {
+        return;
+    }
+    var a = lanes[lane];
+    if (a.status != 0u) {
+        return;
+    }
+    let vi = lane;
+    let si = vars[vi].sys;
+    let dt = P.dt;
+    let win_len = f32(P.window_steps) * dt;
+    var x = St(a.q, a.qd);
+    var mode = a.mode;
+    for (var k = P.step_begin; k < P.step_begin + P.step_count; k++) {
+        let t = f32(k) * dt;
+        let t1 = f32(k + 1u) * dt;
+        let in_eval = k >= P.eval_begin;
+        let prev = x;
+        let trial = rk4(si, vi, t, dt, x, mode);
+        if (mode_of(si, vi, t1, trial) == mode) {
+            x = trial;
+            if (mode == SEPARATED && in_eval) {
+                a.loss_time = a.loss_time + dt;
+            }
+        } else {
+            // Locate the contact switches inside this step (the CPU's step_events).
+            x = prev;
+            let t_end = t + dt;
+            var tt = t;
+            var separated = 0.0;
+            var done = false;
+            for (var e = 0u; e < MAX_EVENTS_PER_STEP; e++) {
+                let h = t_end - tt;
+                let tr = rk4(si, vi, tt, h, x, mode);
+                if (mode_of(si, vi, tt + h, tr) == mode) {
+                    if (mode == SEPARATED) {
+                        separated = separated + h;
+                    }
+                    x = tr;
+                    done = true;
+                    break;
+                }
+                var lo = 0.0;
+                var hi = h;
+                var x_hi = tr;
+                for (var b = 0u; b < P.bisect_iters; b++) {
+                    let mid = 0.5 * (lo + hi);
+                    let xm = rk4(si, vi, tt, mid, x, mode);
+                    if (mode_of(si, vi, tt + mid, xm) == mode) {
+                        lo = mid;
+                    } else {
+                        hi = mid;
+                        x_hi = xm;
+                    }
+                }
+                if (mode == SEPARATED) {
+                    separated = separated + hi;
+                }
+                tt = tt + hi;
+                x = x_hi;
+                mode = mode_of(si, vi, tt, x);
+                a.events = a.events + 1u;
+                if (mode == SEPARATED && a.first_loss < 0.0) {
+                    a.first_loss = tt;
+                }
+            }
+            if (!done) {
+                let h = t_end - tt;
+                x = rk4(si, vi, tt, h, x, mode);
+                if (mode == SEPARATED) {
+                    separated = separated + h;
+                }
+                mode = mode_of(si, vi, t_end, x);
+            }
+            if (in_eval) {
+                a.loss_time = a.loss_time + separated;
+            }
+        }
+
+        // Step-end quantities in the contact state the lane is now in.
+        let f = forces(si, vi, t1, x, select(0.0, 1.0, mode == CONTACT));
+        let load = vars[vi].f0 - f.fc;
+        let fxj = f.fx + load * systems[si].jx_mg + f.fx * systems[si].jx_mh
+            - dot8(systems[si].jxk, x.q) - dot8(systems[si].jxc, x.qd);
+        let fzj = -f.fc + load * systems[si].jz_mg + f.fx * systems[si].jz_mh
+            - dot8(systems[si].jzk, x.q) - dot8(systems[si].jzc, x.qd);
+        let sig = dot8(vars[vi].probe, x.qd);
+        let window_end = ((k + 1u) % P.window_steps) == 0u;
+        let w = k / P.window_steps;
+        let y = f.y;
+        let yd = f.yd;
+        // NaN fails every comparison, so a non-finite state is caught by the negated test.
+        if (!(abs(y) <= 1.0 && abs(yd) <= 1000.0)) {
+            a.status = 1u;
+            break;
+        }
+        let d = sig;
+        a.win_max = max(a.win_max, abs(d));
+        a.win_pos = max(a.win_pos, d);
+        a.win_neg = max(a.win_neg, -d);
+        if (in_eval) {
+            a.peak_fc = max(a.peak_fc, f.fc);
+            a.max_gap = max(a.max_gap, -y);
+            a.sum_fx = a.sum_fx + fxj;
+            a.sum_fz = a.sum_fz + fzj;
+            a.samples = a.samples + 1u;
+        }
+        let fitted = a.reg0 > 0.0;
+        let alive = w >= P.skip_windows && (!fitted || a.prev_win_max >= P.floor * a.first_win_max);
+        if (alive) {
+            let lo = 0.25 * a.prev_neg;
+            let hi = 0.25 * a.prev_pos;
+            if (d < -lo) {
+                a.armed = 1u;
+            }
+            if (a.armed != 0u && d >= hi && a.d_prev < hi) {
+                let tc = t + dt * (hi - a.d_prev) / (d - a.d_prev);
+                if (in_eval) {
+                    if (a.cross0 == 0u) {
+                        a.t_first0 = tc;
+                    }
+                    a.t_last0 = tc;
+                    a.cross0 = a.cross0 + 1u;
+                }
+                if (a.cross1 == 0u) {
+                    a.t_first1 = tc;
+                }
+                a.t_last1 = tc;
+                a.cross1 = a.cross1 + 1u;
+                a.armed = 0u;
+            }
+        }
+        a.d_prev = d;
+        if (window_end) {
+            let wm = a.win_max;
+            let above_floor = !fitted || wm >= P.floor * a.first_win_max;
+            if (w >= P.skip_windows && a.first_loss < 0.0 && wm > 0.0 && above_floor) {
+                let tc = (f32(w) + 0.5) * win_len;
+                let ly = log(wm);
+                if (!fitted) {
+                    a.first_win_max = wm;
+                }
+                a.reg0 = a.reg0 + 1.0;
+                a.reg1 = a.reg1 + tc;
+                a.reg2 = a.reg2 + tc * tc;
+                a.reg3 = a.reg3 + ly;
+                a.reg4 = a.reg4 + tc * ly;
+            }
+            a.prev_win_max = wm;
+            a.prev_pos = a.win_pos;
+            a.prev_neg = a.win_neg;
+            a.win_max = 0.0;
+            a.win_pos = 0.0;
+            a.win_neg = 0.0;
+        }
+        a.steps_done = a.steps_done + 1u;
+    }
+    a.q = x.q;
+    a.qd = x.qd;
+    a.mode = mode;
+    lanes[lane] = a;
+}
