@@ -8,6 +8,7 @@
 //! - [`cli`]: the command-line front end.
 
 pub mod backend;
+pub mod bench;
 pub mod cli;
 pub mod fit;
 pub mod io;

@@ -10,6 +10,17 @@ use super::{Backend, Precision};
 use crate::sim::kernel::{run_block, Real};
 use crate::sim::{Accum, Batch, RunConfig, SysData, VarData};
 
+/// Vector width the kernel is compiled for at run time (see `sim::kernel::run_block`).
+pub fn simd_bits() -> u32 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+            return 256;
+        }
+    }
+    128
+}
+
 pub struct CpuBackend {
     precision: Precision,
 }
@@ -25,7 +36,7 @@ pub fn run_blocks<T: Real, const L: usize>(batch: &Batch, cfg: &RunConfig, paral
     let one = |chunk: &[VarData]| -> Vec<Accum> {
         let vars: [&VarData; L] = std::array::from_fn(|l| &chunk[l.min(chunk.len() - 1)]);
         let systems: [&SysData; L] = std::array::from_fn(|l| &batch.systems[vars[l].sys as usize]);
-        let acc = run_block::<T, L>(&systems, &vars, cfg, |_, _, _| {});
+        let acc = run_block::<T, L>(&systems, &vars, cfg, |_, _, _, _, _| {});
         acc[..chunk.len()].to_vec()
     };
     if parallel {
@@ -37,7 +48,7 @@ pub fn run_blocks<T: Real, const L: usize>(batch: &Batch, cfg: &RunConfig, paral
 
 impl Backend for CpuBackend {
     fn name(&self) -> String {
-        format!("cpu ({} threads, {})", rayon::current_num_threads(), self.precision.label())
+        format!("cpu ({} threads, {}-bit SIMD, {})", rayon::current_num_threads(), simd_bits(), self.precision.label())
     }
 
     fn precision(&self) -> Precision {
@@ -45,6 +56,8 @@ impl Backend for CpuBackend {
     }
 
     fn run(&self, batch: &Batch, cfg: &RunConfig) -> Result<Vec<Accum>> {
+        // Blocks of one 256-bit vector. Measured slower here: AVX-512 blocks of 16 f32 (the
+        // wide units clock down) and two 256-bit vectors per block (register spills).
         Ok(match self.precision {
             Precision::F32 => run_blocks::<f32, 8>(batch, cfg, true),
             Precision::F64 => run_blocks::<f64, 4>(batch, cfg, true),

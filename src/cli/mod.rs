@@ -2,6 +2,7 @@
 //! library. Every command prints a readable table, or JSON with `--json`.
 
 mod linear_cmds;
+mod sim_cmds;
 
 use std::path::PathBuf;
 
@@ -27,6 +28,46 @@ pub enum Command {
     Frf(FrfArgs),
     /// Eigenvalues along a parameter path, modes tracked by MAC, the coupling pair highlighted.
     Track(TrackArgs),
+    /// Nonlinear time history of one variant: CSV, PNG (contact force, contact loss, accelerations, joint forces), outcome.
+    Simulate(SimulateArgs),
+    /// Integrate one batch on every available backend and a scalar f64 loop; print rates and ratios.
+    Bench(BenchArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct SimulateArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Simulated time (s).
+    #[arg(long = "t", default_value_t = 6.0)]
+    pub t_end: f64,
+    /// Time step (s).
+    #[arg(long, default_value_t = 1e-4)]
+    pub dt: f64,
+    /// Largest DOF velocity of the initial least-stable-mode disturbance (m/s).
+    #[arg(long, default_value_t = 1e-3)]
+    pub kick: f64,
+    /// Output directory (created): history.csv, history.png, outcome.json.
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Preset whose variants (mu from -1.2 to 1.2) are integrated.
+    #[arg(long, default_value = "frame-flutter")]
+    pub preset: String,
+    #[arg(long, default_value_t = 4096)]
+    pub variants: usize,
+    #[arg(long, default_value_t = 20000)]
+    pub steps: u32,
+    /// Also measure a software GPU adapter (lavapipe) when no hardware one exists.
+    #[arg(long)]
+    pub allow_software_gpu: bool,
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Which preset, with which overrides.
@@ -129,6 +170,8 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Boundary(a) => linear_cmds::boundary(a),
         Command::Frf(a) => linear_cmds::frf(a),
         Command::Track(a) => linear_cmds::track(a),
+        Command::Simulate(a) => sim_cmds::simulate(a),
+        Command::Bench(a) => sim_cmds::bench(a),
     }
 }
 

@@ -22,7 +22,7 @@ pub type Vec8 = [f64; MAX_DOF];
 pub type Mat8 = [[f64; MAX_DOF]; MAX_DOF];
 
 /// The matrices of one system, padded to [`MAX_DOF`].
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct SysData {
     pub n: usize,
     pub ak: Mat8,
@@ -43,7 +43,7 @@ pub struct SysData {
 }
 
 /// Per-variant scalars and initial state.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct VarData {
     pub sys: u32,
     pub alpha: f64,
@@ -72,7 +72,7 @@ pub struct VarData {
     pub probe: Vec8,
 }
 
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Batch {
     /// Largest DOF count over the systems.
     pub n_dof: usize,

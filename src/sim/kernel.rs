@@ -325,9 +325,9 @@ pub fn forces<T: Real, const L: usize>(
     let mut hv = v.v_base;
     for i in 0..n {
         for l in 0..L {
-            y[l] = y[l] + s.g[i][l] * x.q[i][l];
-            yd[l] = yd[l] + s.g[i][l] * x.qd[i][l];
-            hv[l] = hv[l] + s.h[i][l] * x.qd[i][l];
+            y[l] = s.g[i][l].mul_add(x.q[i][l], y[l]);
+            yd[l] = s.g[i][l].mul_add(x.qd[i][l], yd[l]);
+            hv[l] = s.h[i][l].mul_add(x.qd[i][l], hv[l]);
         }
     }
     if v.any_wire {
@@ -366,18 +366,38 @@ fn rhs<T: Real, const L: usize>(
     let f = forces(s, v, t, x, on);
     let mut d = State { q: x.qd, qd: zero_n() };
     for i in 0..n {
-        let mut acc = zero::<T, L>();
         for l in 0..L {
-            acc[l] = (v.f0[l] - f.fc[l]) * s.mg[i][l] + f.fx[l] * s.mh[i][l];
+            d.qd[i][l] = (v.f0[l] - f.fc[l]) * s.mg[i][l] + f.fx[l] * s.mh[i][l];
         }
-        for j in 0..n {
+    }
+    // Column order: for each j the n rows accumulate independently, so the multiply-adds
+    // pipeline instead of waiting on one row's chain (latency-bound otherwise, measured 2x).
+    for j in 0..n {
+        for i in 0..n {
             for l in 0..L {
-                acc[l] = acc[l] - s.ak[i][j][l] * x.q[j][l] - s.ac[i][j][l] * x.qd[j][l];
+                d.qd[i][l] = (-s.ak[i][j][l]).mul_add(x.q[j][l], d.qd[i][l]);
             }
         }
-        d.qd[i] = acc;
+    }
+    for j in 0..n {
+        for i in 0..n {
+            for l in 0..L {
+                d.qd[i][l] = (-s.ac[i][j][l]).mul_add(x.qd[j][l], d.qd[i][l]);
+            }
+        }
     }
     d
+}
+
+/// Accelerations q'' of every lane of a state in the given contact states (for histories).
+pub fn accelerations<T: Real, const L: usize>(
+    s: &BlockSys<T, L>,
+    v: &BlockVar<T, L>,
+    t: T,
+    x: &State<T, L>,
+    modes: &[u8; L],
+) -> Vn<T, L> {
+    rhs(s, v, t, x, &contact_factor(modes)).qd
 }
 
 #[inline(always)]
@@ -385,8 +405,8 @@ fn axpy<T: Real, const L: usize>(n: usize, x: &State<T, L>, h: T, d: &State<T, L
     let mut o = *x;
     for i in 0..n {
         for l in 0..L {
-            o.q[i][l] = x.q[i][l] + h * d.q[i][l];
-            o.qd[i][l] = x.qd[i][l] + h * d.qd[i][l];
+            o.q[i][l] = h.mul_add(d.q[i][l], x.q[i][l]);
+            o.qd[i][l] = h.mul_add(d.qd[i][l], x.qd[i][l]);
         }
     }
     o
@@ -414,8 +434,8 @@ pub fn rk4<T: Real, const L: usize>(
     let mut o = *x;
     for i in 0..n {
         for l in 0..L {
-            o.q[i][l] = x.q[i][l] + sixth * (k1.q[i][l] + two * (k2.q[i][l] + k3.q[i][l]) + k4.q[i][l]);
-            o.qd[i][l] = x.qd[i][l] + sixth * (k1.qd[i][l] + two * (k2.qd[i][l] + k3.qd[i][l]) + k4.qd[i][l]);
+            o.q[i][l] = sixth.mul_add(two.mul_add(k2.q[i][l] + k3.q[i][l], k1.q[i][l] + k4.q[i][l]), x.q[i][l]);
+            o.qd[i][l] = sixth.mul_add(two.mul_add(k2.qd[i][l] + k3.qd[i][l], k1.qd[i][l] + k4.qd[i][l]), x.qd[i][l]);
         }
     }
     o
@@ -430,13 +450,23 @@ fn contact_factor<T: Real, const L: usize>(modes: &[u8; L]) -> V<T, L> {
     on
 }
 
-/// Contact state of every lane of a state.
+/// Contact state of every lane of a state (the penetration's sign; no forces needed).
 #[inline(always)]
 pub fn modes_of<T: Real, const L: usize>(s: &BlockSys<T, L>, v: &BlockVar<T, L>, t: T, x: &State<T, L>) -> [u8; L] {
-    let f = forces(s, v, t, x, &[T::zero(); L]);
+    let mut y = v.y0;
+    for i in 0..s.n {
+        for l in 0..L {
+            y[l] = s.g[i][l].mul_add(x.q[i][l], y[l]);
+        }
+    }
+    if v.any_wire {
+        for l in 0..L {
+            y[l] = y[l] - v.wire_amp[l] * (v.wire_w[l] * t).sin();
+        }
+    }
     let mut m = [SEPARATED; L];
     for l in 0..L {
-        m[l] = mode_of(f.y[l]);
+        m[l] = mode_of(y[l]);
     }
     m
 }
@@ -552,13 +582,44 @@ struct Acc<T, const L: usize> {
 /// fitted nor used for frequency, so f32 rounding noise never reads as vibration.
 pub const ENVELOPE_FLOOR: f64 = 1e-2;
 
-/// Integrate one block of lanes through the whole run. `observe` sees every step's end state
+/// Integrate one block of lanes through the whole run, with the widest SIMD the CPU offers
+/// (AVX2 + FMA where detected at run time, else the baseline, where `mul_add` is a library
+/// call: correct, several times slower). `observe` sees every step's end
 /// (lane 0) — used to record histories; pass a no-op for batches.
 pub fn run_block<T: Real, const L: usize>(
     systems: &[&SysData; L],
     vars: &[&VarData; L],
     cfg: &RunConfig,
-    mut observe: impl FnMut(u32, &State<T, L>, &Sample<T>),
+    observe: impl FnMut(u32, &BlockSys<T, L>, &BlockVar<T, L>, &State<T, L>, &Sample<T>),
+) -> [Accum; L] {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU supports AVX2 and FMA, checked just above.
+            return unsafe { run_block_avx2(systems, vars, cfg, observe) };
+        }
+    }
+    run_block_generic(systems, vars, cfg, observe)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn run_block_avx2<T: Real, const L: usize>(
+    systems: &[&SysData; L],
+    vars: &[&VarData; L],
+    cfg: &RunConfig,
+    observe: impl FnMut(u32, &BlockSys<T, L>, &BlockVar<T, L>, &State<T, L>, &Sample<T>),
+) -> [Accum; L] {
+    run_block_generic(systems, vars, cfg, observe)
+}
+
+/// The run itself; inlined into each SIMD-level entry so it is compiled for that level.
+#[inline(always)]
+fn run_block_generic<T: Real, const L: usize>(
+    systems: &[&SysData; L],
+    vars: &[&VarData; L],
+    cfg: &RunConfig,
+    mut observe: impl FnMut(u32, &BlockSys<T, L>, &BlockVar<T, L>, &State<T, L>, &Sample<T>),
 ) -> [Accum; L] {
     let s = BlockSys::<T, L>::gather(systems);
     let v = BlockVar::<T, L>::gather(vars);
@@ -599,32 +660,45 @@ pub fn run_block<T: Real, const L: usize>(
         let in_eval = k >= cfg.eval_begin_step;
         let trial = rk4(&s, &v, t, dt, &x, &modes);
         let new_modes = modes_of(&s, &v, t1, &trial);
+        let mut switched = false;
+        for l in 0..L {
+            switched |= new_modes[l] != modes[l];
+        }
         let prev = x;
         x = trial;
-        for l in 0..L {
-            if acc.status[l] != 0 {
-                x.set_lane(l, &prev.lane(l));
-                continue;
+        if in_eval {
+            for l in 0..L {
+                let sep = if modes[l] == SEPARATED && new_modes[l] == SEPARATED { dt } else { T::zero() };
+                acc.loss_time[l] = acc.loss_time[l] + sep;
             }
-            if new_modes[l] == modes[l] {
-                if modes[l] == SEPARATED && in_eval {
-                    acc.loss_time[l] = acc.loss_time[l] + dt;
+        }
+        // Rare: lanes whose contact state changed within the step are redone alone.
+        if switched {
+            for l in 0..L {
+                if new_modes[l] == modes[l] || acc.status[l] != 0 {
+                    continue;
                 }
-                continue;
+                let (ls, lv) = &lanes[l];
+                let mut xl = prev.lane(l);
+                let mut m = modes[l];
+                let rep = step_events(ls, lv, t, dt, &mut xl, &mut m, cfg.bisect_iters);
+                x.set_lane(l, &xl);
+                modes[l] = m;
+                acc.events[l] += rep.events;
+                if in_eval {
+                    acc.loss_time[l] = acc.loss_time[l] + rep.separated;
+                }
+                if let Some(ts) = rep.first_separation {
+                    if acc.first_loss[l] < T::zero() {
+                        acc.first_loss[l] = ts;
+                    }
+                }
             }
-            let (ls, lv) = &lanes[l];
-            let mut xl = prev.lane(l);
-            let mut m = modes[l];
-            let rep = step_events(ls, lv, t, dt, &mut xl, &mut m, cfg.bisect_iters);
-            x.set_lane(l, &xl);
-            modes[l] = m;
-            acc.events[l] += rep.events;
-            if in_eval {
-                acc.loss_time[l] = acc.loss_time[l] + rep.separated;
-            }
-            if let Some(ts) = rep.first_separation {
-                if acc.first_loss[l] < T::zero() {
-                    acc.first_loss[l] = ts;
+            for l in 0..L {
+                // A frozen (blown-up) lane keeps integrating its non-finite state, harmlessly,
+                // but never pays for switch location.
+                if acc.status[l] != 0 {
+                    modes[l] = new_modes[l];
                 }
             }
         }
@@ -633,6 +707,7 @@ pub fn run_block<T: Real, const L: usize>(
         // Joint forces: f_x = f_X + joint_x . q'', with q'' expanded (see SysData).
         let mut fxj = zero::<T, L>();
         let mut fzj = zero::<T, L>();
+        let mut sig = zero::<T, L>();
         for l in 0..L {
             let load = v.f0[l] - f.fc[l];
             fxj[l] = f.fx[l] + load * s.jx_mg[l] + f.fx[l] * s.jx_mh[l];
@@ -642,47 +717,52 @@ pub fn run_block<T: Real, const L: usize>(
             for l in 0..L {
                 fxj[l] = fxj[l] - s.jxk[i][l] * x.q[i][l] - s.jxc[i][l] * x.qd[i][l];
                 fzj[l] = fzj[l] - s.jzk[i][l] * x.q[i][l] - s.jzc[i][l] * x.qd[i][l];
-            }
-        }
-        let mut sig = zero::<T, L>();
-        for i in 0..n {
-            for l in 0..L {
-                sig[l] = sig[l] + v.probe[i][l] * x.qd[i][l];
+                sig[l] = v.probe[i][l].mul_add(x.qd[i][l], sig[l]);
             }
         }
         let window_end = (k + 1) % cfg.window_steps == 0;
         // Index of the window this step ends in.
         let w = k / cfg.window_steps;
+        // Branch-free per-lane bookkeeping (vectorises); the branchy parts below run rarely.
         for l in 0..L {
-            if acc.status[l] != 0 {
-                continue;
-            }
             let (y, yd) = (f.y[l], f.yd[l]);
-            if !(y.is_finite() && yd.is_finite()) || y.abs() > T::one() || yd.abs() > T::c(1e3) {
-                acc.status[l] = 1;
-                continue;
-            }
+            let bad = !(y.abs() <= T::one() && yd.abs() <= T::c(1e3));
+            acc.status[l] |= bad as u32;
             let d = sig[l];
             acc.win_max[l] = acc.win_max[l].max(d.abs());
             acc.win_pos[l] = acc.win_pos[l].max(d);
             acc.win_neg[l] = acc.win_neg[l].max(-d);
-            if in_eval {
+        }
+        if in_eval {
+            for l in 0..L {
                 acc.peak_fc[l] = acc.peak_fc[l].max(f.fc[l]);
-                acc.max_gap[l] = acc.max_gap[l].max(-y);
+                acc.max_gap[l] = acc.max_gap[l].max(-f.y[l]);
                 acc.sum_fx[l] = acc.sum_fx[l] + fxj[l];
                 acc.sum_fz[l] = acc.sum_fz[l] + fzj[l];
                 acc.samples[l] += 1;
             }
-            // Upward crossings of d, with hysteresis of a quarter of the last window's excursions,
-            // while the vibration is alive.
-            let fitted = acc.reg[0][l] > T::zero();
-            let alive = w >= cfg.skip_windows && (!fitted || acc.prev_win_max[l] >= floor * acc.first_win_max[l]);
-            if alive {
+        }
+        if w >= cfg.skip_windows {
+            // Upward crossings of d, with hysteresis of a quarter of the last window's
+            // excursions, while the vibration is alive.
+            let mut fire = [false; L];
+            let mut any = false;
+            for l in 0..L {
+                let d = sig[l];
+                let fitted = acc.reg[0][l] > T::zero();
+                let alive = !fitted | (acc.prev_win_max[l] >= floor * acc.first_win_max[l]);
                 let (lo, hi) = (T::c(0.25) * acc.prev_neg[l], T::c(0.25) * acc.prev_pos[l]);
-                if d < -lo {
-                    acc.armed[l] = true;
-                }
-                if acc.armed[l] && d >= hi && acc.d_prev[l] < hi {
+                acc.armed[l] |= alive & (d < -lo);
+                fire[l] = alive & acc.armed[l] & (d >= hi) & (acc.d_prev[l] < hi);
+                any |= fire[l];
+            }
+            if any {
+                for l in 0..L {
+                    if !fire[l] {
+                        continue;
+                    }
+                    let d = sig[l];
+                    let hi = T::c(0.25) * acc.prev_pos[l];
                     let tc = t + dt * (hi - acc.d_prev[l]) / (d - acc.d_prev[l]);
                     for c in [0, 1] {
                         if c == 0 && !in_eval {
@@ -697,8 +777,11 @@ pub fn run_block<T: Real, const L: usize>(
                     acc.armed[l] = false;
                 }
             }
-            acc.d_prev[l] = d;
-            if window_end {
+        }
+        acc.d_prev = sig;
+        if window_end {
+            for l in 0..L {
+                let fitted = acc.reg[0][l] > T::zero();
                 let wm = acc.win_max[l];
                 let above_floor = !fitted || wm >= floor * acc.first_win_max[l];
                 if w >= cfg.skip_windows && acc.first_loss[l] < T::zero() && wm > T::zero() && above_floor {
@@ -723,6 +806,8 @@ pub fn run_block<T: Real, const L: usize>(
         }
         observe(
             k,
+            &s,
+            &v,
             &x,
             &Sample { t: t1, y: f.y[0], fc: f.fc[0], f_friction: f.fx[0], f_x: fxj[0], f_z: fzj[0], mode: modes[0] },
         );

@@ -1,0 +1,158 @@
+//! The integration benchmark: one batch on every available backend and on a plain scalar f64
+//! loop, all measured in the same run, reported as variant-steps per second and ratios.
+//!
+//! The batch is the frame-flutter preset over mu in [-1.2, 1.2] (stable, flutter and collisional
+//! variants, so contact events are paid for as in real sweeps).
+
+use std::process::Command;
+use std::time::Instant;
+
+use anyhow::Result;
+use serde::Serialize;
+
+use crate::backend::cpu::{run_blocks, CpuBackend};
+use crate::backend::gpu::GpuBackend;
+use crate::backend::{Backend, Precision};
+use crate::model::Model;
+use crate::sim::{Batch, RunConfig};
+
+/// Floating-point operations of one RK4 step of an n-DOF variant without events: four
+/// right-hand sides (2 n^2 multiply-adds for A_k q + A_c q', 2n for the load terms, ~30 for
+/// contact and friction), three stage updates (4n) and the final combination (10n), plus the
+/// step-end bookkeeping (~12n + 40). A multiply-add counts as two.
+pub fn flops_per_step(n: usize) -> f64 {
+    let n = n as f64;
+    let rhs = 2.0 * (2.0 * n * n) + 2.0 * (2.0 * n) + 30.0;
+    4.0 * rhs + 3.0 * 4.0 * n + 10.0 * n + 12.0 * n + 40.0
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct BenchRow {
+    pub backend: String,
+    pub variants: usize,
+    pub steps: u32,
+    pub seconds: f64,
+    pub variant_steps_per_s: f64,
+    pub gflops: f64,
+    pub ratio_to_scalar_f64: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct BenchReport {
+    pub rows: Vec<BenchRow>,
+    pub flops_per_step: f64,
+    pub notes: Vec<String>,
+}
+
+fn batch_for(model: &Model, variants: usize, cfg: &RunConfig) -> Result<Batch> {
+    let systems = (0..variants)
+        .map(|i| {
+            let mu = -1.2 + 2.4 * i as f64 / (variants.max(2) - 1) as f64;
+            Ok(model.with("mu", mu).map_err(anyhow::Error::msg)?.system()?)
+        })
+        .collect::<Result<Vec<_>>>()?;
+    Ok(Batch::from_systems(&systems, cfg)?)
+}
+
+/// Run the benchmark. `scalar_variants` bounds the scalar baseline (it is slow); its rate is
+/// per variant-step, so a subset measures it fairly.
+pub fn run(model: &Model, variants: usize, steps: u32, include_software_gpu: bool) -> Result<BenchReport> {
+    let mut cfg = RunConfig::new(steps as f64 * 1e-4, 1e-4);
+    cfg.steps = steps;
+    cfg.eval_begin_step = steps - steps / 3;
+    let batch = batch_for(model, variants, &cfg)?;
+    let n = batch.n_dof;
+    let fps = flops_per_step(n);
+    let mut rows: Vec<BenchRow> = Vec::new();
+    let mut notes = Vec::new();
+    let mut record = |name: String, count: usize, secs: f64| {
+        let rate = count as f64 * steps as f64 / secs;
+        rows.push(BenchRow {
+            backend: name,
+            variants: count,
+            steps,
+            seconds: secs,
+            variant_steps_per_s: rate,
+            gflops: rate * fps / 1e9,
+            ratio_to_scalar_f64: f64::NAN,
+        });
+    };
+
+    // Scalar baseline: one variant at a time, f64, one thread.
+    let scalar_n = variants.min(64);
+    let sub = Batch { n_dof: batch.n_dof, systems: batch.systems.clone(), variants: batch.variants[..scalar_n].to_vec() };
+    let t = Instant::now();
+    let _ = run_blocks::<f64, 1>(&sub, &cfg, false);
+    record("scalar f64 loop (1 thread)".into(), scalar_n, t.elapsed().as_secs_f64());
+
+    for p in [Precision::F32, Precision::F64] {
+        let b = CpuBackend::new(p);
+        let t = Instant::now();
+        b.run(&batch, &cfg)?;
+        record(b.name(), variants, t.elapsed().as_secs_f64());
+    }
+    match GpuBackend::new(include_software_gpu) {
+        Ok(g) => {
+            // Warm-up run builds driver-side caches; time the second.
+            let warm = Batch { n_dof: batch.n_dof, systems: batch.systems.clone(), variants: batch.variants[..1].to_vec() };
+            let mut c = cfg;
+            c.steps = 10;
+            c.eval_begin_step = 5;
+            g.run(&warm, &c)?;
+            let t = Instant::now();
+            g.run(&batch, &cfg)?;
+            record(g.name(), variants, t.elapsed().as_secs_f64());
+        }
+        Err(e) => notes.push(format!("gpu backend not measured: {e}")),
+    }
+    match numpy_rate(&batch, steps) {
+        Ok((count, numpy_steps, rate)) => {
+            rows.push(BenchRow {
+                backend: "numpy RK4, vectorised over variants (bench/numpy_rk4.py)".into(),
+                variants: count,
+                steps: numpy_steps,
+                seconds: count as f64 * numpy_steps as f64 / rate,
+                variant_steps_per_s: rate,
+                gflops: rate * fps / 1e9,
+                ratio_to_scalar_f64: f64::NAN,
+            });
+        }
+        Err(e) => notes.push(format!("numpy baseline not measured: {e}")),
+    }
+    let base = rows[0].variant_steps_per_s;
+    for r in &mut rows {
+        r.ratio_to_scalar_f64 = r.variant_steps_per_s / base;
+    }
+    Ok(BenchReport { rows, flops_per_step: fps, notes })
+}
+
+const NUMPY_SCRIPT: &str = include_str!("../bench/numpy_rk4.py");
+
+/// The numpy reference on (a subset of) the same batch, if python3 with numpy is installed.
+fn numpy_rate(batch: &Batch, steps: u32) -> Result<(usize, u32, f64)> {
+    let dir = tempfile::tempdir()?;
+    let count = batch.len().min(4096);
+    let sub = Batch { n_dof: batch.n_dof, systems: batch.systems.clone(), variants: batch.variants[..count].to_vec() };
+    let data = dir.path().join("batch.json");
+    let script = dir.path().join("numpy_rk4.py");
+    std::fs::write(&data, serde_json::to_vec(&sub)?)?;
+    std::fs::write(&script, NUMPY_SCRIPT)?;
+    let numpy_steps = steps.min(2000);
+    let out = Command::new("python3")
+        .arg(&script)
+        .arg(&data)
+        .arg(numpy_steps.to_string())
+        .arg("1e-4")
+        .output()
+        .map_err(|e| anyhow::anyhow!("cannot run python3: {e}"))?;
+    if !out.status.success() {
+        anyhow::bail!("python3 with numpy failed: {}", String::from_utf8_lossy(&out.stderr).lines().last().unwrap_or(""));
+    }
+    let text = String::from_utf8_lossy(&out.stdout);
+    let rate = text
+        .split_whitespace()
+        .nth(1)
+        .and_then(|v| v.parse::<f64>().ok())
+        .ok_or_else(|| anyhow::anyhow!("unexpected numpy output: {text}"))?;
+    Ok((count, numpy_steps, rate))
+}
