@@ -1,5 +1,9 @@
 // Nonlinear pantograph integration, one variant per invocation, f32.
 //
+// The state is the deviation from the static sliding state, and contact and friction forces
+// enter as deviations from their static values (f_cs, S0 f_cs), as on the CPU: f32 then rounds
+// the motion relative to its own size.
+//
 // The same algorithm as src/sim/kernel.rs (read the two side by side): event-located RK4 with
 // contact switches bisected, contact force alpha y + beta max(y', 0) while y > 0, regularised
 // Coulomb (optionally Stribeck) friction, and the same on-the-fly accumulators. Struct layouts
@@ -64,8 +68,8 @@ struct Var {
     sys: u32,
     alpha: f32,
     beta: f32,
-    f0: f32,
-    y0: f32,
+    f_cs: f32,    // static contact force alpha y_s
+    s0: f32,      // static friction factor mu_k(V) sgn(v_base)
     v_base: f32,
     mu_abs: f32,
     eps2: f32,
@@ -114,7 +118,7 @@ struct Lane {
     t_last0: f32,
     t_last1: f32,
     steps_done: u32,
-    _pad: u32,
+    t_zero: f32,
 }
 
 @group(0) @binding(0) var<uniform> P: Params;
@@ -148,32 +152,37 @@ struct Fo {
     yd: f32,
     fc: f32,
     fx: f32,
+    dfc: f32,
+    dfx: f32,
 }
 
 fn forces(si: u32, vi: u32, t: f32, x: St, on: f32) -> Fo {
     let v = vars[vi];
     let g = systems[si].g;
-    var y = v.y0 + dot8(g, x.q);
+    var dev = dot8(g, x.q);
     var yd = dot8(g, x.qd);
     let hv = v.v_base + dot8(systems[si].h, x.qd);
     if (v.wire_amp != 0.0) {
         let ph = v.wire_w * t;
-        y = y - v.wire_amp * sin(ph);
+        dev = dev - v.wire_amp * sin(ph);
         yd = yd - v.wire_amp * v.wire_w * cos(ph);
     }
-    let fc = on * (v.alpha * y + v.beta * max(yd, 0.0));
-    let sgn = hv / sqrt(hv * hv + v.eps2);
-    var fx = -v.mu_abs * fc * sgn;
+    let y = v.y_static + dev;
+    // f_c - f_cs: alpha (y - y_s) + beta max(y', 0) in contact, -f_cs when separated.
+    let dfc = on * (v.alpha * dev + v.beta * max(yd, 0.0)) + (on - 1.0) * v.f_cs;
+    let fc = v.f_cs + dfc;
+    var sf = v.mu_abs * hv / sqrt(hv * hv + v.eps2);
     if (v.str_a != 0.0) {
-        fx = fx * (1.0 + v.str_a * (exp(-abs(hv) * v.inv_vs) - v.e_v));
+        sf = sf * (1.0 + v.str_a * (exp(-abs(hv) * v.inv_vs) - v.e_v));
     }
-    return Fo(y, yd, fc, fx);
+    let fx = -sf * fc;
+    let dfx = -(sf * dfc + (sf - v.s0) * v.f_cs);
+    return Fo(y, yd, fc, fx, dfc, dfx);
 }
 
 fn rhs(si: u32, vi: u32, t: f32, x: St, on: f32) -> St {
     let f = forces(si, vi, t, x, on);
-    let f0 = vars[vi].f0;
-    let load = add8(scale8(systems[si].mg, f0 - f.fc), scale8(systems[si].mh, f.fx));
+    let load = add8(scale8(systems[si].mg, -f.dfc), scale8(systems[si].mh, f.dfx));
     let kq = mv(systems[si].ak, x.q);
     let cv = mv(systems[si].ac, x.qd);
     let qdd = V8(load.lo - kq.lo - cv.lo, load.hi - kq.hi - cv.hi);
@@ -286,10 +295,9 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
 
         // Step-end quantities in the contact state the lane is now in.
         let f = forces(si, vi, t1, x, select(0.0, 1.0, mode == CONTACT));
-        let load = vars[vi].f0 - f.fc;
-        let fxj = f.fx + load * systems[si].jx_mg + f.fx * systems[si].jx_mh
+        let fxj = f.fx - f.dfc * systems[si].jx_mg + f.dfx * systems[si].jx_mh
             - dot8(systems[si].jxk, x.q) - dot8(systems[si].jxc, x.qd);
-        let fzj = -f.fc + load * systems[si].jz_mg + f.fx * systems[si].jz_mh
+        let fzj = -f.fc - f.dfc * systems[si].jz_mg + f.dfx * systems[si].jz_mh
             - dot8(systems[si].jzk, x.q) - dot8(systems[si].jzc, x.qd);
         let sig = dot8(vars[vi].probe, x.qd);
         let window_end = ((k + 1u) % P.window_steps) == 0u;
@@ -314,6 +322,11 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
         let fitted = a.reg0 > 0.0;
         let alive = w >= P.skip_windows && (!fitted || a.prev_win_max >= P.floor * a.first_win_max);
+        // Zero crossings are evenly spaced even while the amplitude changes; the hysteresis
+        // only decides which of them count.
+        if (a.d_prev < 0.0 && d >= 0.0) {
+            a.t_zero = t + dt * (-a.d_prev) / (d - a.d_prev);
+        }
         if (alive) {
             let lo = 0.25 * a.prev_neg;
             let hi = 0.25 * a.prev_pos;
@@ -321,7 +334,7 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
                 a.armed = 1u;
             }
             if (a.armed != 0u && d >= hi && a.d_prev < hi) {
-                let tc = t + dt * (hi - a.d_prev) / (d - a.d_prev);
+                let tc = a.t_zero;
                 if (in_eval) {
                     if (a.cross0 == 0u) {
                         a.t_first0 = tc;

@@ -80,7 +80,8 @@ pub fn run(model: &Model, variants: usize, steps: u32, include_software_gpu: boo
 
     // Scalar baseline: one variant at a time, f64, one thread.
     let scalar_n = variants.min(64);
-    let sub = Batch { n_dof: batch.n_dof, systems: batch.systems.clone(), variants: batch.variants[..scalar_n].to_vec() };
+    let sub =
+        Batch { n_dof: batch.n_dof, systems: batch.systems.clone(), variants: batch.variants[..scalar_n].to_vec() };
     let t = Instant::now();
     let _ = run_blocks::<f64, 1>(&sub, &cfg, false);
     record("scalar f64 loop (1 thread)".into(), scalar_n, t.elapsed().as_secs_f64());
@@ -94,7 +95,8 @@ pub fn run(model: &Model, variants: usize, steps: u32, include_software_gpu: boo
     match GpuBackend::new(include_software_gpu) {
         Ok(g) => {
             // Warm-up run builds driver-side caches; time the second.
-            let warm = Batch { n_dof: batch.n_dof, systems: batch.systems.clone(), variants: batch.variants[..1].to_vec() };
+            let warm =
+                Batch { n_dof: batch.n_dof, systems: batch.systems.clone(), variants: batch.variants[..1].to_vec() };
             let mut c = cfg;
             c.steps = 10;
             c.eval_begin_step = 5;
@@ -146,7 +148,10 @@ fn numpy_rate(batch: &Batch, steps: u32) -> Result<(usize, u32, f64)> {
         .output()
         .map_err(|e| anyhow::anyhow!("cannot run python3: {e}"))?;
     if !out.status.success() {
-        anyhow::bail!("python3 with numpy failed: {}", String::from_utf8_lossy(&out.stderr).lines().last().unwrap_or(""));
+        anyhow::bail!(
+            "python3 with numpy failed: {}",
+            String::from_utf8_lossy(&out.stderr).lines().last().unwrap_or("")
+        );
     }
     let text = String::from_utf8_lossy(&out.stdout);
     let rate = text

@@ -79,7 +79,7 @@ fn batch_structs_match_the_shader() {
         "Var",
         GpuVar,
         [
-            sys, alpha, beta, f0, y0, v_base, mu_abs, eps2, str_a, inv_vs, e_v, wire_amp, wire_w, y_static, _pad0,
+            sys, alpha, beta, f_cs, s0, v_base, mu_abs, eps2, str_a, inv_vs, e_v, wire_amp, wire_w, y_static, _pad0,
             _pad1, probe
         ]
     );
@@ -121,7 +121,7 @@ fn batch_structs_match_the_shader() {
             t_last0,
             t_last1,
             steps_done,
-            _pad
+            t_zero
         ]
     );
 }

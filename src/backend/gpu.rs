@@ -71,8 +71,10 @@ pub struct GpuVar {
     pub sys: u32,
     pub alpha: f32,
     pub beta: f32,
-    pub f0: f32,
-    pub y0: f32,
+    /// Static contact force alpha y_s.
+    pub f_cs: f32,
+    /// Static friction factor mu_k(V) sgn(v_base).
+    pub s0: f32,
     pub v_base: f32,
     pub mu_abs: f32,
     pub eps2: f32,
@@ -125,7 +127,7 @@ pub struct GpuLane {
     pub t_last1: f32,
     /// Steps this lane has completed: the host checks that none was skipped.
     pub steps_done: u32,
-    pub _pad: u32,
+    pub t_zero: f32,
 }
 
 fn f32s<const N: usize>(v: &[f64]) -> [f32; N] {
@@ -168,8 +170,8 @@ impl From<&VarData> for GpuVar {
             sys: v.sys,
             alpha: v.alpha as f32,
             beta: v.beta as f32,
-            f0: v.f0 as f32,
-            y0: v.y0 as f32,
+            f_cs: (v.alpha * v.y_static) as f32,
+            s0: (v.mu_abs * v.v_base / (v.v_base * v.v_base + v.v_eps * v.v_eps).sqrt()) as f32,
             v_base: v.v_base as f32,
             mu_abs: v.mu_abs as f32,
             eps2: (v.v_eps * v.v_eps) as f32,
@@ -191,8 +193,9 @@ fn initial_lane(v: &VarData, s: &SysData) -> GpuLane {
     let mut lane = GpuLane::zeroed();
     lane.q = f32s(&v.q0);
     lane.qd = f32s(&v.qd0);
-    // Initial contact state, evaluated in f32 as the CPU f32 path does.
-    let mut y = v.y0 as f32;
+    // Initial contact state (the state is the deviation from q_s), evaluated in f32 as the CPU
+    // f32 path does.
+    let mut y = v.y_static as f32;
     for i in 0..MAX_DOF {
         y += s.g[i] as f32 * lane.q[i];
     }

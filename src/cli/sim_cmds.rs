@@ -63,7 +63,8 @@ pub(super) fn simulate(a: SimulateArgs) -> Result<()> {
     std::fs::create_dir_all(&a.out)?;
     csv.write(&a.out.join("history.csv"))?;
     let peak = fc.iter().map(|p| p.1).fold(1.0, f64::max);
-    let line = |pts: Vec<(f64, f64)>, label: &str, color| Series { label: Some(label.into()), points: pts, color, width: 1 };
+    let line =
+        |pts: Vec<(f64, f64)>, label: &str, color| Series { label: Some(label.into()), points: pts, color, width: 1 };
     let fig = Figure {
         title: format!(
             "{}: mu = {}, V = {} m/s — {} ({:.2} Hz, contact loss {:.1} %)",

@@ -63,6 +63,9 @@ pub struct VarData {
     pub wire_k: f64,
     /// Static penetration at the sliding equilibrium (m).
     pub y_static: f64,
+    /// The static sliding state q_s the integrated deviations are measured from.
+    pub q_static: Vec8,
+    /// Initial deviation from q_s and initial velocity.
     pub q0: Vec8,
     pub qd0: Vec8,
     /// Envelope probe: the velocity `probe . q'` whose envelope and zero crossings give the
@@ -132,13 +135,13 @@ fn sys_data(s: &System) -> SysData {
 /// The initial state: the static sliding state plus the least-stable mode alone,
 /// `x(0) = Re(a psi)` with `psi = (phi, lambda phi)`, which in the linear regime is exactly the
 /// motion `Re(a psi e^(lambda t))`. Scaled so the mode's largest DOF velocity is `kick`.
-/// Returns (q0, qd0, probe).
-fn initial_state(s: &System, q_static: &DVector<f64>, kick: f64) -> Result<(Vec8, Vec8, Vec8), LinearError> {
+/// Returns (deviation q0 - q_s, qd0, probe).
+fn initial_state(s: &System, kick: f64) -> Result<(Vec8, Vec8, Vec8), LinearError> {
     let modal = modes(s)?;
     let least = modal.least_stable();
     let lambda = least.lambda;
     let a = kick / lambda.norm().max(1e-12);
-    let q0 = q_static + least.shape.map(|p| p.re * a);
+    let q0 = least.shape.map(|p| p.re * a);
     let qd0 = least.shape.map(|p| (lambda * p).re * a);
     let e = |i: usize| s.mass[(i, i)] * least.shape[i].norm_sqr();
     let dof = (0..s.ndof()).max_by(|&x, &y| e(x).total_cmp(&e(y))).unwrap_or(0);
@@ -172,7 +175,7 @@ impl Batch {
             .par_iter()
             .map(|s| {
                 let lin = linearise(s)?;
-                let (q0, qd0, probe) = initial_state(s, &lin.q_static, cfg.kick_m_per_s)?;
+                let (q0, qd0, probe) = initial_state(s, cfg.kick_m_per_s)?;
                 Ok((lin, q0, qd0, probe))
             })
             .collect::<Vec<Result<_, LinearError>>>();
@@ -205,6 +208,7 @@ impl Batch {
                 wire_amp: s.wire.amplitude_m,
                 wire_k: std::f64::consts::TAU / s.wire.wavelength_m,
                 y_static: lin.contact_force_n / c.alpha,
+                q_static: pad(&lin.q_static),
                 q0,
                 qd0,
                 probe,

@@ -5,6 +5,12 @@
 //! and the scalar baseline run blocks of 1. `shaders/integrate.wgsl` is the same algorithm for
 //! one lane per invocation; `tests/gpu_cpu.rs` holds the two together.
 //!
+//! The state integrated is the deviation from the static sliding state (`q = q_s + e`), and
+//! contact and friction forces enter as deviations from their static values: in f32 the
+//! motion is then rounded relative to its own size, not to the static offsets, which are up
+//! to 10^4 times larger (seen here: crossing times drifting by 5 % once the envelope had decayed
+//! to 1 %, when q itself was integrated).
+//!
 //! Step: an RK4 trial of `dt` for every lane in the contact state it starts in; a lane whose
 //! trial ends in the other state is redone alone with the switch instant bisected. Inside
 //! contact the damping term is `beta max(y', 0)`, continuous in the state, so only the contact
@@ -93,8 +99,11 @@ pub struct BlockSys<T, const L: usize> {
 pub struct BlockVar<T, const L: usize> {
     alpha: V<T, L>,
     beta: V<T, L>,
-    f0: V<T, L>,
-    y0: V<T, L>,
+    /// Static penetration y_s, static contact force f_cs = alpha y_s and static friction
+    /// factor S0 = mu_k(V) sgn(v_base): the state the deviations are measured from.
+    y_s: V<T, L>,
+    f_cs: V<T, L>,
+    s0: V<T, L>,
     v_base: V<T, L>,
     mu_abs: V<T, L>,
     eps2: V<T, L>,
@@ -105,7 +114,6 @@ pub struct BlockVar<T, const L: usize> {
     wire_amp: V<T, L>,
     /// Wire phase rate k V (rad/s).
     wire_w: V<T, L>,
-    y_static: V<T, L>,
     probe: Vn<T, L>,
     /// Any lane with Stribeck friction / a wire profile: skips exp and sin where none has.
     any_stribeck: bool,
@@ -119,13 +127,16 @@ pub struct State<T, const L: usize> {
     pub qd: Vn<T, L>,
 }
 
-/// Contact and friction quantities of one evaluation of the right-hand side.
+/// Contact and friction quantities of one evaluation of the right-hand side: totals, and
+/// deviations from the static state (what drives the deviation state).
 #[derive(Clone, Copy)]
 pub struct Forces<T, const L: usize> {
     pub y: V<T, L>,
     pub yd: V<T, L>,
     pub fc: V<T, L>,
     pub fx: V<T, L>,
+    pub dfc: V<T, L>,
+    pub dfx: V<T, L>,
 }
 
 fn zero<T: Real, const L: usize>() -> V<T, L> {
@@ -227,8 +238,9 @@ impl<T: Real, const L: usize> BlockVar<T, L> {
         BlockVar {
             alpha: f(&|v| v.alpha),
             beta: f(&|v| v.beta),
-            f0: f(&|v| v.f0),
-            y0: f(&|v| v.y0),
+            y_s: f(&|v| v.y_static),
+            f_cs: f(&|v| v.alpha * v.y_static),
+            s0: f(&|v| v.mu_abs * v.v_base / (v.v_base * v.v_base + v.v_eps * v.v_eps).sqrt()),
             v_base: f(&|v| v.v_base),
             mu_abs: f(&|v| v.mu_abs),
             eps2: f(&|v| v.v_eps * v.v_eps),
@@ -237,7 +249,6 @@ impl<T: Real, const L: usize> BlockVar<T, L> {
             e_v: f(&|v| (-v.speed / v.stribeck_v).exp()),
             wire_amp: f(&|v| v.wire_amp),
             wire_w: f(&|v| v.wire_k * v.speed),
-            y_static: f(&|v| v.y_static),
             probe: {
                 let mut p = zero_n();
                 for (l, v) in vars.iter().enumerate() {
@@ -256,8 +267,9 @@ impl<T: Real, const L: usize> BlockVar<T, L> {
         BlockVar {
             alpha: [self.alpha[l]],
             beta: [self.beta[l]],
-            f0: [self.f0[l]],
-            y0: [self.y0[l]],
+            y_s: [self.y_s[l]],
+            f_cs: [self.f_cs[l]],
+            s0: [self.s0[l]],
             v_base: [self.v_base[l]],
             mu_abs: [self.mu_abs[l]],
             eps2: [self.eps2[l]],
@@ -266,7 +278,6 @@ impl<T: Real, const L: usize> BlockVar<T, L> {
             e_v: [self.e_v[l]],
             wire_amp: [self.wire_amp[l]],
             wire_w: [self.wire_w[l]],
-            y_static: [self.y_static[l]],
             probe: {
                 let mut p = [[T::zero(); 1]; MAX_DOF];
                 for i in 0..MAX_DOF {
@@ -320,12 +331,12 @@ pub fn forces<T: Real, const L: usize>(
     on: &V<T, L>,
 ) -> Forces<T, L> {
     let n = s.n;
-    let mut y = v.y0;
+    let mut dev = zero::<T, L>();
     let mut yd = zero::<T, L>();
     let mut hv = v.v_base;
     for i in 0..n {
         for l in 0..L {
-            y[l] = s.g[i][l].mul_add(x.q[i][l], y[l]);
+            dev[l] = s.g[i][l].mul_add(x.q[i][l], dev[l]);
             yd[l] = s.g[i][l].mul_add(x.qd[i][l], yd[l]);
             hv[l] = s.h[i][l].mul_add(x.qd[i][l], hv[l]);
         }
@@ -333,27 +344,36 @@ pub fn forces<T: Real, const L: usize>(
     if v.any_wire {
         for l in 0..L {
             let ph = v.wire_w[l] * t;
-            y[l] = y[l] - v.wire_amp[l] * ph.sin();
+            dev[l] = dev[l] - v.wire_amp[l] * ph.sin();
             yd[l] = yd[l] - v.wire_amp[l] * v.wire_w[l] * ph.cos();
         }
     }
-    let mut fc = zero::<T, L>();
-    let mut fx = zero::<T, L>();
+    let mut f = Forces { y: zero(), yd, fc: zero(), fx: zero(), dfc: zero(), dfx: zero() };
     for l in 0..L {
-        fc[l] = on[l] * (v.alpha[l] * y[l] + v.beta[l] * yd[l].max(T::zero()));
-        let sgn = hv[l] / (hv[l] * hv[l] + v.eps2[l]).sqrt();
-        fx[l] = -v.mu_abs[l] * fc[l] * sgn;
+        f.y[l] = v.y_s[l] + dev[l];
+        // f_c - f_cs: alpha (y - y_s) + beta max(y', 0) in contact, -f_cs when separated.
+        f.dfc[l] = on[l] * (v.alpha[l] * dev[l] + v.beta[l] * yd[l].max(T::zero())) + (on[l] - T::one()) * v.f_cs[l];
+        f.fc[l] = v.f_cs[l] + f.dfc[l];
+    }
+    let mut sf = zero::<T, L>();
+    for l in 0..L {
+        sf[l] = v.mu_abs[l] * hv[l] / (hv[l] * hv[l] + v.eps2[l]).sqrt();
     }
     if v.any_stribeck {
         for l in 0..L {
-            let s = v.str_a[l] * ((-hv[l].abs() * v.inv_vs[l]).exp() - v.e_v[l]);
-            fx[l] = fx[l] * (T::one() + s);
+            let st = v.str_a[l] * ((-hv[l].abs() * v.inv_vs[l]).exp() - v.e_v[l]);
+            sf[l] = sf[l] * (T::one() + st);
         }
     }
-    Forces { y, yd, fc, fx }
+    for l in 0..L {
+        // f_X = -S f_c, S = mu_k(|v|) sgn(v); its deviation -(S df_c + (S - S0) f_cs).
+        f.fx[l] = -sf[l] * f.fc[l];
+        f.dfx[l] = -(sf[l] * f.dfc[l] + (sf[l] - v.s0[l]) * v.f_cs[l]);
+    }
+    f
 }
 
-/// State derivative: (q', q'') = (qd, -A_k q - A_c qd + (F0 - f_c) m_g + f_X m_h).
+/// Deviation-state derivative: (e', e'') = (e', -A_k e - A_c e' - (f_c - f_cs) m_g + (f_X - f_Xs) m_h).
 #[inline(always)]
 fn rhs<T: Real, const L: usize>(
     s: &BlockSys<T, L>,
@@ -367,7 +387,7 @@ fn rhs<T: Real, const L: usize>(
     let mut d = State { q: x.qd, qd: zero_n() };
     for i in 0..n {
         for l in 0..L {
-            d.qd[i][l] = (v.f0[l] - f.fc[l]) * s.mg[i][l] + f.fx[l] * s.mh[i][l];
+            d.qd[i][l] = f.dfx[l] * s.mh[i][l] - f.dfc[l] * s.mg[i][l];
         }
     }
     // Column order: for each j the n rows accumulate independently, so the multiply-adds
@@ -453,7 +473,7 @@ fn contact_factor<T: Real, const L: usize>(modes: &[u8; L]) -> V<T, L> {
 /// Contact state of every lane of a state (the penetration's sign; no forces needed).
 #[inline(always)]
 pub fn modes_of<T: Real, const L: usize>(s: &BlockSys<T, L>, v: &BlockVar<T, L>, t: T, x: &State<T, L>) -> [u8; L] {
-    let mut y = v.y0;
+    let mut y = v.y_s;
     for i in 0..s.n {
         for l in 0..L {
             y[l] = s.g[i][l].mul_add(x.q[i][l], y[l]);
@@ -572,6 +592,8 @@ struct Acc<T, const L: usize> {
     samples: [u32; L],
     armed: [bool; L],
     d_prev: V<T, L>,
+    /// Time of the latest upward zero crossing of the probe (interpolated).
+    t_zero: V<T, L>,
     /// Upward crossings over the evaluation window [0] and over the whole live run [1].
     crossings: [[u32; L]; 2],
     t_first: [V<T, L>; 2],
@@ -647,6 +669,7 @@ fn run_block_generic<T: Real, const L: usize>(
         samples: [0; L],
         armed: [false; L],
         d_prev: zero(),
+        t_zero: zero(),
         crossings: [[0; L]; 2],
         t_first: [zero(); 2],
         t_last: [zero(); 2],
@@ -709,9 +732,8 @@ fn run_block_generic<T: Real, const L: usize>(
         let mut fzj = zero::<T, L>();
         let mut sig = zero::<T, L>();
         for l in 0..L {
-            let load = v.f0[l] - f.fc[l];
-            fxj[l] = f.fx[l] + load * s.jx_mg[l] + f.fx[l] * s.jx_mh[l];
-            fzj[l] = -f.fc[l] + load * s.jz_mg[l] + f.fx[l] * s.jz_mh[l];
+            fxj[l] = f.fx[l] - f.dfc[l] * s.jx_mg[l] + f.dfx[l] * s.jx_mh[l];
+            fzj[l] = -f.fc[l] - f.dfc[l] * s.jz_mg[l] + f.dfx[l] * s.jz_mh[l];
         }
         for i in 0..n {
             for l in 0..L {
@@ -743,12 +765,17 @@ fn run_block_generic<T: Real, const L: usize>(
             }
         }
         if w >= cfg.skip_windows {
-            // Upward crossings of d, with hysteresis of a quarter of the last window's
-            // excursions, while the vibration is alive.
+            // Upward crossings of the probe, counted with hysteresis of a quarter of the last
+            // window's excursions while the vibration is alive, timed at the zero crossing.
             let mut fire = [false; L];
             let mut any = false;
             for l in 0..L {
                 let d = sig[l];
+                // Zero crossings are evenly spaced even while the amplitude changes; the
+                // hysteresis only decides which of them count.
+                let up = (acc.d_prev[l] < T::zero()) & (d >= T::zero());
+                let tz = t + dt * (-acc.d_prev[l]) / (d - acc.d_prev[l]);
+                acc.t_zero[l] = if up { tz } else { acc.t_zero[l] };
                 let fitted = acc.reg[0][l] > T::zero();
                 let alive = !fitted | (acc.prev_win_max[l] >= floor * acc.first_win_max[l]);
                 let (lo, hi) = (T::c(0.25) * acc.prev_neg[l], T::c(0.25) * acc.prev_pos[l]);
@@ -761,9 +788,7 @@ fn run_block_generic<T: Real, const L: usize>(
                     if !fire[l] {
                         continue;
                     }
-                    let d = sig[l];
-                    let hi = T::c(0.25) * acc.prev_pos[l];
-                    let tc = t + dt * (hi - acc.d_prev[l]) / (d - acc.d_prev[l]);
+                    let tc = acc.t_zero[l];
                     for c in [0, 1] {
                         if c == 0 && !in_eval {
                             continue;

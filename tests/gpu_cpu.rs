@@ -1,0 +1,143 @@
+//! The WGSL kernel against the CPU backend, on a real wgpu adapter (Mesa's lavapipe in CI).
+//!
+//! These tests never pass silently: without an adapter they fail, unless the visible switch
+//! PANTOSCOPE_SKIP_GPU_TESTS=1 is set, and then they print that they were skipped.
+
+use pantoscope::backend::gpu::GpuBackend;
+use pantoscope::backend::{cpu::CpuBackend, Backend, Precision};
+use pantoscope::linear;
+use pantoscope::model::{preset, Model};
+use pantoscope::sim::{classify, Batch, Class, Outcome, RunConfig};
+
+fn gpu() -> Option<GpuBackend> {
+    match GpuBackend::new(true) {
+        Ok(g) => {
+            eprintln!("gpu tests on {}", g.name());
+            Some(g)
+        }
+        Err(e) if std::env::var("PANTOSCOPE_SKIP_GPU_TESTS").as_deref() == Ok("1") => {
+            eprintln!("SKIPPED: no GPU adapter ({e}) and PANTOSCOPE_SKIP_GPU_TESTS=1");
+            None
+        }
+        Err(e) => panic!(
+            "no wgpu adapter: {e}. Install Mesa's lavapipe (mesa-vulkan-drivers) or set PANTOSCOPE_SKIP_GPU_TESTS=1"
+        ),
+    }
+}
+
+fn ff() -> Model {
+    preset::load("frame-flutter").unwrap()
+}
+
+/// A few hundred variants across the KB boundary, with contact offset and plate stiffness varied.
+fn boundary_set() -> Vec<Model> {
+    let mut v = Vec::new();
+    for i in 0..75 {
+        let mu = -1.3 + 1.6 * i as f64 / 74.0;
+        for (a, gamma) in [(0.0, 1.0), (15.0, 1.0), (0.0, 0.8), (-10.0, 1.2)] {
+            v.push(ff().with("mu", mu).unwrap().with("a_mm", a).unwrap().with("gamma", gamma).unwrap());
+        }
+    }
+    v
+}
+
+fn classified(b: &dyn Backend, batch: &Batch, cfg: &RunConfig) -> Vec<Outcome> {
+    b.run(batch, cfg).unwrap().iter().map(|a| classify(a, cfg)).collect()
+}
+
+#[test]
+fn gpu_and_cpu_agree_across_the_boundary() {
+    let Some(g) = gpu() else { return };
+    let cfg = RunConfig::default();
+    let models = boundary_set();
+    let systems: Vec<_> = models.iter().map(|m| m.system().unwrap()).collect();
+    let batch = Batch::from_systems(&systems, &cfg).unwrap();
+    let on_gpu = classified(&g, &batch, &cfg);
+    let on_cpu = classified(&CpuBackend::new(Precision::F32), &batch, &cfg);
+    let mut disagree = 0;
+    let mut freq_checked = 0;
+    for ((m, a), b) in models.iter().zip(&on_gpu).zip(&on_cpu) {
+        let re = linear::max_growth_rate(&m.system().unwrap()).unwrap();
+        if a.class != b.class {
+            assert!(re.abs() < 0.3, "GPU {:?} vs CPU {:?} away from the boundary (Re {re})", a.class, b.class);
+            disagree += 1;
+            continue;
+        }
+        if a.frequency_hz.is_finite() || b.frequency_hz.is_finite() {
+            assert!(
+                (a.frequency_hz / b.frequency_hz - 1.0).abs() < 0.01,
+                "frequency GPU {} vs CPU {}",
+                a.frequency_hz,
+                b.frequency_hz
+            );
+            freq_checked += 1;
+        }
+        if a.class == Class::CollisionalLimitCycle {
+            assert!((a.contact_loss_fraction - b.contact_loss_fraction).abs() < 0.02);
+        }
+    }
+    assert!(disagree * 100 <= models.len(), "{disagree} of {} classes differ", models.len());
+    assert!(freq_checked > 250, "frequencies compared: {freq_checked}");
+    let unstable = on_cpu.iter().filter(|o| o.class.is_unstable()).count();
+    assert!(unstable > 50 && unstable < models.len() - 50, "the set spans the boundary ({unstable} unstable)");
+}
+
+#[test]
+fn reference_limit_cycle_on_the_gpu() {
+    let Some(g) = gpu() else { return };
+    let cfg = RunConfig::default();
+    let systems: Vec<_> = [-0.9, -0.3, 0.9].iter().map(|&mu| ff().with("mu", mu).unwrap().system().unwrap()).collect();
+    let o = classified(&g, &Batch::from_systems(&systems, &cfg).unwrap(), &cfg);
+    assert_eq!(o[0].class, Class::CollisionalLimitCycle);
+    assert!((9.5..10.5).contains(&o[0].frequency_hz), "{}", o[0].frequency_hz);
+    assert!((0.40..0.50).contains(&o[0].contact_loss_fraction), "{}", o[0].contact_loss_fraction);
+    assert_eq!(o[1].class, Class::Decays);
+    assert_eq!(o[2].class, Class::Decays);
+}
+
+#[test]
+fn chunked_batches_equal_one_chunk() {
+    let Some(mut g) = gpu() else { return };
+    let cfg = RunConfig::new(1.0, 1e-4);
+    let systems: Vec<_> = (0..23).map(|i| ff().with("mu", -1.2 + 0.1 * i as f64).unwrap().system().unwrap()).collect();
+    let batch = Batch::from_systems(&systems, &cfg).unwrap();
+    let whole = g.run_lanes(&batch, &cfg).unwrap();
+    g.max_lanes_per_chunk = 5;
+    let chunked = g.run_lanes(&batch, &cfg).unwrap();
+    assert_eq!(whole.len(), 23);
+    assert_eq!(
+        bytemuck::cast_slice::<_, u8>(&whole),
+        bytemuck::cast_slice::<_, u8>(&chunked),
+        "chunking changes nothing"
+    );
+    assert!(whole.iter().all(|l| l.steps_done == cfg.steps), "every lane ran every step");
+}
+
+#[test]
+fn blow_up_is_flagged_on_the_gpu() {
+    let Some(g) = gpu() else { return };
+    let cfg = RunConfig::new(1.0, 1e-4);
+    let m = preset::load("single-mass-thesis").unwrap();
+    let mut batch = Batch::from_systems(&[m.system().unwrap(), m.system().unwrap()], &cfg).unwrap();
+    let mut bad = batch.systems[0].clone();
+    bad.ac[0][0] = -200.0;
+    batch.systems.push(bad);
+    batch.variants[1].sys = 1;
+    let o = classified(&g, &batch, &cfg);
+    assert_eq!(o[0].class, Class::Decays);
+    assert_eq!(o[1].class, Class::NonFinite);
+}
+
+#[test]
+fn software_adapters_only_when_asked() {
+    // `auto` and `gpu` must never pick lavapipe silently: without permission the only
+    // acceptable outcomes are a hardware adapter or a clear refusal.
+    match GpuBackend::new(false) {
+        Ok(g) => assert_ne!(g.adapter_info().device_type, wgpu::DeviceType::Cpu, "{}", g.name()),
+        Err(e) => {
+            let m = e.to_string();
+            assert!(m.contains("no hardware GPU adapter found") || m.contains("no GPU adapter found"), "{m}");
+            assert!(m.contains("--backend cpu"), "the refusal says what to do: {m}");
+        }
+    }
+}
