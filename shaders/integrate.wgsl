@@ -333,7 +333,7 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
             if (d < -lo) {
                 a.armed = 1u;
             }
-            if (a.armed != 0u && d >= hi && a.d_prev < hi) {
+            if (a.armed != 0u && d >= hi) {
                 let tc = a.t_zero;
                 if (in_eval) {
                     if (a.cross0 == 0u) {

@@ -30,8 +30,58 @@ pub enum Command {
     Track(TrackArgs),
     /// Nonlinear time history of one variant: CSV, PNG (contact force, contact loss, accelerations, joint forces), outcome.
     Simulate(SimulateArgs),
+    /// Nonlinear outcomes (and the linear prediction) of many variants along one parameter, on a backend.
+    Scan(ScanArgs),
     /// Integrate one batch on every available backend and a scalar f64 loop; print rates and ratios.
     Bench(BenchArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct ScanArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Parameter to vary (any preset parameter; aliases such as ks, a accepted).
+    #[arg(long, default_value = "mu")]
+    pub param: String,
+    #[arg(long, allow_hyphen_values = true)]
+    pub from: f64,
+    #[arg(long, allow_hyphen_values = true)]
+    pub to: f64,
+    /// Number of variants (evenly spaced, ends included).
+    #[arg(long, default_value_t = 49)]
+    pub count: usize,
+    /// Simulated time per variant (s).
+    #[arg(long = "t", default_value_t = 6.0)]
+    pub t_end: f64,
+    #[arg(long, default_value_t = 1e-4)]
+    pub dt: f64,
+    #[arg(long, value_enum, default_value = "auto")]
+    pub backend: crate::backend::BackendChoice,
+    #[arg(long, value_enum, default_value = "f32")]
+    pub precision: PrecisionArg,
+    /// Let `gpu`/`auto` use a software adapter (Mesa's lavapipe).
+    #[arg(long)]
+    pub allow_software_gpu: bool,
+    /// Output directory (created): scan.csv, scan.png, scan.json.
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum PrecisionArg {
+    F32,
+    F64,
+}
+
+impl From<PrecisionArg> for crate::backend::Precision {
+    fn from(p: PrecisionArg) -> Self {
+        match p {
+            PrecisionArg::F32 => crate::backend::Precision::F32,
+            PrecisionArg::F64 => crate::backend::Precision::F64,
+        }
+    }
 }
 
 #[derive(Debug, Args)]
@@ -171,6 +221,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Frf(a) => linear_cmds::frf(a),
         Command::Track(a) => linear_cmds::track(a),
         Command::Simulate(a) => sim_cmds::simulate(a),
+        Command::Scan(a) => sim_cmds::scan(a),
         Command::Bench(a) => sim_cmds::bench(a),
     }
 }

@@ -3,7 +3,7 @@
 use anyhow::Result;
 use serde_json::json;
 
-use super::{BenchArgs, InputError, SimulateArgs};
+use super::{BenchArgs, InputError, ScanArgs, SimulateArgs};
 use crate::io::{write_atomic, Cell, Csv, Provenance};
 use crate::render::{self, Figure, Panel, Series, BLUE, RED};
 use crate::sim::kernel::{accelerations, run_block, CONTACT, SEPARATED};
@@ -160,5 +160,141 @@ pub(super) fn bench(a: BenchArgs) -> Result<()> {
     for n in &report.notes {
         println!("note: {n}");
     }
+    Ok(())
+}
+
+pub(super) fn scan(a: ScanArgs) -> Result<()> {
+    let model = a.model.load()?;
+    let Some(pi) = model.params.index(&a.param) else {
+        return Err(InputError(format!("--param {}: {}", a.param, model.params.unknown_key_message(&a.param))).into());
+    };
+    let key = model.params.spec(pi).key;
+    if !(2..=1_000_000).contains(&a.count) {
+        return Err(InputError(format!("--count {}: expected 2..=1000000", a.count)).into());
+    }
+    if !(a.dt > 0.0 && a.dt <= 1e-3 && a.t_end >= 10.0 * a.dt && a.t_end <= 600.0) {
+        return Err(InputError(format!(
+            "--t {} --dt {}: expected 0 < dt <= 1e-3 s and 10 dt <= t <= 600 s",
+            a.t_end, a.dt
+        ))
+        .into());
+    }
+    let values: Vec<f64> = (0..a.count).map(|i| a.from + (a.to - a.from) * i as f64 / (a.count - 1) as f64).collect();
+    let models = values
+        .iter()
+        .map(|&v| model.with(key, v).map_err(|e| InputError(format!("--from/--to: {e}"))))
+        .collect::<Result<Vec<_>, _>>()?;
+    let systems = models.iter().map(|m| m.system()).collect::<Result<Vec<_>, _>>()?;
+    let backend = crate::backend::select(a.backend, a.precision.into(), a.allow_software_gpu)?;
+    eprintln!("pantoscope: integrating {} variants on {}", systems.len(), backend.name());
+    let cfg = RunConfig::new(a.t_end, a.dt);
+    let batch = Batch::from_systems(&systems, &cfg)?;
+    let t0 = std::time::Instant::now();
+    let acc = backend.run(&batch, &cfg)?;
+    let seconds = t0.elapsed().as_secs_f64();
+    let mut csv = Csv::new(&[
+        key,
+        "linear_re_max_per_s",
+        "linear_frequency_hz",
+        "class",
+        "growth_rate_per_s",
+        "contact_loss_fraction",
+        "frequency_hz",
+        "peak_contact_force_n",
+        "largest_gap_m",
+        "mu_estimate",
+        "first_contact_loss_s",
+    ]);
+    let mut rows = Vec::new();
+    let (mut lin_pts, mut nl_pts, mut loss_pts) = (vec![], vec![], vec![]);
+    for ((v, s), acc) in values.iter().zip(&systems).zip(&acc) {
+        let modal = crate::linear::modes(s)?;
+        let least = modal.least_stable();
+        let o = classify(acc, &cfg);
+        csv.row(&[
+            Cell::F(*v),
+            Cell::F(least.lambda.re),
+            Cell::F(least.frequency_hz()),
+            Cell::S(format!("{:?}", o.class)),
+            Cell::F(o.growth_rate_per_s),
+            Cell::F(o.contact_loss_fraction),
+            Cell::F(o.frequency_hz),
+            Cell::F(o.peak_contact_force_n),
+            Cell::F(o.largest_gap_m),
+            Cell::F(o.mu_estimate),
+            Cell::F(o.first_contact_loss_s),
+        ]);
+        lin_pts.push((*v, least.lambda.re));
+        nl_pts.push((*v, o.growth_rate_per_s));
+        loss_pts.push((*v, o.contact_loss_fraction));
+        rows.push((*v, least.lambda.re, o));
+    }
+    std::fs::create_dir_all(&a.out)?;
+    csv.write(&a.out.join("scan.csv"))?;
+    let unit = model.params.spec(pi).unit;
+    let x_label = if unit == "-" { key.to_string() } else { format!("{key} [{unit}]") };
+    let fig = Figure {
+        title: format!("{}: linear vs nonlinear along {key} ({})", model.name, backend.name()),
+        width: 1000,
+        height: 800,
+        panels: vec![
+            Panel {
+                title: "growth rate: linear Re(λ)max vs envelope growth before contact loss".into(),
+                x_label: x_label.clone(),
+                y_label: "growth rate [1/s]".into(),
+                series: vec![
+                    Series { label: Some("linear Re(λ)max".into()), points: lin_pts, color: BLUE, width: 2 },
+                    Series { label: Some("time integration".into()), points: nl_pts, color: RED, width: 2 },
+                ],
+                hline: Some(0.0),
+                ..Default::default()
+            },
+            Panel {
+                title: "contact-loss fraction (last third of each run)".into(),
+                x_label,
+                y_label: "fraction of time without contact".into(),
+                series: vec![Series { label: None, points: loss_pts, color: RED, width: 2 }],
+                y_range: Some((0.0, 1.0)),
+                ..Default::default()
+            },
+        ],
+    };
+    write_atomic(&a.out.join("scan.png"), &render::render_png(&fig)?)?;
+    let mut prov = Provenance::new("scan", &model);
+    prov.precision = backend.precision().label();
+    let meta = json!({
+        "provenance": prov,
+        "backend": backend.name(),
+        "param": key,
+        "values": values,
+        "run": cfg,
+        "integration_seconds": seconds,
+        "outcomes": rows.iter().map(|r| r.2).collect::<Vec<_>>(),
+        "files": ["scan.csv", "scan.png"],
+    });
+    write_atomic(&a.out.join("scan.json"), serde_json::to_string_pretty(&meta)?.as_bytes())?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&meta)?);
+        return Ok(());
+    }
+    println!("{:>12} {:>10} {:>24} {:>10} {:>8} {:>9}", key, "Re(λ)max", "class", "growth", "loss", "f [Hz]");
+    for (v, re, o) in &rows {
+        println!(
+            "{:>12.5} {:>10.3} {:>24} {:>10.3} {:>8.3} {:>9.3}",
+            v,
+            re,
+            o.class.label(),
+            o.growth_rate_per_s,
+            o.contact_loss_fraction,
+            o.frequency_hz
+        );
+    }
+    println!(
+        "{} variants in {:.2} s on {}; wrote {}/scan.csv, scan.png, scan.json",
+        rows.len(),
+        seconds,
+        backend.name(),
+        a.out.display()
+    );
     Ok(())
 }

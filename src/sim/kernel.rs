@@ -780,7 +780,9 @@ fn run_block_generic<T: Real, const L: usize>(
                 let alive = !fitted | (acc.prev_win_max[l] >= floor * acc.first_win_max[l]);
                 let (lo, hi) = (T::c(0.25) * acc.prev_neg[l], T::c(0.25) * acc.prev_pos[l]);
                 acc.armed[l] |= alive & (d < -lo);
-                fire[l] = alive & acc.armed[l] & (d >= hi) & (acc.d_prev[l] < hi);
+                // Armed means it came from below -lo, so rising past +hi is one crossing even
+                // when a window end lowered hi under the previous sample.
+                fire[l] = alive & acc.armed[l] & (d >= hi);
                 any |= fire[l];
             }
             if any {
