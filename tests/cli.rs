@@ -106,3 +106,76 @@ fn bad_input_exits_2_with_a_clear_message() {
     assert_eq!(out.status.code(), Some(2));
     assert!(!dir.path().join("o").exists(), "a failed run leaves no output directory");
 }
+
+#[test]
+fn simulate_writes_history_and_outcome() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = run_ok(&["simulate", "--preset", "frame-flutter", "--set", "mu=-0.9", "--t", "6", "--out", "out/s"], dir.path());
+    assert!(s.contains("class:                 collisional limit cycle"), "{s}");
+    let csv = std::fs::read_to_string(dir.path().join("out/s/history.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 60001);
+    assert!(csv.starts_with("t_s,contact_force_n,penetration_m,in_contact,"));
+    assert!(csv.lines().skip(1).any(|l| l.split(',').nth(3) == Some("0")), "contact is lost somewhere");
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("out/s/outcome.json")).unwrap()).unwrap();
+    assert_eq!(meta["outcome"]["class"], "collisional_limit_cycle");
+    let f = meta["outcome"]["frequency_hz"].as_f64().unwrap();
+    assert!((9.5..10.5).contains(&f), "{f}");
+    let img = image::open(dir.path().join("out/s/history.png")).unwrap();
+    assert_eq!((img.width(), img.height()), (1200, 1200));
+}
+
+#[test]
+fn scan_runs_on_the_cpu_backend_and_reports_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = bin()
+        .args(["scan", "--preset", "frame-flutter", "--from", "-1.0", "--to", "0", "--count", "6", "--t", "3", "--backend", "cpu", "--json", "--out", "o"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("integrating 6 variants on cpu"));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["provenance"]["precision"], "f32");
+    let classes: Vec<&str> = v["outcomes"].as_array().unwrap().iter().map(|o| o["class"].as_str().unwrap()).collect();
+    assert_eq!(classes.first(), Some(&"collisional_limit_cycle"));
+    assert_eq!(classes.last(), Some(&"decays"));
+    assert_eq!(std::fs::read_to_string(dir.path().join("o/scan.csv")).unwrap().lines().count(), 7);
+}
+
+#[test]
+fn gpu_backend_without_a_hardware_adapter_fails_clearly() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = bin()
+        .args(["scan", "--preset", "frame-flutter", "--from", "-1", "--to", "0", "--count", "2", "--t", "0.1", "--backend", "gpu", "--out", "o"])
+        .env("XDG_RUNTIME_DIR", dir.path())
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    if out.status.success() {
+        // A hardware GPU is present: it must have been used and named.
+        assert!(String::from_utf8_lossy(&out.stderr).contains("on gpu ("));
+    } else {
+        let e = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1));
+        assert!(e.contains("no hardware GPU adapter found") || e.contains("no GPU adapter found"), "{e}");
+        assert!(!dir.path().join("o/scan.csv").exists());
+    }
+    let out = bin()
+        .args(["scan", "--preset", "frame-flutter", "--from", "-1", "--to", "0", "--count", "2", "--backend", "gpu", "--precision", "f64", "--out", "o"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&out.stderr).contains("the gpu backend computes in f32 only"));
+}
+
+#[test]
+fn bench_measures_every_backend_in_one_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = run_ok(&["bench", "--variants", "16", "--steps", "200", "--json"], dir.path());
+    let v: serde_json::Value = serde_json::from_str(&s).unwrap();
+    let rows = v["rows"].as_array().unwrap();
+    assert!(rows.len() >= 3, "scalar, cpu f32, cpu f64 at least: {rows:?}");
+    assert_eq!(rows[0]["ratio_to_scalar_f64"].as_f64(), Some(1.0));
+    assert!(rows.iter().all(|r| r["variant_steps_per_s"].as_f64().unwrap() > 0.0));
+}
