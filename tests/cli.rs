@@ -110,7 +110,10 @@ fn bad_input_exits_2_with_a_clear_message() {
 #[test]
 fn simulate_writes_history_and_outcome() {
     let dir = tempfile::tempdir().unwrap();
-    let s = run_ok(&["simulate", "--preset", "frame-flutter", "--set", "mu=-0.9", "--t", "6", "--out", "out/s"], dir.path());
+    let s = run_ok(
+        &["simulate", "--preset", "frame-flutter", "--set", "mu=-0.9", "--t", "6", "--out", "out/s"],
+        dir.path(),
+    );
     assert!(s.contains("class:                 collisional limit cycle"), "{s}");
     let csv = std::fs::read_to_string(dir.path().join("out/s/history.csv")).unwrap();
     assert_eq!(csv.lines().count(), 60001);
@@ -129,7 +132,24 @@ fn simulate_writes_history_and_outcome() {
 fn scan_runs_on_the_cpu_backend_and_reports_it() {
     let dir = tempfile::tempdir().unwrap();
     let out = bin()
-        .args(["scan", "--preset", "frame-flutter", "--from", "-1.0", "--to", "0", "--count", "6", "--t", "3", "--backend", "cpu", "--json", "--out", "o"])
+        .args([
+            "scan",
+            "--preset",
+            "frame-flutter",
+            "--from",
+            "-1.0",
+            "--to",
+            "0",
+            "--count",
+            "6",
+            "--t",
+            "3",
+            "--backend",
+            "cpu",
+            "--json",
+            "--out",
+            "o",
+        ])
         .current_dir(dir.path())
         .output()
         .unwrap();
@@ -147,7 +167,23 @@ fn scan_runs_on_the_cpu_backend_and_reports_it() {
 fn gpu_backend_without_a_hardware_adapter_fails_clearly() {
     let dir = tempfile::tempdir().unwrap();
     let out = bin()
-        .args(["scan", "--preset", "frame-flutter", "--from", "-1", "--to", "0", "--count", "2", "--t", "0.1", "--backend", "gpu", "--out", "o"])
+        .args([
+            "scan",
+            "--preset",
+            "frame-flutter",
+            "--from",
+            "-1",
+            "--to",
+            "0",
+            "--count",
+            "2",
+            "--t",
+            "0.1",
+            "--backend",
+            "gpu",
+            "--out",
+            "o",
+        ])
         .env("XDG_RUNTIME_DIR", dir.path())
         .current_dir(dir.path())
         .output()
@@ -162,7 +198,23 @@ fn gpu_backend_without_a_hardware_adapter_fails_clearly() {
         assert!(!dir.path().join("o/scan.csv").exists());
     }
     let out = bin()
-        .args(["scan", "--preset", "frame-flutter", "--from", "-1", "--to", "0", "--count", "2", "--backend", "gpu", "--precision", "f64", "--out", "o"])
+        .args([
+            "scan",
+            "--preset",
+            "frame-flutter",
+            "--from",
+            "-1",
+            "--to",
+            "0",
+            "--count",
+            "2",
+            "--backend",
+            "gpu",
+            "--precision",
+            "f64",
+            "--out",
+            "o",
+        ])
         .current_dir(dir.path())
         .output()
         .unwrap();

@@ -3,10 +3,13 @@
 //! These tests never pass silently: without an adapter they fail, unless the visible switch
 //! PANTOSCOPE_SKIP_GPU_TESTS=1 is set, and then they print that they were skipped.
 
+mod common;
+
+use common::{boundary_set, ff};
 use pantoscope::backend::gpu::GpuBackend;
 use pantoscope::backend::{cpu::CpuBackend, Backend, Precision};
 use pantoscope::linear;
-use pantoscope::model::{preset, Model};
+use pantoscope::model::preset;
 use pantoscope::sim::{classify, Batch, Class, Outcome, RunConfig};
 
 fn gpu() -> Option<GpuBackend> {
@@ -25,22 +28,6 @@ fn gpu() -> Option<GpuBackend> {
     }
 }
 
-fn ff() -> Model {
-    preset::load("frame-flutter").unwrap()
-}
-
-/// A few hundred variants across the KB boundary, with contact offset and plate stiffness varied.
-fn boundary_set() -> Vec<Model> {
-    let mut v = Vec::new();
-    for i in 0..75 {
-        let mu = -1.3 + 1.6 * i as f64 / 74.0;
-        for (a, gamma) in [(0.0, 1.0), (15.0, 1.0), (0.0, 0.8), (-10.0, 1.2)] {
-            v.push(ff().with("mu", mu).unwrap().with("a_mm", a).unwrap().with("gamma", gamma).unwrap());
-        }
-    }
-    v
-}
-
 fn classified(b: &dyn Backend, batch: &Batch, cfg: &RunConfig) -> Vec<Outcome> {
     b.run(batch, cfg).unwrap().iter().map(|a| classify(a, cfg)).collect()
 }
@@ -49,7 +36,7 @@ fn classified(b: &dyn Backend, batch: &Batch, cfg: &RunConfig) -> Vec<Outcome> {
 fn gpu_and_cpu_agree_across_the_boundary() {
     let Some(g) = gpu() else { return };
     let cfg = RunConfig::default();
-    let models = boundary_set();
+    let models = boundary_set(75, 1.6);
     let systems: Vec<_> = models.iter().map(|m| m.system().unwrap()).collect();
     let batch = Batch::from_systems(&systems, &cfg).unwrap();
     let on_gpu = classified(&g, &batch, &cfg);

@@ -1,15 +1,14 @@
 //! Time integration against exact solutions, the reference model's time-domain facts, step-size
 //! convergence, f32 vs f64, blow-up flagging and determinism (CPU backend).
 
+mod common;
+
+use common::{boundary_set, ff};
 use pantoscope::backend::{cpu::CpuBackend, Backend, Precision};
 use pantoscope::linear;
 use pantoscope::model::{preset, Model};
 use pantoscope::sim::kernel::run_block;
 use pantoscope::sim::{classify, Batch, Class, Outcome, RunConfig};
-
-fn ff() -> Model {
-    preset::load("frame-flutter").unwrap()
-}
 
 fn outcomes(models: &[Model], cfg: &RunConfig, p: Precision) -> Vec<Outcome> {
     let systems: Vec<_> = models.iter().map(|m| m.system().unwrap()).collect();
@@ -124,22 +123,10 @@ fn step_size_converges() {
     assert!(d_fine <= d_coarse, "peak force: |fine - base| {d_fine} > |coarse - base| {d_coarse}");
 }
 
-/// Variants across the KB boundary, with a and gamma varied too.
-pub fn boundary_set() -> Vec<Model> {
-    let mut v = Vec::new();
-    for i in 0..60 {
-        let mu = -1.3 + 1.5 * i as f64 / 59.0;
-        for (a, gamma) in [(0.0, 1.0), (15.0, 1.0), (0.0, 0.8), (-10.0, 1.2)] {
-            v.push(ff().with("mu", mu).unwrap().with("a_mm", a).unwrap().with("gamma", gamma).unwrap());
-        }
-    }
-    v
-}
-
 #[test]
 fn f32_and_f64_agree() {
     let cfg = RunConfig::default();
-    let models = boundary_set();
+    let models = boundary_set(60, 1.5);
     let a = outcomes(&models, &cfg, Precision::F64);
     let b = outcomes(&models, &cfg, Precision::F32);
     let mut disagree = 0;
@@ -196,7 +183,7 @@ fn blow_up_is_flagged_and_isolated() {
 #[test]
 fn results_do_not_depend_on_thread_count() {
     let cfg = RunConfig::new(2.0, 1e-4);
-    let models: Vec<Model> = boundary_set().into_iter().step_by(7).collect();
+    let models: Vec<Model> = boundary_set(60, 1.5).into_iter().step_by(7).collect();
     let systems: Vec<_> = models.iter().map(|m| m.system().unwrap()).collect();
     let batch = Batch::from_systems(&systems, &cfg).unwrap();
     let run = |threads| {

@@ -233,17 +233,12 @@ pub(super) fn frf(a: FrfArgs) -> Result<()> {
 
 pub(super) fn track(a: TrackArgs) -> Result<()> {
     let model = a.model.load()?;
-    let Some(pi) = model.params.index(&a.param) else {
-        return Err(InputError(format!("--param {}: {}", a.param, model.params.unknown_key_message(&a.param))).into());
-    };
+    let pi = a.path.resolve(&model)?;
     let key = model.params.spec(pi).key;
-    for v in [a.from, a.to] {
-        model.with(key, v).map_err(|e| InputError(format!("--from/--to: {e}")))?;
-    }
     if a.steps == 0 || a.steps > 100_000 {
         return Err(InputError(format!("--steps {}: expected 1..=100000", a.steps)).into());
     }
-    let tr = linear::track(&model, key, a.from, a.to, a.steps)?;
+    let tr = linear::track(&model, key, a.path.from, a.path.to, a.steps)?;
     out_dir(&a.out)?;
     let (pa, pb) = tr.coupling_pair.map_or((None, None), |(x, y)| (Some(x), Some(y)));
     let mut csv = Csv::new(&[key, "track", "re_per_s", "im_rad_per_s", "frequency_hz", "mac_to_previous", "coupling"]);
@@ -326,8 +321,8 @@ pub(super) fn track(a: TrackArgs) -> Result<()> {
     let meta = json!({
         "provenance": Provenance::new("track", &model),
         "param": key,
-        "from": a.from,
-        "to": a.to,
+        "from": a.path.from,
+        "to": a.path.to,
         "steps": a.steps,
         "tracks": tr.tracks.len(),
         "coupling_pair": tr.coupling_pair,
@@ -342,8 +337,8 @@ pub(super) fn track(a: TrackArgs) -> Result<()> {
             "{}: {} modes tracked along {key} from {} to {} ({} steps)",
             model.name,
             tr.tracks.len(),
-            a.from,
-            a.to,
+            a.path.from,
+            a.path.to,
             a.steps
         );
         if let Some((x, y)) = tr.coupling_pair {

@@ -40,13 +40,8 @@ pub enum Command {
 pub struct ScanArgs {
     #[command(flatten)]
     pub model: ModelArgs,
-    /// Parameter to vary (any preset parameter; aliases such as ks, a accepted).
-    #[arg(long, default_value = "mu")]
-    pub param: String,
-    #[arg(long, allow_hyphen_values = true)]
-    pub from: f64,
-    #[arg(long, allow_hyphen_values = true)]
-    pub to: f64,
+    #[command(flatten)]
+    pub path: PathArgs,
     /// Number of variants (evenly spaced, ends included).
     #[arg(long, default_value_t = 49)]
     pub count: usize,
@@ -131,6 +126,36 @@ pub struct ModelArgs {
     pub overrides: Vec<String>,
 }
 
+/// A straight path through one parameter.
+#[derive(Debug, Args, Clone)]
+pub struct PathArgs {
+    /// Parameter to vary (any preset parameter; aliases such as ks, a accepted).
+    #[arg(long, default_value = "mu")]
+    pub param: String,
+    #[arg(long, allow_hyphen_values = true)]
+    pub from: f64,
+    #[arg(long, allow_hyphen_values = true)]
+    pub to: f64,
+}
+
+impl PathArgs {
+    /// The parameter's index in `model`, with both ends checked like a preset value.
+    pub fn resolve(&self, model: &Model) -> Result<usize, InputError> {
+        let Some(i) = model.params.index(&self.param) else {
+            return Err(InputError(format!(
+                "--param {}: {}",
+                self.param,
+                model.params.unknown_key_message(&self.param)
+            )));
+        };
+        let key = model.params.spec(i).key;
+        for v in [self.from, self.to] {
+            model.with(key, v).map_err(|e| InputError(format!("--from/--to: {e}")))?;
+        }
+        Ok(i)
+    }
+}
+
 impl ModelArgs {
     pub fn load(&self) -> Result<Model, PresetError> {
         let mut model = preset::load(&self.preset)?;
@@ -193,13 +218,8 @@ pub struct FrfArgs {
 pub struct TrackArgs {
     #[command(flatten)]
     pub model: ModelArgs,
-    /// Parameter to vary (any preset parameter; aliases such as ks, a accepted).
-    #[arg(long, default_value = "mu")]
-    pub param: String,
-    #[arg(long, allow_hyphen_values = true)]
-    pub from: f64,
-    #[arg(long, allow_hyphen_values = true)]
-    pub to: f64,
+    #[command(flatten)]
+    pub path: PathArgs,
     /// Number of intervals along the path.
     #[arg(long, default_value_t = 240)]
     pub steps: usize,

@@ -165,9 +165,7 @@ pub(super) fn bench(a: BenchArgs) -> Result<()> {
 
 pub(super) fn scan(a: ScanArgs) -> Result<()> {
     let model = a.model.load()?;
-    let Some(pi) = model.params.index(&a.param) else {
-        return Err(InputError(format!("--param {}: {}", a.param, model.params.unknown_key_message(&a.param))).into());
-    };
+    let pi = a.path.resolve(&model)?;
     let key = model.params.spec(pi).key;
     if !(2..=1_000_000).contains(&a.count) {
         return Err(InputError(format!("--count {}: expected 2..=1000000", a.count)).into());
@@ -179,7 +177,8 @@ pub(super) fn scan(a: ScanArgs) -> Result<()> {
         ))
         .into());
     }
-    let values: Vec<f64> = (0..a.count).map(|i| a.from + (a.to - a.from) * i as f64 / (a.count - 1) as f64).collect();
+    let (from, to) = (a.path.from, a.path.to);
+    let values: Vec<f64> = (0..a.count).map(|i| from + (to - from) * i as f64 / (a.count - 1) as f64).collect();
     let models = values
         .iter()
         .map(|&v| model.with(key, v).map_err(|e| InputError(format!("--from/--to: {e}"))))

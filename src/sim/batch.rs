@@ -75,6 +75,29 @@ pub struct VarData {
     pub probe: Vec8,
 }
 
+/// Quantities derived from a variant's data, computed here once for both backends.
+impl VarData {
+    /// Static contact force alpha y_s (N).
+    pub fn f_cs(&self) -> f64 {
+        self.alpha * self.y_static
+    }
+
+    /// Static friction factor mu_k(V) sgn_eps(v_base): f_Xs = -S0 f_cs.
+    pub fn s0(&self) -> f64 {
+        self.mu_abs * self.v_base / (self.v_base * self.v_base + self.v_eps * self.v_eps).sqrt()
+    }
+
+    /// exp(-V / v_s), which makes the Stribeck law give |mu| at the train speed.
+    pub fn e_v(&self) -> f64 {
+        (-self.speed / self.stribeck_v).exp()
+    }
+
+    /// Phase rate of the wire profile under the moving strip, k V (rad/s).
+    pub fn wire_w(&self) -> f64 {
+        self.wire_k * self.speed
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Batch {
     /// Largest DOF count over the systems.

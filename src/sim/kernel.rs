@@ -188,42 +188,6 @@ impl<T: Real, const L: usize> BlockSys<T, L> {
         }
         b
     }
-
-    /// Lane `l` as a block of one.
-    pub fn lane(&self, l: usize) -> BlockSys<T, 1> {
-        let pick = |v: &Vn<T, L>| {
-            let mut o = [[T::zero(); 1]; MAX_DOF];
-            for i in 0..MAX_DOF {
-                o[i][0] = v[i][l];
-            }
-            o
-        };
-        let mut ak = [[[T::zero(); 1]; MAX_DOF]; MAX_DOF];
-        let mut ac = ak;
-        for i in 0..MAX_DOF {
-            for j in 0..MAX_DOF {
-                ak[i][j][0] = self.ak[i][j][l];
-                ac[i][j][0] = self.ac[i][j][l];
-            }
-        }
-        BlockSys {
-            n: self.n,
-            ak,
-            ac,
-            mg: pick(&self.mg),
-            mh: pick(&self.mh),
-            g: pick(&self.g),
-            h: pick(&self.h),
-            jxk: pick(&self.jxk),
-            jxc: pick(&self.jxc),
-            jzk: pick(&self.jzk),
-            jzc: pick(&self.jzc),
-            jx_mg: [self.jx_mg[l]],
-            jx_mh: [self.jx_mh[l]],
-            jz_mg: [self.jz_mg[l]],
-            jz_mh: [self.jz_mh[l]],
-        }
-    }
 }
 
 impl<T: Real, const L: usize> BlockVar<T, L> {
@@ -239,16 +203,16 @@ impl<T: Real, const L: usize> BlockVar<T, L> {
             alpha: f(&|v| v.alpha),
             beta: f(&|v| v.beta),
             y_s: f(&|v| v.y_static),
-            f_cs: f(&|v| v.alpha * v.y_static),
-            s0: f(&|v| v.mu_abs * v.v_base / (v.v_base * v.v_base + v.v_eps * v.v_eps).sqrt()),
+            f_cs: f(&VarData::f_cs),
+            s0: f(&VarData::s0),
             v_base: f(&|v| v.v_base),
             mu_abs: f(&|v| v.mu_abs),
             eps2: f(&|v| v.v_eps * v.v_eps),
             str_a: f(&|v| v.stribeck_a),
             inv_vs: f(&|v| 1.0 / v.stribeck_v),
-            e_v: f(&|v| (-v.speed / v.stribeck_v).exp()),
+            e_v: f(&VarData::e_v),
             wire_amp: f(&|v| v.wire_amp),
-            wire_w: f(&|v| v.wire_k * v.speed),
+            wire_w: f(&VarData::wire_w),
             probe: {
                 let mut p = zero_n();
                 for (l, v) in vars.iter().enumerate() {
@@ -260,33 +224,6 @@ impl<T: Real, const L: usize> BlockVar<T, L> {
             },
             any_stribeck: vars.iter().any(|v| v.stribeck_a != 0.0),
             any_wire: vars.iter().any(|v| v.wire_amp != 0.0),
-        }
-    }
-
-    pub fn lane(&self, l: usize) -> BlockVar<T, 1> {
-        BlockVar {
-            alpha: [self.alpha[l]],
-            beta: [self.beta[l]],
-            y_s: [self.y_s[l]],
-            f_cs: [self.f_cs[l]],
-            s0: [self.s0[l]],
-            v_base: [self.v_base[l]],
-            mu_abs: [self.mu_abs[l]],
-            eps2: [self.eps2[l]],
-            str_a: [self.str_a[l]],
-            inv_vs: [self.inv_vs[l]],
-            e_v: [self.e_v[l]],
-            wire_amp: [self.wire_amp[l]],
-            wire_w: [self.wire_w[l]],
-            probe: {
-                let mut p = [[T::zero(); 1]; MAX_DOF];
-                for i in 0..MAX_DOF {
-                    p[i][0] = self.probe[i][l];
-                }
-                p
-            },
-            any_stribeck: self.str_a[l] != T::zero(),
-            any_wire: self.wire_amp[l] != T::zero(),
         }
     }
 }
@@ -675,7 +612,9 @@ fn run_block_generic<T: Real, const L: usize>(
         t_last: [zero(); 2],
     };
     let floor = T::c(ENVELOPE_FLOOR);
-    let lanes: Vec<(BlockSys<T, 1>, BlockVar<T, 1>)> = (0..L).map(|l| (s.lane(l), v.lane(l))).collect();
+    // Each lane as a block of one, for the rare steps that need switch location.
+    let lanes: Vec<(BlockSys<T, 1>, BlockVar<T, 1>)> =
+        (0..L).map(|l| (BlockSys::gather(&[systems[l]]), BlockVar::gather(&[vars[l]]))).collect();
     let win_len = T::c(cfg.window_steps as f64 * cfg.dt);
     for k in 0..cfg.steps {
         let t = T::c(k as f64 * cfg.dt);

@@ -1,0 +1,20 @@
+//! Fixtures shared by the integration tests.
+
+use pantoscope::model::{preset, Model};
+
+pub fn ff() -> Model {
+    preset::load("frame-flutter").unwrap()
+}
+
+/// `n_mu` values of mu from -1.3 upward by `span`, each with four (a, gamma) pairs: a set of
+/// variants across the KB flutter boundary.
+pub fn boundary_set(n_mu: usize, span: f64) -> Vec<Model> {
+    let mut v = Vec::new();
+    for i in 0..n_mu {
+        let mu = -1.3 + span * i as f64 / (n_mu - 1) as f64;
+        for (a, gamma) in [(0.0, 1.0), (15.0, 1.0), (0.0, 0.8), (-10.0, 1.2)] {
+            v.push(ff().with("mu", mu).unwrap().with("a_mm", a).unwrap().with("gamma", gamma).unwrap());
+        }
+    }
+    v
+}
