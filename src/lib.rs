@@ -7,6 +7,7 @@
 //! - [`io`]: atomic output files, CSV;
 //! - [`cli`]: the command-line front end.
 
+pub mod atlas;
 pub mod backend;
 pub mod bench;
 pub mod cli;

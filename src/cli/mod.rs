@@ -1,6 +1,7 @@
 //! Command-line front end: clap options turned into validated models, then handed to the
 //! library. Every command prints a readable table, or JSON with `--json`.
 
+mod atlas_cmds;
 mod linear_cmds;
 mod sim_cmds;
 
@@ -34,6 +35,45 @@ pub enum Command {
     Scan(ScanArgs),
     /// Integrate one batch on every available backend and a scalar f64 loop; print rates and ratios.
     Bench(BenchArgs),
+    /// Design-space atlas of a sweep spec: linear and nonlinear stability per cell, CSV, JSON, heatmaps.
+    Atlas(AtlasArgs),
+    /// Join the shards of an atlas (from `atlas --shard i/n`) into exactly the unsharded atlas.
+    Merge(MergeArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct AtlasArgs {
+    /// Sweep spec (TOML), e.g. presets/atlas-mu-a.toml.
+    pub spec: PathBuf,
+    /// Output directory (created): atlas.csv, atlas.json, PNG heatmaps.
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long, value_enum, default_value = "auto")]
+    pub backend: crate::backend::BackendChoice,
+    #[arg(long, value_enum, default_value = "f32")]
+    pub precision: PrecisionArg,
+    #[arg(long)]
+    pub allow_software_gpu: bool,
+    /// Compute one slice of the grid: shard i of n (0-based), for cluster job arrays.
+    #[arg(long)]
+    pub shard: Option<String>,
+    /// Linear analysis only (overrides the spec's [run] nonlinear).
+    #[arg(long)]
+    pub linear_only: bool,
+    /// No progress output.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct MergeArgs {
+    /// The sweep spec the shards were computed from.
+    pub spec: PathBuf,
+    /// Shard output directories (each with atlas.csv and atlas.json).
+    #[arg(required = true)]
+    pub shards: Vec<PathBuf>,
+    #[arg(long)]
+    pub out: PathBuf,
 }
 
 #[derive(Debug, Args)]
@@ -243,12 +283,18 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Simulate(a) => sim_cmds::simulate(a),
         Command::Scan(a) => sim_cmds::scan(a),
         Command::Bench(a) => sim_cmds::bench(a),
+        Command::Atlas(a) => atlas_cmds::atlas(a),
+        Command::Merge(a) => atlas_cmds::merge(a),
     }
 }
 
 /// Exit code for an error: 2 for bad input (preset, override, argument), 1 otherwise.
 pub fn exit_code(err: &anyhow::Error) -> i32 {
-    if err.chain().any(|e| e.downcast_ref::<PresetError>().is_some() || e.downcast_ref::<InputError>().is_some()) {
+    if err.chain().any(|e| {
+        e.downcast_ref::<PresetError>().is_some()
+            || e.downcast_ref::<InputError>().is_some()
+            || e.downcast_ref::<crate::atlas::spec::SpecError>().is_some()
+    }) {
         2
     } else {
         1

@@ -4,6 +4,8 @@
 //! Text uses the bundled DejaVu Sans through ab_glyph, so figures render identically on a
 //! headless server with no system fonts.
 
+pub mod heatmap;
+
 use std::sync::Once;
 
 use anyhow::{anyhow, Result};
@@ -76,7 +78,7 @@ pub struct Figure {
 }
 
 /// 1-2-5 ticks per decade in log10 space covering [lo, hi] (log10 values).
-fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
+pub(crate) fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
     let mut t = Vec::new();
     for d in (lo.floor() as i32)..=(hi.ceil() as i32) {
         let steps: &[f64] = if hi - lo > 4.0 { &[1.0] } else { &[1.0, 2.0, 5.0] };
@@ -90,7 +92,7 @@ fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
     t
 }
 
-fn fmt_tick(v: f64, log: bool) -> String {
+pub(crate) fn fmt_tick(v: f64, log: bool) -> String {
     let x = if log { 10f64.powf(v) } else { v };
     let a = x.abs();
     if a == 0.0 {

@@ -1,0 +1,182 @@
+//! Atlas figures: per 2-D slice a heatmap of the linear growth rate with the stability
+//! boundary, the nonlinear class, the contact-loss fraction and where the two analyses
+//! disagree; small multiples over a third and fourth axis.
+
+use std::path::Path;
+
+use anyhow::Result;
+use plotters::style::RGBColor;
+
+use super::{CellResult, Sweep};
+use crate::io::write_atomic;
+use crate::render::heatmap::{render_heatmaps, Heatmap, Scale};
+use crate::sim::Class;
+
+/// At most this many small multiples per figure (extra-axis values are subsampled evenly).
+const MAX_PANELS: usize = 16;
+
+fn class_code(c: &CellResult) -> f64 {
+    match (&c.outcome, c.failed()) {
+        (_, true) => f64::NAN,
+        (Some(o), _) => match o.class {
+            Class::Decays => 0.0,
+            Class::Grows => 1.0,
+            Class::CollisionalLimitCycle => 2.0,
+            Class::NonFinite => f64::NAN,
+        },
+        (None, _) => f64::NAN,
+    }
+}
+
+/// 0 both stable, 1 both unstable, 2 linear stable but nonlinear unstable (subcritical),
+/// 3 linear unstable but the run decays (slow growth or saturation before the run ends).
+fn disagreement_code(c: &CellResult) -> f64 {
+    let Some(o) = &c.outcome else { return f64::NAN };
+    if c.failed() || o.class == Class::NonFinite {
+        return f64::NAN;
+    }
+    match (c.linear_re > 0.0, o.class.is_unstable()) {
+        (false, false) => 0.0,
+        (true, true) => 1.0,
+        (false, true) => 2.0,
+        (true, false) => 3.0,
+    }
+}
+
+fn sample(n: usize, k: usize) -> Vec<usize> {
+    if n <= k {
+        (0..n).collect()
+    } else {
+        (0..k).map(|i| i * (n - 1) / (k - 1)).collect()
+    }
+}
+
+/// Write the atlas PNGs into `dir`; returns the file names.
+pub fn render(sweep: &Sweep, cells: &[CellResult], subtitle: &str, dir: &Path) -> Result<Vec<String>> {
+    if sweep.axes.len() < 2 {
+        return Ok(Vec::new());
+    }
+    let (ax, ay) = (&sweep.axes[0], &sweep.axes[1]);
+    let extra: Vec<usize> = (2..sweep.axes.len()).collect();
+    // Panels: combinations of sampled extra-axis indices.
+    let per = match extra.len() {
+        0 => vec![vec![]],
+        1 => sample(sweep.axes[2].values.len(), MAX_PANELS).into_iter().map(|i| vec![i]).collect(),
+        _ => {
+            let a = sample(sweep.axes[2].values.len(), 4);
+            let b = sample(sweep.axes[3].values.len(), 4);
+            a.iter().flat_map(|&i| b.iter().map(move |&j| vec![i, j])).collect()
+        }
+    };
+    let cols = if per.len() == 1 { 1 } else { (per.len() as f64).sqrt().ceil() as usize };
+    let strides: Vec<usize> =
+        (0..sweep.axes.len()).map(|k| sweep.axes[k + 1..].iter().map(|a| a.values.len()).product()).collect();
+    let cell_at = |ix: usize, iy: usize, e: &[usize]| -> usize {
+        let mut c = ix * strides[0] + iy * strides[1];
+        for (k, &i) in e.iter().enumerate() {
+            c += i * strides[2 + k];
+        }
+        c
+    };
+    let by_cell = |c: usize| cells.iter().find(|r| r.cell == c);
+    // Cells arrive sorted by index for whole or merged atlases: index directly when possible.
+    let lookup = |c: usize| if cells.get(c).is_some_and(|r| r.cell == c) { cells.get(c) } else { by_cell(c) };
+    let field = |e: &[usize], f: &dyn Fn(&CellResult) -> f64| -> Vec<Vec<f64>> {
+        (0..ay.values.len())
+            .map(|iy| (0..ax.values.len()).map(|ix| lookup(cell_at(ix, iy, e)).map_or(f64::NAN, f)).collect())
+            .collect()
+    };
+    let mu_axis = ax.param == "mu";
+    let (mn, mx) = (
+        ax.values.iter().cloned().fold(f64::INFINITY, f64::min),
+        ax.values.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
+    );
+    let y_top = ay.values[ay.values.len() - 1];
+    let mut labels = Vec::new();
+    let mut vlines = Vec::new();
+    if mu_axis {
+        if mn < 0.0 {
+            labels.push((mn + 0.08 * (mx - mn), y_top, "KB (knuckle-backward)".to_string()));
+        }
+        if mx > 0.0 {
+            labels.push((mn.max(0.0) + 0.08 * (mx - mn), y_top, "KF (knuckle-forward)".to_string()));
+        }
+        if mn < 0.0 && mx > 0.0 {
+            vlines.push(0.0);
+        }
+    }
+    let panel_title = |e: &[usize]| -> String {
+        let parts: Vec<String> = e
+            .iter()
+            .enumerate()
+            .map(|(k, &i)| format!("{} = {}", sweep.axes[2 + k].param, sweep.axes[2 + k].values[i]))
+            .collect();
+        if parts.is_empty() {
+            String::new()
+        } else {
+            parts.join(", ")
+        }
+    };
+    let panels = |f: &dyn Fn(&CellResult) -> f64, with_boundary: bool| -> Vec<Heatmap> {
+        per.iter()
+            .map(|e| Heatmap {
+                title: panel_title(e),
+                x: ax.values.clone(),
+                y: ay.values.clone(),
+                x_log: ax.spacing == super::Spacing::Log,
+                y_log: ay.spacing == super::Spacing::Log,
+                x_label: ax.label(),
+                y_label: ay.label(),
+                values: field(e, f),
+                boundary: with_boundary.then(|| field(e, &|c| c.linear_re)),
+                labels: labels.clone(),
+                vlines: vlines.clone(),
+            })
+            .collect()
+    };
+    let px = if per.len() == 1 { (820, 640) } else { (420, 340) };
+    let mut files = Vec::new();
+    let head = |what: &str| format!("{} — {what} — {subtitle}", sweep.base.name);
+
+    let lin = panels(&|c| c.linear_re, true);
+    let limit = cells.iter().map(|c| c.linear_re.abs()).filter(|v| v.is_finite()).fold(0.0, f64::max).clamp(1e-3, 20.0);
+    let png = render_heatmaps(
+        &head("linear Re(λ)max, stability boundary in black"),
+        &lin,
+        cols,
+        &Scale::Diverging { limit, label: "Re(λ)max [1/s]".into() },
+        px,
+    )?;
+    write_atomic(&dir.join("linear.png"), &png)?;
+    files.push("linear.png".to_string());
+
+    if cells.iter().any(|c| c.outcome.is_some()) {
+        let classes = Scale::Categories(vec![
+            (RGBColor(116, 173, 209), "decays".into()),
+            (RGBColor(253, 174, 97), "grows".into()),
+            (RGBColor(215, 25, 28), "collisional limit cycle".into()),
+        ]);
+        let png =
+            render_heatmaps(&head("time integration: outcome class"), &panels(&class_code, true), cols, &classes, px)?;
+        write_atomic(&dir.join("class.png"), &png)?;
+        files.push("class.png".to_string());
+
+        let loss = Scale::Sequential { lo: 0.0, hi: 1.0, label: "contact-loss fraction".into() };
+        let f = |c: &CellResult| c.outcome.map_or(f64::NAN, |o| o.contact_loss_fraction);
+        let png =
+            render_heatmaps(&head("time integration: contact-loss fraction"), &panels(&f, true), cols, &loss, px)?;
+        write_atomic(&dir.join("contact_loss.png"), &png)?;
+        files.push("contact_loss.png".to_string());
+
+        let dis = Scale::Categories(vec![
+            (RGBColor(230, 230, 230), "both stable".into()),
+            (RGBColor(120, 120, 120), "both unstable".into()),
+            (RGBColor(118, 42, 131), "nonlinear only (subcritical)".into()),
+            (RGBColor(254, 224, 139), "linear only (slow growth)".into()),
+        ]);
+        let png = render_heatmaps(&head("linear vs nonlinear"), &panels(&disagreement_code, true), cols, &dis, px)?;
+        write_atomic(&dir.join("disagreement.png"), &png)?;
+        files.push("disagreement.png".to_string());
+    }
+    Ok(files)
+}

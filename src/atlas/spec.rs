@@ -1,0 +1,278 @@
+//! Sweep specifications: which preset, which axes (up to four), which fixed overrides, how long
+//! to integrate. TOML, validated with file/line errors like presets.
+//!
+//! ```toml
+//! [atlas]
+//! name = "mu-a"
+//! preset = "frame-flutter"       # bundled name or a path (relative to this file)
+//!
+//! [[axis]]
+//! param = "mu"                   # any preset parameter; aliases (ks, a) accepted
+//! from = -1.2
+//! to = 1.2
+//! count = 97
+//! spacing = "linear"             # or "log" (both ends of one sign)
+//!
+//! [fixed]                        # optional: preset overrides, like --set
+//! gamma = 1.0
+//!
+//! [run]                          # optional
+//! nonlinear = true               # also integrate every cell in time
+//! t_s = 6.0
+//! dt_s = 1e-4
+//! ```
+
+use std::path::Path;
+
+use serde::Deserialize;
+use thiserror::Error;
+use toml::Spanned;
+
+use crate::model::{preset, Model, PresetError};
+
+pub const MAX_AXES: usize = 4;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Spacing {
+    Linear,
+    Log,
+}
+
+/// One validated axis.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Axis {
+    /// Canonical parameter key.
+    pub param: String,
+    pub unit: String,
+    pub spacing: Spacing,
+    pub values: Vec<f64>,
+}
+
+impl Axis {
+    pub fn label(&self) -> String {
+        if self.unit == "-" {
+            self.param.clone()
+        } else {
+            format!("{} [{}]", self.param, self.unit)
+        }
+    }
+}
+
+/// Run settings of an atlas.
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+pub struct RunSpec {
+    pub nonlinear: bool,
+    pub t_s: f64,
+    pub dt_s: f64,
+}
+
+/// A validated sweep: the base model (preset + fixed overrides) and its axes.
+#[derive(Debug, Clone)]
+pub struct Sweep {
+    pub name: String,
+    pub origin: String,
+    pub base: Model,
+    pub fixed: Vec<(String, String)>,
+    pub axes: Vec<Axis>,
+    pub run: RunSpec,
+}
+
+impl Sweep {
+    pub fn cells(&self) -> usize {
+        self.axes.iter().map(|a| a.values.len()).product()
+    }
+
+    /// Axis indices of a cell (row-major: the last axis varies fastest).
+    pub fn index(&self, mut cell: usize) -> Vec<usize> {
+        let mut idx = vec![0; self.axes.len()];
+        for (k, a) in self.axes.iter().enumerate().rev() {
+            idx[k] = cell % a.values.len();
+            cell /= a.values.len();
+        }
+        idx
+    }
+
+    /// The model of one cell.
+    pub fn model(&self, cell: usize) -> Result<Model, String> {
+        let mut m = self.base.clone();
+        for (a, i) in self.axes.iter().zip(self.index(cell)) {
+            m.params.set(&a.param, a.values[i])?;
+        }
+        Ok(m)
+    }
+}
+
+#[derive(Debug, Error)]
+pub enum SpecError {
+    #[error("{origin}: cannot read the sweep spec: {message}")]
+    Io { origin: String, message: String },
+    #[error("{origin}: {message}")]
+    Toml { origin: String, message: String },
+    #[error("{origin}:{line}: {message}")]
+    Invalid { origin: String, line: usize, message: String },
+    #[error("{origin}: {message}")]
+    Spec { origin: String, message: String },
+    #[error("{origin}: preset: {source}")]
+    Preset { origin: String, source: PresetError },
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSpec {
+    atlas: RawAtlas,
+    #[serde(default)]
+    axis: Vec<RawAxis>,
+    #[serde(default)]
+    fixed: toml::Table,
+    run: Option<RawRun>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawAtlas {
+    name: String,
+    preset: String,
+    #[serde(default)]
+    #[allow(dead_code)]
+    description: String,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawAxis {
+    param: Spanned<String>,
+    from: Spanned<f64>,
+    to: Spanned<f64>,
+    count: Spanned<i64>,
+    spacing: Option<Spacing>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRun {
+    nonlinear: Option<bool>,
+    t_s: Option<f64>,
+    dt_s: Option<f64>,
+}
+
+fn line_of(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())].matches('\n').count() + 1
+}
+
+/// Read a sweep spec file.
+pub fn load(path: &Path) -> Result<Sweep, SpecError> {
+    let origin = path.display().to_string();
+    let text =
+        std::fs::read_to_string(path).map_err(|e| SpecError::Io { origin: origin.clone(), message: e.to_string() })?;
+    parse(&text, &origin, path.parent())
+}
+
+/// Parse and validate a sweep spec; a relative preset path is taken from `dir`.
+pub fn parse(text: &str, origin: &str, dir: Option<&Path>) -> Result<Sweep, SpecError> {
+    let raw: RawSpec = toml::from_str(text).map_err(|e| SpecError::Toml {
+        origin: origin.to_string(),
+        message: e.to_string().trim_end().replace('\n', " "),
+    })?;
+    let spec_err = |message: String| SpecError::Spec { origin: origin.to_string(), message };
+    let at = |offset: usize, message: String| SpecError::Invalid {
+        origin: origin.to_string(),
+        line: line_of(text, offset),
+        message,
+    };
+
+    let preset_path = match dir {
+        Some(d) if !preset::BUNDLED.iter().any(|(n, _)| *n == raw.atlas.preset) => {
+            d.join(&raw.atlas.preset).to_string_lossy().into_owned()
+        }
+        _ => raw.atlas.preset.clone(),
+    };
+    let mut base =
+        preset::load(&preset_path).map_err(|source| SpecError::Preset { origin: origin.to_string(), source })?;
+    let mut fixed = Vec::new();
+    for (k, v) in &raw.fixed {
+        let value = match v {
+            toml::Value::Float(f) => f.to_string(),
+            toml::Value::Integer(i) => i.to_string(),
+            toml::Value::Boolean(b) => b.to_string(),
+            other => return Err(spec_err(format!("[fixed] {k} = {other}: expected a number or true/false"))),
+        };
+        fixed.push((k.clone(), value));
+    }
+    let overrides: Vec<String> = fixed.iter().map(|(k, v)| format!("{k}={v}")).collect();
+    preset::apply_overrides(&mut base, &overrides)
+        .map_err(|e| spec_err(format!("[fixed]: {}", e.to_string().trim_start_matches("--set "))))?;
+
+    if raw.axis.is_empty() {
+        return Err(spec_err("no [[axis]]: expected 1 to 4 axes".into()));
+    }
+    if raw.axis.len() > MAX_AXES {
+        let fifth = &raw.axis[MAX_AXES];
+        return Err(at(
+            fifth.param.span().start,
+            format!("a {}th axis (`{}`): at most {MAX_AXES} axes are allowed", raw.axis.len(), fifth.param.get_ref()),
+        ));
+    }
+    let mut axes: Vec<Axis> = Vec::new();
+    for a in &raw.axis {
+        let name = a.param.get_ref();
+        let Some(i) = base.params.index(name) else {
+            return Err(at(
+                a.param.span().start,
+                format!("unknown axis `{name}`: {}", base.params.unknown_key_message(name)),
+            ));
+        };
+        let spec = base.params.spec(i);
+        if axes.iter().any(|x| x.param == spec.key) {
+            return Err(at(a.param.span().start, format!("axis `{}` appears twice", spec.key)));
+        }
+        let count = *a.count.get_ref();
+        if !(1..=1_000_000).contains(&count) {
+            return Err(at(
+                a.count.span().start,
+                format!("axis `{}`: count = {count}: expected 1 to 1000000", spec.key),
+            ));
+        }
+        let (from, to) = (*a.from.get_ref(), *a.to.get_ref());
+        if count > 1 && from == to {
+            return Err(at(
+                a.from.span().start,
+                format!("axis `{}`: empty range from = to = {from} with count = {count}", spec.key),
+            ));
+        }
+        let spacing = a.spacing.unwrap_or(Spacing::Linear);
+        if spacing == Spacing::Log && from * to <= 0.0 {
+            return Err(at(
+                a.from.span().start,
+                format!(
+                    "axis `{}`: a log axis from {from} to {to} passes through zero: expected both ends of one sign",
+                    spec.key
+                ),
+            ));
+        }
+        let n = count as usize;
+        let values: Vec<f64> = (0..n)
+            .map(|k| {
+                let u = if n == 1 { 0.0 } else { k as f64 / (n - 1) as f64 };
+                match spacing {
+                    Spacing::Linear => from + (to - from) * u,
+                    Spacing::Log => from.signum() * (from.abs().ln() + (to.abs().ln() - from.abs().ln()) * u).exp(),
+                }
+            })
+            .collect();
+        for v in [values[0], values[n - 1]] {
+            base.with(spec.key, v).map_err(|e| at(a.from.span().start, format!("axis `{}`: {e}", spec.key)))?;
+        }
+        axes.push(Axis { param: spec.key.to_string(), unit: spec.unit.to_string(), spacing, values });
+    }
+    let r = raw.run.unwrap_or(RawRun { nonlinear: None, t_s: None, dt_s: None });
+    let run =
+        RunSpec { nonlinear: r.nonlinear.unwrap_or(true), t_s: r.t_s.unwrap_or(6.0), dt_s: r.dt_s.unwrap_or(1e-4) };
+    if !(run.dt_s > 0.0 && run.dt_s <= 1e-3 && run.t_s >= 10.0 * run.dt_s && run.t_s <= 600.0) {
+        return Err(spec_err(format!(
+            "[run] t_s = {}, dt_s = {}: expected 0 < dt_s <= 1e-3 and 10 dt_s <= t_s <= 600",
+            run.t_s, run.dt_s
+        )));
+    }
+    Ok(Sweep { name: raw.atlas.name, origin: origin.to_string(), base, fixed, axes, run })
+}
