@@ -326,7 +326,7 @@ pub fn merge_csv(sweep: &Sweep, shards: &[String]) -> Result<String> {
         }
     }
     if rows.len() != n {
-        bail!("the shards hold {} cells of {n}", rows.len());
+        bail!("the shards do not cover the grid exactly once: they hold {} of its {n} cells", rows.len());
     }
     let mut out = header;
     out.push('\n');

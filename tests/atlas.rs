@@ -1,0 +1,176 @@
+//! Atlases: the seed's maps from the bundled specs, sharding, PNG pixels, bad specs.
+
+use std::path::Path;
+use std::process::Command;
+
+use pantoscope::atlas::{self, spec, Shard};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_pantoscope"))
+}
+
+fn spec_text(axes: &str) -> String {
+    format!("[atlas]\nname = \"t\"\npreset = \"frame-flutter\"\n\n{axes}\n[run]\nnonlinear = false\n")
+}
+
+fn err(axes: &str) -> String {
+    spec::parse(&spec_text(axes), "bad.toml", None).unwrap_err().to_string()
+}
+
+#[test]
+fn mu_a_atlas_shows_the_kb_boundary_at_minus_0_70_for_every_a() {
+    let mut sweep = spec::load(Path::new("presets/atlas-mu-a.toml")).unwrap();
+    sweep.run.nonlinear = false;
+    let (cells, _) = atlas::run(&sweep, None, Shard::WHOLE, |_, _| {}).unwrap();
+    let kb = atlas::kb_boundaries(&sweep, &cells);
+    assert_eq!(kb.len(), 21);
+    for (a, mu) in kb {
+        let mu = mu.unwrap_or_else(|| panic!("no boundary at a = {a}"));
+        assert!((mu + 0.70).abs() < 0.02, "KB boundary {mu} at a = {a} mm");
+    }
+    // KF half stable everywhere.
+    let idx = |c: &atlas::CellResult| sweep.index(c.cell);
+    assert!(cells.iter().filter(|c| sweep.axes[0].values[idx(c)[0]] > 0.0).all(|c| c.linear_re < 0.0));
+}
+
+#[test]
+fn stiffer_shaft_moves_the_atlas_boundary_out() {
+    let mut sweep = spec::load(Path::new("presets/atlas-mu-ks.toml")).unwrap();
+    sweep.run.nonlinear = false;
+    let (cells, _) = atlas::run(&sweep, None, Shard::WHOLE, |_, _| {}).unwrap();
+    let kb = atlas::kb_boundaries(&sweep, &cells);
+    let above: Vec<(f64, f64)> =
+        kb.iter().filter(|k| k.0 > 5e5).map(|k| (k.0, k.1.expect("boundary on the grid"))).collect();
+    assert!(above.len() >= 10);
+    for w in above.windows(2) {
+        assert!(w[1].1 < w[0].1, "boundary {} at k_s {} not beyond {} at {}", w[1].1, w[1].0, w[0].1, w[0].0);
+    }
+}
+
+#[test]
+fn sharded_and_merged_equals_unsharded() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec_path = dir.path().join("s.toml");
+    std::fs::write(
+        &spec_path,
+        "[atlas]\nname = \"small\"\npreset = \"frame-flutter\"\n[[axis]]\nparam = \"mu\"\nfrom = -1.0\nto = 0.2\ncount = 7\n[[axis]]\nparam = \"gamma\"\nfrom = 0.6\nto = 1.2\ncount = 3\n[run]\nt_s = 1.0\ndt_s = 2e-4\n",
+    )
+    .unwrap();
+    let run = |args: &[&str]| {
+        let out = bin().args(args).current_dir(dir.path()).output().unwrap();
+        assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    };
+    run(&["atlas", "s.toml", "--out", "whole", "--backend", "cpu", "--quiet"]);
+    for i in 0..3 {
+        run(&[
+            "atlas",
+            "s.toml",
+            "--out",
+            &format!("shard{i}"),
+            "--backend",
+            "cpu",
+            "--shard",
+            &format!("{i}/3"),
+            "--quiet",
+        ]);
+    }
+    run(&["merge", "s.toml", "shard2", "shard0", "shard1", "--out", "merged"]);
+    let a = std::fs::read(dir.path().join("whole/atlas.csv")).unwrap();
+    let b = std::fs::read(dir.path().join("merged/atlas.csv")).unwrap();
+    assert_eq!(
+        String::from_utf8_lossy(&a),
+        String::from_utf8_lossy(&b),
+        "merged shards equal the whole atlas, byte for byte"
+    );
+    // Same inputs, same bytes.
+    run(&["atlas", "s.toml", "--out", "again", "--backend", "cpu", "--quiet"]);
+    assert_eq!(a, std::fs::read(dir.path().join("again/atlas.csv")).unwrap());
+    // A missing shard is an error, not a smaller atlas.
+    let out =
+        bin().args(["merge", "s.toml", "shard0", "shard1", "--out", "bad"]).current_dir(dir.path()).output().unwrap();
+    assert!(!out.status.success());
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("do not cover the grid"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+#[test]
+fn heatmap_pixels() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec_path = dir.path().join("s.toml");
+    std::fs::write(
+        &spec_path,
+        "[atlas]\nname = \"px\"\npreset = \"frame-flutter\"\n[[axis]]\nparam = \"mu\"\nfrom = -1.2\nto = 1.2\ncount = 25\n[[axis]]\nparam = \"a_mm\"\nfrom = -20\nto = 20\ncount = 5\n[run]\nnonlinear = false\n",
+    )
+    .unwrap();
+    let out = bin().args(["atlas", "s.toml", "--out", "o", "--quiet"]).current_dir(dir.path()).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let img = image::open(dir.path().join("o/linear.png")).unwrap().to_rgb8();
+    assert_eq!(img.dimensions(), (1010, 690), "panel 820x640 + legend 190, + title 50");
+    // Strongly unstable cells (mu = -1.2, growth 9 1/s) are deep red at the left of the map;
+    // stable KF cells are blue on the right.
+    let (y_mid, row) = (360, |x: u32| img.get_pixel(x, 360).0);
+    let _ = y_mid;
+    let left = (80..110).map(row).find(|p| p[0] > 150 && p[1] < 60 && p[2] < 70);
+    assert!(left.is_some(), "no unstable red at the left edge: {:?}", (80..110).map(row).collect::<Vec<_>>());
+    let right = row(700);
+    assert!(right[2] > right[0] && right[2] > 150, "stable cell colour {right:?}");
+    // Axes drawn: a run of dark pixels along the bottom axis line.
+    let dark = (100..800).filter(|&x| (630..650).any(|y| img.get_pixel(x, y).0.iter().all(|c| *c < 60))).count();
+    assert!(dark > 600, "x axis line: {dark} dark columns");
+}
+
+#[test]
+fn bad_sweep_specs() {
+    let axis = |p: &str, from: &str, to: &str, count: &str, extra: &str| {
+        format!("[[axis]]\nparam = \"{p}\"\nfrom = {from}\nto = {to}\ncount = {count}\n{extra}\n")
+    };
+    assert!(err(&axis("zeta", "0", "1", "3", ""))
+        .starts_with("bad.toml:6: unknown axis `zeta`: unknown parameter `zeta`: expected one of"));
+    assert_eq!(
+        err(&axis("mu", "0.5", "0.5", "4", "")),
+        "bad.toml:7: axis `mu`: empty range from = to = 0.5 with count = 4"
+    );
+    assert_eq!(err(&axis("mu", "-1", "0", "0", "")), "bad.toml:9: axis `mu`: count = 0: expected 1 to 1000000");
+    assert_eq!(
+        err(&axis("mu", "-1", "1", "5", "spacing = \"log\"")),
+        "bad.toml:7: axis `mu`: a log axis from -1 to 1 passes through zero: expected both ends of one sign"
+    );
+    let five: String = ["mu", "a_mm", "gamma", "ks", "kw_n_per_m"]
+        .iter()
+        .map(|p| axis(p, "1", "2", "2", ""))
+        .collect::<Vec<_>>()
+        .join("\n");
+    let e = err(&five);
+    assert!(e.contains("a 5th axis (`kw_n_per_m`): at most 4 axes are allowed"), "{e}");
+    assert!(err("").contains("no [[axis]]: expected 1 to 4 axes"));
+    assert!(
+        err(&axis("mu", "-9", "0", "3", "")).contains("axis `mu`: mu = -9 is out of range"),
+        "values checked like presets"
+    );
+    let e = err(&axis("mu", "-1", "0", "3", "stride = 2"));
+    assert!(e.contains("unknown field `stride`"), "{e}");
+    // Through the CLI: exit code 2 and the file named.
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("b.toml"), spec_text(&axis("mu", "-1", "0", "0", ""))).unwrap();
+    let out = bin().args(["atlas", "b.toml", "--out", "o"]).current_dir(dir.path()).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert_eq!(
+        String::from_utf8_lossy(&out.stderr).trim(),
+        "error: b.toml:9: axis `mu`: count = 0: expected 1 to 1000000"
+    );
+    assert!(!dir.path().join("o").exists());
+}
+
+#[test]
+fn every_bundled_atlas_spec_parses() {
+    for name in ["atlas-mu-a", "atlas-mu-ks", "atlas-mu-gamma", "atlas-4d"] {
+        let s = spec::load(Path::new(&format!("presets/{name}.toml"))).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert!(s.cells() > 100, "{name}");
+    }
+    let s = spec::load(Path::new("presets/atlas-4d.toml")).unwrap();
+    assert_eq!(s.axes.len(), 4);
+    assert_eq!(s.axes[1].spacing, spec::Spacing::Log);
+}
