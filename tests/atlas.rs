@@ -174,3 +174,48 @@ fn every_bundled_atlas_spec_parses() {
     assert_eq!(s.axes.len(), 4);
     assert_eq!(s.axes[1].spacing, spec::Spacing::Log);
 }
+
+#[test]
+fn compare_countermeasures() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("c.toml"),
+        "[atlas]\nname = \"c\"\npreset = \"frame-flutter\"\n[[axis]]\nparam = \"mu\"\nfrom = -1.5\nto = 0.5\ncount = 21\n[[axis]]\nparam = \"a_mm\"\nfrom = -20\nto = 20\ncount = 3\n[run]\nnonlinear = false\n",
+    )
+    .unwrap();
+    let out = bin()
+        .args([
+            "compare",
+            "frame-flutter",
+            "frame-flutter:ks=1e7",
+            "frame-flutter:gamma=0.5",
+            "--sweep",
+            "c.toml",
+            "--out",
+            "o",
+            "--quiet",
+        ])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let csv = std::fs::read_to_string(dir.path().join("o/compare.csv")).unwrap();
+    let rows: Vec<Vec<String>> = csv.lines().skip(1).map(|l| l.split(',').map(String::from).collect()).collect();
+    let kb: Vec<f64> = rows.iter().map(|r| r[3].parse().unwrap()).collect();
+    let stable: Vec<f64> = rows.iter().map(|r| r[1].parse().unwrap()).collect();
+    assert!((kb[0] + 0.698).abs() < 0.002 && (kb[1] + 0.90).abs() < 0.01 && (kb[2] + 1.08).abs() < 0.01, "{kb:?}");
+    assert!(stable[1] > stable[0] && stable[2] > stable[0], "countermeasures enlarge the stable region: {stable:?}");
+    for f in ["compare_linear.png", "compare_difference.png", "compare.json"] {
+        assert!(dir.path().join("o").join(f).exists(), "{f}");
+    }
+    let bad = bin()
+        .args(["compare", "frame-flutter", "double-mass", "--sweep", "c.toml", "--out", "x"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(
+        String::from_utf8_lossy(&bad.stderr).contains("double-mass: has no parameter `a_mm`"),
+        "{}",
+        String::from_utf8_lossy(&bad.stderr)
+    );
+}

@@ -3,7 +3,7 @@
 use anyhow::{Context, Result};
 use serde_json::json;
 
-use super::{AtlasArgs, InputError, MergeArgs};
+use super::{AtlasArgs, CompareArgs, InputError, MergeArgs};
 use crate::atlas::{self, plots, spec, Shard, Sweep};
 use crate::io::write_atomic;
 
@@ -168,5 +168,177 @@ pub(super) fn merge(a: MergeArgs) -> Result<()> {
     });
     write_atomic(&a.out.join("atlas.json"), serde_json::to_string_pretty(&meta)?.as_bytes())?;
     println!("merged {} shards, {} cells, into {}/atlas.csv", a.shards.len(), cells.len(), a.out.display());
+    Ok(())
+}
+
+/// `preset` or `preset:key=value,key=value`.
+fn design(spec: &str) -> Result<crate::model::Model> {
+    let (name, sets) = match spec.split_once(':') {
+        Some((n, s)) => (n, s.split(',').map(|x| x.trim().to_string()).filter(|x| !x.is_empty()).collect::<Vec<_>>()),
+        None => (spec, Vec::new()),
+    };
+    let mut m = crate::model::preset::load(name)?;
+    crate::model::preset::apply_overrides(&mut m, &sets)?;
+    Ok(m)
+}
+
+pub(super) fn compare(a: CompareArgs) -> Result<()> {
+    use crate::render::heatmap::{render_heatmaps, Heatmap, Scale};
+    use plotters::style::RGBColor;
+
+    let mut sweep = spec::load(&a.sweep)?;
+    if a.linear_only {
+        sweep.run.nonlinear = false;
+    }
+    if sweep.axes.len() != 2 {
+        return Err(InputError(format!(
+            "{}: compare needs a 2-axis sweep, this one has {}",
+            a.sweep.display(),
+            sweep.axes.len()
+        ))
+        .into());
+    }
+    let labels: Vec<String> = std::iter::once(a.base.clone()).chain(a.variants.iter().cloned()).collect();
+    let designs = labels.iter().map(|l| design(l)).collect::<Result<Vec<_>>>()?;
+    // Every design must have the sweep's axes.
+    for (l, d) in labels.iter().zip(&designs) {
+        for ax in &sweep.axes {
+            if d.params.index(&ax.param).is_none() {
+                return Err(InputError(format!("{l}: has no parameter `{}` for the sweep's axis", ax.param)).into());
+            }
+        }
+    }
+    let backend = if sweep.run.nonlinear {
+        Some(crate::backend::select(a.backend, a.precision.into(), a.allow_software_gpu)?)
+    } else {
+        None
+    };
+    let mut results = Vec::new();
+    for (l, d) in labels.iter().zip(&designs) {
+        let mut sw = sweep.clone();
+        sw.base = d.clone();
+        let progress = atlas::progress_reporter(a.quiet, format!("compare {l}"));
+        let (cells, _) = atlas::run(&sw, backend.as_deref(), Shard::WHOLE, progress)?;
+        results.push((sw, cells));
+    }
+    std::fs::create_dir_all(&a.out)?;
+    // Table.
+    let mut csv =
+        crate::io::Csv::new(&["design", "linear_stable_fraction", "nonlinear_stable_fraction", "kb_boundary_mu_at_a0"]);
+    let mut rows = Vec::new();
+    for (l, (sw, cells)) in labels.iter().zip(&results) {
+        let ok: Vec<_> = cells.iter().filter(|c| !c.failed()).collect();
+        let lin = ok.iter().filter(|c| c.linear_re <= 0.0).count() as f64 / ok.len().max(1) as f64;
+        let nl: Vec<_> = ok.iter().filter_map(|c| c.outcome).collect();
+        let nls = if nl.is_empty() {
+            f64::NAN
+        } else {
+            nl.iter().filter(|o| o.class == crate::sim::Class::Decays).count() as f64 / nl.len() as f64
+        };
+        let mut at0 = sw.base.clone();
+        if at0.params.index("a_mm").is_some() {
+            at0.params.set("a_mm", 0.0).map_err(anyhow::Error::msg)?;
+        }
+        let kb = crate::linear::boundary(&at0, crate::linear::Side::Kb, Default::default())?.mu().unwrap_or(f64::NAN);
+        csv.row(&[
+            crate::io::Cell::S(l.clone()),
+            crate::io::Cell::F(lin),
+            crate::io::Cell::F(nls),
+            crate::io::Cell::F(kb),
+        ]);
+        rows.push((l.clone(), lin, nls, kb));
+    }
+    csv.write(&a.out.join("compare.csv"))?;
+    // Side-by-side maps on one scale.
+    let (ax, ay) = (&sweep.axes[0], &sweep.axes[1]);
+    let grid = |cells: &[atlas::CellResult], f: &dyn Fn(&atlas::CellResult) -> f64| -> Vec<Vec<f64>> {
+        (0..ay.values.len())
+            .map(|iy| (0..ax.values.len()).map(|ix| f(&cells[ix * ay.values.len() + iy])).collect())
+            .collect()
+    };
+    let panel = |title: String, values: Vec<Vec<f64>>, boundary: Option<Vec<Vec<f64>>>| Heatmap {
+        title,
+        x: ax.values.clone(),
+        y: ay.values.clone(),
+        x_log: ax.spacing == spec::Spacing::Log,
+        y_log: ay.spacing == spec::Spacing::Log,
+        x_label: ax.label(),
+        y_label: ay.label(),
+        values,
+        boundary,
+        labels: Vec::new(),
+        vlines: if ax.param == "mu" { vec![0.0] } else { Vec::new() },
+    };
+    let limit = results
+        .iter()
+        .flat_map(|(_, c)| c.iter().map(|x| x.linear_re.abs()))
+        .filter(|v| v.is_finite())
+        .fold(0.0, f64::max)
+        .clamp(1e-3, 20.0);
+    let lin_panels: Vec<Heatmap> = labels
+        .iter()
+        .zip(&results)
+        .map(|(l, (_, c))| panel(l.clone(), grid(c, &|x| x.linear_re), Some(grid(c, &|x| x.linear_re))))
+        .collect();
+    let n = lin_panels.len();
+    let png = render_heatmaps(
+        "countermeasures: linear Re(λ)max on one scale, stability boundary in black",
+        &lin_panels,
+        n.min(3),
+        &Scale::Diverging { limit, label: "Re(λ)max [1/s]".into() },
+        (460, 380),
+    )?;
+    write_atomic(&a.out.join("compare_linear.png"), &png)?;
+    // Difference maps against the base (linear stability).
+    let base = &results[0].1;
+    let diff_panels: Vec<Heatmap> = labels[1..]
+        .iter()
+        .zip(&results[1..])
+        .map(|(l, (_, c))| {
+            let code = |i: usize| {
+                let (b, v) = (&base[i], &c[i]);
+                if b.failed() || v.failed() {
+                    return f64::NAN;
+                }
+                match (b.linear_re > 0.0, v.linear_re > 0.0) {
+                    (false, false) => 0.0,
+                    (true, true) => 1.0,
+                    (true, false) => 2.0,
+                    (false, true) => 3.0,
+                }
+            };
+            let values = (0..ay.values.len())
+                .map(|iy| (0..ax.values.len()).map(|ix| code(ix * ay.values.len() + iy)).collect())
+                .collect();
+            panel(format!("{l} vs {}", labels[0]), values, None)
+        })
+        .collect();
+    let png = render_heatmaps(
+        "countermeasures: change of linear stability against the base",
+        &diff_panels,
+        diff_panels.len().min(3),
+        &Scale::Categories(vec![
+            (RGBColor(235, 235, 235), "stable in both".into()),
+            (RGBColor(150, 150, 150), "unstable in both".into()),
+            (RGBColor(26, 152, 80), "stabilised".into()),
+            (RGBColor(215, 48, 39), "destabilised".into()),
+        ]),
+        (460, 380),
+    )?;
+    write_atomic(&a.out.join("compare_difference.png"), &png)?;
+    let meta = json!({
+        "pantoscope_version": crate::VERSION,
+        "sweep": describe(&sweep),
+        "designs": labels,
+        "backend": backend.as_ref().map(|b| b.name()),
+        "table": rows.iter().map(|r| json!({"design": r.0, "linear_stable_fraction": r.1, "nonlinear_stable_fraction": r.2, "kb_boundary_mu_at_a0": r.3})).collect::<Vec<_>>(),
+        "files": ["compare.csv", "compare_linear.png", "compare_difference.png"],
+    });
+    write_atomic(&a.out.join("compare.json"), serde_json::to_string_pretty(&meta)?.as_bytes())?;
+    println!("{:<40} {:>14} {:>17} {:>14}", "design", "linear stable", "nonlinear stable", "KB mu at a=0");
+    for (l, lin, nls, kb) in &rows {
+        println!("{:<40} {:>13.1}% {:>16.1}% {:>14.4}", l, 100.0 * lin, 100.0 * nls, kb);
+    }
+    println!("wrote {}/compare.csv, compare_linear.png, compare_difference.png, compare.json", a.out.display());
     Ok(())
 }

@@ -39,6 +39,33 @@ pub enum Command {
     Atlas(AtlasArgs),
     /// Join the shards of an atlas (from `atlas --shard i/n`) into exactly the unsharded atlas.
     Merge(MergeArgs),
+    /// Countermeasures side by side: atlases of a base and variants on the same axes and scale.
+    Compare(CompareArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct CompareArgs {
+    /// The base design: a preset (file or bundled name), optionally with overrides,
+    /// e.g. `frame-flutter` or `frame-flutter:ks=1e7,gamma=0.5`.
+    pub base: String,
+    /// Variants, written like the base.
+    #[arg(required = true)]
+    pub variants: Vec<String>,
+    /// Sweep spec giving the axes and run settings (its preset is replaced by each design).
+    #[arg(long)]
+    pub sweep: PathBuf,
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long, value_enum, default_value = "auto")]
+    pub backend: crate::backend::BackendChoice,
+    #[arg(long, value_enum, default_value = "f32")]
+    pub precision: PrecisionArg,
+    #[arg(long)]
+    pub allow_software_gpu: bool,
+    #[arg(long)]
+    pub linear_only: bool,
+    #[arg(long)]
+    pub quiet: bool,
 }
 
 #[derive(Debug, Args)]
@@ -285,6 +312,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Bench(a) => sim_cmds::bench(a),
         Command::Atlas(a) => atlas_cmds::atlas(a),
         Command::Merge(a) => atlas_cmds::merge(a),
+        Command::Compare(a) => atlas_cmds::compare(a),
     }
 }
 
