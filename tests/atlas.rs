@@ -219,3 +219,37 @@ fn compare_countermeasures() {
         String::from_utf8_lossy(&bad.stderr)
     );
 }
+
+#[test]
+fn measured_points_overlay_and_their_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("s.toml"),
+        "[atlas]\nname = \"m\"\npreset = \"frame-flutter\"\n[[axis]]\nparam = \"mu\"\nfrom = -1.5\nto = 0.5\ncount = 21\n[[axis]]\nparam = \"a_mm\"\nfrom = -20\nto = 20\ncount = 5\n[run]\nnonlinear = false\n",
+    )
+    .unwrap();
+    std::fs::write(dir.path().join("p.csv"), "mu,a,observed\n-0.9,0,unstable\n-0.4,0,stable\n").unwrap();
+    let out = bin()
+        .args(["atlas", "s.toml", "--out", "o", "--measured", "p.csv", "--quiet"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let plain = bin().args(["atlas", "s.toml", "--out", "q", "--quiet"]).current_dir(dir.path()).output().unwrap();
+    assert!(plain.status.success());
+    let a = image::open(dir.path().join("o/linear.png")).unwrap().to_rgb8();
+    let b = image::open(dir.path().join("q/linear.png")).unwrap().to_rgb8();
+    let differing = a.pixels().zip(b.pixels()).filter(|(x, y)| x != y).count();
+    assert!(differing > 100, "the overlay draws markers ({differing} pixels differ)");
+    std::fs::write(dir.path().join("bad.csv"), "mu,a_mm,observed\n-0.9,0,maybe\n").unwrap();
+    let out = bin()
+        .args(["atlas", "s.toml", "--out", "r", "--measured", "bad.csv"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert_eq!(
+        String::from_utf8_lossy(&out.stderr).trim(),
+        "error: bad.csv:2: column `observed` = `maybe`: expected stable or unstable"
+    );
+}

@@ -52,7 +52,13 @@ fn sample(n: usize, k: usize) -> Vec<usize> {
 }
 
 /// Write the atlas PNGs into `dir`; returns the file names.
-pub fn render(sweep: &Sweep, cells: &[CellResult], subtitle: &str, dir: &Path) -> Result<Vec<String>> {
+pub fn render(
+    sweep: &Sweep,
+    cells: &[CellResult],
+    subtitle: &str,
+    measured: &[(f64, f64, bool)],
+    dir: &Path,
+) -> Result<Vec<String>> {
     if sweep.axes.len() < 2 {
         return Ok(Vec::new());
     }
@@ -131,6 +137,7 @@ pub fn render(sweep: &Sweep, cells: &[CellResult], subtitle: &str, dir: &Path) -
                 boundary: with_boundary.then(|| field(e, &|c| c.linear_re)),
                 labels: labels.clone(),
                 vlines: vlines.clone(),
+                points: measured.to_vec(),
             })
             .collect()
     };
@@ -179,4 +186,45 @@ pub fn render(sweep: &Sweep, cells: &[CellResult], subtitle: &str, dir: &Path) -
         files.push("disagreement.png".to_string());
     }
     Ok(files)
+}
+
+/// Read measured stability points for an overlay: a CSV with a column per sweep axis (named as
+/// the axis parameter) and `observed` = `stable` or `unstable`. Errors name line and column.
+pub fn read_measured(sweep: &Sweep, path: &Path) -> Result<Vec<(f64, f64, bool)>> {
+    let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("{}: cannot read: {e}", path.display()))?;
+    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty() && !l.starts_with('#'));
+    let (_, header) = lines.next().ok_or_else(|| anyhow::anyhow!("{}: empty file", path.display()))?;
+    let cols: Vec<&str> = header.split(',').map(|c| c.trim()).collect();
+    let find = |name: &str| {
+        cols.iter().position(|c| crate::model::params::canonical_key(c) == name).ok_or_else(|| {
+            anyhow::anyhow!(
+                "{}:1: no column `{name}`: expected the columns {}, {}, observed",
+                path.display(),
+                sweep.axes[0].param,
+                sweep.axes[1].param
+            )
+        })
+    };
+    let (ix, iy, io) = (find(&sweep.axes[0].param)?, find(&sweep.axes[1].param)?, find("observed")?);
+    lines
+        .map(|(n, l)| {
+            let f: Vec<&str> = l.split(',').map(|c| c.trim()).collect();
+            let num = |i: usize| -> Result<f64> {
+                let v = f.get(i).copied().unwrap_or("");
+                v.parse().map_err(|_| {
+                    anyhow::anyhow!("{}:{}: column `{}` = `{v}`: expected a number", path.display(), n + 1, cols[i])
+                })
+            };
+            let unstable = match f.get(io).copied().unwrap_or("") {
+                "unstable" => true,
+                "stable" => false,
+                v => anyhow::bail!(
+                    "{}:{}: column `observed` = `{v}`: expected stable or unstable",
+                    path.display(),
+                    n + 1
+                ),
+            };
+            Ok((num(ix)?, num(iy)?, unstable))
+        })
+        .collect()
 }

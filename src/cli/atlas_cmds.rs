@@ -41,6 +41,12 @@ pub(super) fn atlas(a: AtlasArgs) -> Result<()> {
         Some(s) => Shard::parse(s).map_err(InputError)?,
         None => Shard::WHOLE,
     };
+    // Read the overlay before computing, so a bad file fails in seconds, not after the run.
+    let measured = match &a.measured {
+        Some(p) if sweep.axes.len() >= 2 => plots::read_measured(&sweep, p).map_err(|e| InputError(e.to_string()))?,
+        Some(_) => return Err(InputError("--measured needs a sweep with at least two axes".into()).into()),
+        None => Vec::new(),
+    };
     let backend = if sweep.run.nonlinear {
         Some(crate::backend::select(a.backend, a.precision.into(), a.allow_software_gpu)?)
     } else {
@@ -62,8 +68,11 @@ pub(super) fn atlas(a: AtlasArgs) -> Result<()> {
     std::fs::create_dir_all(&a.out).with_context(|| format!("cannot create {}", a.out.display()))?;
     let csv = format!("{}\n{}", atlas::csv_header(&sweep).join(","), atlas::csv_rows(&sweep, &cells));
     write_atomic(&a.out.join("atlas.csv"), csv.as_bytes())?;
-    let files =
-        if shard == Shard::WHOLE { plots::render(&sweep, &cells, &subtitle(&sweep), &a.out)? } else { Vec::new() };
+    let files = if shard == Shard::WHOLE {
+        plots::render(&sweep, &cells, &subtitle(&sweep), &measured, &a.out)?
+    } else {
+        Vec::new()
+    };
     let failed = cells.iter().filter(|c| c.failed()).count();
     let meta = json!({
         "pantoscope_version": crate::VERSION,
@@ -154,7 +163,7 @@ pub(super) fn merge(a: MergeArgs) -> Result<()> {
     std::fs::create_dir_all(&a.out)?;
     write_atomic(&a.out.join("atlas.csv"), csv.as_bytes())?;
     let cells = atlas::parse_csv(&sweep, &csv)?;
-    let files = plots::render(&sweep, &cells, &subtitle(&sweep), &a.out)?;
+    let files = plots::render(&sweep, &cells, &subtitle(&sweep), &[], &a.out)?;
     let sum = |k: &str| metas.iter().map(|m| m["timings_s"][k].as_f64().unwrap_or(0.0)).sum::<f64>();
     let meta = json!({
         "pantoscope_version": crate::VERSION,
@@ -268,6 +277,7 @@ pub(super) fn compare(a: CompareArgs) -> Result<()> {
         boundary,
         labels: Vec::new(),
         vlines: if ax.param == "mu" { vec![0.0] } else { Vec::new() },
+        points: Vec::new(),
     };
     let limit = results
         .iter()

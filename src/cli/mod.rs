@@ -87,6 +87,9 @@ pub struct AtlasArgs {
     /// Linear analysis only (overrides the spec's [run] nonlinear).
     #[arg(long)]
     pub linear_only: bool,
+    /// Overlay measured stability points: CSV with the two axis columns and observed = stable|unstable.
+    #[arg(long)]
+    pub measured: Option<PathBuf>,
     /// No progress output.
     #[arg(long)]
     pub quiet: bool,

@@ -38,6 +38,8 @@ pub struct Heatmap {
     pub labels: Vec<(f64, f64, String)>,
     /// Vertical lines at these x values.
     pub vlines: Vec<f64>,
+    /// Measured points (x, y, observed unstable): filled black for unstable, hollow for stable.
+    pub points: Vec<(f64, f64, bool)>,
 }
 
 pub const MISSING: RGBColor = RGBColor(60, 60, 60);
@@ -121,7 +123,8 @@ pub fn render_heatmaps(
         for (p, area) in panels.iter().zip(areas.iter()) {
             draw_heatmap(p, area, scale).map_err(|e| err(&e))?;
         }
-        draw_legend(&legend, scale).map_err(|e| err(&e))?;
+        let measured = panels.iter().any(|p| !p.points.is_empty());
+        draw_legend(&legend, scale, measured).map_err(|e| err(&e))?;
         root.present().map_err(|e| err(&e))?;
     }
     encode_png(buf, w, h)
@@ -220,6 +223,19 @@ fn draw_heatmap(p: &Heatmap, area: &Area<'_>, scale: &Scale) -> Result<(), Box<d
         let x = tx(v, xl);
         chart.draw_series(std::iter::once(PathElement::new(vec![(x, y0), (x, y1)], BLACK.mix(0.5).stroke_width(1))))?;
     }
+    for &(x, y, unstable) in &p.points {
+        let c = (tx(x, xl), tx(y, yl));
+        // Points off the grid are left out rather than pinned to its border.
+        if !(x0..=x1).contains(&c.0) || !(y0..=y1).contains(&c.1) {
+            continue;
+        }
+        if unstable {
+            chart.draw_series(std::iter::once(Circle::new(c, 5, BLACK.filled())))?;
+        } else {
+            chart.draw_series(std::iter::once(Circle::new(c, 5, WHITE.filled())))?;
+            chart.draw_series(std::iter::once(Circle::new(c, 5, BLACK.stroke_width(2))))?;
+        }
+    }
     for (x, y, text) in &p.labels {
         chart.draw_series(std::iter::once(Text::new(
             text.clone(),
@@ -230,7 +246,7 @@ fn draw_heatmap(p: &Heatmap, area: &Area<'_>, scale: &Scale) -> Result<(), Box<d
     Ok(())
 }
 
-fn draw_legend(area: &Area<'_>, scale: &Scale) -> Result<(), Box<dyn std::error::Error>> {
+fn draw_legend(area: &Area<'_>, scale: &Scale, measured: bool) -> Result<(), Box<dyn std::error::Error>> {
     let font = ("sans-serif", 13).into_font().color(&BLACK);
     match scale {
         Scale::Categories(c) => {
@@ -246,6 +262,12 @@ fn draw_legend(area: &Area<'_>, scale: &Scale) -> Result<(), Box<dyn std::error:
     }
     let (_, h) = area.dim_in_pixel();
     let y = h as i32 - 60;
+    if measured {
+        area.draw(&Circle::new((20, y - 40), 5, BLACK.filled()))?;
+        area.draw(&Text::new("measured: unstable", (36, y - 47), font.clone()))?;
+        area.draw(&Circle::new((20, y - 20), 5, BLACK.stroke_width(2)))?;
+        area.draw(&Text::new("measured: stable", (36, y - 27), font.clone()))?;
+    }
     area.draw(&Rectangle::new([(10, y), (30, y + 18)], MISSING.filled()))?;
     area.draw(&PathElement::new(vec![(10, y), (30, y + 18)], WHITE.stroke_width(1)))?;
     area.draw(&Text::new("failed / non-finite", (36, y + 2), font))?;
