@@ -206,6 +206,32 @@ fn rk4(si: u32, vi: u32, t: f32, h: f32, x: St, mode: u32) -> St {
     return St(add8(x.q, scale8(dq, sixth)), add8(x.qd, scale8(dqd, sixth)));
 }
 
+// Root in [0, 1] of the cubic Hermite interpolant of the penetration over a step of length h
+// from a to b, whose ends are in opposite contact states: a guess for the switch.
+fn hermite_root(si: u32, vi: u32, t: f32, h: f32, a: St, b: St) -> f32 {
+    let fa = forces(si, vi, t, a, 0.0);
+    let fb = forces(si, vi, t + h, b, 0.0);
+    let y0 = fa.y;
+    let m0 = fa.yd * h;
+    let y1 = fb.y;
+    let m1 = fb.yd * h;
+    let positive_at_lo = y0 > 0.0;
+    var lo = 0.0;
+    var hi = 1.0;
+    for (var i = 0u; i < 24u; i++) {
+        let u = 0.5 * (lo + hi);
+        let u2 = u * u;
+        let u3 = u2 * u;
+        let p = (2.0 * u3 - 3.0 * u2 + 1.0) * y0 + (u3 - 2.0 * u2 + u) * m0 + (3.0 * u2 - 2.0 * u3) * y1 + (u3 - u2) * m1;
+        if ((p > 0.0) == positive_at_lo) {
+            lo = u;
+        } else {
+            hi = u;
+        }
+    }
+    return 0.5 * (lo + hi);
+}
+
 fn mode_of(si: u32, vi: u32, t: f32, x: St) -> u32 {
     let f = forces(si, vi, t, x, 0.0);
     return select(SEPARATED, CONTACT, f.y > 0.0);
@@ -256,10 +282,36 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
                     done = true;
                     break;
                 }
+                // Bracket the switch (Hermite guess, two RK4 checks), then halve it down to
+                // h / 2^bisect_iters, exactly as the CPU's step_events.
                 var lo = 0.0;
                 var hi = h;
                 var x_hi = tr;
-                for (var b = 0u; b < P.bisect_iters; b++) {
+                let guess = hermite_root(si, vi, tt, h, x, tr);
+                let delta = 1.0 / 256.0;
+                let probe_hi = min((guess + delta) * h, h);
+                if (probe_hi < h) {
+                    let xm = rk4(si, vi, tt, probe_hi, x, mode);
+                    if (mode_of(si, vi, tt + probe_hi, xm) != mode) {
+                        hi = probe_hi;
+                        x_hi = xm;
+                    } else {
+                        lo = probe_hi;
+                    }
+                }
+                let probe_lo = max((guess - delta) * h, 0.0);
+                if (probe_lo > lo && probe_lo < hi) {
+                    let xm = rk4(si, vi, tt, probe_lo, x, mode);
+                    if (mode_of(si, vi, tt + probe_lo, xm) == mode) {
+                        lo = probe_lo;
+                    } else {
+                        hi = probe_lo;
+                        x_hi = xm;
+                    }
+                }
+                let resolution = h / exp2(f32(P.bisect_iters));
+                // Bounded like the CPU loop: at most bisect_iters halvings are ever needed.
+                for (var b = 0u; b < P.bisect_iters && hi - lo > resolution; b++) {
                     let mid = 0.5 * (lo + hi);
                     let xm = rk4(si, vi, tt, mid, x, mode);
                     if (mode_of(si, vi, tt + mid, xm) == mode) {

@@ -438,7 +438,35 @@ pub struct StepReport<T> {
     pub first_separation: Option<T>,
 }
 
-/// One lane, one step of `dt` from `t0`, locating contact switches by bisection.
+/// Root in [0, 1] of the cubic Hermite interpolant of the penetration y over a step of length
+/// `h` from `a` to `b`, whose ends have opposite contact states (a guess for the switch).
+fn hermite_root<T: Real>(s: &BlockSys<T, 1>, v: &BlockVar<T, 1>, t: T, h: T, a: &State<T, 1>, b: &State<T, 1>) -> T {
+    let fa = forces(s, v, t, a, &[T::zero()]);
+    let fb = forces(s, v, t + h, b, &[T::zero()]);
+    let (y0, m0, y1, m1) = (fa.y[0], fa.yd[0] * h, fb.y[0], fb.yd[0] * h);
+    let p = |u: T| {
+        let (u2, u3) = (u * u, u * u * u);
+        let two = T::c(2.0);
+        let three = T::c(3.0);
+        (two * u3 - three * u2 + T::one()) * y0
+            + (u3 - two * u2 + u) * m0
+            + (three * u2 - two * u3) * y1
+            + (u3 - u2) * m1
+    };
+    let (mut lo, mut hi) = (T::zero(), T::one());
+    let positive_at_lo = y0 > T::zero();
+    for _ in 0..24 {
+        let mid = T::c(0.5) * (lo + hi);
+        if (p(mid) > T::zero()) == positive_at_lo {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    T::c(0.5) * (lo + hi)
+}
+
+/// One lane, one step of `dt` from `t0`, locating contact switches to `dt / 2^bisect_iters`.
 pub fn step_events<T: Real>(
     s: &BlockSys<T, 1>,
     v: &BlockVar<T, 1>,
@@ -461,9 +489,36 @@ pub fn step_events<T: Real>(
             *x = trial;
             return rep;
         }
+        // Bracket the switch, then halve it down to h / 2^bisect_iters. A cubic Hermite
+        // interpolant of y through both ends of the trial guesses the root first; two RK4 checks
+        // around the guess shrink the bracket to 2^-7 of the step when they confirm it (the usual
+        // case), and the halving proceeds from whatever bracket the checks left.
         let (mut lo, mut hi) = (T::zero(), h);
         let mut x_hi = trial;
-        for _ in 0..bisect_iters {
+        let guess = hermite_root(s, v, t, h, x, &trial);
+        let delta = T::c(1.0 / 256.0);
+        let probe_hi = ((guess + delta) * h).min(h);
+        if probe_hi < h {
+            let xm = rk4(s, v, t, probe_hi, x, &[*mode]);
+            if modes_of(s, v, t + probe_hi, &xm)[0] != *mode {
+                hi = probe_hi;
+                x_hi = xm;
+            } else {
+                lo = probe_hi;
+            }
+        }
+        let probe_lo = ((guess - delta) * h).max(T::zero());
+        if probe_lo > lo && probe_lo < hi {
+            let xm = rk4(s, v, t, probe_lo, x, &[*mode]);
+            if modes_of(s, v, t + probe_lo, &xm)[0] == *mode {
+                lo = probe_lo;
+            } else {
+                hi = probe_lo;
+                x_hi = xm;
+            }
+        }
+        let resolution = h / T::c(2f64.powi(bisect_iters as i32));
+        while hi - lo > resolution {
             let mid = T::c(0.5) * (lo + hi);
             let xm = rk4(s, v, t, mid, x, &[*mode]);
             if modes_of(s, v, t + mid, &xm)[0] == *mode {

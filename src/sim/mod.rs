@@ -21,8 +21,9 @@
 //! window, a decaying one decays at its own rate, unmixed with faster ones. The run lasts 6 s (60,000 steps of 0.1 ms);
 //! the last third is the evaluation window for contact loss, frequency, peak force, gap and mu.
 //! The envelope growth rate is the slope of ln max|v_p| over 0.1 s windows, v_p the velocity of
-//! the DOF carrying most kinetic energy in the least-stable linear mode, from 0.3 s (after the
-//! fast contact modes have died out) to the first contact loss, or until the envelope has fallen
+//! the DOF carrying most kinetic energy in the least-stable linear mode, from 0.2 s (the start,
+//! where the one-sided contact damping reshapes the modal start, is skipped) to the first
+//! contact loss, or until the envelope has fallen
 //! to 1 % of its first fitted window (below that f32 rounding would be fitted). The frequency
 //! is the rate of upward crossings of v_p (with hysteresis).
 //!
@@ -65,7 +66,7 @@ impl RunConfig {
             steps,
             kick_m_per_s: 1e-3,
             window_steps,
-            skip_windows: 5,
+            skip_windows: 2,
             eval_begin_step: steps - steps / 3,
             bisect_iters: 12,
         }
