@@ -27,7 +27,8 @@ def main(path, steps, dt):
     col = lambda k: np.array([v[k] for v in var])
     alpha, beta, f0, y0 = col("alpha"), col("beta"), col("f0"), col("y0")
     vb, mu, eps = col("v_base"), col("mu_abs"), col("v_eps")
-    q = np.array([v["q0"] for v in var])
+    # pantoscope integrates deviations from the static state; numpy integrates q itself.
+    q = np.array([v["q_static"] for v in var]) + np.array([v["q0"] for v in var])
     qd = np.array([v["qd0"] for v in var])
 
     def rhs(q, qd):

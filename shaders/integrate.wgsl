@@ -267,12 +267,14 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
         } else {
             // Locate the contact switches inside this step (the CPU's step_events).
             x = prev;
-            let t_end = t + dt;
-            var tt = t;
+            // Time inside the step is an offset from t (f32 absolute times are too coarse for
+            // dt / 4096), as on the CPU.
+            var off = 0.0;
             var separated = 0.0;
             var done = false;
             for (var e = 0u; e < MAX_EVENTS_PER_STEP; e++) {
-                let h = t_end - tt;
+                let h = dt - off;
+                let tt = t + off;
                 let tr = rk4(si, vi, tt, h, x, mode);
                 if (mode_of(si, vi, tt + h, tr) == mode) {
                     if (mode == SEPARATED) {
@@ -324,21 +326,21 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
                 if (mode == SEPARATED) {
                     separated = separated + hi;
                 }
-                tt = tt + hi;
+                off = off + hi;
                 x = x_hi;
-                mode = mode_of(si, vi, tt, x);
+                mode = mode_of(si, vi, t + off, x);
                 a.events = a.events + 1u;
                 if (mode == SEPARATED && a.first_loss < 0.0) {
-                    a.first_loss = tt;
+                    a.first_loss = t + off;
                 }
             }
             if (!done) {
-                let h = t_end - tt;
-                x = rk4(si, vi, tt, h, x, mode);
+                let h = dt - off;
+                x = rk4(si, vi, t + off, h, x, mode);
                 if (mode == SEPARATED) {
                     separated = separated + h;
                 }
-                mode = mode_of(si, vi, t_end, x);
+                mode = mode_of(si, vi, t + dt, x);
             }
             if (in_eval) {
                 a.loss_time = a.loss_time + separated;

@@ -150,6 +150,11 @@ fn bad_sweep_specs() {
         err(&axis("mu", "-9", "0", "3", "")).contains("axis `mu`: mu = -9 is out of range"),
         "values checked like presets"
     );
+    let big = format!("{}{}", axis("mu", "-1", "0", "10000", ""), axis("a_mm", "-1", "1", "10000", ""));
+    assert_eq!(
+        err(&big),
+        "bad.toml: the grid has 10000 x 10000 cells: at most 50000000 fit in one atlas (split the sweep)"
+    );
     let e = err(&axis("mu", "-1", "0", "3", "stride = 2"));
     assert!(e.contains("unknown field `stride`"), "{e}");
     // Through the CLI: exit code 2 and the file named.

@@ -178,6 +178,33 @@ fn gpu_backend_without_a_hardware_adapter_fails_clearly() {
             "--count",
             "2",
             "--t",
+            "600",
+            "--dt",
+            "1e-6",
+            "--out",
+            "o",
+        ])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("at most 16777216 steps"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let out = bin()
+        .args([
+            "scan",
+            "--preset",
+            "frame-flutter",
+            "--from",
+            "-1",
+            "--to",
+            "0",
+            "--count",
+            "2",
+            "--t",
             "0.1",
             "--backend",
             "gpu",

@@ -18,7 +18,8 @@ use crate::io::{Cell, Csv};
 use crate::sim::{classify, Batch, Class, Outcome, RunConfig};
 pub use spec::{Axis, Spacing, Sweep};
 
-/// Cells analysed per chunk: bounds memory whatever the grid size.
+/// Cells analysed per chunk: bounds the working set (models, systems, batches); the per-cell
+/// results themselves (about 150 bytes a cell) are kept for the CSV and the figures.
 pub const CHUNK: usize = 8192;
 
 /// One slice of a grid for a cluster job: shard `index` of `count` (0-based).
@@ -92,19 +93,16 @@ pub fn csv_header(sweep: &Sweep) -> Vec<String> {
     h
 }
 
-fn class_key(c: Class) -> &'static str {
-    match c {
-        Class::Decays => "decays",
-        Class::Grows => "grows",
-        Class::CollisionalLimitCycle => "collisional_limit_cycle",
-        Class::NonFinite => "non_finite",
-    }
+pub fn parse_class(s: &str) -> Option<Class> {
+    [Class::Decays, Class::Grows, Class::CollisionalLimitCycle, Class::NonFinite].into_iter().find(|c| c.key() == s)
 }
 
-pub fn parse_class(s: &str) -> Option<Class> {
-    [Class::Decays, Class::Grows, Class::CollisionalLimitCycle, Class::NonFinite]
-        .into_iter()
-        .find(|c| class_key(*c) == s)
+/// Undo the CSV quoting of a field.
+fn unquote(s: &str) -> String {
+    match s.strip_prefix('"').and_then(|x| x.strip_suffix('"')) {
+        Some(inner) => inner.replace("\"\"", "\""),
+        None => s.to_string(),
+    }
 }
 
 /// The CSV rows of some cells (no header), in the given order.
@@ -122,7 +120,7 @@ pub fn csv_rows(sweep: &Sweep, cells: &[CellResult]) -> String {
         row.push(Cell::S(if c.failed() { String::new() } else { (c.linear_re <= 0.0).to_string() }));
         match (&c.outcome, c.failed()) {
             (Some(o), false) => {
-                row.push(Cell::S(class_key(o.class).into()));
+                row.push(Cell::S(o.class.key().into()));
                 for v in [
                     o.growth_rate_per_s,
                     o.contact_loss_fraction,
@@ -283,7 +281,7 @@ pub fn parse_csv(sweep: &Sweep, text: &str) -> Result<Vec<CellResult>> {
             let cell: usize =
                 cols[0].parse().with_context(|| format!("atlas CSV line {}: bad cell `{}`", k + 2, cols[0]))?;
             let c = &cols[na + 1..];
-            let error = if c[11].is_empty() { None } else { Some(c[11].trim_matches('"').to_string()) };
+            let error = if c[11].is_empty() { None } else { Some(unquote(c[11])) };
             let outcome = parse_class(c[4]).map(|class| Outcome {
                 class,
                 growth_rate_per_s: f(c[5]),
@@ -338,7 +336,8 @@ pub fn merge_csv(sweep: &Sweep, shards: &[String]) -> Result<String> {
 
 /// Along a mu axis (axis 0) of a 2-D atlas: for every value of axis 1, the linear KB boundary,
 /// the zero of Re(lambda)max interpolated between the last stable and the first unstable cell
-/// going from mu = 0 towards negative mu. None where no crossing lies on the grid.
+/// going from mu = 0 towards negative mu. None where no crossing lies on the grid. `cells` is a
+/// whole (or merged) atlas in cell order.
 pub fn kb_boundaries(sweep: &Sweep, cells: &[CellResult]) -> Vec<(f64, Option<f64>)> {
     if sweep.axes.len() != 2 || sweep.axes[0].param != "mu" {
         return Vec::new();

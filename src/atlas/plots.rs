@@ -193,13 +193,14 @@ pub fn render(
 pub fn read_measured(sweep: &Sweep, path: &Path) -> Result<Vec<(f64, f64, bool)>> {
     let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("{}: cannot read: {e}", path.display()))?;
     let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty() && !l.starts_with('#'));
-    let (_, header) = lines.next().ok_or_else(|| anyhow::anyhow!("{}: empty file", path.display()))?;
+    let (hline, header) = lines.next().ok_or_else(|| anyhow::anyhow!("{}: empty file", path.display()))?;
     let cols: Vec<&str> = header.split(',').map(|c| c.trim()).collect();
     let find = |name: &str| {
         cols.iter().position(|c| crate::model::params::canonical_key(c) == name).ok_or_else(|| {
             anyhow::anyhow!(
-                "{}:1: no column `{name}`: expected the columns {}, {}, observed",
+                "{}:{}: no column `{name}`: expected the columns {}, {}, observed",
                 path.display(),
+                hline + 1,
                 sweep.axes[0].param,
                 sweep.axes[1].param
             )

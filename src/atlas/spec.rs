@@ -31,6 +31,8 @@ use toml::Spanned;
 use crate::model::{preset, Model, PresetError};
 
 pub const MAX_AXES: usize = 4;
+/// Largest grid: every cell keeps ~150 bytes of results for the figures.
+pub const MAX_CELLS: usize = 50_000_000;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
@@ -268,10 +270,13 @@ pub fn parse(text: &str, origin: &str, dir: Option<&Path>) -> Result<Sweep, Spec
     let r = raw.run.unwrap_or(RawRun { nonlinear: None, t_s: None, dt_s: None });
     let run =
         RunSpec { nonlinear: r.nonlinear.unwrap_or(true), t_s: r.t_s.unwrap_or(6.0), dt_s: r.dt_s.unwrap_or(1e-4) };
-    if !(run.dt_s > 0.0 && run.dt_s <= 1e-3 && run.t_s >= 10.0 * run.dt_s && run.t_s <= 600.0) {
+    crate::sim::check_run(run.t_s, run.dt_s).map_err(|e| spec_err(format!("[run]: {e}")))?;
+    let cells = axes.iter().try_fold(1usize, |acc, a| acc.checked_mul(a.values.len()));
+    if cells.is_none_or(|c| c > MAX_CELLS) {
+        let dims: Vec<String> = axes.iter().map(|a| a.values.len().to_string()).collect();
         return Err(spec_err(format!(
-            "[run] t_s = {}, dt_s = {}: expected 0 < dt_s <= 1e-3 and 10 dt_s <= t_s <= 600",
-            run.t_s, run.dt_s
+            "the grid has {} cells: at most {MAX_CELLS} fit in one atlas (split the sweep)",
+            dims.join(" x ")
         )));
     }
     Ok(Sweep { name: raw.atlas.name, origin: origin.to_string(), base, fixed, axes, run })

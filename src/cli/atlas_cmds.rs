@@ -85,7 +85,9 @@ pub(super) fn atlas(a: AtlasArgs) -> Result<()> {
         "files": std::iter::once("atlas.csv".to_string()).chain(files.iter().cloned()).collect::<Vec<_>>(),
     });
     write_atomic(&a.out.join("atlas.json"), serde_json::to_string_pretty(&meta)?.as_bytes())?;
-    summary(&sweep, &cells);
+    if shard == Shard::WHOLE {
+        summary(&sweep, &cells);
+    }
     println!(
         "{} cells in {:.1} s (linear {:.1} s, nonlinear {:.1} s); {} failed; wrote {}/atlas.csv{}",
         cells.len(),
@@ -223,9 +225,13 @@ pub(super) fn compare(a: CompareArgs) -> Result<()> {
         None
     };
     let mut results = Vec::new();
+    let fixed: Vec<String> = sweep.fixed.iter().map(|(k, v)| format!("{k}={v}")).collect();
     for (l, d) in labels.iter().zip(&designs) {
         let mut sw = sweep.clone();
         sw.base = d.clone();
+        // The spec's [fixed] overrides hold for every design, as for the atlas itself.
+        crate::model::preset::apply_overrides(&mut sw.base, &fixed)
+            .map_err(|e| InputError(format!("{l}: [fixed]: {e}")))?;
         let progress = atlas::progress_reporter(a.quiet, format!("compare {l}"));
         let (cells, _) = atlas::run(&sw, backend.as_deref(), Shard::WHOLE, progress)?;
         results.push((sw, cells));

@@ -11,12 +11,7 @@ use crate::sim::{classify, Batch, RunConfig};
 
 pub(super) fn simulate(a: SimulateArgs) -> Result<()> {
     let model = a.model.load()?;
-    if !(a.dt > 0.0 && a.dt <= 1e-3) {
-        return Err(InputError(format!("--dt {}: expected a step in (0, 1e-3] s", a.dt)).into());
-    }
-    if !(a.t_end >= 10.0 * a.dt && a.t_end <= 600.0) {
-        return Err(InputError(format!("--t {}: expected a run length in [10 dt, 600] s", a.t_end)).into());
-    }
+    crate::sim::check_run(a.t_end, a.dt).map_err(|e| InputError(format!("--t/--dt: {e}")))?;
     if !(a.kick > 0.0 && a.kick < 1.0) {
         return Err(InputError(format!("--kick {}: expected a velocity in (0, 1) m/s", a.kick)).into());
     }
@@ -170,13 +165,7 @@ pub(super) fn scan(a: ScanArgs) -> Result<()> {
     if !(2..=1_000_000).contains(&a.count) {
         return Err(InputError(format!("--count {}: expected 2..=1000000", a.count)).into());
     }
-    if !(a.dt > 0.0 && a.dt <= 1e-3 && a.t_end >= 10.0 * a.dt && a.t_end <= 600.0) {
-        return Err(InputError(format!(
-            "--t {} --dt {}: expected 0 < dt <= 1e-3 s and 10 dt <= t <= 600 s",
-            a.t_end, a.dt
-        ))
-        .into());
-    }
+    crate::sim::check_run(a.t_end, a.dt).map_err(|e| InputError(format!("--t/--dt: {e}")))?;
     let (from, to) = (a.path.from, a.path.to);
     let values: Vec<f64> = (0..a.count).map(|i| from + (to - from) * i as f64 / (a.count - 1) as f64).collect();
     let models = values
@@ -214,7 +203,7 @@ pub(super) fn scan(a: ScanArgs) -> Result<()> {
             Cell::F(*v),
             Cell::F(least.lambda.re),
             Cell::F(least.frequency_hz()),
-            Cell::S(format!("{:?}", o.class)),
+            Cell::S(o.class.key().into()),
             Cell::F(o.growth_rate_per_s),
             Cell::F(o.contact_loss_fraction),
             Cell::F(o.frequency_hz),

@@ -192,6 +192,9 @@ impl Batch {
         let mut index: HashMap<Vec<u64>, u32> = HashMap::new();
         let mut sys_out = Vec::new();
         let mut variants = Vec::with_capacity(systems.len());
+        if let Some((index, s)) = systems.iter().enumerate().find(|(_, s)| s.ndof() > MAX_DOF) {
+            return Err(BatchError::TooManyDofs { index, n: s.ndof() });
+        }
         let mut n_dof = 1;
         // Static states and modal kicks: one eigen-decomposition per variant, in parallel.
         let starts: Vec<_> = systems
@@ -203,9 +206,6 @@ impl Batch {
             })
             .collect::<Vec<Result<_, LinearError>>>();
         for (i, s) in systems.iter().enumerate() {
-            if s.ndof() > MAX_DOF {
-                return Err(BatchError::TooManyDofs { index: i, n: s.ndof() });
-            }
             n_dof = n_dof.max(s.ndof());
             let d = sys_data(s);
             let next = sys_out.len() as u32;

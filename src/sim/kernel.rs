@@ -410,20 +410,21 @@ fn contact_factor<T: Real, const L: usize>(modes: &[u8; L]) -> V<T, L> {
 /// Contact state of every lane of a state (the penetration's sign; no forces needed).
 #[inline(always)]
 pub fn modes_of<T: Real, const L: usize>(s: &BlockSys<T, L>, v: &BlockVar<T, L>, t: T, x: &State<T, L>) -> [u8; L] {
-    let mut y = v.y_s;
+    // Rounded as in `forces` (deviation first, then y_s + dev), so both agree on the sign.
+    let mut dev = zero::<T, L>();
     for i in 0..s.n {
         for l in 0..L {
-            y[l] = s.g[i][l].mul_add(x.q[i][l], y[l]);
+            dev[l] = s.g[i][l].mul_add(x.q[i][l], dev[l]);
         }
     }
     if v.any_wire {
         for l in 0..L {
-            y[l] = y[l] - v.wire_amp[l] * (v.wire_w[l] * t).sin();
+            dev[l] = dev[l] - v.wire_amp[l] * (v.wire_w[l] * t).sin();
         }
     }
     let mut m = [SEPARATED; L];
     for l in 0..L {
-        m[l] = mode_of(y[l]);
+        m[l] = mode_of(v.y_s[l] + dev[l]);
     }
     m
 }
@@ -477,10 +478,12 @@ pub fn step_events<T: Real>(
     bisect_iters: u32,
 ) -> StepReport<T> {
     let mut rep = StepReport { separated: T::zero(), events: 0, first_separation: None };
-    let t_end = t0 + dt;
-    let mut t = t0;
+    // Time inside the step is an offset from t0: in f32, absolute times near 6 s have an ulp of
+    // 5e-7 s, coarser than the dt/4096 the switch is located to.
+    let mut off = T::zero();
     for _ in 0..MAX_EVENTS_PER_STEP {
-        let h = t_end - t;
+        let h = dt - off;
+        let t = t0 + off;
         let trial = rk4(s, v, t, h, x, &[*mode]);
         if modes_of(s, v, t + h, &trial)[0] == *mode {
             if *mode == SEPARATED {
@@ -518,7 +521,10 @@ pub fn step_events<T: Real>(
             }
         }
         let resolution = h / T::c(2f64.powi(bisect_iters as i32));
-        while hi - lo > resolution {
+        for _ in 0..bisect_iters {
+            if hi - lo <= resolution {
+                break;
+            }
             let mid = T::c(0.5) * (lo + hi);
             let xm = rk4(s, v, t, mid, x, &[*mode]);
             if modes_of(s, v, t + mid, &xm)[0] == *mode {
@@ -531,21 +537,21 @@ pub fn step_events<T: Real>(
         if *mode == SEPARATED {
             rep.separated = rep.separated + hi;
         }
-        t = t + hi;
+        off = off + hi;
         *x = x_hi;
-        *mode = modes_of(s, v, t, x)[0];
+        *mode = modes_of(s, v, t0 + off, x)[0];
         rep.events += 1;
         if *mode == SEPARATED && rep.first_separation.is_none() {
-            rep.first_separation = Some(t);
+            rep.first_separation = Some(t0 + off);
         }
     }
     // Switch budget spent: finish the step in the current mode.
-    let h = t_end - t;
-    *x = rk4(s, v, t, h, x, &[*mode]);
+    let h = dt - off;
+    *x = rk4(s, v, t0 + off, h, x, &[*mode]);
     if *mode == SEPARATED {
         rep.separated = rep.separated + h;
     }
-    *mode = modes_of(s, v, t_end, x)[0];
+    *mode = modes_of(s, v, t0 + dt, x)[0];
     rep
 }
 

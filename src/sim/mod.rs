@@ -9,10 +9,11 @@
 //! v   = sign(mu) V + H q'                            sliding velocity of the strip on the wire
 //! f_X = -mu_k(|v|) f_c v / sqrt(v^2 + eps^2)        Coulomb (optionally Stribeck) friction
 //! ```
-//! The three contact modes (separated; in contact and restituting; in contact and compressing)
-//! each have a smooth right-hand side. A step is a fixed-step RK4 trial in the mode at its start;
-//! if the trial ends in another mode, the switching instant is bisected (as the seed does) and
-//! the step is finished from there in the new mode. Output times stay on the fixed grid.
+//! Inside contact the right-hand side is continuous (beta acts through max(y', 0)); it jumps at a
+//! contact switch. A step is a fixed-step RK4 trial in the contact state at its start; if the
+//! trial ends in the other state, the switch instant is located to dt/4096 (a cubic-Hermite
+//! guess checked by RK4, then bisection, as the seed bisects) and the step is finished from there
+//! in the new state. Output times stay on the fixed grid.
 //!
 //! ## Run protocol (documented defaults, see [`RunConfig`])
 //! Each variant starts at its static sliding state plus its least-stable linear mode alone
@@ -54,6 +55,19 @@ pub struct RunConfig {
     pub eval_begin_step: u32,
     /// Bisection iterations when locating a contact switch (resolution dt / 2^n).
     pub bisect_iters: u32,
+}
+
+/// Most steps in one run: beyond 2^24 an f32 step counter no longer counts every step.
+pub const MAX_STEPS: f64 = 16_777_216.0;
+
+/// Check a run length and step (s) before building a [`RunConfig`]; the message says what fits.
+pub fn check_run(t_end: f64, dt: f64) -> Result<(), String> {
+    if !(dt > 0.0 && dt <= 1e-3 && t_end >= 10.0 * dt && t_end <= 600.0 && t_end / dt <= MAX_STEPS) {
+        return Err(format!(
+            "run of {t_end} s at dt = {dt} s: expected 0 < dt <= 1e-3 s, 10 dt <= t <= 600 s and at most {MAX_STEPS} steps"
+        ));
+    }
+    Ok(())
 }
 
 impl RunConfig {
@@ -131,6 +145,16 @@ pub enum Class {
 }
 
 impl Class {
+    /// Key used in CSV and JSON outputs.
+    pub fn key(self) -> &'static str {
+        match self {
+            Class::Decays => "decays",
+            Class::Grows => "grows",
+            Class::CollisionalLimitCycle => "collisional_limit_cycle",
+            Class::NonFinite => "non_finite",
+        }
+    }
+
     pub fn label(self) -> &'static str {
         match self {
             Class::Decays => "decays",
