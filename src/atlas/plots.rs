@@ -101,11 +101,13 @@ pub fn render(
     let mut labels = Vec::new();
     let mut vlines = Vec::new();
     if mu_axis {
+        // Small multiples get the short names so the labels stay inside their panels.
+        let (kb, kf) = if per.len() > 1 { ("KB", "KF") } else { ("KB (knuckle-backward)", "KF (knuckle-forward)") };
         if mn < 0.0 {
-            labels.push((mn + 0.08 * (mx - mn), y_top, "KB (knuckle-backward)".to_string()));
+            labels.push((mn + 0.08 * (mx - mn), y_top, kb.to_string()));
         }
         if mx > 0.0 {
-            labels.push((mn.max(0.0) + 0.08 * (mx - mn), y_top, "KF (knuckle-forward)".to_string()));
+            labels.push((mn.max(0.0) + 0.08 * (mx - mn), y_top, kf.to_string()));
         }
         if mn < 0.0 && mx > 0.0 {
             vlines.push(0.0);
