@@ -47,11 +47,7 @@ pub(super) fn atlas(a: AtlasArgs) -> Result<()> {
         Some(_) => return Err(InputError("--measured needs a sweep with at least two axes".into()).into()),
         None => Vec::new(),
     };
-    let backend = if sweep.run.nonlinear {
-        Some(crate::backend::select(a.backend, a.precision.into(), a.allow_software_gpu)?)
-    } else {
-        None
-    };
+    let backend = if sweep.run.nonlinear { Some(a.backend.select()?) } else { None };
     let range = shard.range(sweep.cells());
     if !a.quiet {
         eprintln!(
@@ -219,11 +215,7 @@ pub(super) fn compare(a: CompareArgs) -> Result<()> {
             }
         }
     }
-    let backend = if sweep.run.nonlinear {
-        Some(crate::backend::select(a.backend, a.precision.into(), a.allow_software_gpu)?)
-    } else {
-        None
-    };
+    let backend = if sweep.run.nonlinear { Some(a.backend.select()?) } else { None };
     let mut results = Vec::new();
     let fixed: Vec<String> = sweep.fixed.iter().map(|(k, v)| format!("{k}={v}")).collect();
     for (l, d) in labels.iter().zip(&designs) {

@@ -56,12 +56,8 @@ pub struct CompareArgs {
     pub sweep: PathBuf,
     #[arg(long)]
     pub out: PathBuf,
-    #[arg(long, value_enum, default_value = "auto")]
-    pub backend: crate::backend::BackendChoice,
-    #[arg(long, value_enum, default_value = "f32")]
-    pub precision: PrecisionArg,
-    #[arg(long)]
-    pub allow_software_gpu: bool,
+    #[command(flatten)]
+    pub backend: BackendArgs,
     #[arg(long)]
     pub linear_only: bool,
     #[arg(long)]
@@ -75,12 +71,8 @@ pub struct AtlasArgs {
     /// Output directory (created): atlas.csv, atlas.json, PNG heatmaps.
     #[arg(long)]
     pub out: PathBuf,
-    #[arg(long, value_enum, default_value = "auto")]
-    pub backend: crate::backend::BackendChoice,
-    #[arg(long, value_enum, default_value = "f32")]
-    pub precision: PrecisionArg,
-    #[arg(long)]
-    pub allow_software_gpu: bool,
+    #[command(flatten)]
+    pub backend: BackendArgs,
     /// Compute one slice of the grid: shard i of n (0-based), for cluster job arrays.
     #[arg(long)]
     pub shard: Option<String>,
@@ -120,6 +112,19 @@ pub struct ScanArgs {
     pub t_end: f64,
     #[arg(long, default_value_t = 1e-4)]
     pub dt: f64,
+    #[command(flatten)]
+    pub backend: BackendArgs,
+    /// Output directory (created): scan.csv, scan.png, scan.json.
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Which backend integrates, in which precision.
+#[derive(Debug, Args, Clone, Copy)]
+pub struct BackendArgs {
+    /// auto: a hardware GPU if there is one, else the CPU (said on stderr).
     #[arg(long, value_enum, default_value = "auto")]
     pub backend: crate::backend::BackendChoice,
     #[arg(long, value_enum, default_value = "f32")]
@@ -127,11 +132,12 @@ pub struct ScanArgs {
     /// Let `gpu`/`auto` use a software adapter (Mesa's lavapipe).
     #[arg(long)]
     pub allow_software_gpu: bool,
-    /// Output directory (created): scan.csv, scan.png, scan.json.
-    #[arg(long)]
-    pub out: PathBuf,
-    #[arg(long)]
-    pub json: bool,
+}
+
+impl BackendArgs {
+    pub fn select(&self) -> Result<Box<dyn crate::backend::Backend>> {
+        crate::backend::select(self.backend, self.precision.into(), self.allow_software_gpu)
+    }
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]

@@ -173,7 +173,7 @@ pub(super) fn scan(a: ScanArgs) -> Result<()> {
         .map(|&v| model.with(key, v).map_err(|e| InputError(format!("--from/--to: {e}"))))
         .collect::<Result<Vec<_>, _>>()?;
     let systems = models.iter().map(|m| m.system()).collect::<Result<Vec<_>, _>>()?;
-    let backend = crate::backend::select(a.backend, a.precision.into(), a.allow_software_gpu)?;
+    let backend = a.backend.select()?;
     eprintln!("pantoscope: integrating {} variants on {}", systems.len(), backend.name());
     let cfg = RunConfig::new(a.t_end, a.dt);
     let batch = Batch::from_systems(&systems, &cfg)?;
