@@ -7,6 +7,11 @@ fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_pantoscope"))
 }
 
+/// Run the binary in `cwd` (the output is returned whatever the exit status).
+fn run_in(cwd: &Path, args: &[&str]) -> std::process::Output {
+    bin().args(args).current_dir(cwd).output().unwrap()
+}
+
 fn run_ok(args: &[&str], cwd: &Path) -> String {
     let out = bin().args(args).current_dir(cwd).output().unwrap();
     assert!(out.status.success(), "{args:?} failed: {}", String::from_utf8_lossy(&out.stderr));
@@ -84,26 +89,44 @@ fn bad_input_exits_2_with_a_clear_message() {
         "[model]\nname = \"x\"\nkind = \"single-mass\"\n[parameters]\nm_kg = -1\n",
     )
     .unwrap();
-    let out = bin().args(["modes", "--preset", "p.toml"]).current_dir(dir.path()).output().unwrap();
+    let out = run_in(dir.path(), &["modes", "--preset", "p.toml"]);
     assert_eq!(out.status.code(), Some(2));
     let e = String::from_utf8_lossy(&out.stderr);
     assert_eq!(
         e.trim(),
         "error: p.toml:5: [parameters] m_kg = -1 is not valid: expected a finite number > 0 (kg; mass)"
     );
-    let out = bin()
-        .args(["boundary", "--preset", "frame-flutter", "--set", "gamma=0"])
-        .current_dir(dir.path())
-        .output()
-        .unwrap();
+    let out = run_in(dir.path(), &["boundary", "--preset", "frame-flutter", "--set", "gamma=0"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--set gamma=0: gamma = 0 is out of range"));
-    let out = bin()
-        .args(["track", "--preset", "frame-flutter", "--param", "zeta", "--from", "0", "--to", "1", "--out", "o"])
-        .current_dir(dir.path())
-        .output()
-        .unwrap();
+    let out = run_in(
+        dir.path(),
+        &["track", "--preset", "frame-flutter", "--param", "zeta", "--from", "0", "--to", "1", "--out", "o"],
+    );
     assert_eq!(out.status.code(), Some(2));
+    let out = run_in(
+        dir.path(),
+        &[
+            "scan",
+            "--preset",
+            "frame-flutter",
+            "--from",
+            "-1",
+            "--to",
+            "0",
+            "--count",
+            "2",
+            "--t",
+            "600",
+            "--dt",
+            "1e-6",
+            "--out",
+            "o",
+        ],
+    );
+    assert_eq!(out.status.code(), Some(2));
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(e.contains("at most 16777216 steps"), "{e}");
     assert!(!dir.path().join("o").exists(), "a failed run leaves no output directory");
 }
 
@@ -131,8 +154,9 @@ fn simulate_writes_history_and_outcome() {
 #[test]
 fn scan_runs_on_the_cpu_backend_and_reports_it() {
     let dir = tempfile::tempdir().unwrap();
-    let out = bin()
-        .args([
+    let out = run_in(
+        dir.path(),
+        &[
             "scan",
             "--preset",
             "frame-flutter",
@@ -149,10 +173,8 @@ fn scan_runs_on_the_cpu_backend_and_reports_it() {
             "--json",
             "--out",
             "o",
-        ])
-        .current_dir(dir.path())
-        .output()
-        .unwrap();
+        ],
+    );
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(String::from_utf8_lossy(&out.stderr).contains("integrating 6 variants on cpu"));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
@@ -166,33 +188,6 @@ fn scan_runs_on_the_cpu_backend_and_reports_it() {
 #[test]
 fn gpu_backend_without_a_hardware_adapter_fails_clearly() {
     let dir = tempfile::tempdir().unwrap();
-    let out = bin()
-        .args([
-            "scan",
-            "--preset",
-            "frame-flutter",
-            "--from",
-            "-1",
-            "--to",
-            "0",
-            "--count",
-            "2",
-            "--t",
-            "600",
-            "--dt",
-            "1e-6",
-            "--out",
-            "o",
-        ])
-        .current_dir(dir.path())
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    assert!(
-        String::from_utf8_lossy(&out.stderr).contains("at most 16777216 steps"),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let out = bin()
         .args([
             "scan",
@@ -224,8 +219,9 @@ fn gpu_backend_without_a_hardware_adapter_fails_clearly() {
         assert!(e.contains("no hardware GPU adapter found") || e.contains("no GPU adapter found"), "{e}");
         assert!(!dir.path().join("o/scan.csv").exists());
     }
-    let out = bin()
-        .args([
+    let out = run_in(
+        dir.path(),
+        &[
             "scan",
             "--preset",
             "frame-flutter",
@@ -241,10 +237,8 @@ fn gpu_backend_without_a_hardware_adapter_fails_clearly() {
             "f64",
             "--out",
             "o",
-        ])
-        .current_dir(dir.path())
-        .output()
-        .unwrap();
+        ],
+    );
     assert!(String::from_utf8_lossy(&out.stderr).contains("the gpu backend computes in f32 only"));
 }
 

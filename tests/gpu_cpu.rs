@@ -5,11 +5,10 @@
 
 mod common;
 
-use common::{boundary_set, ff};
+use common::{blow_up_batch, boundary_set, ff};
 use pantoscope::backend::gpu::GpuBackend;
 use pantoscope::backend::{cpu::CpuBackend, Backend, Precision};
 use pantoscope::linear;
-use pantoscope::model::preset;
 use pantoscope::sim::{classify, Batch, Class, Outcome, RunConfig};
 
 fn gpu() -> Option<GpuBackend> {
@@ -104,12 +103,7 @@ fn chunked_batches_equal_one_chunk() {
 fn blow_up_is_flagged_on_the_gpu() {
     let Some(g) = gpu() else { return };
     let cfg = RunConfig::new(1.0, 1e-4);
-    let m = preset::load("single-mass-thesis").unwrap();
-    let mut batch = Batch::from_systems(&[m.system().unwrap(), m.system().unwrap()], &cfg).unwrap();
-    let mut bad = batch.systems[0].clone();
-    bad.ac[0][0] = -200.0;
-    batch.systems.push(bad);
-    batch.variants[1].sys = 1;
+    let batch = blow_up_batch(&cfg);
     let o = classified(&g, &batch, &cfg);
     assert_eq!(o[0].class, Class::Decays);
     assert_eq!(o[1].class, Class::NonFinite);

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{boundary_set, ff};
+use common::{blow_up_batch, boundary_set, ff};
 use pantoscope::backend::{cpu::CpuBackend, Backend, Precision};
 use pantoscope::linear;
 use pantoscope::model::{preset, Model};
@@ -161,13 +161,7 @@ fn f32_and_f64_agree() {
 #[test]
 fn blow_up_is_flagged_and_isolated() {
     let cfg = RunConfig::new(1.0, 1e-4);
-    let m = preset::load("single-mass-thesis").unwrap();
-    let mut batch = Batch::from_systems(&[m.system().unwrap(), m.system().unwrap()], &cfg).unwrap();
-    // A second system with strongly negative damping: the state runs away.
-    let mut bad = batch.systems[0].clone();
-    bad.ac[0][0] = -200.0;
-    batch.systems.push(bad);
-    batch.variants[1].sys = 1;
+    let batch = blow_up_batch(&cfg);
     for p in [Precision::F32, Precision::F64] {
         let acc = CpuBackend::new(p).run(&batch, &cfg).unwrap();
         let o: Vec<Outcome> = acc.iter().map(|a| classify(a, &cfg)).collect();

@@ -15,7 +15,7 @@ use serde::Serialize;
 
 use crate::backend::Backend;
 use crate::io::{Cell, Csv};
-use crate::sim::{classify, Batch, Class, Outcome, RunConfig};
+use crate::sim::{classify, Batch, Class, Outcome, RunConfig, OUTCOME_COLUMNS};
 pub use spec::{Axis, Spacing, Sweep};
 
 /// Cells analysed per chunk: bounds the working set (models, systems, batches); the per-cell
@@ -74,22 +74,9 @@ impl CellResult {
 pub fn csv_header(sweep: &Sweep) -> Vec<String> {
     let mut h = vec!["cell".to_string()];
     h.extend(sweep.axes.iter().map(|a| a.param.clone()));
-    for c in [
-        "linear_re_max_per_s",
-        "linear_frequency_hz",
-        "linear_damping_ratio",
-        "linear_stable",
-        "class",
-        "growth_rate_per_s",
-        "contact_loss_fraction",
-        "frequency_hz",
-        "peak_contact_force_n",
-        "largest_gap_m",
-        "mu_estimate",
-        "error",
-    ] {
-        h.push(c.to_string());
-    }
+    let linear = ["linear_re_max_per_s", "linear_frequency_hz", "linear_damping_ratio", "linear_stable", "class"];
+    h.extend(linear.iter().chain(OUTCOME_COLUMNS.iter()).map(|c| c.to_string()));
+    h.push("error".to_string());
     h
 }
 
@@ -121,22 +108,11 @@ pub fn csv_rows(sweep: &Sweep, cells: &[CellResult]) -> String {
         match (&c.outcome, c.failed()) {
             (Some(o), false) => {
                 row.push(Cell::S(o.class.key().into()));
-                for v in [
-                    o.growth_rate_per_s,
-                    o.contact_loss_fraction,
-                    o.frequency_hz,
-                    o.peak_contact_force_n,
-                    o.largest_gap_m,
-                    o.mu_estimate,
-                ] {
-                    row.push(Cell::F(v));
-                }
+                row.extend(o.values().map(Cell::F));
             }
             (_, failed) => {
                 row.push(Cell::S(if failed { "failed".into() } else { String::new() }));
-                for _ in 0..6 {
-                    row.push(Cell::S(String::new()));
-                }
+                row.extend(OUTCOME_COLUMNS.map(|_| Cell::S(String::new())));
             }
         }
         row.push(Cell::S(c.error.clone().unwrap_or_default()));

@@ -5,7 +5,7 @@ use serde_json::json;
 
 use super::{AtlasArgs, CompareArgs, InputError, MergeArgs};
 use crate::atlas::{self, plots, spec, Shard, Sweep};
-use crate::io::write_atomic;
+use crate::io::{write_atomic, write_json};
 
 fn describe(sweep: &Sweep) -> serde_json::Value {
     json!({
@@ -80,7 +80,7 @@ pub(super) fn atlas(a: AtlasArgs) -> Result<()> {
         "failed_cells": failed,
         "files": std::iter::once("atlas.csv".to_string()).chain(files.iter().cloned()).collect::<Vec<_>>(),
     });
-    write_atomic(&a.out.join("atlas.json"), serde_json::to_string_pretty(&meta)?.as_bytes())?;
+    write_json(&a.out.join("atlas.json"), &meta)?;
     if shard == Shard::WHOLE {
         summary(&sweep, &cells);
     }
@@ -173,7 +173,7 @@ pub(super) fn merge(a: MergeArgs) -> Result<()> {
         "failed_cells": cells.iter().filter(|c| c.failed()).count(),
         "files": std::iter::once("atlas.csv".to_string()).chain(files.iter().cloned()).collect::<Vec<_>>(),
     });
-    write_atomic(&a.out.join("atlas.json"), serde_json::to_string_pretty(&meta)?.as_bytes())?;
+    write_json(&a.out.join("atlas.json"), &meta)?;
     println!("merged {} shards, {} cells, into {}/atlas.csv", a.shards.len(), cells.len(), a.out.display());
     Ok(())
 }
@@ -342,7 +342,7 @@ pub(super) fn compare(a: CompareArgs) -> Result<()> {
         "table": rows.iter().map(|r| json!({"design": r.0, "linear_stable_fraction": r.1, "nonlinear_stable_fraction": r.2, "kb_boundary_mu_at_a0": r.3})).collect::<Vec<_>>(),
         "files": ["compare.csv", "compare_linear.png", "compare_difference.png"],
     });
-    write_atomic(&a.out.join("compare.json"), serde_json::to_string_pretty(&meta)?.as_bytes())?;
+    write_json(&a.out.join("compare.json"), &meta)?;
     println!("{:<40} {:>14} {:>17} {:>14}", "design", "linear stable", "nonlinear stable", "KB mu at a=0");
     for (l, lin, nls, kb) in &rows {
         println!("{:<40} {:>13.1}% {:>16.1}% {:>14.4}", l, 100.0 * lin, 100.0 * nls, kb);

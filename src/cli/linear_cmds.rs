@@ -7,7 +7,7 @@ use serde::Serialize;
 use serde_json::json;
 
 use super::{BoundaryArgs, FrfArgs, InputError, ModesArgs, SideArg, TrackArgs};
-use crate::io::{write_atomic, Cell, Csv, Provenance};
+use crate::io::{write_atomic, write_json, Cell, Csv, Provenance};
 use crate::linear::frf::log_frequencies;
 use crate::linear::{self, Boundary, BoundaryOptions, FrfConfig, Side};
 use crate::render::{self, Figure, Marker, Panel, Series, BLUE, GREY, RED};
@@ -217,7 +217,7 @@ pub(super) fn frf(a: FrfArgs) -> Result<()> {
         "contact_peaks": contact_peaks,
         "files": ["frf.csv", "frf.png"],
     });
-    write_atomic(&a.out.join("frf.json"), serde_json::to_string_pretty(&meta)?.as_bytes())?;
+    write_json(&a.out.join("frf.json"), &meta)?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&meta)?);
     } else {
@@ -329,7 +329,7 @@ pub(super) fn track(a: TrackArgs) -> Result<()> {
         "max_re_per_track": tr.tracks.iter().map(|t| (t.id, t.max_re())).collect::<Vec<_>>(),
         "files": ["track.csv", "track.png"],
     });
-    write_atomic(&a.out.join("track.json"), serde_json::to_string_pretty(&meta)?.as_bytes())?;
+    write_json(&a.out.join("track.json"), &meta)?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&meta)?);
     } else {

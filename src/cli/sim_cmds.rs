@@ -4,7 +4,7 @@ use anyhow::Result;
 use serde_json::json;
 
 use super::{BenchArgs, InputError, ScanArgs, SimulateArgs};
-use crate::io::{write_atomic, Cell, Csv, Provenance};
+use crate::io::{write_atomic, write_json, Cell, Csv, Provenance};
 use crate::render::{self, Figure, Panel, Series, BLUE, RED};
 use crate::sim::kernel::{accelerations, run_block, CONTACT, SEPARATED};
 use crate::sim::{classify, Batch, RunConfig};
@@ -108,7 +108,7 @@ pub(super) fn simulate(a: SimulateArgs) -> Result<()> {
         "outcome": outcome,
         "files": ["history.csv", "history.png"],
     });
-    write_atomic(&a.out.join("outcome.json"), serde_json::to_string_pretty(&meta)?.as_bytes())?;
+    write_json(&a.out.join("outcome.json"), &meta)?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&meta)?);
         return Ok(());
@@ -180,38 +180,21 @@ pub(super) fn scan(a: ScanArgs) -> Result<()> {
     let t0 = std::time::Instant::now();
     let acc = backend.run(&batch, &cfg)?;
     let seconds = t0.elapsed().as_secs_f64();
-    let mut csv = Csv::new(&[
-        key,
-        "linear_re_max_per_s",
-        "linear_frequency_hz",
-        "class",
-        "growth_rate_per_s",
-        "contact_loss_fraction",
-        "frequency_hz",
-        "peak_contact_force_n",
-        "largest_gap_m",
-        "mu_estimate",
-        "first_contact_loss_s",
-    ]);
+    let mut header = vec![key, "linear_re_max_per_s", "linear_frequency_hz", "class"];
+    header.extend(crate::sim::OUTCOME_COLUMNS);
+    header.push("first_contact_loss_s");
+    let mut csv = Csv::new(&header);
     let mut rows = Vec::new();
     let (mut lin_pts, mut nl_pts, mut loss_pts) = (vec![], vec![], vec![]);
     for ((v, s), acc) in values.iter().zip(&systems).zip(&acc) {
         let modal = crate::linear::modes(s)?;
         let least = modal.least_stable();
         let o = classify(acc, &cfg);
-        csv.row(&[
-            Cell::F(*v),
-            Cell::F(least.lambda.re),
-            Cell::F(least.frequency_hz()),
-            Cell::S(o.class.key().into()),
-            Cell::F(o.growth_rate_per_s),
-            Cell::F(o.contact_loss_fraction),
-            Cell::F(o.frequency_hz),
-            Cell::F(o.peak_contact_force_n),
-            Cell::F(o.largest_gap_m),
-            Cell::F(o.mu_estimate),
-            Cell::F(o.first_contact_loss_s),
-        ]);
+        let mut row =
+            vec![Cell::F(*v), Cell::F(least.lambda.re), Cell::F(least.frequency_hz()), Cell::S(o.class.key().into())];
+        row.extend(o.values().map(Cell::F));
+        row.push(Cell::F(o.first_contact_loss_s));
+        csv.row(&row);
         lin_pts.push((*v, least.lambda.re));
         nl_pts.push((*v, o.growth_rate_per_s));
         loss_pts.push((*v, o.contact_loss_fraction));
@@ -260,7 +243,7 @@ pub(super) fn scan(a: ScanArgs) -> Result<()> {
         "outcomes": rows.iter().map(|r| r.2).collect::<Vec<_>>(),
         "files": ["scan.csv", "scan.png"],
     });
-    write_atomic(&a.out.join("scan.json"), serde_json::to_string_pretty(&meta)?.as_bytes())?;
+    write_json(&a.out.join("scan.json"), &meta)?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&meta)?);
         return Ok(());

@@ -27,6 +27,11 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     result.with_context(|| format!("cannot write {}", path.display()))
 }
 
+/// Write a JSON value atomically, pretty-printed.
+pub fn write_json(path: &Path, value: &serde_json::Value) -> Result<()> {
+    write_atomic(path, serde_json::to_string_pretty(value)?.as_bytes())
+}
+
 /// A CSV table built in memory, then written atomically. Floats use Rust's shortest
 /// round-trip formatting, so the same numbers always give the same bytes.
 #[derive(Debug, Clone, Default)]

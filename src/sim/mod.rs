@@ -189,6 +189,30 @@ pub struct Outcome {
     pub events: u32,
 }
 
+/// CSV columns of an outcome after its class, in the order of [`Outcome::values`].
+pub const OUTCOME_COLUMNS: [&str; 6] = [
+    "growth_rate_per_s",
+    "contact_loss_fraction",
+    "frequency_hz",
+    "peak_contact_force_n",
+    "largest_gap_m",
+    "mu_estimate",
+];
+
+impl Outcome {
+    /// The numbers of [`OUTCOME_COLUMNS`].
+    pub fn values(&self) -> [f64; 6] {
+        [
+            self.growth_rate_per_s,
+            self.contact_loss_fraction,
+            self.frequency_hz,
+            self.peak_contact_force_n,
+            self.largest_gap_m,
+            self.mu_estimate,
+        ]
+    }
+}
+
 /// Contact-loss fraction above which a run counts as collisional vibration.
 pub const LOSS_FRACTION_THRESHOLD: f64 = 1e-3;
 

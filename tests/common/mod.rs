@@ -1,6 +1,7 @@
 //! Fixtures shared by the integration tests.
 
 use pantoscope::model::{preset, Model};
+use pantoscope::sim::{Batch, RunConfig};
 
 pub fn ff() -> Model {
     preset::load("frame-flutter").unwrap()
@@ -17,4 +18,16 @@ pub fn boundary_set(n_mu: usize, span: f64) -> Vec<Model> {
         }
     }
     v
+}
+
+/// Two single-mass variants; the second on a copy of the system with strongly negative damping,
+/// so its state runs away while the first decays.
+pub fn blow_up_batch(cfg: &RunConfig) -> Batch {
+    let m = preset::load("single-mass-thesis").unwrap();
+    let mut batch = Batch::from_systems(&[m.system().unwrap(), m.system().unwrap()], cfg).unwrap();
+    let mut bad = batch.systems[0].clone();
+    bad.ac[0][0] = -200.0;
+    batch.systems.push(bad);
+    batch.variants[1].sys = 1;
+    batch
 }
