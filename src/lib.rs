@@ -3,6 +3,7 @@
 //! Rooms, from the physics up (see ARCHITECTURE.md):
 //! - [`model`]: presets, parameters with units, assembled equations of motion;
 //! - [`linear`]: complex eigenvalue analysis, stability boundaries, mode tracking, FRFs;
+//! - [`catenary`]: the rigid conductor rail with a moving pantograph, contact-force statistics;
 //! - [`render`]: PNG plots from result types;
 //! - [`io`]: atomic output files, CSV;
 //! - [`cli`]: the command-line front end.
@@ -10,6 +11,7 @@
 pub mod atlas;
 pub mod backend;
 pub mod bench;
+pub mod catenary;
 pub mod cli;
 pub mod fit;
 pub mod io;

@@ -7,6 +7,8 @@ use anyhow::Result;
 use rayon::prelude::*;
 
 use super::{Backend, Precision};
+use crate::catenary::kernel::RailSetup;
+use crate::catenary::stats::ContactStats;
 use crate::sim::kernel::{run_block, Real};
 use crate::sim::{Accum, Batch, RunConfig, SysData, VarData};
 
@@ -62,5 +64,9 @@ impl Backend for CpuBackend {
             Precision::F32 => run_blocks::<f32, 8>(batch, cfg, true),
             Precision::F64 => run_blocks::<f64, 4>(batch, cfg, true),
         })
+    }
+
+    fn run_rail(&self, setups: &[RailSetup]) -> Result<Vec<ContactStats>> {
+        Ok(crate::catenary::run::ensemble_cpu(setups, self.precision))
     }
 }

@@ -487,4 +487,8 @@ impl Backend for GpuBackend {
     fn run(&self, batch: &Batch, cfg: &RunConfig) -> Result<Vec<Accum>> {
         Ok(self.run_lanes(batch, cfg)?.iter().map(accum).collect())
     }
+
+    fn run_rail(&self, _setups: &[crate::catenary::kernel::RailSetup]) -> Result<Vec<crate::catenary::stats::ContactStats>> {
+        bail!("rail runs are not implemented on the gpu backend in this version: use --backend cpu")
+    }
 }

@@ -8,6 +8,8 @@ pub mod gpu;
 use anyhow::Result;
 use serde::Serialize;
 
+use crate::catenary::kernel::RailSetup;
+use crate::catenary::stats::ContactStats;
 use crate::sim::{Accum, Batch, RunConfig};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -33,6 +35,8 @@ pub trait Backend {
     fn precision(&self) -> Precision;
     /// Integrate every variant of `batch`; one accumulator per variant, in order.
     fn run(&self, batch: &Batch, cfg: &RunConfig) -> Result<Vec<Accum>>;
+    /// Integrate rail runs (pantograph on a rigid conductor rail); statistics per run, in order.
+    fn run_rail(&self, setups: &[RailSetup]) -> Result<Vec<ContactStats>>;
 }
 
 /// What `--backend` asks for.

@@ -3,6 +3,7 @@
 
 mod atlas_cmds;
 mod linear_cmds;
+mod rail_cmds;
 mod sim_cmds;
 
 use std::path::PathBuf;
@@ -41,6 +42,31 @@ pub enum Command {
     Merge(MergeArgs),
     /// Countermeasures side by side: atlases of a base and variants on the same axes and scale.
     Compare(CompareArgs),
+    /// Pantograph on a rigid conductor rail: one run, contact-force statistics (raw and 20 Hz), CSV, PNGs.
+    Rail(RailArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct RailArgs {
+    /// Rail preset file, or a bundled one (rail-thesis-1dof, rail-thesis-2dof, rail-winkler-1dof, rail-frame-flutter).
+    #[arg(long)]
+    pub preset: String,
+    /// Train speed (m/s); overrides the pantograph's speed_m_per_s.
+    #[arg(long)]
+    pub speed: Option<f64>,
+    /// Override a rail or pantograph parameter: --set span_m=12 --set f0_n=100.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub overrides: Vec<String>,
+    /// Time step (s); the statistics are converged at 2e-4 for the bundled presets (tests/rail.rs).
+    #[arg(long, default_value_t = 2e-4)]
+    pub dt: f64,
+    #[arg(long, value_enum, default_value_t = PrecisionArg::F64)]
+    pub precision: PrecisionArg,
+    /// Output directory (created): rail.csv, rail.png, spectrum.png, rail.json.
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Args)]
@@ -322,6 +348,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Atlas(a) => atlas_cmds::atlas(a),
         Command::Merge(a) => atlas_cmds::merge(a),
         Command::Compare(a) => atlas_cmds::compare(a),
+        Command::Rail(a) => rail_cmds::rail(a),
     }
 }
 

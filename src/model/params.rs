@@ -18,6 +18,8 @@ pub enum Constraint {
     Finite,
     /// A finite value in the closed interval.
     Range(f64, f64),
+    /// A whole number in the closed interval (counts: spans, modes).
+    Count(f64, f64),
 }
 
 impl Constraint {
@@ -28,6 +30,7 @@ impl Constraint {
                 Constraint::NonNegative => v >= 0.0,
                 Constraint::Finite => true,
                 Constraint::Range(lo, hi) => (lo..=hi).contains(&v),
+                Constraint::Count(lo, hi) => (lo..=hi).contains(&v) && v.fract() == 0.0,
             }
     }
 }
@@ -39,6 +42,7 @@ impl fmt::Display for Constraint {
             Constraint::NonNegative => write!(f, "a finite number >= 0"),
             Constraint::Finite => write!(f, "a finite number"),
             Constraint::Range(lo, hi) => write!(f, "a number in [{lo}, {hi}]"),
+            Constraint::Count(lo, hi) => write!(f, "a whole number in [{lo}, {hi}]"),
         }
     }
 }
@@ -183,7 +187,7 @@ pub struct Params {
 }
 
 impl Params {
-    pub(crate) fn new(specs: &'static [&'static [ParamSpec]], effects: &'static [EffectSpec]) -> Self {
+    pub fn new(specs: &'static [&'static [ParamSpec]], effects: &'static [EffectSpec]) -> Self {
         let n = specs.iter().map(|s| s.len()).sum();
         Params { specs, effects, values: vec![f64::NAN; n], switches: vec![false; effects.len()] }
     }

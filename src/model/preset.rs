@@ -23,7 +23,7 @@ use toml::de::{DeTable, DeValue};
 use toml::Spanned;
 
 use super::params::unit_text;
-use super::{Model, ModelError, ModelKind};
+use super::{Model, ModelError, ModelKind, Params};
 
 /// The presets shipped with pantoscope, usable by name from any directory.
 pub const BUNDLED: &[(&str, &str)] = &[
@@ -49,6 +49,8 @@ pub enum PresetError {
     Invalid { origin: String, line: usize, table: String, key: String, value: String, expected: String },
     #[error("{origin}: {source}")]
     Model { origin: String, source: ModelError },
+    #[error("{origin}: {message}")]
+    Rail { origin: String, message: String },
     #[error("--set {arg}: {message}")]
     Override { arg: String, message: String },
 }
@@ -71,30 +73,30 @@ pub fn load(spec: &str) -> Result<Model, PresetError> {
     })
 }
 
-struct Doc<'a> {
-    text: &'a str,
-    origin: &'a str,
+pub(crate) struct Doc<'a> {
+    pub(crate) text: &'a str,
+    pub(crate) origin: &'a str,
 }
 
 impl Doc<'_> {
-    fn line_col(&self, offset: usize) -> (usize, usize) {
+    pub(crate) fn line_col(&self, offset: usize) -> (usize, usize) {
         let before = &self.text[..offset.min(self.text.len())];
         let line = before.matches('\n').count() + 1;
         let column = before.rsplit('\n').next().map_or(0, |s| s.chars().count()) + 1;
         (line, column)
     }
 
-    fn line(&self, offset: usize) -> usize {
+    pub(crate) fn line(&self, offset: usize) -> usize {
         self.line_col(offset).0
     }
 
-    fn snippet(&self, span: std::ops::Range<usize>) -> String {
+    pub(crate) fn snippet(&self, span: std::ops::Range<usize>) -> String {
         self.text.get(span).unwrap_or("?").trim().to_string()
     }
 
     /// Entries of a table ordered as they appear in the file, so the first error reported is
     /// the first one a reader meets.
-    fn entries<'t, 'i>(
+    pub(crate) fn entries<'t, 'i>(
         &self,
         table: &'t DeTable<'i>,
     ) -> Vec<(&'t Spanned<std::borrow::Cow<'i, str>>, &'t Spanned<DeValue<'i>>)> {
@@ -103,7 +105,7 @@ impl Doc<'_> {
         v
     }
 
-    fn unknown(&self, key: &Spanned<std::borrow::Cow<'_, str>>, table: &str, expected: &[&str]) -> PresetError {
+    pub(crate) fn unknown(&self, key: &Spanned<std::borrow::Cow<'_, str>>, table: &str, expected: &[&str]) -> PresetError {
         PresetError::UnknownKey {
             origin: self.origin.to_string(),
             line: self.line(key.span().start),
@@ -113,7 +115,7 @@ impl Doc<'_> {
         }
     }
 
-    fn wrong_type(&self, table: &str, key: &str, value: &Spanned<DeValue<'_>>, expected: &str) -> PresetError {
+    pub(crate) fn wrong_type(&self, table: &str, key: &str, value: &Spanned<DeValue<'_>>, expected: &str) -> PresetError {
         PresetError::WrongType {
             origin: self.origin.to_string(),
             line: self.line(value.span().start),
@@ -124,7 +126,7 @@ impl Doc<'_> {
         }
     }
 
-    fn missing(&self, table: &str, key: &str, expected: &str) -> PresetError {
+    pub(crate) fn missing(&self, table: &str, key: &str, expected: &str) -> PresetError {
         PresetError::MissingKey {
             origin: self.origin.to_string(),
             table: table.to_string(),
@@ -133,7 +135,50 @@ impl Doc<'_> {
         }
     }
 
-    fn sub_table<'t, 'i>(
+    /// Read numeric parameters from `table` into `params`, each checked against its spec;
+    /// with `require_all`, every parameter of `params` must appear.
+    pub(crate) fn read_params(
+        &self,
+        table: &DeTable<'_>,
+        table_name: &str,
+        params: &mut Params,
+        require_all: bool,
+    ) -> Result<(), PresetError> {
+        let param_keys: Vec<&str> = params.specs().map(|s| s.key).collect();
+        let mut seen = vec![false; param_keys.len()];
+        for (k, v) in self.entries(table) {
+            let Some(i) = param_keys.iter().position(|p| *p == k.get_ref().as_ref()) else {
+                return Err(self.unknown(k, table_name, &param_keys));
+            };
+            let spec = params.spec(i);
+            let value = number(v.get_ref()).ok_or_else(|| {
+                self.wrong_type(table_name, spec.key, v, &format!("a number ({})", unit_text(spec.unit)))
+            })?;
+            if !spec.constraint.admits(value) {
+                return Err(PresetError::Invalid {
+                    origin: self.origin.to_string(),
+                    line: self.line(v.span().start),
+                    table: table_name.into(),
+                    key: spec.key.into(),
+                    value: self.snippet(v.span()),
+                    expected: format!("{} ({}; {})", spec.constraint, unit_text(spec.unit), spec.doc),
+                });
+            }
+            params.set_index(i, value);
+            seen[i] = true;
+        }
+        if let Some(i) = seen.iter().position(|s| !s).filter(|_| require_all) {
+            let spec = params.spec(i);
+            return Err(self.missing(
+                table_name,
+                spec.key,
+                &format!("{} ({}; {})", spec.constraint, unit_text(spec.unit), spec.doc),
+            ));
+        }
+        Ok(())
+    }
+
+    pub(crate) fn sub_table<'t, 'i>(
         &self,
         root: &'t DeTable<'i>,
         name: &str,
@@ -145,7 +190,7 @@ impl Doc<'_> {
 }
 
 /// Numeric value of a TOML integer or float; `None` for any other type.
-fn number(v: &DeValue<'_>) -> Option<f64> {
+pub(crate) fn number(v: &DeValue<'_>) -> Option<f64> {
     match v {
         DeValue::Float(f) => f.as_str().replace('_', "").parse().ok(),
         DeValue::Integer(i) => {
@@ -212,37 +257,7 @@ pub fn parse(text: &str, origin: &str) -> Result<Model, PresetError> {
 
     // [parameters]
     let param_t = doc.sub_table(root, "parameters", "a [parameters] table")?;
-    let param_keys: Vec<&str> = params.specs().map(|s| s.key).collect();
-    let mut seen = vec![false; param_keys.len()];
-    for (k, v) in doc.entries(param_t) {
-        let Some(i) = param_keys.iter().position(|p| *p == k.get_ref().as_ref()) else {
-            return Err(doc.unknown(k, "[parameters]", &param_keys));
-        };
-        let spec = params.spec(i);
-        let value = number(v.get_ref()).ok_or_else(|| {
-            doc.wrong_type("[parameters]", spec.key, v, &format!("a number ({})", unit_text(spec.unit)))
-        })?;
-        if !spec.constraint.admits(value) {
-            return Err(PresetError::Invalid {
-                origin: origin.to_string(),
-                line: doc.line(v.span().start),
-                table: "[parameters]".into(),
-                key: spec.key.into(),
-                value: doc.snippet(v.span()),
-                expected: format!("{} ({}; {})", spec.constraint, unit_text(spec.unit), spec.doc),
-            });
-        }
-        params.set_index(i, value);
-        seen[i] = true;
-    }
-    if let Some(i) = seen.iter().position(|s| !s) {
-        let spec = params.spec(i);
-        return Err(doc.missing(
-            "[parameters]",
-            spec.key,
-            &format!("{} ({}; {})", spec.constraint, unit_text(spec.unit), spec.doc),
-        ));
-    }
+    doc.read_params(param_t, "[parameters]", &mut params, true)?;
 
     // [effects]
     let effect_t = doc.sub_table(root, "effects", "an [effects] table")?;
