@@ -252,3 +252,24 @@ fn bench_measures_every_backend_in_one_run() {
     assert_eq!(rows[0]["ratio_to_scalar_f64"].as_f64(), Some(1.0));
     assert!(rows.iter().all(|r| r["variant_steps_per_s"].as_f64().unwrap() > 0.0));
 }
+
+#[test]
+fn rail_writes_its_run_and_statistics() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = run_ok(&["rail", "--preset", "rail-thesis-1dof", "--speed", "50", "--out", "r", "--json"], dir.path());
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let s = &v["statistics"];
+    assert!(s["contact_loss_pct"].as_f64().unwrap() > 30.0);
+    assert!(s["filtered"]["std_n"].as_f64().unwrap() > 50.0);
+    assert_eq!(v["parameters"]["pantograph"]["parameters"]["speed_m_per_s"], 50.0);
+    for f in ["rail.csv", "spectrum.csv", "rail.png", "spectrum.png", "rail.json"] {
+        assert!(dir.path().join("r").join(f).exists(), "{f} missing");
+    }
+    let csv = std::fs::read_to_string(dir.path().join("r/rail.csv")).unwrap();
+    assert!(csv.starts_with("t_s,x_m,contact_force_n,contact_force_20hz_n,"));
+    let o = run_in(dir.path(), &["rail", "--preset", "rail-thesis-1dof", "--set", "span_m=-3", "--out", "bad"]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--set span_m=-3: span_m = -3 is out of range: expected a number in [0.5, 100] (m)"), "{err}");
+    assert!(!dir.path().join("bad").exists(), "no output on bad input");
+}
