@@ -161,3 +161,66 @@ fn numpy_rate(batch: &Batch, steps: u32) -> Result<(usize, u32, f64)> {
         .ok_or_else(|| anyhow::anyhow!("unexpected numpy output: {text}"))?;
     Ok((count, numpy_steps, rate))
 }
+
+/// One rail benchmark row.
+#[derive(Debug, Clone, Serialize)]
+pub struct RailBenchRow {
+    pub what: String,
+    pub backend: String,
+    /// Wall seconds per simulated second (one run), best and median of the repeats.
+    pub compute_s_per_simulated_s_best: f64,
+    pub compute_s_per_simulated_s_median: f64,
+    /// Simulated variant-seconds per wall second (ensembles).
+    pub variant_s_per_wall_s: f64,
+}
+
+/// Rail benchmark: one run (no history kept) repeated, then an ensemble over speed, on every
+/// CPU precision, measured in the same process.
+pub fn rail(model: &crate::catenary::RailModel, dt: f64, variants: usize, repeats: usize) -> Result<Vec<RailBenchRow>> {
+    use crate::catenary::kernel::{self, RailSetup};
+    let setup = RailSetup::new(model, dt)?;
+    let mut rows = Vec::new();
+    for p in [Precision::F64, Precision::F32] {
+        let mut t: Vec<f64> = (0..repeats.max(1))
+            .map(|_| {
+                let t0 = Instant::now();
+                let s = match p {
+                    Precision::F32 => kernel::run::<f32>(&setup, None),
+                    Precision::F64 => kernel::run::<f64>(&setup, None),
+                };
+                std::hint::black_box(s);
+                t0.elapsed().as_secs_f64() / setup.t_end()
+            })
+            .collect();
+        t.sort_by(f64::total_cmp);
+        rows.push(RailBenchRow {
+            what: format!("one run, {:.2} s simulated", setup.t_end()),
+            backend: format!("cpu 1 thread {}", p.label()),
+            compute_s_per_simulated_s_best: t[0],
+            compute_s_per_simulated_s_median: t[t.len() / 2],
+            variant_s_per_wall_s: 1.0 / t[t.len() / 2],
+        });
+    }
+    let v0 = model.speed();
+    let setups: Vec<RailSetup> = (0..variants.max(1))
+        .map(|i| {
+            let v = v0 * (0.5 + i as f64 / variants.max(1) as f64);
+            RailSetup::new(&model.with("speed_m_per_s", v).map_err(anyhow::Error::msg)?, dt).map_err(Into::into)
+        })
+        .collect::<Result<_>>()?;
+    let simulated: f64 = setups.iter().map(|s| s.t_end()).sum();
+    for p in [Precision::F64, Precision::F32] {
+        let b = CpuBackend::new(p);
+        let t0 = Instant::now();
+        std::hint::black_box(b.run_rail(&setups)?);
+        let wall = t0.elapsed().as_secs_f64();
+        rows.push(RailBenchRow {
+            what: format!("ensemble of {} speeds ({:.1} variant-s)", setups.len(), simulated),
+            backend: b.name(),
+            compute_s_per_simulated_s_best: wall / simulated,
+            compute_s_per_simulated_s_median: wall / simulated,
+            variant_s_per_wall_s: simulated / wall,
+        });
+    }
+    Ok(rows)
+}

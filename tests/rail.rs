@@ -29,7 +29,16 @@ fn static_point_load_on_a_two_span_beam_over_a_middle_spring() {
     // Two spans of 10 m pinned at the ends, one spring k in the middle, load P at the spring:
     // the spring and the simply supported beam's midspan stiffness 48 EI / L^3 act in parallel.
     for k in [2e4, 2e5, 2e6] {
-        let m = rail("rail-thesis-1dof", &[("n_spans", 2.0), ("run_in_spans", 0.0), ("run_out_spans", 1.0), ("n_modes", 400.0), ("k_support_n_per_m", k)]);
+        let m = rail(
+            "rail-thesis-1dof",
+            &[
+                ("n_spans", 2.0),
+                ("run_in_spans", 0.0),
+                ("run_out_spans", 1.0),
+                ("n_modes", 400.0),
+                ("k_support_n_per_m", k),
+            ],
+        );
         let b = ModalBeam::new(&m.geometry());
         let l: f64 = 20.0;
         let expected = 1.0 / (k + 48.0 * EI / l.powi(3));
@@ -59,14 +68,24 @@ fn natural_frequencies_match_euler_bernoulli() {
     let b = ModalBeam::new(&m.geometry());
     let f = b.natural_frequencies_hz();
     for (n, fnum) in f.iter().take(10).enumerate() {
-        let fa = ((n + 1) as f64 * std::f64::consts::PI / 120.0).powi(2) * (EI / M).sqrt() / (2.0 * std::f64::consts::PI);
+        let fa =
+            ((n + 1) as f64 * std::f64::consts::PI / 120.0).powi(2) * (EI / M).sqrt() / (2.0 * std::f64::consts::PI);
         assert!(rel(*fnum, fa) < 1e-9, "mode {}: {fnum} Hz vs {fa} Hz", n + 1);
     }
     // Two spans over a near-rigid middle support: the antisymmetric mode is the single span's
     // simply supported mode, the symmetric one (which loads the support, so this exercises the
     // support classes) the clamped-pinned span mode, lambda = 3.9266 (lambda^2 / s^2 sqrt(EI/m)).
     let two = |k: f64| {
-        let m = rail("rail-thesis-1dof", &[("n_spans", 2.0), ("run_in_spans", 0.0), ("run_out_spans", 0.0), ("k_support_n_per_m", k), ("n_modes", 1024.0)]);
+        let m = rail(
+            "rail-thesis-1dof",
+            &[
+                ("n_spans", 2.0),
+                ("run_in_spans", 0.0),
+                ("run_out_spans", 0.0),
+                ("k_support_n_per_m", k),
+                ("n_modes", 1024.0),
+            ],
+        );
         ModalBeam::new(&m.geometry()).natural_frequencies_hz()
     };
     let f = two(1e10);
@@ -134,7 +153,11 @@ fn statistics_converge_in_modes_and_time_step() {
     let coarse = at(32.0, 2e-4);
     let preset = at(96.0, 2e-4);
     let e = |s: &pantoscope::catenary::stats::ContactStats| {
-        (rel(s.raw.std_n, reference.raw.std_n), rel(s.filtered.std_n, reference.filtered.std_n), (s.contact_loss_pct - reference.contact_loss_pct).abs())
+        (
+            rel(s.raw.std_n, reference.raw.std_n),
+            rel(s.filtered.std_n, reference.filtered.std_n),
+            (s.contact_loss_pct - reference.contact_loss_pct).abs(),
+        )
     };
     let (ec, ep) = (e(&coarse), e(&preset));
     assert!(ep.0 < 0.005 && ep.1 < 0.005 && ep.2 < 0.3, "96 modes at dt 2e-4 vs 384 at 5e-5: {ep:?}");
@@ -214,7 +237,10 @@ fn rail_preset_errors_name_the_line_and_the_expectation() {
     assert!(e.starts_with("r.toml:8: [rail] support = \"springs\" is not valid: expected \"discrete\""), "{e}");
     let bad = base.replace("n_spans = 12 ", "n_spans = 12.5 ");
     let e = catenary::parse(&bad, "r.toml", None).unwrap_err().to_string();
-    assert!(e.contains("r.toml:12: [parameters] n_spans = 12.5 is not valid: expected a whole number in [2, 64]"), "{e}");
+    assert!(
+        e.contains("r.toml:12: [parameters] n_spans = 12.5 is not valid: expected a whole number in [2, 64]"),
+        "{e}"
+    );
     let bad = base.replace("run_in_spans = 2", "run_in_spans = 11");
     let e = catenary::parse(&bad, "r.toml", None).unwrap_err().to_string();
     assert!(e.contains("leave no span of the 12 to evaluate"), "{e}");
@@ -227,4 +253,49 @@ fn rail_preset_errors_name_the_line_and_the_expectation() {
     let m = rail("rail-thesis-1dof", &[]);
     let e = RailSetup::new(&m.with("n_modes", 1024.0).unwrap(), 1e-3).unwrap_err().to_string();
     assert!(e.contains("too coarse for the highest rail mode"), "{e}");
+}
+
+#[test]
+fn rail_atlas_cells_equal_single_runs_and_specs_are_checked() {
+    use pantoscope::atlas::{self, spec};
+    use pantoscope::backend::cpu::CpuBackend;
+    let text = r#"
+[atlas]
+name = "t"
+preset = "rail-thesis-1dof"
+
+[[axis]]
+param = "speed_m_per_s"
+from = 10.0
+to = 40.0
+count = 3
+
+[[axis]]
+param = "span_m"
+from = 6.0
+to = 12.0
+count = 2
+
+[fixed]
+k_support_n_per_m = 1.0e5
+"#;
+    let spec::AnySweep::Rail(sw) = spec::parse_any(text, "t.toml", None).unwrap() else { panic!("a rail sweep") };
+    assert_eq!(sw.cells(), 6);
+    let (cells, _) = atlas::rail::run(&sw, &CpuBackend::new(Precision::F64), |_, _| {}).unwrap();
+    // Cell 5 = speed 40, span 12 (the last axis varies fastest), with the [fixed] override.
+    let direct = stats(
+        &rail("rail-thesis-1dof", &[("speed_m_per_s", 40.0), ("span_m", 12.0), ("k_support_n_per_m", 1e5)]),
+        2e-4,
+        Precision::F64,
+    );
+    assert_eq!(cells[5].stats.unwrap(), direct);
+    let csv = atlas::rail::csv(&sw, &cells);
+    assert!(csv.starts_with("cell,speed_m_per_s,span_m,mean_n,std_n,"), "{csv}");
+    assert_eq!(csv.lines().count(), 7);
+    let e = spec::parse_any(&text.replace("span_m\"", "spam_m\""), "t.toml", None).unwrap_err().to_string();
+    assert!(e.starts_with("t.toml:13: unknown axis `spam_m`"), "{e}");
+    let e = spec::parse_any(&format!("{text}\n[run]\nt_s = 3.0\n"), "t.toml", None).unwrap_err().to_string();
+    assert!(e.contains("a rail atlas takes only dt_s"), "{e}");
+    let e = spec::parse_any(&text.replace("to = 12.0", "to = 120.0"), "t.toml", None).unwrap_err().to_string();
+    assert!(e.contains("axis `span_m`: span_m = 120 is out of range"), "{e}");
 }

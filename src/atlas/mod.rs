@@ -3,6 +3,7 @@
 //! back, written as a tidy CSV and rendered as heatmaps.
 
 pub mod plots;
+pub mod rail;
 pub mod spec;
 
 use std::fmt::Write as _;

@@ -28,7 +28,8 @@ use serde::Deserialize;
 use thiserror::Error;
 use toml::Spanned;
 
-use crate::model::{preset, Model, PresetError};
+use crate::catenary::RailModel;
+use crate::model::{preset, Model, ParamSpec, PresetError};
 
 pub const MAX_AXES: usize = 4;
 /// Largest grid: every cell keeps ~150 bytes of results for the figures.
@@ -170,8 +171,66 @@ pub fn load(path: &Path) -> Result<Sweep, SpecError> {
     parse(&text, &origin, path.parent())
 }
 
-/// Parse and validate a sweep spec; a relative preset path is taken from `dir`.
+/// A sweep over a pantograph preset (friction atlas) or over a rail preset (rail atlas).
+#[derive(Debug, Clone)]
+pub enum AnySweep {
+    Friction(Sweep),
+    Rail(RailSweep),
+}
+
+/// A validated sweep over a rail preset: the same axes, `[fixed]` and file format.
+#[derive(Debug, Clone)]
+pub struct RailSweep {
+    pub name: String,
+    pub origin: String,
+    pub base: RailModel,
+    pub fixed: Vec<(String, String)>,
+    pub axes: Vec<Axis>,
+    pub dt_s: f64,
+}
+
+impl RailSweep {
+    pub fn cells(&self) -> usize {
+        self.axes.iter().map(|a| a.values.len()).product()
+    }
+
+    /// The model of one cell (row-major, the last axis fastest, as [`Sweep::index`]).
+    pub fn model(&self, mut cell: usize) -> Result<RailModel, String> {
+        let mut idx = vec![0; self.axes.len()];
+        for (k, a) in self.axes.iter().enumerate().rev() {
+            idx[k] = cell % a.values.len();
+            cell /= a.values.len();
+        }
+        let mut m = self.base.clone();
+        for (a, i) in self.axes.iter().zip(idx) {
+            m.set(&a.param, a.values[i])?;
+        }
+        Ok(m)
+    }
+}
+
+/// Read a sweep spec of either kind.
+pub fn load_any(path: &Path) -> Result<AnySweep, SpecError> {
+    let origin = path.display().to_string();
+    let text =
+        std::fs::read_to_string(path).map_err(|e| SpecError::Io { origin: origin.clone(), message: e.to_string() })?;
+    parse_any(&text, &origin, path.parent())
+}
+
+/// Parse and validate a sweep spec over a pantograph preset; a rail preset is refused here
+/// (see [`parse_any`]). A relative preset path is taken from `dir`.
 pub fn parse(text: &str, origin: &str, dir: Option<&Path>) -> Result<Sweep, SpecError> {
+    match parse_any(text, origin, dir)? {
+        AnySweep::Friction(s) => Ok(s),
+        AnySweep::Rail(_) => Err(SpecError::Spec {
+            origin: origin.to_string(),
+            message: "this spec sweeps a rail preset: run it with `pantoscope atlas`".into(),
+        }),
+    }
+}
+
+/// Parse and validate a sweep spec of either kind.
+pub fn parse_any(text: &str, origin: &str, dir: Option<&Path>) -> Result<AnySweep, SpecError> {
     let raw: RawSpec = toml::from_str(text).map_err(|e| SpecError::Toml {
         origin: origin.to_string(),
         message: e.to_string().trim_end().replace('\n', " "),
@@ -183,14 +242,11 @@ pub fn parse(text: &str, origin: &str, dir: Option<&Path>) -> Result<Sweep, Spec
         message,
     };
 
+    let bundled = preset::BUNDLED.iter().chain(crate::catenary::BUNDLED).any(|(n, _)| *n == raw.atlas.preset);
     let preset_path = match dir {
-        Some(d) if !preset::BUNDLED.iter().any(|(n, _)| *n == raw.atlas.preset) => {
-            d.join(&raw.atlas.preset).to_string_lossy().into_owned()
-        }
+        Some(d) if !bundled => d.join(&raw.atlas.preset).to_string_lossy().into_owned(),
         _ => raw.atlas.preset.clone(),
     };
-    let mut base =
-        preset::load(&preset_path).map_err(|source| SpecError::Preset { origin: origin.to_string(), source })?;
     let mut fixed = Vec::new();
     for (k, v) in &raw.fixed {
         let value = match v {
@@ -202,12 +258,6 @@ pub fn parse(text: &str, origin: &str, dir: Option<&Path>) -> Result<Sweep, Spec
         fixed.push((k.clone(), value));
     }
     let overrides: Vec<String> = fixed.iter().map(|(k, v)| format!("{k}={v}")).collect();
-    preset::apply_overrides(&mut base, &overrides)
-        .map_err(|e| spec_err(format!("[fixed]: {}", e.to_string().trim_start_matches("--set "))))?;
-
-    if raw.axis.is_empty() {
-        return Err(spec_err("no [[axis]]: expected 1 to 4 axes".into()));
-    }
     if raw.axis.len() > MAX_AXES {
         let fifth = &raw.axis[MAX_AXES];
         return Err(at(
@@ -215,16 +265,102 @@ pub fn parse(text: &str, origin: &str, dir: Option<&Path>) -> Result<Sweep, Spec
             format!("a {}th axis (`{}`): at most {MAX_AXES} axes are allowed", raw.axis.len(), fifth.param.get_ref()),
         ));
     }
-    let mut axes: Vec<Axis> = Vec::new();
-    for a in &raw.axis {
-        let name = a.param.get_ref();
-        let Some(i) = base.params.index(name) else {
-            return Err(at(
-                a.param.span().start,
-                format!("unknown axis `{name}`: {}", base.params.unknown_key_message(name)),
+    if crate::catenary::is_rail_preset(&preset_path) {
+        let mut base = crate::catenary::load(&preset_path)
+            .map_err(|source| SpecError::Preset { origin: origin.to_string(), source })?;
+        base.apply_overrides(&overrides)
+            .map_err(|e| spec_err(format!("[fixed]: {}", e.to_string().trim_start_matches("--set "))))?;
+        if raw.axis.is_empty() {
+            return Err(spec_err("no [[axis]]: expected 1 to 4 axes".into()));
+        }
+        let axes = build_axes(&raw.axis, &base, &at)?;
+        let r = raw.run.unwrap_or(RawRun { nonlinear: None, t_s: None, dt_s: None });
+        if r.t_s.is_some() || r.nonlinear.is_some() {
+            return Err(spec_err(
+                "[run]: a rail atlas takes only dt_s (a run lasts until the pantograph has crossed the section)".into(),
             ));
+        }
+        let dt_s = r.dt_s.unwrap_or(2e-4);
+        let cells = axes.iter().try_fold(1usize, |acc, a| acc.checked_mul(a.values.len()));
+        if cells.is_none_or(|c| c > MAX_CELLS) {
+            return Err(spec_err(format!("the grid has too many cells: at most {MAX_CELLS} fit in one atlas")));
+        }
+        return Ok(AnySweep::Rail(RailSweep {
+            name: raw.atlas.name,
+            origin: origin.to_string(),
+            base,
+            fixed,
+            axes,
+            dt_s,
+        }));
+    }
+    let mut base =
+        preset::load(&preset_path).map_err(|source| SpecError::Preset { origin: origin.to_string(), source })?;
+    preset::apply_overrides(&mut base, &overrides)
+        .map_err(|e| spec_err(format!("[fixed]: {}", e.to_string().trim_start_matches("--set "))))?;
+
+    if raw.axis.is_empty() {
+        return Err(spec_err("no [[axis]]: expected 1 to 4 axes".into()));
+    }
+    let axes = build_axes(&raw.axis, &base, &at)?;
+    let r = raw.run.unwrap_or(RawRun { nonlinear: None, t_s: None, dt_s: None });
+    let run =
+        RunSpec { nonlinear: r.nonlinear.unwrap_or(true), t_s: r.t_s.unwrap_or(6.0), dt_s: r.dt_s.unwrap_or(1e-4) };
+    crate::sim::check_run(run.t_s, run.dt_s).map_err(|e| spec_err(format!("[run]: {e}")))?;
+    let cells = axes.iter().try_fold(1usize, |acc, a| acc.checked_mul(a.values.len()));
+    if cells.is_none_or(|c| c > MAX_CELLS) {
+        let dims: Vec<String> = axes.iter().map(|a| a.values.len().to_string()).collect();
+        return Err(spec_err(format!(
+            "the grid has {} cells: at most {MAX_CELLS} fit in one atlas (split the sweep)",
+            dims.join(" x ")
+        )));
+    }
+    Ok(AnySweep::Friction(Sweep { name: raw.atlas.name, origin: origin.to_string(), base, fixed, axes, run }))
+}
+
+/// What axes can sweep: a pantograph model or a rail model.
+pub trait AxisTarget {
+    fn spec_of(&self, key: &str) -> Option<&'static ParamSpec>;
+    fn unknown(&self, key: &str) -> String;
+    /// Whether `key = v` gives a valid model.
+    fn try_value(&self, key: &str, v: f64) -> Result<(), String>;
+}
+
+impl AxisTarget for Model {
+    fn spec_of(&self, key: &str) -> Option<&'static ParamSpec> {
+        self.params.index(key).map(|i| self.params.spec(i))
+    }
+    fn unknown(&self, key: &str) -> String {
+        self.params.unknown_key_message(key)
+    }
+    fn try_value(&self, key: &str, v: f64) -> Result<(), String> {
+        self.with(key, v).map(|_| ())
+    }
+}
+
+impl AxisTarget for RailModel {
+    fn spec_of(&self, key: &str) -> Option<&'static ParamSpec> {
+        self.param_spec(key)
+    }
+    fn unknown(&self, key: &str) -> String {
+        self.unknown_key_message(key)
+    }
+    fn try_value(&self, key: &str, v: f64) -> Result<(), String> {
+        self.with(key, v).map(|_| ())
+    }
+}
+
+fn build_axes(
+    raw: &[RawAxis],
+    target: &dyn AxisTarget,
+    at: &dyn Fn(usize, String) -> SpecError,
+) -> Result<Vec<Axis>, SpecError> {
+    let mut axes: Vec<Axis> = Vec::new();
+    for a in raw {
+        let name = a.param.get_ref();
+        let Some(spec) = target.spec_of(name) else {
+            return Err(at(a.param.span().start, format!("unknown axis `{name}`: {}", target.unknown(name))));
         };
-        let spec = base.params.spec(i);
         if axes.iter().any(|x| x.param == spec.key) {
             return Err(at(a.param.span().start, format!("axis `{}` appears twice", spec.key)));
         }
@@ -263,21 +399,9 @@ pub fn parse(text: &str, origin: &str, dir: Option<&Path>) -> Result<Sweep, Spec
             })
             .collect();
         for v in [values[0], values[n - 1]] {
-            base.with(spec.key, v).map_err(|e| at(a.from.span().start, format!("axis `{}`: {e}", spec.key)))?;
+            target.try_value(spec.key, v).map_err(|e| at(a.from.span().start, format!("axis `{}`: {e}", spec.key)))?;
         }
         axes.push(Axis { param: spec.key.to_string(), unit: spec.unit.to_string(), spacing, values });
     }
-    let r = raw.run.unwrap_or(RawRun { nonlinear: None, t_s: None, dt_s: None });
-    let run =
-        RunSpec { nonlinear: r.nonlinear.unwrap_or(true), t_s: r.t_s.unwrap_or(6.0), dt_s: r.dt_s.unwrap_or(1e-4) };
-    crate::sim::check_run(run.t_s, run.dt_s).map_err(|e| spec_err(format!("[run]: {e}")))?;
-    let cells = axes.iter().try_fold(1usize, |acc, a| acc.checked_mul(a.values.len()));
-    if cells.is_none_or(|c| c > MAX_CELLS) {
-        let dims: Vec<String> = axes.iter().map(|a| a.values.len().to_string()).collect();
-        return Err(spec_err(format!(
-            "the grid has {} cells: at most {MAX_CELLS} fit in one atlas (split the sweep)",
-            dims.join(" x ")
-        )));
-    }
-    Ok(Sweep { name: raw.atlas.name, origin: origin.to_string(), base, fixed, axes, run })
+    Ok(axes)
 }

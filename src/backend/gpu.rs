@@ -488,7 +488,10 @@ impl Backend for GpuBackend {
         Ok(self.run_lanes(batch, cfg)?.iter().map(accum).collect())
     }
 
-    fn run_rail(&self, _setups: &[crate::catenary::kernel::RailSetup]) -> Result<Vec<crate::catenary::stats::ContactStats>> {
+    fn run_rail(
+        &self,
+        _setups: &[crate::catenary::kernel::RailSetup],
+    ) -> Result<Vec<crate::catenary::stats::ContactStats>> {
         bail!("rail runs are not implemented on the gpu backend in this version: use --backend cpu")
     }
 }

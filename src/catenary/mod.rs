@@ -237,9 +237,9 @@ impl RailModel {
             let Some(spec) = self.param_spec(key) else {
                 return Err(err(self.unknown_key_message(key)));
             };
-            let v: f64 = value.parse().map_err(|_| {
-                err(format!("`{value}` is not a number: expected {} ({})", spec.constraint, spec.unit))
-            })?;
+            let v: f64 = value
+                .parse()
+                .map_err(|_| err(format!("`{value}` is not a number: expected {} ({})", spec.constraint, spec.unit)))?;
             self.set(key, v).map_err(err)?;
         }
         Ok(())

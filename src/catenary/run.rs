@@ -32,7 +32,8 @@ pub fn spectrum(samples: &[Sample], window: (u64, u64), dt: f64, f_max: f64) -> 
     let mean = x.iter().sum::<f64>() / n as f64;
     let hann = |i: usize| 0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / (n - 1) as f64).cos();
     let gain: f64 = (0..n).map(hann).sum::<f64>() / n as f64;
-    let mut buf: Vec<Complex<f64>> = x.iter().enumerate().map(|(i, v)| Complex::new((v - mean) * hann(i), 0.0)).collect();
+    let mut buf: Vec<Complex<f64>> =
+        x.iter().enumerate().map(|(i, v)| Complex::new((v - mean) * hann(i), 0.0)).collect();
     FftPlanner::new().plan_fft_forward(n).process(&mut buf);
     let df = 1.0 / (n as f64 * dt);
     (1..n / 2)

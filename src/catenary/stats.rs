@@ -41,10 +41,7 @@ pub fn gain(sections: &[Biquad; 2], f: f64, fs: f64) -> f64 {
     let w = 2.0 * std::f64::consts::PI * f / fs;
     let z1 = num_complex::Complex64::from_polar(1.0, -w);
     let z2 = z1 * z1;
-    sections
-        .iter()
-        .map(|s| ((s.b0 + s.b1 * z1 + s.b2 * z2) / (1.0 + s.a1 * z1 + s.a2 * z2)).norm())
-        .product()
+    sections.iter().map(|s| ((s.b0 + s.b1 * z1 + s.b2 * z2) / (1.0 + s.a1 * z1 + s.a2 * z2)).norm()).product()
 }
 
 /// Statistics of one signal over the window.

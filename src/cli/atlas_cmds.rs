@@ -33,7 +33,10 @@ fn subtitle(sweep: &Sweep) -> String {
 }
 
 pub(super) fn atlas(a: AtlasArgs) -> Result<()> {
-    let mut sweep = spec::load(&a.spec)?;
+    let mut sweep = match spec::load_any(&a.spec)? {
+        spec::AnySweep::Friction(s) => s,
+        spec::AnySweep::Rail(r) => return rail_atlas(a, r),
+    };
     if a.linear_only {
         sweep.run.nonlinear = false;
     }
@@ -348,5 +351,71 @@ pub(super) fn compare(a: CompareArgs) -> Result<()> {
         println!("{:<40} {:>13.1}% {:>16.1}% {:>14.4}", l, 100.0 * lin, 100.0 * nls, kb);
     }
     println!("wrote {}/compare.csv, compare_linear.png, compare_difference.png, compare.json", a.out.display());
+    Ok(())
+}
+
+/// `atlas` over a rail preset: contact-force statistics per cell.
+fn rail_atlas(a: AtlasArgs, sweep: spec::RailSweep) -> Result<()> {
+    if a.shard.is_some() || a.linear_only || a.measured.is_some() {
+        return Err(InputError(
+            "a rail atlas takes no --shard, --linear-only or --measured (those are for friction atlases)".into(),
+        )
+        .into());
+    }
+    let backend: Box<dyn crate::backend::Backend> =
+        match a.backend.backend {
+            crate::backend::BackendChoice::Gpu => return Err(InputError(
+                "--backend gpu: rail runs are not implemented on the gpu backend in this version: use --backend cpu"
+                    .into(),
+            )
+            .into()),
+            _ => Box::new(crate::backend::cpu::CpuBackend::new(a.backend.precision.into())),
+        };
+    if !a.quiet {
+        eprintln!("pantoscope: rail atlas {} — {} cells on {}", sweep.name, sweep.cells(), backend.name());
+    }
+    let progress = atlas::progress_reporter(a.quiet, "rail atlas".into());
+    let (cells, secs) = atlas::rail::run(&sweep, backend.as_ref(), progress)?;
+    std::fs::create_dir_all(&a.out).with_context(|| format!("cannot create {}", a.out.display()))?;
+    write_atomic(&a.out.join("atlas.csv"), atlas::rail::csv(&sweep, &cells).as_bytes())?;
+    let fixed: Vec<String> = sweep.fixed.iter().map(|(k, v)| format!("{k} = {v}")).collect();
+    let subtitle = if fixed.is_empty() {
+        sweep.base.origin.clone()
+    } else {
+        format!("{}, {}", sweep.base.origin, fixed.join(", "))
+    };
+    let files = atlas::rail::render(&sweep, &cells, &subtitle, &a.out)?;
+    let failed = cells.iter().filter(|c| c.error.is_some()).count();
+    let non_finite = cells.iter().filter(|c| c.stats.is_some_and(|s| s.non_finite)).count();
+    let meta = json!({
+        "pantoscope_version": crate::VERSION,
+        "sweep": {
+            "name": sweep.name,
+            "spec": sweep.origin,
+            "preset": sweep.base.origin,
+            "model": sweep.base.name,
+            "kind": "rigid-rail",
+            "parameters": sweep.base.params_json(),
+            "fixed": sweep.fixed,
+            "axes": sweep.axes,
+            "cells": sweep.cells(),
+            "dt_s": sweep.dt_s,
+        },
+        "backend": backend.name(),
+        "precision": backend.precision().label(),
+        "timings_s": { "runs": secs },
+        "failed_cells": failed,
+        "non_finite_cells": non_finite,
+        "files": std::iter::once("atlas.csv".to_string()).chain(files.iter().cloned()).collect::<Vec<_>>(),
+    });
+    write_json(&a.out.join("atlas.json"), &meta)?;
+    let lossy = cells.iter().filter(|c| c.stats.is_some_and(|s| !s.non_finite && s.contact_loss_pct > 0.0)).count();
+    println!(
+        "{} cells in {:.1} s; contact lost in {lossy} cells; {failed} failed, {non_finite} non-finite; wrote {}/atlas.csv{}",
+        cells.len(),
+        secs,
+        a.out.display(),
+        files.iter().map(|f| format!(", {f}")).collect::<String>()
+    );
     Ok(())
 }

@@ -44,6 +44,24 @@ pub enum Command {
     Compare(CompareArgs),
     /// Pantograph on a rigid conductor rail: one run, contact-force statistics (raw and 20 Hz), CSV, PNGs.
     Rail(RailArgs),
+    /// Rail benchmark: computing seconds per simulated second of one run, ensemble variant-seconds per wall second.
+    RailBench(RailBenchArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct RailBenchArgs {
+    #[arg(long, default_value = "rail-thesis-1dof")]
+    pub preset: String,
+    #[arg(long, default_value_t = 2e-4)]
+    pub dt: f64,
+    /// Ensemble size (speeds from 0.5 to 1.5 times the preset's).
+    #[arg(long, default_value_t = 64)]
+    pub variants: usize,
+    /// Repeats of the single run (best and median are reported).
+    #[arg(long, default_value_t = 7)]
+    pub repeats: usize,
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Args)]
@@ -349,6 +367,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Merge(a) => atlas_cmds::merge(a),
         Command::Compare(a) => atlas_cmds::compare(a),
         Command::Rail(a) => rail_cmds::rail(a),
+        Command::RailBench(a) => rail_cmds::rail_bench(a),
     }
 }
 

@@ -3,7 +3,7 @@
 use anyhow::Result;
 use serde_json::json;
 
-use super::{InputError, RailArgs};
+use super::{InputError, RailArgs, RailBenchArgs};
 use crate::backend::Precision;
 use crate::catenary::kernel::RailSetup;
 use crate::catenary::stats::{ContactStats, FILTER_HZ};
@@ -86,13 +86,8 @@ pub(super) fn rail(a: RailArgs) -> Result<()> {
         samples.iter().map(|s| (s.x, f(s))).collect()
     };
     let series = |label: &str, points, color, width| Series { label: Some(label.into()), points, color, width };
-    let title = format!(
-        "{} at {:.1} m/s ({} supports, span {} m)",
-        model.name,
-        model.speed(),
-        model.support.key(),
-        g.span_m
-    );
+    let title =
+        format!("{} at {:.1} m/s ({} supports, span {} m)", model.name, model.speed(), model.support.key(), g.span_m);
     let fig = Figure {
         title,
         width: 1200,
@@ -181,5 +176,41 @@ pub(super) fn rail(a: RailArgs) -> Result<()> {
         );
         println!("  wrote {}/{{rail.csv, spectrum.csv, rail.png, spectrum.png, rail.json}}", a.out.display());
     }
+    Ok(())
+}
+
+pub(super) fn rail_bench(a: RailBenchArgs) -> Result<()> {
+    let model = catenary::load(&a.preset)?;
+    if a.variants == 0 || a.repeats == 0 {
+        return Err(InputError("--variants and --repeats must be > 0".into()).into());
+    }
+    let rows = crate::bench::rail(&model, a.dt, a.variants, a.repeats)
+        .map_err(|e| InputError(format!("{}: {e}", model.origin)))?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&rows)?);
+        return Ok(());
+    }
+    let g = model.geometry();
+    println!(
+        "rail bench: {} ({} modes, {} spans of {} m), {:.1} m/s, dt {} s",
+        model.name,
+        g.n_modes,
+        g.n_spans,
+        g.span_m,
+        model.speed(),
+        a.dt
+    );
+    println!("{:<40} {:<44} {:>14} {:>14} {:>14}", "run", "backend", "ms/sim-s best", "ms/sim-s med", "var-s/wall-s");
+    for r in &rows {
+        println!(
+            "{:<40} {:<44} {:>14.2} {:>14.2} {:>14.1}",
+            r.what,
+            r.backend,
+            r.compute_s_per_simulated_s_best * 1e3,
+            r.compute_s_per_simulated_s_median * 1e3,
+            r.variant_s_per_wall_s
+        );
+    }
+    println!("note: the gpu backend has no rail kernel in this version (rail runs are CPU-only)");
     Ok(())
 }

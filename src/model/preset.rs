@@ -105,7 +105,12 @@ impl Doc<'_> {
         v
     }
 
-    pub(crate) fn unknown(&self, key: &Spanned<std::borrow::Cow<'_, str>>, table: &str, expected: &[&str]) -> PresetError {
+    pub(crate) fn unknown(
+        &self,
+        key: &Spanned<std::borrow::Cow<'_, str>>,
+        table: &str,
+        expected: &[&str],
+    ) -> PresetError {
         PresetError::UnknownKey {
             origin: self.origin.to_string(),
             line: self.line(key.span().start),
@@ -115,7 +120,13 @@ impl Doc<'_> {
         }
     }
 
-    pub(crate) fn wrong_type(&self, table: &str, key: &str, value: &Spanned<DeValue<'_>>, expected: &str) -> PresetError {
+    pub(crate) fn wrong_type(
+        &self,
+        table: &str,
+        key: &str,
+        value: &Spanned<DeValue<'_>>,
+        expected: &str,
+    ) -> PresetError {
         PresetError::WrongType {
             origin: self.origin.to_string(),
             line: self.line(value.span().start),

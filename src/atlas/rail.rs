@@ -1,0 +1,177 @@
+//! Rail atlases: contact-force statistics per cell of a sweep over a rail preset (speed x span
+//! x support stiffness x a pantograph parameter, ...), on a backend, with the same spec
+//! format, CSV/JSON layout and heatmaps as the friction atlases.
+
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::Result;
+
+use super::spec::RailSweep;
+use crate::backend::Backend;
+use crate::catenary::kernel::RailSetup;
+use crate::catenary::stats::ContactStats;
+use crate::io::write_atomic;
+use crate::render::heatmap::{render_heatmaps, Heatmap, Scale};
+
+/// Cells integrated per backend call (bounds memory and gives progress).
+const CHUNK: usize = 4096;
+
+/// One cell's result: statistics, or why the cell could not run.
+#[derive(Debug, Clone)]
+pub struct RailCell {
+    pub cell: usize,
+    pub stats: Option<ContactStats>,
+    pub error: Option<String>,
+}
+
+/// Run every cell; cells that cannot be built carry their error and are skipped.
+pub fn run(
+    sweep: &RailSweep,
+    backend: &dyn Backend,
+    mut progress: impl FnMut(usize, usize),
+) -> Result<(Vec<RailCell>, f64)> {
+    let total = sweep.cells();
+    let t = Instant::now();
+    let mut out = Vec::with_capacity(total);
+    let cells: Vec<usize> = (0..total).collect();
+    for chunk in cells.chunks(CHUNK) {
+        let built: Vec<Result<RailSetup, String>> = chunk
+            .iter()
+            .map(|&c| sweep.model(c).and_then(|m| RailSetup::new(&m, sweep.dt_s).map_err(|e| e.0)))
+            .collect();
+        let ok: Vec<RailSetup> = built.iter().filter_map(|b| b.as_ref().ok().cloned()).collect();
+        let mut stats = backend.run_rail(&ok)?.into_iter();
+        for (&cell, b) in chunk.iter().zip(built) {
+            out.push(match b {
+                Ok(_) => RailCell { cell, stats: stats.next(), error: None },
+                Err(e) => RailCell { cell, stats: None, error: Some(e) },
+            });
+        }
+        progress(out.len(), total);
+    }
+    Ok((out, t.elapsed().as_secs_f64()))
+}
+
+/// The tidy CSV: axis values, the statistics (empty where a cell failed), non_finite, error.
+pub fn csv(sweep: &RailSweep, cells: &[RailCell]) -> String {
+    let mut header: Vec<String> = vec!["cell".into()];
+    header.extend(sweep.axes.iter().map(|a| a.param.clone()));
+    header.extend(ContactStats::COLUMNS.iter().map(|s| s.to_string()));
+    header.push("non_finite".into());
+    header.push("error".into());
+    let mut s = header.join(",") + "\n";
+    let strides: Vec<usize> =
+        (0..sweep.axes.len()).map(|k| sweep.axes[k + 1..].iter().map(|a| a.values.len()).product()).collect();
+    for c in cells {
+        let mut row = vec![c.cell.to_string()];
+        for (k, a) in sweep.axes.iter().enumerate() {
+            row.push(format!("{:?}", a.values[(c.cell / strides[k]) % a.values.len()]));
+        }
+        match &c.stats {
+            Some(st) => {
+                row.extend(st.values().iter().map(|v| if v.is_finite() { format!("{v:?}") } else { String::new() }));
+                row.push(st.non_finite.to_string());
+            }
+            None => {
+                row.extend(std::iter::repeat_n(String::new(), ContactStats::COLUMNS.len()));
+                row.push(String::new());
+            }
+        }
+        row.push(c.error.as_deref().unwrap_or("").replace([',', '\n'], ";"));
+        s += &row.join(",");
+        s.push('\n');
+    }
+    s
+}
+
+/// One statistic per figure: name, column index in [`ContactStats::values`], colour scale label.
+pub const FIGURES: [(&str, usize, &str); 4] = [
+    ("filtered_std", 7, "std of f_c, 20 Hz [N]"),
+    ("contact_loss", 12, "contact loss [%]"),
+    ("filtered_max", 10, "max of f_c, 20 Hz [N]"),
+    ("uplift_at_support", 13, "uplift at supports [mm]"),
+];
+
+/// Heatmap panels of one statistic over the first two axes, small multiples over the rest.
+pub fn panels(sweep: &RailSweep, value: &dyn Fn(usize) -> f64) -> Vec<Heatmap> {
+    let (ax, ay) = (&sweep.axes[0], &sweep.axes[1]);
+    let strides: Vec<usize> =
+        (0..sweep.axes.len()).map(|k| sweep.axes[k + 1..].iter().map(|a| a.values.len()).product()).collect();
+    let pick = |n: usize, k: usize| -> Vec<usize> {
+        if n <= k {
+            (0..n).collect()
+        } else {
+            (0..k).map(|i| i * (n - 1) / (k - 1)).collect()
+        }
+    };
+    let combos: Vec<Vec<usize>> = match sweep.axes.len() {
+        2 => vec![vec![]],
+        3 => pick(sweep.axes[2].values.len(), 16).into_iter().map(|i| vec![i]).collect(),
+        _ => {
+            let a = pick(sweep.axes[2].values.len(), 4);
+            let b = pick(sweep.axes[3].values.len(), 4);
+            a.iter().flat_map(|&i| b.iter().map(move |&j| vec![i, j])).collect()
+        }
+    };
+    combos
+        .iter()
+        .map(|e| {
+            let cell = |ix: usize, iy: usize| {
+                ix * strides[0]
+                    + iy * strides[1]
+                    + e.iter().enumerate().map(|(k, &i)| i * strides[2 + k]).sum::<usize>()
+            };
+            let title: Vec<String> = e
+                .iter()
+                .enumerate()
+                .map(|(k, &i)| format!("{} = {}", sweep.axes[2 + k].param, sweep.axes[2 + k].values[i]))
+                .collect();
+            Heatmap {
+                title: title.join(", "),
+                x: ax.values.clone(),
+                y: ay.values.clone(),
+                x_log: ax.spacing == super::spec::Spacing::Log,
+                y_log: ay.spacing == super::spec::Spacing::Log,
+                x_label: ax.label(),
+                y_label: ay.label(),
+                values: (0..ay.values.len())
+                    .map(|iy| (0..ax.values.len()).map(|ix| value(cell(ix, iy))).collect())
+                    .collect(),
+                boundary: None,
+                labels: Vec::new(),
+                vlines: Vec::new(),
+                points: Vec::new(),
+            }
+        })
+        .collect()
+}
+
+/// Value of statistic `col` of a cell (NaN for failed or non-finite cells: drawn hatched).
+pub fn stat(cells: &[RailCell], col: usize) -> impl Fn(usize) -> f64 + '_ {
+    move |c| cells.get(c).and_then(|r| r.stats.as_ref()).map_or(f64::NAN, |s| s.values()[col])
+}
+
+/// Write the rail atlas PNGs (2+ axes) into `dir`; returns the file names.
+pub fn render(sweep: &RailSweep, cells: &[RailCell], subtitle: &str, dir: &Path) -> Result<Vec<String>> {
+    if sweep.axes.len() < 2 {
+        return Ok(Vec::new());
+    }
+    let mut files = Vec::new();
+    for (name, col, label) in FIGURES {
+        let ps = panels(sweep, &stat(cells, col));
+        let vals: Vec<f64> =
+            ps.iter().flat_map(|p| p.values.iter().flatten().copied()).filter(|v| v.is_finite()).collect();
+        let lo = vals.iter().cloned().fold(f64::INFINITY, f64::min);
+        let hi = vals.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        let (lo, hi) = if lo.is_finite() && hi > lo { (lo, hi) } else { (0.0, lo.abs().max(1.0)) };
+        let scale = Scale::Sequential { lo, hi, label: label.into() };
+        let cols = if ps.len() == 1 { 1 } else { (ps.len() as f64).sqrt().ceil() as usize };
+        let px = if ps.len() == 1 { (760, 560) } else { (380, 300) };
+        let png = render_heatmaps(&format!("{}: {label} — {subtitle}", sweep.name), &ps, cols, &scale, px)?;
+        let file = format!("{name}.png");
+        write_atomic(&dir.join(&file), &png)?;
+        files.push(file);
+    }
+    Ok(files)
+}
