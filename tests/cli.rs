@@ -273,3 +273,45 @@ fn rail_writes_its_run_and_statistics() {
     assert!(err.contains("--set span_m=-3: span_m = -3 is out of range: expected a number in [0.5, 100] (m)"), "{err}");
     assert!(!dir.path().join("bad").exists(), "no output on bad input");
 }
+
+#[test]
+fn rail_atlas_and_compare_write_their_maps() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("s.toml"),
+        "[atlas]\nname = \"s\"\npreset = \"rail-thesis-1dof\"\n\n[[axis]]\nparam = \"speed\"\nfrom = 10.0\nto = 40.0\ncount = 3\n\n[[axis]]\nparam = \"span_m\"\nfrom = 6.0\nto = 12.0\ncount = 2\n",
+    )
+    .unwrap();
+    run_ok(&["atlas", "s.toml", "--out", "a", "--backend", "cpu", "--quiet"], dir.path());
+    for f in
+        ["atlas.csv", "atlas.json", "filtered_std.png", "contact_loss.png", "filtered_max.png", "uplift_at_support.png"]
+    {
+        assert!(dir.path().join("a").join(f).exists(), "{f} missing");
+    }
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("a/atlas.json")).unwrap()).unwrap();
+    assert_eq!(meta["sweep"]["kind"], "rigid-rail");
+    assert!(meta["backend"].as_str().unwrap().starts_with("cpu"));
+    let out = run_ok(
+        &[
+            "compare",
+            "rail-thesis-1dof",
+            "rail-winkler-1dof",
+            "--sweep",
+            "s.toml",
+            "--out",
+            "c",
+            "--backend",
+            "cpu",
+            "--quiet",
+        ],
+        dir.path(),
+    );
+    assert!(out.contains("rail-winkler-1dof") && out.contains("contact lost in   0.0 % of cells"), "{out}");
+    for f in ["compare.csv", "compare_std.png", "compare_difference.png", "compare.json"] {
+        assert!(dir.path().join("c").join(f).exists(), "{f} missing");
+    }
+    let o = run_in(dir.path(), &["atlas", "s.toml", "--out", "g", "--backend", "gpu"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("rail runs are not implemented on the gpu backend"));
+}

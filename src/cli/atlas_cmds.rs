@@ -196,7 +196,10 @@ pub(super) fn compare(a: CompareArgs) -> Result<()> {
     use crate::render::heatmap::{render_heatmaps, Heatmap, Scale};
     use plotters::style::RGBColor;
 
-    let mut sweep = spec::load(&a.sweep)?;
+    let mut sweep = match spec::load_any(&a.sweep)? {
+        spec::AnySweep::Friction(s) => s,
+        spec::AnySweep::Rail(r) => return rail_compare(a, r),
+    };
     if a.linear_only {
         sweep.run.nonlinear = false;
     }
@@ -417,5 +420,132 @@ fn rail_atlas(a: AtlasArgs, sweep: spec::RailSweep) -> Result<()> {
         a.out.display(),
         files.iter().map(|f| format!(", {f}")).collect::<String>()
     );
+    Ok(())
+}
+
+/// `compare` over a rail sweep: every design's statistics on the same axes and scale, and the
+/// change of contact loss against the base.
+fn rail_compare(a: CompareArgs, sweep: spec::RailSweep) -> Result<()> {
+    use crate::render::heatmap::{render_heatmaps, Scale};
+    if sweep.axes.len() != 2 {
+        return Err(InputError(format!(
+            "{}: compare needs a 2-axis sweep, this one has {}",
+            a.sweep.display(),
+            sweep.axes.len()
+        ))
+        .into());
+    }
+    if a.backend.backend == crate::backend::BackendChoice::Gpu {
+        return Err(
+            InputError("--backend gpu: rail runs are CPU-only in this version: use --backend cpu".into()).into()
+        );
+    }
+    let backend = crate::backend::cpu::CpuBackend::new(a.backend.precision.into());
+    let labels: Vec<String> = std::iter::once(a.base.clone()).chain(a.variants.iter().cloned()).collect();
+    let fixed: Vec<String> = sweep.fixed.iter().map(|(k, v)| format!("{k}={v}")).collect();
+    let mut results = Vec::new();
+    for l in &labels {
+        let (name, sets) = match l.split_once(':') {
+            Some((n, s)) => (n, s.split(',').map(|x| x.trim().to_string()).filter(|x| !x.is_empty()).collect()),
+            None => (l.as_str(), Vec::new()),
+        };
+        let mut base = crate::catenary::load(name)?;
+        base.apply_overrides(&fixed).map_err(|e| InputError(format!("{l}: [fixed]: {e}")))?;
+        base.apply_overrides(&sets)?;
+        for ax in &sweep.axes {
+            if base.param_spec(&ax.param).is_none() {
+                return Err(InputError(format!("{l}: has no parameter `{}` for the sweep's axis", ax.param)).into());
+            }
+        }
+        let sw = spec::RailSweep { base, ..sweep.clone() };
+        let progress = atlas::progress_reporter(a.quiet, format!("compare {l}"));
+        let (cells, _) = atlas::rail::run(&sw, &backend, progress)?;
+        results.push((sw, cells));
+    }
+    std::fs::create_dir_all(&a.out)?;
+    let mut csv = crate::io::Csv::new(&[
+        "design",
+        "cells_with_contact_loss_fraction",
+        "mean_contact_loss_pct",
+        "mean_filtered_std_n",
+        "max_filtered_max_n",
+    ]);
+    let mut table = Vec::new();
+    for (l, (_, cells)) in labels.iter().zip(&results) {
+        let ok: Vec<_> = cells.iter().filter_map(|c| c.stats).filter(|s| !s.non_finite).collect();
+        let n = ok.len().max(1) as f64;
+        let lossy = ok.iter().filter(|s| s.contact_loss_pct > 0.0).count() as f64 / n;
+        let loss = ok.iter().map(|s| s.contact_loss_pct).sum::<f64>() / n;
+        let std = ok.iter().map(|s| s.filtered.std_n).sum::<f64>() / n;
+        let max = ok.iter().map(|s| s.filtered.max_n).fold(f64::NAN, f64::max);
+        csv.row(&[
+            crate::io::Cell::S(l.clone()),
+            crate::io::Cell::F(lossy),
+            crate::io::Cell::F(loss),
+            crate::io::Cell::F(std),
+            crate::io::Cell::F(max),
+        ]);
+        table.push(json!({"design": l, "cells_with_contact_loss_fraction": lossy, "mean_contact_loss_pct": loss,
+            "mean_filtered_std_n": std, "max_filtered_max_n": max}));
+        println!(
+            "{l:<50} contact lost in {:>5.1} % of cells, mean loss {loss:>5.1} %, mean std (20 Hz) {std:>6.1} N",
+            100.0 * lossy
+        );
+    }
+    csv.write(&a.out.join("compare.csv"))?;
+    let std_col = atlas::rail::FIGURES[0].1;
+    let loss_col = atlas::rail::FIGURES[1].1;
+    let mut std_panels = Vec::new();
+    for (l, (sw, cells)) in labels.iter().zip(&results) {
+        let mut p = atlas::rail::panels(sw, &atlas::rail::stat(cells, std_col)).remove(0);
+        p.title = l.clone();
+        std_panels.push(p);
+    }
+    let hi = std_panels
+        .iter()
+        .flat_map(|p| p.values.iter().flatten().copied())
+        .filter(|v| v.is_finite())
+        .fold(1.0, f64::max);
+    let png = render_heatmaps(
+        "countermeasures: std of the contact force (20 Hz) on one scale",
+        &std_panels,
+        std_panels.len().min(3),
+        &Scale::Sequential { lo: 0.0, hi, label: "std of f_c, 20 Hz [N]".into() },
+        (460, 380),
+    )?;
+    write_atomic(&a.out.join("compare_std.png"), &png)?;
+    let base_cells = &results[0].1;
+    let mut diff = Vec::new();
+    for (l, (sw, cells)) in labels[1..].iter().zip(&results[1..]) {
+        let (b, v) = (atlas::rail::stat(base_cells, loss_col), atlas::rail::stat(cells, loss_col));
+        let mut p = atlas::rail::panels(sw, &|c| v(c) - b(c)).remove(0);
+        p.title = format!("{l} minus {}", labels[0]);
+        diff.push(p);
+    }
+    let limit = diff
+        .iter()
+        .flat_map(|p| p.values.iter().flatten().map(|v| v.abs()))
+        .filter(|v| v.is_finite())
+        .fold(1.0, f64::max);
+    let png = render_heatmaps(
+        "countermeasures: change of contact loss against the base (blue: less loss)",
+        &diff,
+        diff.len().min(3),
+        &Scale::Diverging { limit, label: "contact loss change [% points]".into() },
+        (460, 380),
+    )?;
+    write_atomic(&a.out.join("compare_difference.png"), &png)?;
+    write_json(
+        &a.out.join("compare.json"),
+        &json!({
+            "pantoscope_version": crate::VERSION,
+            "sweep": sweep.origin,
+            "kind": "rigid-rail",
+            "designs": labels,
+            "backend": crate::backend::Backend::name(&backend),
+            "table": table,
+        }),
+    )?;
+    println!("wrote {}/compare.csv, compare_std.png, compare_difference.png, compare.json", a.out.display());
     Ok(())
 }
