@@ -299,3 +299,15 @@ k_support_n_per_m = 1.0e5
     let e = spec::parse_any(&text.replace("to = 12.0", "to = 120.0"), "t.toml", None).unwrap_err().to_string();
     assert!(e.contains("axis `span_m`: span_m = 120 is out of range"), "{e}");
 }
+
+#[test]
+fn a_run_that_blows_up_is_flagged_not_reported() {
+    // A contact stiffness of 1e12 N/m puts the contact mode far beyond RK4's stability limit at
+    // dt = 2e-4 s (the modal check covers the rail's modes, not the contact): the run diverges.
+    let m = rail("rail-thesis-1dof", &[("alpha_n_per_m", 1e12)]);
+    let s = stats(&m, 2e-4, Precision::F64);
+    assert!(s.non_finite, "diverging run must be flagged: {s:?}");
+    assert!(s.values().iter().all(|v| v.is_nan()), "no statistic of a diverged run is reported");
+    let ok = stats(&rail("rail-thesis-1dof", &[]), 2e-4, Precision::F64);
+    assert!(!ok.non_finite && ok.values().iter().all(|v| v.is_finite()));
+}
