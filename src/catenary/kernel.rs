@@ -575,12 +575,14 @@ fn run_generic<T: Real>(setup: &RailSetup, mut record: Option<&mut dyn FnMut(Sam
 
 fn finish<T: Real>(a: &Acc<T>, shift: f64, non_finite: bool) -> ContactStats {
     let n = a.n.max(1) as f64;
+    // A window that passes no support (or no sample) leaves the sentinel: report NaN, not -1e30.
+    let seen = |v: T| if v.f64() > -1e29 { v.f64() } else { f64::NAN };
     ContactStats {
         raw: SignalStats::from_sums(n, shift, a.sum.f64(), a.sum2.f64(), a.min.f64(), a.max.f64()),
         filtered: SignalStats::from_sums(n, shift, a.fsum.f64(), a.fsum2.f64(), a.fmin.f64(), a.fmax.f64()),
         contact_loss_pct: 100.0 * a.loss as f64 / n,
-        uplift_at_support_m: a.uplift_support.f64(),
-        uplift_at_contact_m: a.uplift_contact.f64(),
+        uplift_at_support_m: seen(a.uplift_support),
+        uplift_at_contact_m: seen(a.uplift_contact),
         samples: a.n,
         non_finite,
     }
