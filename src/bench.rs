@@ -176,7 +176,13 @@ pub struct RailBenchRow {
 
 /// Rail benchmark: one run (no history kept) repeated, then an ensemble over speed, on every
 /// CPU precision, measured in the same process.
-pub fn rail(model: &crate::catenary::RailModel, dt: f64, variants: usize, repeats: usize) -> Result<Vec<RailBenchRow>> {
+pub fn rail(
+    model: &crate::catenary::RailModel,
+    dt: f64,
+    variants: usize,
+    repeats: usize,
+    include_software_gpu: bool,
+) -> Result<Vec<RailBenchRow>> {
     use crate::catenary::kernel::{self, RailSetup};
     let setup = RailSetup::new(model, dt)?;
     let mut rows = Vec::new();
@@ -209,8 +215,13 @@ pub fn rail(model: &crate::catenary::RailModel, dt: f64, variants: usize, repeat
         })
         .collect::<Result<_>>()?;
     let simulated: f64 = setups.iter().map(|s| s.t_end()).sum();
-    for p in [Precision::F64, Precision::F32] {
-        let b = CpuBackend::new(p);
+    let mut backends: Vec<Box<dyn Backend>> =
+        vec![Box::new(CpuBackend::new(Precision::F64)), Box::new(CpuBackend::new(Precision::F32))];
+    match GpuBackend::new(include_software_gpu) {
+        Ok(g) => backends.push(Box::new(g)),
+        Err(e) => eprintln!("pantoscope: rail bench without a GPU row: {e}"),
+    }
+    for b in &backends {
         let t0 = Instant::now();
         std::hint::black_box(b.run_rail(&setups)?);
         let wall = t0.elapsed().as_secs_f64();

@@ -311,7 +311,25 @@ fn rail_atlas_and_compare_write_their_maps() {
     for f in ["compare.csv", "compare_std.png", "compare_difference.png", "compare.json"] {
         assert!(dir.path().join("c").join(f).exists(), "{f} missing");
     }
-    let o = run_in(dir.path(), &["atlas", "s.toml", "--out", "g", "--backend", "gpu"]);
-    assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("rail runs are not implemented on the gpu backend"));
+    // The same kind of atlas on the GPU backend (lavapipe here, with permission), short sections.
+    std::fs::write(
+        dir.path().join("g.toml"),
+        "[atlas]\nname = \"g\"\npreset = \"rail-thesis-1dof\"\n\n[[axis]]\nparam = \"speed\"\nfrom = 30.0\nto = 40.0\ncount = 2\n\n[[axis]]\nparam = \"span_m\"\nfrom = 6.0\nto = 8.0\ncount = 2\n\n[fixed]\nn_spans = 3\nrun_in_spans = 1\nrun_out_spans = 1\nn_modes = 24\n",
+    )
+    .unwrap();
+    let o = bin()
+        .args(["atlas", "g.toml", "--out", "g", "--backend", "gpu", "--allow-software-gpu", "--quiet"])
+        .env("XDG_RUNTIME_DIR", dir.path())
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    if o.status.success() {
+        let meta: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.path().join("g/atlas.json")).unwrap()).unwrap();
+        assert!(meta["backend"].as_str().unwrap().starts_with("gpu"), "{meta}");
+        assert_eq!(meta["non_finite_cells"], 0);
+    } else {
+        assert!(err.contains("no GPU adapter found"), "{err}");
+    }
 }

@@ -125,3 +125,59 @@ fn batch_structs_match_the_shader() {
         ]
     );
 }
+
+#[test]
+fn rail_structs_match_the_shader() {
+    use pantoscope::backend::gpu::rail::{RailLaneGpu, RailParams, RailVarGpu};
+    let m = module("shaders/rail.wgsl");
+    check_struct!(m, "Params", RailParams, [n_var, n_modes, pitch, step_count]);
+    check_struct!(
+        m,
+        "RailVar",
+        RailVarGpu,
+        [
+            a_k,
+            a_c,
+            m_g,
+            m_h,
+            g,
+            h,
+            filt,
+            np,
+            ns,
+            steps,
+            win0,
+            win1,
+            phi_hat,
+            k_x,
+            speed,
+            k_class,
+            c_class,
+            y_static,
+            f_static,
+            alpha,
+            beta,
+            mu_abs,
+            str_a,
+            str_v,
+            v_eps,
+            v_base,
+            f_x_static,
+            mu_k_offset,
+            irr_amp,
+            irr_k,
+            dt,
+            span,
+            _pad0
+        ]
+    );
+    check_struct!(
+        m,
+        "Lane",
+        RailLaneGpu,
+        [
+            d, dd, filt_z, steps_done, non_finite, n, loss, sum, sum2, min_f, max_f, fsum, fsum2, fmin, fmax, upl_sup,
+            upl_con, _pad0, _pad1
+        ]
+    );
+}

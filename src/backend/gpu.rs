@@ -6,6 +6,8 @@
 //! Every GPU error is caught by error scopes and returned, never only logged: a failed dispatch
 //! must not read back the initial state as if it were a result.
 
+pub mod rail;
+
 use std::sync::mpsc;
 
 use anyhow::{anyhow, bail, Context, Result};
@@ -230,6 +232,7 @@ pub struct GpuBackend {
     device: wgpu::Device,
     queue: wgpu::Queue,
     pipeline: wgpu::ComputePipeline,
+    rail_pipeline: wgpu::ComputePipeline,
     info: wgpu::AdapterInfo,
     limits: wgpu::Limits,
     /// Largest lane count per chunk (set from the limits; lowered in tests to force chunking).
@@ -300,14 +303,26 @@ impl GpuBackend {
             compilation_options: Default::default(),
             cache: None,
         });
+        let rail_module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("rail.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(rail::RAIL_SHADER_SOURCE.into()),
+        });
+        let rail_pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("rail"),
+            layout: None,
+            module: &rail_module,
+            entry_point: Some("rail"),
+            compilation_options: Default::default(),
+            cache: None,
+        });
         if let Some(e) = scope.pop().await {
-            bail!("the integration shader failed to build on {}: {e}", info.name);
+            bail!("the integration shaders failed to build on {}: {e}", info.name);
         }
         let lane_size = std::mem::size_of::<GpuLane>() as u64;
         let var_size = std::mem::size_of::<GpuVar>() as u64;
         let binding = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
         let max_lanes = (binding / lane_size.max(var_size)).min(1 << 22) as usize;
-        Ok(GpuBackend { device, queue, pipeline, info, limits, max_lanes_per_chunk: max_lanes })
+        Ok(GpuBackend { device, queue, pipeline, rail_pipeline, info, limits, max_lanes_per_chunk: max_lanes })
     }
 
     pub fn adapter_info(&self) -> &wgpu::AdapterInfo {
@@ -490,8 +505,8 @@ impl Backend for GpuBackend {
 
     fn run_rail(
         &self,
-        _setups: &[crate::catenary::kernel::RailSetup],
+        setups: &[crate::catenary::kernel::RailSetup],
     ) -> Result<Vec<crate::catenary::stats::ContactStats>> {
-        bail!("rail runs are not implemented on the gpu backend in this version: use --backend cpu")
+        self.run_rail_setups(setups)
     }
 }

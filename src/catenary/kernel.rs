@@ -31,6 +31,12 @@ use super::beam::ModalBeam;
 use super::stats::{butterworth4, Biquad, ContactStats, SignalStats, FILTER_HZ};
 use super::{RailError, RailModel, MAX_SPANS};
 
+/// A run whose contact force exceeds this, or whose rail or pantograph moves further than
+/// [`DIVERGED_DISPLACEMENT_M`] from its static state, has blown up (the model describes
+/// millimetres): it is flagged `non_finite`, never reported. `shaders/rail.wgsl` uses the same.
+pub const DIVERGED_FORCE_N: f64 = 1e9;
+pub const DIVERGED_DISPLACEMENT_M: f64 = 1.0;
+
 /// Most pantograph DOFs a rail run carries.
 pub const MAX_PANTO_DOF: usize = 8;
 
@@ -510,7 +516,10 @@ fn run_generic<T: Real>(setup: &RailSetup, mut record: Option<&mut dyn FnMut(Sam
     for k in 0..=setup.steps {
         let t = T::c(k as f64 * setup.dt);
         let ct = rhs(&c, t, &x, &mut k1, &s0, &c0, &mut pat_q, &mut pat_v);
-        if !(ct.f_c.is_finite() && ct.w_c.is_finite() && ct.z_p.is_finite()) || ct.f_c > T::c(1e9) {
+        let bounded = ct.f_c <= T::c(DIVERGED_FORCE_N)
+            && ct.w_c.abs() <= T::c(DIVERGED_DISPLACEMENT_M)
+            && ct.z_p.abs() <= T::c(DIVERGED_DISPLACEMENT_M);
+        if !(ct.f_c.is_finite() && ct.w_c.is_finite() && ct.z_p.is_finite() && bounded) {
             non_finite = true;
             break;
         }

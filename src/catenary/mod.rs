@@ -192,6 +192,14 @@ impl RailModel {
     }
 
     pub fn set(&mut self, key: &str, value: f64) -> Result<(), String> {
+        self.set_unchecked(key, value)?;
+        self.check().map_err(|e| e.to_string())
+    }
+
+    /// Set one value against its own constraint only; the cross-parameter [`Self::check`] is
+    /// left to the caller (overrides are checked once, after all of them, so their order
+    /// does not matter).
+    fn set_unchecked(&mut self, key: &str, value: f64) -> Result<(), String> {
         if self.rail.index(key).is_some() {
             self.rail.set(key, value)?;
         } else if self.pantograph.params.index(key).is_some() {
@@ -199,7 +207,7 @@ impl RailModel {
         } else {
             return Err(self.unknown_key_message(key));
         }
-        self.check().map_err(|e| e.to_string())
+        Ok(())
     }
 
     pub fn unknown_key_message(&self, key: &str) -> String {
@@ -240,9 +248,9 @@ impl RailModel {
             let v: f64 = value
                 .parse()
                 .map_err(|_| err(format!("`{value}` is not a number: expected {} ({})", spec.constraint, spec.unit)))?;
-            self.set(key, v).map_err(err)?;
+            self.set_unchecked(key, v).map_err(err)?;
         }
-        Ok(())
+        self.check().map_err(|e| PresetError::Override { arg: overrides.join(" "), message: e.0 })
     }
 
     /// All parameter values (rail, then pantograph) for metadata.

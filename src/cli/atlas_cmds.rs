@@ -365,15 +365,7 @@ fn rail_atlas(a: AtlasArgs, sweep: spec::RailSweep) -> Result<()> {
         )
         .into());
     }
-    let backend: Box<dyn crate::backend::Backend> =
-        match a.backend.backend {
-            crate::backend::BackendChoice::Gpu => return Err(InputError(
-                "--backend gpu: rail runs are not implemented on the gpu backend in this version: use --backend cpu"
-                    .into(),
-            )
-            .into()),
-            _ => Box::new(crate::backend::cpu::CpuBackend::new(a.backend.precision.into())),
-        };
+    let backend = a.backend.select()?;
     if !a.quiet {
         eprintln!("pantoscope: rail atlas {} — {} cells on {}", sweep.name, sweep.cells(), backend.name());
     }
@@ -435,12 +427,7 @@ fn rail_compare(a: CompareArgs, sweep: spec::RailSweep) -> Result<()> {
         ))
         .into());
     }
-    if a.backend.backend == crate::backend::BackendChoice::Gpu {
-        return Err(
-            InputError("--backend gpu: rail runs are CPU-only in this version: use --backend cpu".into()).into()
-        );
-    }
-    let backend = crate::backend::cpu::CpuBackend::new(a.backend.precision.into());
+    let backend = a.backend.select()?;
     let labels: Vec<String> = std::iter::once(a.base.clone()).chain(a.variants.iter().cloned()).collect();
     let fixed: Vec<String> = sweep.fixed.iter().map(|(k, v)| format!("{k}={v}")).collect();
     let mut results = Vec::new();
@@ -459,7 +446,7 @@ fn rail_compare(a: CompareArgs, sweep: spec::RailSweep) -> Result<()> {
         }
         let sw = spec::RailSweep { base, ..sweep.clone() };
         let progress = atlas::progress_reporter(a.quiet, format!("compare {l}"));
-        let (cells, _) = atlas::rail::run(&sw, &backend, progress)?;
+        let (cells, _) = atlas::rail::run(&sw, backend.as_ref(), progress)?;
         results.push((sw, cells));
     }
     std::fs::create_dir_all(&a.out)?;
@@ -542,7 +529,7 @@ fn rail_compare(a: CompareArgs, sweep: spec::RailSweep) -> Result<()> {
             "sweep": sweep.origin,
             "kind": "rigid-rail",
             "designs": labels,
-            "backend": crate::backend::Backend::name(&backend),
+            "backend": backend.name(),
             "table": table,
         }),
     )?;

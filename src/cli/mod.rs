@@ -60,6 +60,9 @@ pub struct RailBenchArgs {
     /// Repeats of the single run (best and median are reported).
     #[arg(long, default_value_t = 7)]
     pub repeats: usize,
+    /// Also measure a software GPU adapter (lavapipe) when no hardware one exists.
+    #[arg(long)]
+    pub allow_software_gpu: bool,
     #[arg(long)]
     pub json: bool,
 }

@@ -25,7 +25,7 @@ pub(super) fn load_rail(preset: &str, speed: Option<f64>, overrides: &[String]) 
 /// The statistics as the report prints them.
 pub(super) fn stats_table(s: &ContactStats) -> String {
     if s.non_finite {
-        return "  NON-FINITE: the run blew up (NaN/inf or |f_c| > 1e9 N); no statistic is valid\n".into();
+        return "  NON-FINITE: the run blew up (NaN/inf, f_c > 1e9 N or a displacement beyond 1 m); no statistic is valid\n".into();
     }
     let row = |name: &str, v: [f64; 2]| format!("  {name:<26} {:>10.2} {:>10.2}\n", v[0], v[1]);
     let (r, f) = (&s.raw, &s.filtered);
@@ -184,7 +184,7 @@ pub(super) fn rail_bench(a: RailBenchArgs) -> Result<()> {
     if a.variants == 0 || a.repeats == 0 {
         return Err(InputError("--variants and --repeats must be > 0".into()).into());
     }
-    let rows = crate::bench::rail(&model, a.dt, a.variants, a.repeats)
+    let rows = crate::bench::rail(&model, a.dt, a.variants, a.repeats, a.allow_software_gpu)
         .map_err(|e| InputError(format!("{}: {e}", model.origin)))?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&rows)?);
@@ -211,6 +211,5 @@ pub(super) fn rail_bench(a: RailBenchArgs) -> Result<()> {
             r.variant_s_per_wall_s
         );
     }
-    println!("note: the gpu backend has no rail kernel in this version (rail runs are CPU-only)");
     Ok(())
 }

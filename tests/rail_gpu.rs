@@ -1,0 +1,82 @@
+//! The rail shader (`shaders/rail.wgsl`) against the CPU kernel, on a real wgpu adapter
+//! (Mesa's lavapipe in CI). Like tests/gpu_cpu.rs, these fail without an adapter unless
+//! PANTOSCOPE_SKIP_GPU_TESTS=1 is set, and then say that they were skipped.
+
+use pantoscope::backend::gpu::GpuBackend;
+use pantoscope::backend::{cpu::CpuBackend, Backend, Precision};
+use pantoscope::catenary::kernel::RailSetup;
+use pantoscope::catenary::{self, RailModel};
+
+fn gpu() -> Option<GpuBackend> {
+    match GpuBackend::new(true) {
+        Ok(g) => Some(g),
+        Err(e) if std::env::var("PANTOSCOPE_SKIP_GPU_TESTS").as_deref() == Ok("1") => {
+            eprintln!("SKIPPED: no GPU adapter ({e}) and PANTOSCOPE_SKIP_GPU_TESTS=1");
+            None
+        }
+        Err(e) => panic!(
+            "no wgpu adapter: {e}. Install Mesa's lavapipe (mesa-vulkan-drivers) or set PANTOSCOPE_SKIP_GPU_TESTS=1"
+        ),
+    }
+}
+
+fn model(name: &str, sets: &[(&str, f64)]) -> RailModel {
+    let mut m = catenary::load(name).unwrap();
+    for (k, v) in sets {
+        let r = if m.rail.index(k).is_some() { m.rail.set(k, *v) } else { m.pantograph.params.set(k, *v) };
+        r.unwrap();
+    }
+    m.check().unwrap();
+    m
+}
+
+#[test]
+fn gpu_and_cpu_rail_statistics_agree() {
+    let Some(g) = gpu() else { return };
+    // Short sections keep lavapipe fast; every kind of case: contact loss, held contact,
+    // irregularity, contact damping, a 2-DOF and the 7-DOF frame with friction, two mode counts.
+    let short = [("n_spans", 5.0), ("run_in_spans", 1.0), ("run_out_spans", 1.0)];
+    let mut models = Vec::new();
+    for v in [15.0, 40.0] {
+        models.push(model("rail-thesis-1dof", &[short.as_slice(), &[("speed_m_per_s", v)]].concat()));
+        models
+            .push(model("rail-thesis-2dof", &[short.as_slice(), &[("speed_m_per_s", v), ("n_modes", 40.0)]].concat()));
+        models.push(model(
+            "rail-winkler-1dof",
+            &[short.as_slice(), &[("speed_m_per_s", v), ("wire_amplitude_mm", 0.1), ("beta_n_s_per_m", 50.0)]].concat(),
+        ));
+    }
+    models.push(model("rail-frame-flutter", &[short.as_slice(), &[("speed_m_per_s", 30.0), ("mu", 0.3)]].concat()));
+    let setups: Vec<RailSetup> = models.iter().map(|m| RailSetup::new(m, 2e-4).unwrap()).collect();
+    let cpu = CpuBackend::new(Precision::F64).run_rail(&setups).unwrap();
+    let gpu = g.run_rail(&setups).unwrap();
+    for (i, (c, q)) in cpu.iter().zip(&gpu).enumerate() {
+        assert!(!c.non_finite && !q.non_finite, "run {i}");
+        assert_eq!(c.samples, q.samples, "run {i}: samples");
+        for ((x, y), name) in c.values().iter().zip(q.values()).zip(pantoscope::catenary::stats::ContactStats::COLUMNS)
+        {
+            let tol = if name.contains("loss") {
+                0.5
+            } else if name.contains("mm") {
+                2e-3 * x.abs() + 1e-4
+            } else {
+                5e-3 * x.abs().max(5.0)
+            };
+            assert!((x - y).abs() <= tol, "run {i} ({}): {name} cpu {x} gpu {y}", models[i].name);
+        }
+    }
+}
+
+#[test]
+fn gpu_flags_a_diverging_rail_run() {
+    let Some(g) = gpu() else { return };
+    let m = model(
+        "rail-thesis-1dof",
+        &[("n_spans", 3.0), ("run_in_spans", 1.0), ("run_out_spans", 1.0), ("n_modes", 24.0), ("alpha_n_per_m", 1e12)],
+    );
+    let setup = [RailSetup::new(&m, 2e-4).unwrap()];
+    let s = g.run_rail(&setup).unwrap();
+    assert!(s[0].non_finite, "{:?}", s[0]);
+    assert!(CpuBackend::new(Precision::F32).run_rail(&setup).unwrap()[0].non_finite, "the CPU flags it too");
+    assert!(s[0].values().iter().all(|v| v.is_nan()));
+}
