@@ -81,6 +81,8 @@ struct Lane {
 @group(0) @binding(3) var<storage, read_write> st: array<vec2<f32>>;
 @group(0) @binding(4) var<storage, read_write> lanes: array<Lane>;
 
+// This invocation's constants, loaded once (not copied per stage).
+var<private> V: RailVar;
 var<private> pat_q: array<f32, 128>;
 var<private> pat_v: array<f32, 128>;
 var<private> fsup: array<f32, 128>;
@@ -178,7 +180,6 @@ fn hsum(a: vec4<f32>, b: vec4<f32>) -> f32 {
 // input), then the RK4 bookkeeping of stage `stage` (1..4): derivatives go into the
 // accumulator and the next stage input, or (stage 4) into the state.
 fn stage(v: u32, t: f32, src: u32, stage_no: u32) -> Contact {
-    let V = vars[v];
     let n8 = (P.n_modes + 7u) / 8u;
     let p2 = 2u * V.ns;
     let xc = V.speed * t;
@@ -323,7 +324,7 @@ fn stage(v: u32, t: f32, src: u32, stage_no: u32) -> Contact {
     return c;
 }
 
-fn support_displacement(V: RailVar, j: u32) -> f32 {
+fn support_displacement(j: u32) -> f32 {
     let th = 3.14159265358979 * f32(j) / f32(V.ns);
     let s1 = sin(th);
     let c1 = cos(th);
@@ -339,7 +340,7 @@ fn support_displacement(V: RailVar, j: u32) -> f32 {
     return w * V.phi_hat;
 }
 
-fn filter_push(V: RailVar, lane: ptr<function, Lane>, x_in: f32) -> f32 {
+fn filter_push(lane: ptr<function, Lane>, x_in: f32) -> f32 {
     var x = x_in;
     var z = (*lane).filt_z;
     // Section 1 (z.x, z.y), section 2 (z.z, z.w): transposed direct form II, as Filter::push.
@@ -361,7 +362,7 @@ fn rail(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     var lane = lanes[v];
-    let V = vars[v];
+    V = vars[v];
     if lane.non_finite != 0u || lane.steps_done > V.steps {
         return;
     }
@@ -387,7 +388,7 @@ fn rail(@builtin(global_invocation_id) gid: vec3<u32>) {
             break;
         }
         let fdev = ct.f_c - V.f_static;
-        let ff = filter_push(V, &lane, fdev);
+        let ff = filter_push(&lane, fdev);
         if k >= V.win0 && k <= V.win1 {
             lane.n += 1u;
             lane.sum += fdev;
@@ -404,7 +405,7 @@ fn rail(@builtin(global_invocation_id) gid: vec3<u32>) {
             lane.upl_con = max(lane.upl_con, ct.w_c);
             let j = u32(round(t * V.speed / V.span));
             if j >= 1u && j < V.ns {
-                lane.upl_sup = max(lane.upl_sup, support_displacement(V, j));
+                lane.upl_sup = max(lane.upl_sup, support_displacement(j));
             }
         }
         lane.steps_done = k + 1u;

@@ -281,7 +281,8 @@ k_support_n_per_m = 1.0e5
 "#;
     let spec::AnySweep::Rail(sw) = spec::parse_any(text, "t.toml", None).unwrap() else { panic!("a rail sweep") };
     assert_eq!(sw.cells(), 6);
-    let (cells, _) = atlas::rail::run(&sw, &CpuBackend::new(Precision::F64), |_, _| {}).unwrap();
+    let cpu = CpuBackend::new(Precision::F64);
+    let (cells, _) = atlas::rail::run(&sw, &cpu, atlas::Shard::WHOLE, |_, _| {}).unwrap();
     // Cell 5 = speed 40, span 12 (the last axis varies fastest), with the [fixed] override.
     let direct = stats(
         &rail("rail-thesis-1dof", &[("speed_m_per_s", 40.0), ("span_m", 12.0), ("k_support_n_per_m", 1e5)]),
@@ -292,6 +293,27 @@ k_support_n_per_m = 1.0e5
     let csv = atlas::rail::csv(&sw, &cells);
     assert!(csv.starts_with("cell,speed_m_per_s,span_m,mean_n,std_n,"), "{csv}");
     assert_eq!(csv.lines().count(), 7);
+    // Shards merge into exactly the whole atlas, and the CSV reads back to the same statistics.
+    let parts: Vec<String> = (0..3)
+        .map(|i| {
+            atlas::rail::csv(
+                &sw,
+                &atlas::rail::run(&sw, &cpu, atlas::Shard { index: i, count: 3 }, |_, _| {}).unwrap().0,
+            )
+        })
+        .collect();
+    let merged = atlas::merge_rows(&atlas::rail::csv_header(&sw), sw.cells(), &parts).unwrap();
+    assert_eq!(merged, csv);
+    assert!(
+        atlas::merge_rows(&atlas::rail::csv_header(&sw), sw.cells(), &parts[..2]).is_err(),
+        "a missing shard is refused"
+    );
+    let back = atlas::rail::parse_csv(&sw, &csv).unwrap();
+    for (a, b) in back.iter().zip(&cells) {
+        for (x, y) in a.stats.unwrap().values().iter().zip(b.stats.unwrap().values()) {
+            assert!(x == &y || (x - y).abs() <= 1e-12 * y.abs(), "{x} vs {y}");
+        }
+    }
     let e = spec::parse_any(&text.replace("span_m\"", "spam_m\""), "t.toml", None).unwrap_err().to_string();
     assert!(e.starts_with("t.toml:13: unknown axis `spam_m`"), "{e}");
     let e = spec::parse_any(&format!("{text}\n[run]\nt_s = 3.0\n"), "t.toml", None).unwrap_err().to_string();

@@ -277,7 +277,13 @@ pub fn parse_csv(sweep: &Sweep, text: &str) -> Result<Vec<CellResult>> {
 
 /// Join shard CSV texts into the whole atlas CSV; every cell must appear exactly once.
 pub fn merge_csv(sweep: &Sweep, shards: &[String]) -> Result<String> {
-    let header = csv_header(sweep).join(",");
+    merge_rows(&csv_header(sweep).join(","), sweep.cells(), shards)
+}
+
+/// Join shard CSVs (same header, rows led by their cell index) into one covering cells
+/// `0..n` exactly once, in cell order.
+pub fn merge_rows(header: &str, n: usize, shards: &[String]) -> Result<String> {
+    let header = header.to_string();
     let mut rows: Vec<(usize, &str)> = Vec::new();
     for (k, text) in shards.iter().enumerate() {
         let mut lines = text.lines();
@@ -294,7 +300,6 @@ pub fn merge_csv(sweep: &Sweep, shards: &[String]) -> Result<String> {
         }
     }
     rows.sort_by_key(|r| r.0);
-    let n = sweep.cells();
     for (i, (cell, _)) in rows.iter().enumerate() {
         if *cell != i {
             bail!("the shards do not cover the grid exactly once: expected cell {i}, found {cell} ({} rows for {n} cells)", rows.len());

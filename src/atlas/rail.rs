@@ -8,6 +8,7 @@ use std::time::Instant;
 use anyhow::Result;
 
 use super::spec::RailSweep;
+use super::Shard;
 use crate::backend::Backend;
 use crate::catenary::kernel::RailSetup;
 use crate::catenary::stats::ContactStats;
@@ -29,12 +30,14 @@ pub struct RailCell {
 pub fn run(
     sweep: &RailSweep,
     backend: &dyn Backend,
+    shard: Shard,
     mut progress: impl FnMut(usize, usize),
 ) -> Result<(Vec<RailCell>, f64)> {
-    let total = sweep.cells();
+    let range = shard.range(sweep.cells());
+    let total = range.len();
     let t = Instant::now();
     let mut out = Vec::with_capacity(total);
-    let cells: Vec<usize> = (0..total).collect();
+    let cells: Vec<usize> = range.collect();
     for chunk in cells.chunks(CHUNK) {
         let built: Vec<Result<RailSetup, String>> = chunk
             .iter()
@@ -53,14 +56,49 @@ pub fn run(
     Ok((out, t.elapsed().as_secs_f64()))
 }
 
-/// The tidy CSV: axis values, the statistics (empty where a cell failed), non_finite, error.
-pub fn csv(sweep: &RailSweep, cells: &[RailCell]) -> String {
+/// The CSV header of a rail atlas.
+pub fn csv_header(sweep: &RailSweep) -> String {
     let mut header: Vec<String> = vec!["cell".into()];
     header.extend(sweep.axes.iter().map(|a| a.param.clone()));
     header.extend(ContactStats::COLUMNS.iter().map(|s| s.to_string()));
     header.push("non_finite".into());
     header.push("error".into());
-    let mut s = header.join(",") + "\n";
+    header.join(",")
+}
+
+/// Read a rail atlas CSV back (merged shards), for the figures.
+pub fn parse_csv(sweep: &RailSweep, text: &str) -> Result<Vec<RailCell>> {
+    let mut lines = text.lines();
+    if lines.next() != Some(csv_header(sweep).as_str()) {
+        anyhow::bail!("the CSV header does not match the sweep");
+    }
+    let na = sweep.axes.len();
+    let nv = ContactStats::COLUMNS.len();
+    lines
+        .map(|line| {
+            let f: Vec<&str> = line.split(',').collect();
+            let bad = || anyhow::anyhow!("bad rail atlas row `{line}`");
+            if f.len() != 1 + na + nv + 2 {
+                return Err(bad());
+            }
+            let cell: usize = f[0].parse().map_err(|_| bad())?;
+            let error = (!f[na + nv + 2].is_empty()).then(|| f[na + nv + 2].to_string());
+            if error.is_some() || f[na + nv + 1].is_empty() {
+                return Ok(RailCell { cell, stats: None, error });
+            }
+            let non_finite = f[na + nv + 1] == "true";
+            let v: Vec<f64> = f[1 + na..1 + na + nv]
+                .iter()
+                .map(|x| if x.is_empty() { Ok(f64::NAN) } else { x.parse().map_err(|_| bad()) })
+                .collect::<Result<_>>()?;
+            Ok(RailCell { cell, stats: Some(ContactStats::from_values(&v, non_finite)), error: None })
+        })
+        .collect()
+}
+
+/// The tidy CSV: axis values, the statistics (empty where a cell failed), non_finite, error.
+pub fn csv(sweep: &RailSweep, cells: &[RailCell]) -> String {
+    let mut s = csv_header(sweep) + "\n";
     let strides: Vec<usize> =
         (0..sweep.axes.len()).map(|k| sweep.axes[k + 1..].iter().map(|a| a.values.len()).product()).collect();
     for c in cells {
@@ -149,7 +187,10 @@ pub fn panels(sweep: &RailSweep, value: &dyn Fn(usize) -> f64) -> Vec<Heatmap> {
 
 /// Value of statistic `col` of a cell (NaN for failed or non-finite cells: drawn hatched).
 pub fn stat(cells: &[RailCell], col: usize) -> impl Fn(usize) -> f64 + '_ {
-    move |c| cells.get(c).and_then(|r| r.stats.as_ref()).map_or(f64::NAN, |s| s.values()[col])
+    move |c| {
+        let r = cells.get(c).filter(|r| r.cell == c).or_else(|| cells.iter().find(|r| r.cell == c));
+        r.and_then(|r| r.stats.as_ref()).map_or(f64::NAN, |s| s.values()[col])
+    }
 }
 
 /// Write the rail atlas PNGs (2+ axes) into `dir`; returns the file names.

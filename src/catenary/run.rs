@@ -1,10 +1,9 @@
 //! Rail runs: one run with its history (for `pantoscope rail`), its contact-force spectrum,
-//! and ensembles of runs on either backend (for rail atlases and the benchmark).
+//! and CPU ensembles (the CPU backend's rail runs; the GPU's are in `backend::gpu::rail`).
 
-use anyhow::Result;
 use rustfft::{num_complex::Complex, FftPlanner};
 
-use crate::backend::{Backend, Precision};
+use crate::backend::Precision;
 
 use super::kernel::{self, RailSetup, Sample};
 use super::stats::ContactStats;
@@ -52,9 +51,4 @@ pub fn ensemble_cpu(setups: &[RailSetup], precision: Precision) -> Vec<ContactSt
             Precision::F64 => kernel::run::<f64>(s, None),
         })
         .collect()
-}
-
-/// Run every setup on the chosen backend.
-pub fn ensemble(backend: &dyn Backend, setups: &[RailSetup]) -> Result<Vec<ContactStats>> {
-    backend.run_rail(setups)
 }

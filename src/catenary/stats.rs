@@ -110,6 +110,27 @@ impl ContactStats {
         "uplift_at_contact_mm",
     ];
 
+    /// The inverse of [`Self::values`] (uplifts in mm there), for CSVs read back.
+    pub fn from_values(v: &[f64], non_finite: bool) -> ContactStats {
+        let sig = |o: usize| SignalStats {
+            mean_n: v[o],
+            std_n: v[o + 1],
+            stat_max_n: v[o + 2],
+            stat_min_n: v[o + 3],
+            max_n: v[o + 4],
+            min_n: v[o + 5],
+        };
+        ContactStats {
+            raw: sig(0),
+            filtered: sig(6),
+            contact_loss_pct: v[12],
+            uplift_at_support_m: v[13] * 1e-3,
+            uplift_at_contact_m: v[14] * 1e-3,
+            samples: 0,
+            non_finite,
+        }
+    }
+
     pub fn values(&self) -> [f64; 15] {
         let (r, f) = (&self.raw, &self.filtered);
         let v = [

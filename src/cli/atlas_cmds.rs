@@ -136,7 +136,10 @@ fn summary(sweep: &Sweep, cells: &[atlas::CellResult]) {
 }
 
 pub(super) fn merge(a: MergeArgs) -> Result<()> {
-    let sweep = spec::load(&a.spec)?;
+    let sweep = match spec::load_any(&a.spec)? {
+        spec::AnySweep::Friction(s) => s,
+        spec::AnySweep::Rail(r) => return rail_merge(a, r),
+    };
     let texts = a
         .shards
         .iter()
@@ -359,18 +362,22 @@ pub(super) fn compare(a: CompareArgs) -> Result<()> {
 
 /// `atlas` over a rail preset: contact-force statistics per cell.
 fn rail_atlas(a: AtlasArgs, sweep: spec::RailSweep) -> Result<()> {
-    if a.shard.is_some() || a.linear_only || a.measured.is_some() {
+    if a.linear_only || a.measured.is_some() {
         return Err(InputError(
-            "a rail atlas takes no --shard, --linear-only or --measured (those are for friction atlases)".into(),
+            "a rail atlas takes no --linear-only or --measured (those are for friction atlases)".into(),
         )
         .into());
     }
+    let shard = match &a.shard {
+        Some(s) => Shard::parse(s).map_err(InputError)?,
+        None => Shard::WHOLE,
+    };
     let backend = a.backend.select()?;
     if !a.quiet {
         eprintln!("pantoscope: rail atlas {} — {} cells on {}", sweep.name, sweep.cells(), backend.name());
     }
     let progress = atlas::progress_reporter(a.quiet, "rail atlas".into());
-    let (cells, secs) = atlas::rail::run(&sweep, backend.as_ref(), progress)?;
+    let (cells, secs) = atlas::rail::run(&sweep, backend.as_ref(), shard, progress)?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("cannot create {}", a.out.display()))?;
     write_atomic(&a.out.join("atlas.csv"), atlas::rail::csv(&sweep, &cells).as_bytes())?;
     let fixed: Vec<String> = sweep.fixed.iter().map(|(k, v)| format!("{k} = {v}")).collect();
@@ -379,7 +386,8 @@ fn rail_atlas(a: AtlasArgs, sweep: spec::RailSweep) -> Result<()> {
     } else {
         format!("{}, {}", sweep.base.origin, fixed.join(", "))
     };
-    let files = atlas::rail::render(&sweep, &cells, &subtitle, &a.out)?;
+    let files =
+        if shard == Shard::WHOLE { atlas::rail::render(&sweep, &cells, &subtitle, &a.out)? } else { Vec::new() };
     let failed = cells.iter().filter(|c| c.error.is_some()).count();
     let non_finite = cells.iter().filter(|c| c.stats.is_some_and(|s| s.non_finite)).count();
     let meta = json!({
@@ -396,6 +404,7 @@ fn rail_atlas(a: AtlasArgs, sweep: spec::RailSweep) -> Result<()> {
             "cells": sweep.cells(),
             "dt_s": sweep.dt_s,
         },
+        "shard": shard,
         "backend": backend.name(),
         "precision": backend.precision().label(),
         "timings_s": { "runs": secs },
@@ -446,7 +455,7 @@ fn rail_compare(a: CompareArgs, sweep: spec::RailSweep) -> Result<()> {
         }
         let sw = spec::RailSweep { base, ..sweep.clone() };
         let progress = atlas::progress_reporter(a.quiet, format!("compare {l}"));
-        let (cells, _) = atlas::rail::run(&sw, backend.as_ref(), progress)?;
+        let (cells, _) = atlas::rail::run(&sw, backend.as_ref(), Shard::WHOLE, progress)?;
         results.push((sw, cells));
     }
     std::fs::create_dir_all(&a.out)?;
@@ -534,5 +543,38 @@ fn rail_compare(a: CompareArgs, sweep: spec::RailSweep) -> Result<()> {
         }),
     )?;
     println!("wrote {}/compare.csv, compare_std.png, compare_difference.png, compare.json", a.out.display());
+    Ok(())
+}
+
+/// `merge` for rail atlases: the shards' rows in cell order, then the figures.
+fn rail_merge(a: MergeArgs, sweep: spec::RailSweep) -> Result<()> {
+    let mut texts = Vec::new();
+    for d in &a.shards {
+        texts.push(
+            std::fs::read_to_string(d.join("atlas.csv"))
+                .with_context(|| format!("cannot read {}/atlas.csv", d.display()))?,
+        );
+        let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("atlas.json"))?)
+            .with_context(|| format!("{}/atlas.json is not valid JSON", d.display()))?;
+        if m["sweep"]["axes"] != json!(sweep.axes) || m["sweep"]["parameters"] != sweep.base.params_json() {
+            return Err(InputError(format!("{}: this shard was computed from a different sweep", d.display())).into());
+        }
+    }
+    let csv = atlas::merge_rows(&atlas::rail::csv_header(&sweep), sweep.cells(), &texts)?;
+    std::fs::create_dir_all(&a.out)?;
+    write_atomic(&a.out.join("atlas.csv"), csv.as_bytes())?;
+    let cells = atlas::rail::parse_csv(&sweep, &csv)?;
+    let files = atlas::rail::render(&sweep, &cells, &sweep.base.origin, &a.out)?;
+    write_json(
+        &a.out.join("atlas.json"),
+        &json!({
+            "pantoscope_version": crate::VERSION,
+            "sweep": { "name": sweep.name, "spec": sweep.origin, "kind": "rigid-rail", "axes": sweep.axes,
+                       "parameters": sweep.base.params_json(), "cells": sweep.cells(), "dt_s": sweep.dt_s },
+            "merged_from": a.shards.iter().map(|d| d.display().to_string()).collect::<Vec<_>>(),
+            "files": std::iter::once("atlas.csv".to_string()).chain(files.iter().cloned()).collect::<Vec<_>>(),
+        }),
+    )?;
+    println!("merged {} shards, {} cells, into {}/atlas.csv", a.shards.len(), cells.len(), a.out.display());
     Ok(())
 }
