@@ -71,8 +71,27 @@ struct Lane {
     fmax: f32,
     upl_sup: f32,
     upl_con: f32,
+    // Kahan compensations of sum, sum2, fsum, fsum2 (kernel::Kahan).
+    sum_c: f32,
+    sum2_c: f32,
+    fsum_c: f32,
+    fsum2_c: f32,
     _pad0: f32,
     _pad1: f32,
+}
+
+struct KSum {
+    s: f32,
+    c: f32,
+}
+
+fn kahan(s: f32, c: f32, x: f32) -> KSum {
+    let y = x - c;
+    let t = s + y;
+    var r: KSum;
+    r.c = (t - s) - y;
+    r.s = t;
+    return r;
 }
 
 @group(0) @binding(0) var<uniform> P: Params;
@@ -183,8 +202,8 @@ fn stage(v: u32, t: f32, src: u32, stage_no: u32) -> Contact {
     let n8 = (P.n_modes + 7u) / 8u;
     let p2 = 2u * V.ns;
     let xc = V.speed * t;
-    // Pass A: modal sums and per-residue sums.
-    var ch = chains(V.k_x * xc);
+    // Pass A: modal sums and per-residue sums. (k_x V) t, as the CPU's trig().
+    var ch = chains(V.k_x * V.speed * t);
     var a0l = vec4<f32>(0.0); var a0h = vec4<f32>(0.0);
     var a1l = vec4<f32>(0.0); var a1h = vec4<f32>(0.0);
     var a2l = vec4<f32>(0.0); var a2h = vec4<f32>(0.0);
@@ -269,7 +288,7 @@ fn stage(v: u32, t: f32, src: u32, stage_no: u32) -> Contact {
     let half = 0.5 * h;
     let sixth = h / 6.0;
     let fphi = f_c * V.phi_hat;
-    ch = chains(V.k_x * xc);
+    ch = chains(V.k_x * V.speed * t);
     for (var b = 0u; b < n8; b++) {
         let m0 = b * 8u;
         for (var l = 0u; l < 8u; l++) {
@@ -391,19 +410,23 @@ fn rail(@builtin(global_invocation_id) gid: vec3<u32>) {
         let ff = filter_push(&lane, fdev);
         if k >= V.win0 && k <= V.win1 {
             lane.n += 1u;
-            lane.sum += fdev;
-            lane.sum2 += fdev * fdev;
+            var k1 = kahan(lane.sum, lane.sum_c, fdev);
+            lane.sum = k1.s; lane.sum_c = k1.c;
+            k1 = kahan(lane.sum2, lane.sum2_c, fdev * fdev);
+            lane.sum2 = k1.s; lane.sum2_c = k1.c;
             lane.min_f = min(lane.min_f, ct.f_c);
             lane.max_f = max(lane.max_f, ct.f_c);
-            lane.fsum += ff;
-            lane.fsum2 += ff * ff;
+            k1 = kahan(lane.fsum, lane.fsum_c, ff);
+            lane.fsum = k1.s; lane.fsum_c = k1.c;
+            k1 = kahan(lane.fsum2, lane.fsum2_c, ff * ff);
+            lane.fsum2 = k1.s; lane.fsum2_c = k1.c;
             lane.fmin = min(lane.fmin, ff + V.f_static);
             lane.fmax = max(lane.fmax, ff + V.f_static);
             if ct.f_c <= 0.0 {
                 lane.loss += 1u;
             }
             lane.upl_con = max(lane.upl_con, ct.w_c);
-            let j = u32(round(t * V.speed / V.span));
+            let j = u32(floor(V.speed * t / V.span + 0.5));
             if j >= 1u && j < V.ns {
                 lane.upl_sup = max(lane.upl_sup, support_displacement(j));
             }

@@ -252,7 +252,9 @@ fn rail_preset_errors_name_the_line_and_the_expectation() {
     assert!(e.contains("[pantograph] speed_m_per_s = -1 is not valid"), "{e}");
     let m = rail("rail-thesis-1dof", &[]);
     let e = RailSetup::new(&m.with("n_modes", 1024.0).unwrap(), 1e-3).unwrap_err().to_string();
-    assert!(e.contains("too coarse for the highest rail mode"), "{e}");
+    assert!(e.contains("dt = 0.001 s is too coarse for the rail's damping"), "{e}");
+    let e = RailSetup::new(&m.with("speed_m_per_s", 2e5).unwrap(), 1e-3).unwrap_err().to_string();
+    assert!(e.contains("holds no sample"), "{e}");
 }
 
 #[test]
@@ -318,18 +320,70 @@ k_support_n_per_m = 1.0e5
     assert!(e.starts_with("t.toml:13: unknown axis `spam_m`"), "{e}");
     let e = spec::parse_any(&format!("{text}\n[run]\nt_s = 3.0\n"), "t.toml", None).unwrap_err().to_string();
     assert!(e.contains("a rail atlas takes only dt_s"), "{e}");
+    let e = spec::parse_any(&format!("{text}\n[run]\ndt_s = 5e-3\n"), "t.toml", None).unwrap_err().to_string();
+    assert!(e.contains("[run] dt_s = 0.005: dt = 0.005 s: expected 0 < dt <= 1e-3 s"), "{e}");
+    let counted = text.replace(
+        "param = \"span_m\"\nfrom = 6.0\nto = 12.0\ncount = 2",
+        "param = \"n_spans\"\nfrom = 4.0\nto = 12.0\ncount = 4",
+    );
+    let e = spec::parse_any(&counted, "t.toml", None).unwrap_err().to_string();
+    assert!(e.contains("axis `n_spans` counts whole numbers, but from 4 to 12 in 4 steps gives 6.66"), "{e}");
     let e = spec::parse_any(&text.replace("to = 12.0", "to = 120.0"), "t.toml", None).unwrap_err().to_string();
     assert!(e.contains("axis `span_m`: span_m = 120 is out of range"), "{e}");
 }
 
 #[test]
 fn a_run_that_blows_up_is_flagged_not_reported() {
-    // A contact stiffness of 1e12 N/m puts the contact mode far beyond RK4's stability limit at
-    // dt = 2e-4 s (the modal check covers the rail's modes, not the contact): the run diverges.
-    let m = rail("rail-thesis-1dof", &[("alpha_n_per_m", 1e12)]);
-    let s = stats(&m, 2e-4, Precision::F64);
+    // RailSetup refuses a contact stiffness of 1e12 N/m at dt = 2e-4 s (beyond RK4's stability
+    // limit); forced past that check, the run diverges and must be flagged, not reported.
+    let m = rail("rail-thesis-1dof", &[]);
+    let e = RailSetup::new(&m.with("alpha_n_per_m", 1e12).unwrap(), 2e-4).unwrap_err().to_string();
+    assert!(e.contains("too coarse for the highest rail mode with supports and contact"), "{e}");
+    let mut setup = RailSetup::new(&m, 2e-4).unwrap();
+    setup.alpha = 1e12;
+    let s = run::with_history(&setup, Precision::F64).0;
     assert!(s.non_finite, "diverging run must be flagged: {s:?}");
     assert!(s.values().iter().all(|v| v.is_nan()), "no statistic of a diverged run is reported");
-    let ok = stats(&rail("rail-thesis-1dof", &[]), 2e-4, Precision::F64);
+    let ok = stats(&m, 2e-4, Precision::F64);
     assert!(!ok.non_finite && ok.values().iter().all(|v| v.is_finite()));
+}
+
+#[test]
+fn a_slow_load_deflects_the_rail_as_the_static_solution() {
+    // A constant 90 N (contact spring 1e-3 N/m) crawling at 0.5 m/s over a heavily damped rail:
+    // the time integration (support classes folded in the right-hand side, uplift sampled at
+    // the supports) must settle on the static solution of the assembled stiffness matrix.
+    let m = rail(
+        "rail-thesis-1dof",
+        &[
+            ("n_spans", 4.0),
+            ("run_in_spans", 1.0),
+            ("run_out_spans", 1.0),
+            ("n_modes", 48.0),
+            ("beam_damping_ratio", 0.3),
+            ("alpha_n_per_m", 1e-3),
+            ("speed_m_per_s", 0.5),
+        ],
+    );
+    let setup = RailSetup::new(&m, 2e-4).unwrap();
+    let (s, h) = run::with_history(&setup, Precision::F64);
+    let b = ModalBeam::new(&m.geometry());
+    let w = &h[setup.window.0 as usize..=setup.window.1 as usize];
+    let (at_support, mid) = (20.0, 15.0);
+    let near = |x: f64| w.iter().min_by(|a, c| (a.x - x).abs().total_cmp(&(c.x - x).abs())).unwrap();
+    for x in [at_support, mid, 25.0] {
+        let static_w = 90.0 / b.point_stiffness(x);
+        assert!(
+            rel(near(x).w_rail, static_w) < 0.02,
+            "x = {x}: dynamic {:.4e} m, static {static_w:.4e} m",
+            near(x).w_rail
+        );
+    }
+    let support_static = 90.0 / b.point_stiffness(at_support);
+    assert!(
+        rel(s.uplift_at_support_m, support_static) < 0.02,
+        "uplift at supports {} vs {support_static}",
+        s.uplift_at_support_m
+    );
+    assert!((s.raw.mean_n - 90.0).abs() < 1e-3);
 }

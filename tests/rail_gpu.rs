@@ -72,9 +72,12 @@ fn gpu_flags_a_diverging_rail_run() {
     let Some(g) = gpu() else { return };
     let m = model(
         "rail-thesis-1dof",
-        &[("n_spans", 3.0), ("run_in_spans", 1.0), ("run_out_spans", 1.0), ("n_modes", 24.0), ("alpha_n_per_m", 1e12)],
+        &[("n_spans", 3.0), ("run_in_spans", 1.0), ("run_out_spans", 1.0), ("n_modes", 24.0)],
     );
-    let setup = [RailSetup::new(&m, 2e-4).unwrap()];
+    // Forced past RailSetup's stability check (see tests/rail.rs): the run diverges.
+    let mut s0 = RailSetup::new(&m, 2e-4).unwrap();
+    s0.alpha = 1e12;
+    let setup = [s0];
     let s = g.run_rail(&setup).unwrap();
     assert!(s[0].non_finite, "{:?}", s[0]);
     assert!(CpuBackend::new(Precision::F32).run_rail(&setup).unwrap()[0].non_finite, "the CPU flags it too");

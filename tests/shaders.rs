@@ -177,7 +177,7 @@ fn rail_structs_match_the_shader() {
         RailLaneGpu,
         [
             d, dd, filt_z, steps_done, non_finite, n, loss, sum, sum2, min_f, max_f, fsum, fsum2, fmin, fmax, upl_sup,
-            upl_con, _pad0, _pad1
+            upl_con, sum_c, sum2_c, fsum_c, fsum2_c, _pad0, _pad1
         ]
     );
 }

@@ -201,10 +201,12 @@ impl RailSweep {
             idx[k] = cell % a.values.len();
             cell /= a.values.len();
         }
+        // All axes first, then the cross-parameter check once: the axes' order must not matter.
         let mut m = self.base.clone();
         for (a, i) in self.axes.iter().zip(idx) {
-            m.set(&a.param, a.values[i])?;
+            m.set_unchecked(&a.param, a.values[i])?;
         }
+        m.check().map_err(|e| e.0)?;
         Ok(m)
     }
 }
@@ -281,6 +283,8 @@ pub fn parse_any(text: &str, origin: &str, dir: Option<&Path>) -> Result<AnySwee
             ));
         }
         let dt_s = r.dt_s.unwrap_or(2e-4);
+        crate::catenary::kernel::RailSetup::new(&base, dt_s)
+            .map_err(|e| spec_err(format!("[run] dt_s = {dt_s}: {e}")))?;
         let cells = axes.iter().try_fold(1usize, |acc, a| acc.checked_mul(a.values.len()));
         if cells.is_none_or(|c| c > MAX_CELLS) {
             return Err(spec_err(format!("the grid has too many cells: at most {MAX_CELLS} fit in one atlas")));
@@ -398,6 +402,17 @@ fn build_axes(
                 }
             })
             .collect();
+        if let crate::model::params::Constraint::Count(..) = spec.constraint {
+            if let Some(v) = values.iter().find(|v| v.fract() != 0.0) {
+                return Err(at(
+                    a.count.span().start,
+                    format!(
+                        "axis `{}` counts whole numbers, but from {from} to {to} in {count} steps gives {v}",
+                        spec.key
+                    ),
+                ));
+            }
+        }
         for v in [values[0], values[n - 1]] {
             target.try_value(spec.key, v).map_err(|e| at(a.from.span().start, format!("axis `{}`: {e}", spec.key)))?;
         }

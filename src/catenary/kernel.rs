@@ -76,6 +76,8 @@ pub struct RailSetup {
 
 /// The highest `omega dt` accepted: RK4's stability limit on the imaginary axis is 2.83.
 pub const MAX_OMEGA_DT: f64 = 2.0;
+/// The highest `c dt` accepted for the damping rates: RK4's limit on the real axis is 2.79.
+pub const MAX_DAMP_DT: f64 = 2.0;
 
 impl RailSetup {
     pub fn new(model: &RailModel, dt: f64) -> Result<RailSetup, RailError> {
@@ -89,11 +91,31 @@ impl RailSetup {
             return Err(RailError(format!("the pantograph has {np} DOFs: at most {MAX_PANTO_DOF} ride on a rail")));
         }
         let beam = ModalBeam::new(&model.geometry());
-        let w_max = beam.omega2.iter().cloned().fold(0.0, f64::max).sqrt();
+        // Bounds of the largest stiffness and damping eigenvalues (per unit modal mass): the
+        // diagonal, one rank-one support term per residue class (at most ceil(N / Ns) modes
+        // each), and the contact spring and damper on the rail (phi_hat^2 N) and on the
+        // pantograph (G M^-1 G^T).
+        let (n, ns) = (beam.n_modes() as f64, beam.geometry.n_spans as f64);
+        let per_class = (n / ns).ceil();
+        let minv_g = sys.mass.clone().try_inverse().map(|mi| (sys.g.transpose() * mi * &sys.g)[(0, 0)]).unwrap_or(0.0);
+        let contact = beam.phi_hat * beam.phi_hat * n + minv_g;
+        let w2 =
+            beam.omega2.iter().cloned().fold(0.0, f64::max) + beam.k_class * per_class + sys.contact.alpha * contact;
+        let w_max = w2.sqrt();
+        let c_max =
+            beam.damp.iter().cloned().fold(0.0, f64::max) + beam.c_class * per_class + sys.contact.beta * contact;
+        if c_max * dt > MAX_DAMP_DT {
+            return Err(RailError(format!(
+                "dt = {dt} s is too coarse for the rail's damping (largest rate {c_max:.3e} 1/s, c dt = {:.2}): \
+                 expected c dt <= {MAX_DAMP_DT} (dt <= {:.2e} s)",
+                c_max * dt,
+                MAX_DAMP_DT / c_max
+            )));
+        }
         if w_max * dt > MAX_OMEGA_DT {
             return Err(RailError(format!(
-                "dt = {dt} s is too coarse for the highest rail mode ({:.0} Hz, omega dt = {:.2}): expected \
-                 omega dt <= {MAX_OMEGA_DT} (dt <= {:.2e} s), or fewer modes",
+                "dt = {dt} s is too coarse for the highest rail mode with supports and contact ({:.0} Hz, omega dt \
+                 = {:.2}): expected omega dt <= {MAX_OMEGA_DT} (dt <= {:.2e} s), or fewer modes",
                 w_max / (2.0 * std::f64::consts::PI),
                 w_max * dt,
                 MAX_OMEGA_DT / w_max
@@ -110,6 +132,12 @@ impl RailSetup {
         }
         let steps = steps_f as u64;
         let window = ((x_from / (speed * dt)).ceil() as u64, steps);
+        if window.0 > window.1 {
+            return Err(RailError(format!(
+                "the statistics window {x_from} m to {x_to} m holds no sample at {speed} m/s and dt = {dt} s: expected \
+                 a longer window or a smaller dt"
+            )));
+        }
         let minv = sys.mass.clone().try_inverse().ok_or_else(|| RailError("singular pantograph mass matrix".into()))?;
         let flat = |m: nalgebra::DMatrix<f64>| -> Vec<f64> {
             (0..np).flat_map(|r| (0..np).map(move |c| (r, c))).map(|(r, c)| m[(r, c)]).collect()
@@ -400,15 +428,37 @@ fn rhs<T: Real>(
     Contact { f_c, w_c: wc, z_p: gd }
 }
 
-/// Statistics accumulated in the run's precision (shifted by `F_s` against cancellation).
+/// A compensated (Kahan) sum: f32 sums of 10^7 squared forces would otherwise drop terms.
+#[derive(Clone, Copy)]
+struct Kahan<T> {
+    s: T,
+    c: T,
+}
+
+impl<T: Real> Kahan<T> {
+    fn zero() -> Self {
+        Kahan { s: T::zero(), c: T::zero() }
+    }
+
+    #[inline(always)]
+    fn add(&mut self, x: T) {
+        let y = x - self.c;
+        let t = self.s + y;
+        self.c = (t - self.s) - y;
+        self.s = t;
+    }
+}
+
+/// Statistics accumulated in the run's precision (shifted by `F_s` against cancellation,
+/// compensated sums; `shaders/rail.wgsl` does the same).
 struct Acc<T> {
     n: u64,
-    sum: T,
-    sum2: T,
+    sum: Kahan<T>,
+    sum2: Kahan<T>,
     min: T,
     max: T,
-    fsum: T,
-    fsum2: T,
+    fsum: Kahan<T>,
+    fsum2: Kahan<T>,
     fmin: T,
     fmax: T,
     loss: u64,
@@ -496,12 +546,12 @@ fn run_generic<T: Real>(setup: &RailSetup, mut record: Option<&mut dyn FnMut(Sam
     let big = T::c(1e30);
     let mut acc = Acc {
         n: 0,
-        sum: T::zero(),
-        sum2: T::zero(),
+        sum: Kahan::zero(),
+        sum2: Kahan::zero(),
         min: big,
         max: -big,
-        fsum: T::zero(),
-        fsum2: T::zero(),
+        fsum: Kahan::zero(),
+        fsum2: Kahan::zero(),
         fmin: big,
         fmax: -big,
         loss: 0,
@@ -527,20 +577,21 @@ fn run_generic<T: Real>(setup: &RailSetup, mut record: Option<&mut dyn FnMut(Sam
         let ff = filt.push(fdev);
         if k >= setup.window.0 && k <= setup.window.1 {
             acc.n += 1;
-            acc.sum = acc.sum + fdev;
-            acc.sum2 = acc.sum2 + fdev * fdev;
+            acc.sum.add(fdev);
+            acc.sum2.add(fdev * fdev);
             acc.min = acc.min.min(ct.f_c);
             acc.max = acc.max.max(ct.f_c);
-            acc.fsum = acc.fsum + ff;
-            acc.fsum2 = acc.fsum2 + ff * ff;
+            acc.fsum.add(ff);
+            acc.fsum2.add(ff * ff);
             acc.fmin = acc.fmin.min(ff + c.f_static);
             acc.fmax = acc.fmax.max(ff + c.f_static);
             if ct.f_c <= T::zero() {
                 acc.loss += 1;
             }
             acc.uplift_contact = acc.uplift_contact.max(ct.w_c);
-            let xs = k as f64 * setup.dt * setup.speed;
-            let j = (xs / span).round() as usize;
+            // Nearest support, as floor(x / s + 1/2) (WGSL's round() rounds halves to even).
+            let xs = (c.speed * t).f64();
+            let j = (xs / span + 0.5).floor() as usize;
             if (1..c.ns).contains(&j) {
                 acc.uplift_support = acc.uplift_support.max(support_displacement(&c, &pat_q, j));
             }
@@ -587,8 +638,8 @@ fn finish<T: Real>(a: &Acc<T>, shift: f64, non_finite: bool) -> ContactStats {
     // A window that passes no support (or no sample) leaves the sentinel: report NaN, not -1e30.
     let seen = |v: T| if v.f64() > -1e29 { v.f64() } else { f64::NAN };
     ContactStats {
-        raw: SignalStats::from_sums(n, shift, a.sum.f64(), a.sum2.f64(), a.min.f64(), a.max.f64()),
-        filtered: SignalStats::from_sums(n, shift, a.fsum.f64(), a.fsum2.f64(), a.fmin.f64(), a.fmax.f64()),
+        raw: SignalStats::from_sums(n, shift, a.sum.s.f64(), a.sum2.s.f64(), a.min.f64(), a.max.f64()),
+        filtered: SignalStats::from_sums(n, shift, a.fsum.s.f64(), a.fsum2.s.f64(), a.fmin.f64(), a.fmax.f64()),
         contact_loss_pct: 100.0 * a.loss as f64 / n,
         uplift_at_support_m: seen(a.uplift_support),
         uplift_at_contact_m: seen(a.uplift_contact),

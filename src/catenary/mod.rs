@@ -199,7 +199,7 @@ impl RailModel {
     /// Set one value against its own constraint only; the cross-parameter [`Self::check`] is
     /// left to the caller (overrides are checked once, after all of them, so their order
     /// does not matter).
-    fn set_unchecked(&mut self, key: &str, value: f64) -> Result<(), String> {
+    pub(crate) fn set_unchecked(&mut self, key: &str, value: f64) -> Result<(), String> {
         if self.rail.index(key).is_some() {
             self.rail.set(key, value)?;
         } else if self.pantograph.params.index(key).is_some() {
@@ -250,7 +250,8 @@ impl RailModel {
                 .map_err(|_| err(format!("`{value}` is not a number: expected {} ({})", spec.constraint, spec.unit)))?;
             self.set_unchecked(key, v).map_err(err)?;
         }
-        self.check().map_err(|e| PresetError::Override { arg: overrides.join(" "), message: e.0 })
+        self.check()
+            .map_err(|e| PresetError::Rail { origin: format!("{} with the overrides", self.origin), message: e.0 })
     }
 
     /// All parameter values (rail, then pantograph) for metadata.

@@ -556,7 +556,10 @@ fn rail_merge(a: MergeArgs, sweep: spec::RailSweep) -> Result<()> {
         );
         let m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("atlas.json"))?)
             .with_context(|| format!("{}/atlas.json is not valid JSON", d.display()))?;
-        if m["sweep"]["axes"] != json!(sweep.axes) || m["sweep"]["parameters"] != sweep.base.params_json() {
+        if m["sweep"]["axes"] != json!(sweep.axes)
+            || m["sweep"]["parameters"] != sweep.base.params_json()
+            || m["sweep"]["dt_s"] != json!(sweep.dt_s)
+        {
             return Err(InputError(format!("{}: this shard was computed from a different sweep", d.display())).into());
         }
     }

@@ -37,7 +37,11 @@ pub(super) fn stats_table(s: &ContactStats) -> String {
     t += &row("actual max", [r.max_n, f.max_n]);
     t += &row("actual min", [r.min_n, f.min_n]);
     t += &format!("  {:<26} {:>10.2} %\n", "contact loss", s.contact_loss_pct);
-    t += &format!("  {:<26} {:>10.3} mm\n", "uplift at supports (max)", s.uplift_at_support_m * 1e3);
+    if s.uplift_at_support_m.is_finite() {
+        t += &format!("  {:<26} {:>10.3} mm\n", "uplift at supports (max)", s.uplift_at_support_m * 1e3);
+    } else {
+        t += &format!("  {:<26} {:>10}\n", "uplift at supports (max)", "n/a (no support in the window)");
+    }
     t += &format!("  {:<26} {:>10.3} mm\n", "rail uplift at contact", s.uplift_at_contact_m * 1e3);
     t
 }
@@ -145,7 +149,7 @@ pub(super) fn rail(a: RailArgs) -> Result<()> {
         "dt_s": setup.dt,
         "steps": setup.steps,
         "n_modes": setup.n_modes(),
-        "highest_mode_hz": setup.beam.omega_bare.last().copied().unwrap_or(0.0) / (2.0 * std::f64::consts::PI),
+        "highest_mode_hz": setup.beam.omega2.last().map_or(0.0, |w2| w2.sqrt()) / (2.0 * std::f64::consts::PI),
         "window_m": [x0, x1],
         "static_force_n": setup.f_static,
         "statistics": stats,

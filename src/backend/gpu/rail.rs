@@ -87,6 +87,10 @@ pub struct RailLaneGpu {
     pub fmax: f32,
     pub upl_sup: f32,
     pub upl_con: f32,
+    pub sum_c: f32,
+    pub sum2_c: f32,
+    pub fsum_c: f32,
+    pub fsum2_c: f32,
     pub _pad0: f32,
     pub _pad1: f32,
 }
