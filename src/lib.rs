@@ -4,6 +4,8 @@
 //! - [`model`]: presets, parameters with units, assembled equations of motion;
 //! - [`linear`]: complex eigenvalue analysis, stability boundaries, mode tracking, FRFs;
 //! - [`catenary`]: the rigid conductor rail with a moving pantograph, contact-force statistics;
+//! - [`diagnose`]: measured datasets (format, loading), friction estimation from joint forces;
+//! - [`signal`]: digital filters;
 //! - [`render`]: PNG plots from result types;
 //! - [`io`]: atomic output files, CSV;
 //! - [`cli`]: the command-line front end.
@@ -13,11 +15,13 @@ pub mod backend;
 pub mod bench;
 pub mod catenary;
 pub mod cli;
+pub mod diagnose;
 pub mod fit;
 pub mod io;
 pub mod linear;
 pub mod model;
 pub mod render;
+pub mod signal;
 pub mod sim;
 
 /// Version recorded in every output.

@@ -2,6 +2,7 @@
 //! library. Every command prints a readable table, or JSON with `--json`.
 
 mod atlas_cmds;
+mod data_cmds;
 mod linear_cmds;
 mod rail_cmds;
 mod sim_cmds;
@@ -46,6 +47,30 @@ pub enum Command {
     Rail(RailArgs),
     /// Rail benchmark: computing seconds per simulated second of one run, ensemble variant-seconds per wall second.
     RailBench(RailBenchArgs),
+    /// Friction coefficient from joint-force histories (seed 000's method: f_x/f_z, 5 Hz, per trend, up to the onset).
+    MuEstimate(MuEstimateArgs),
+}
+
+#[derive(Debug, Args)]
+#[group(required = true, multiple = false, id = "source")]
+pub struct MuSource {
+    /// A dataset folder (docs/data-format.md): every time history in it with joint forces.
+    #[arg(long, group = "source")]
+    pub data: Option<PathBuf>,
+    /// One time-history CSV (the format of docs/data-format.md, or `simulate`'s history.csv).
+    #[arg(long, group = "source")]
+    pub history: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+pub struct MuEstimateArgs {
+    #[command(flatten)]
+    pub source: MuSource,
+    /// Output directory (created): mu.json and one mu-N.png per history.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Args)]
@@ -371,6 +396,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Compare(a) => atlas_cmds::compare(a),
         Command::Rail(a) => rail_cmds::rail(a),
         Command::RailBench(a) => rail_cmds::rail_bench(a),
+        Command::MuEstimate(a) => data_cmds::mu_estimate(a),
     }
 }
 
@@ -380,6 +406,7 @@ pub fn exit_code(err: &anyhow::Error) -> i32 {
         e.downcast_ref::<PresetError>().is_some()
             || e.downcast_ref::<InputError>().is_some()
             || e.downcast_ref::<crate::atlas::spec::SpecError>().is_some()
+            || e.downcast_ref::<crate::diagnose::dataset::DataError>().is_some()
     }) {
         2
     } else {

@@ -1,0 +1,509 @@
+//! Measured datasets (`docs/data-format.md`): `dataset.toml` plus FRF, stability-campaign and
+//! time-history CSVs, each checked with errors that name the file, line, column and value.
+
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+use toml::Spanned;
+
+use crate::model::{preset, Model};
+
+/// A bad dataset: where and what.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{file}:{line}{}: {message}", column.map(|c| format!(":{c}")).unwrap_or_default())]
+pub struct DataError {
+    pub file: String,
+    pub line: usize,
+    /// 1-based column of a CSV field.
+    pub column: Option<usize>,
+    pub message: String,
+}
+
+/// What an FRF measures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Quantity {
+    Accelerance,
+    Mobility,
+    Receptance,
+}
+
+/// Whether the strip was free or pressed against the wire at rest.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Condition {
+    Free,
+    Contact,
+}
+
+/// Running direction of a time history.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
+pub enum Direction {
+    KB,
+    KF,
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Noise {
+    pub frf_db: Option<f64>,
+    pub mu: Option<f64>,
+    pub force_n: Option<f64>,
+}
+
+/// One excitation test: complex response per frequency.
+#[derive(Debug, Clone)]
+pub struct Frf {
+    pub file: String,
+    pub input: String,
+    pub output: String,
+    pub quantity: Quantity,
+    pub condition: Condition,
+    pub frequency_hz: Vec<f64>,
+    pub response: Vec<num_complex::Complex64>,
+}
+
+/// One observed run of a stability campaign.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CampaignPoint {
+    pub line: usize,
+    pub mu: f64,
+    pub unstable: bool,
+    pub frequency_hz: Option<f64>,
+    /// Model parameters varied in the campaign (key, value), as in the preset.
+    pub conditions: Vec<(String, f64)>,
+}
+
+#[derive(Debug, Clone)]
+pub struct Campaign {
+    pub file: String,
+    pub points: Vec<CampaignPoint>,
+}
+
+/// One run's signals, uniformly sampled.
+#[derive(Debug, Clone)]
+pub struct History {
+    pub file: String,
+    pub speed_m_per_s: Option<f64>,
+    pub direction: Option<Direction>,
+    pub t_s: Vec<f64>,
+    pub contact_force_n: Option<Vec<f64>>,
+    pub contact_loss: Option<Vec<f64>>,
+    pub accel_z_m_per_s2: Option<Vec<f64>>,
+    /// (f_x, f_z) of the joint force transducers.
+    pub joint_forces_n: Option<(Vec<f64>, Vec<f64>)>,
+}
+
+impl History {
+    pub fn dt(&self) -> f64 {
+        if self.t_s.len() < 2 {
+            return f64::NAN;
+        }
+        (self.t_s[self.t_s.len() - 1] - self.t_s[0]) / (self.t_s.len() - 1) as f64
+    }
+}
+
+/// A loaded, checked dataset.
+#[derive(Debug, Clone)]
+pub struct Dataset {
+    pub name: String,
+    pub description: String,
+    pub dir: PathBuf,
+    pub preset: Model,
+    pub noise: Noise,
+    pub frfs: Vec<Frf>,
+    pub campaigns: Vec<Campaign>,
+    pub histories: Vec<History>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawDataset {
+    dataset: RawHead,
+    #[serde(default)]
+    noise: Noise,
+    #[serde(default)]
+    frf: Vec<RawFrf>,
+    #[serde(default)]
+    campaign: Vec<RawFile>,
+    #[serde(default)]
+    history: Vec<RawHistory>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawHead {
+    name: String,
+    preset: Spanned<String>,
+    #[serde(default)]
+    description: String,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawFrf {
+    file: Spanned<String>,
+    input: String,
+    output: String,
+    quantity: Quantity,
+    condition: Condition,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawFile {
+    file: Spanned<String>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawHistory {
+    file: Spanned<String>,
+    speed_m_per_s: Option<f64>,
+    direction: Option<Direction>,
+}
+
+fn line_of(text: &str, offset: usize) -> usize {
+    text[..offset.min(text.len())].matches('\n').count() + 1
+}
+
+/// Load `DIR/dataset.toml` and every file it lists.
+pub fn load(dir: &Path) -> Result<Dataset, DataError> {
+    let toml_path = dir.join("dataset.toml");
+    let origin = toml_path.display().to_string();
+    let err = |line: usize, message: String| DataError { file: origin.clone(), line, column: None, message };
+    let text = std::fs::read_to_string(&toml_path).map_err(|e| err(0, format!("cannot read the dataset: {e}")))?;
+    let raw: RawDataset = toml::from_str(&text).map_err(|e| {
+        let line = e.span().map_or(0, |s| line_of(&text, s.start));
+        err(line, e.message().trim().to_string())
+    })?;
+    let at = |s: &Spanned<String>| line_of(&text, s.span().start);
+    for (name, v) in [("frf_db", raw.noise.frf_db), ("mu", raw.noise.mu), ("force_n", raw.noise.force_n)] {
+        if let Some(v) = v.filter(|v| !(v.is_finite() && *v >= 0.0)) {
+            return Err(err(0, format!("[noise] {name} = {v}: expected a standard deviation >= 0")));
+        }
+    }
+    let preset_spec = raw.dataset.preset.get_ref();
+    let preset_path = if preset::BUNDLED.iter().any(|(n, _)| n == preset_spec) {
+        preset_spec.clone()
+    } else {
+        dir.join(preset_spec).to_string_lossy().into_owned()
+    };
+    let model = preset::load(&preset_path)
+        .map_err(|e| err(at(&raw.dataset.preset), format!("preset \"{preset_spec}\" does not load: {e}")))?;
+    let file = |s: &Spanned<String>| -> Result<(String, String), DataError> {
+        let path = dir.join(s.get_ref());
+        let name = path.display().to_string();
+        std::fs::read_to_string(&path)
+            .map(|t| (name, t))
+            .map_err(|e| err(at(s), format!("cannot read \"{}\": {e}", s.get_ref())))
+    };
+    let mut frfs = Vec::new();
+    for f in &raw.frf {
+        let (name, t) = file(&f.file)?;
+        let (freq, resp) = parse_frf(&name, &t)?;
+        frfs.push(Frf {
+            file: name,
+            input: f.input.clone(),
+            output: f.output.clone(),
+            quantity: f.quantity,
+            condition: f.condition,
+            frequency_hz: freq,
+            response: resp,
+        });
+    }
+    let mut campaigns = Vec::new();
+    for c in &raw.campaign {
+        let (name, t) = file(&c.file)?;
+        let points = parse_campaign(&name, &t, &model)?;
+        campaigns.push(Campaign { file: name, points });
+    }
+    let mut histories = Vec::new();
+    for h in &raw.history {
+        let (name, t) = file(&h.file)?;
+        if let Some(v) = h.speed_m_per_s.filter(|v| !(v.is_finite() && *v >= 0.0)) {
+            return Err(err(at(&h.file), format!("speed_m_per_s = {v}: expected a speed >= 0 m/s")));
+        }
+        let mut hist = parse_history(&name, &t)?;
+        hist.speed_m_per_s = h.speed_m_per_s;
+        hist.direction = h.direction;
+        histories.push(hist);
+    }
+    Ok(Dataset {
+        name: raw.dataset.name,
+        description: raw.dataset.description,
+        dir: dir.to_path_buf(),
+        preset: model,
+        noise: raw.noise,
+        frfs,
+        campaigns,
+        histories,
+    })
+}
+
+/// A CSV table: header names and rows of raw fields with their line numbers.
+struct Table<'a> {
+    file: &'a str,
+    header: Vec<String>,
+    rows: Vec<(usize, Vec<&'a str>)>,
+}
+
+impl<'a> Table<'a> {
+    fn parse(file: &'a str, text: &'a str) -> Result<Table<'a>, DataError> {
+        let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
+        let Some((_, head)) = lines.next() else {
+            return Err(DataError {
+                file: file.into(),
+                line: 1,
+                column: None,
+                message: "empty file: expected a header row".into(),
+            });
+        };
+        let header: Vec<String> = head.split(',').map(|h| h.trim().to_string()).collect();
+        let mut rows = Vec::new();
+        for (i, l) in lines {
+            let fields: Vec<&str> = l.split(',').map(str::trim).collect();
+            if fields.len() != header.len() {
+                return Err(DataError {
+                    file: file.into(),
+                    line: i + 1,
+                    column: None,
+                    message: format!("{} fields, expected {} ({})", fields.len(), header.len(), header.join(", ")),
+                });
+            }
+            rows.push((i + 1, fields));
+        }
+        if rows.is_empty() {
+            return Err(DataError { file: file.into(), line: 2, column: None, message: "no data rows".into() });
+        }
+        Ok(Table { file, header, rows })
+    }
+
+    fn col(&self, name: &str) -> Option<usize> {
+        self.header.iter().position(|h| h == name)
+    }
+
+    fn need(&self, name: &str, what: &str) -> Result<usize, DataError> {
+        self.col(name).ok_or_else(|| DataError {
+            file: self.file.into(),
+            line: 1,
+            column: None,
+            message: format!("no `{name}` column: expected {what}"),
+        })
+    }
+
+    fn number(
+        &self,
+        line: usize,
+        col: usize,
+        v: &str,
+        expected: &str,
+        ok: impl Fn(f64) -> bool,
+    ) -> Result<f64, DataError> {
+        match v.parse::<f64>() {
+            Ok(x) if x.is_finite() && ok(x) => Ok(x),
+            _ => Err(DataError {
+                file: self.file.into(),
+                line,
+                column: Some(col + 1),
+                message: format!("{} = `{v}`: expected {expected}", self.header[col]),
+            }),
+        }
+    }
+
+    fn numbers(&self, col: usize, expected: &str, ok: impl Fn(f64) -> bool + Copy) -> Result<Vec<f64>, DataError> {
+        self.rows.iter().map(|(l, f)| self.number(*l, col, f[col], expected, ok)).collect()
+    }
+
+    fn refuse_unknown(&self, allowed: &dyn Fn(&str) -> bool, expected: &str) -> Result<(), DataError> {
+        if let Some((i, h)) = self.header.iter().enumerate().find(|(_, h)| !allowed(h)) {
+            return Err(DataError {
+                file: self.file.into(),
+                line: 1,
+                column: Some(i + 1),
+                message: format!("unknown column `{h}`: expected {expected}"),
+            });
+        }
+        Ok(())
+    }
+}
+
+fn increasing(t: &Table<'_>, col: usize, v: &[f64]) -> Result<(), DataError> {
+    for k in 1..v.len() {
+        if v[k] <= v[k - 1] {
+            return Err(DataError {
+                file: t.file.into(),
+                line: t.rows[k].0,
+                column: Some(col + 1),
+                message: format!(
+                    "{} = {} after {}: expected strictly increasing values",
+                    t.header[col],
+                    v[k],
+                    v[k - 1]
+                ),
+            });
+        }
+    }
+    Ok(())
+}
+
+pub fn parse_frf(file: &str, text: &str) -> Result<(Vec<f64>, Vec<num_complex::Complex64>), DataError> {
+    let t = Table::parse(file, text)?;
+    let polar = t.col("magnitude").is_some() || t.col("phase_deg").is_some();
+    let names: &[&str] =
+        if polar { &["frequency_hz", "magnitude", "phase_deg"] } else { &["frequency_hz", "real", "imag"] };
+    t.refuse_unknown(&|h| names.contains(&h), "frequency_hz with magnitude, phase_deg or with real, imag")?;
+    let f_col = t.need("frequency_hz", "frequencies in Hz")?;
+    let freq = t.numbers(f_col, "a frequency > 0 Hz", |x| x > 0.0)?;
+    increasing(&t, f_col, &freq)?;
+    let resp = if polar {
+        let m = t.numbers(
+            t.need("magnitude", "the magnitude (linear, > 0) with phase_deg")?,
+            "a magnitude > 0 (linear, not dB)",
+            |x| x > 0.0,
+        )?;
+        let p =
+            t.numbers(t.need("phase_deg", "the phase in degrees with magnitude")?, "a phase in degrees", |_| true)?;
+        m.iter().zip(&p).map(|(m, p)| num_complex::Complex64::from_polar(*m, p.to_radians())).collect()
+    } else {
+        let re =
+            t.numbers(t.need("real", "real and imag parts (or magnitude and phase_deg)")?, "a number", |_| true)?;
+        let im = t.numbers(t.need("imag", "real and imag parts")?, "a number", |_| true)?;
+        re.iter().zip(&im).map(|(r, i)| num_complex::Complex64::new(*r, *i)).collect()
+    };
+    Ok((freq, resp))
+}
+
+pub fn parse_campaign(file: &str, text: &str, model: &Model) -> Result<Vec<CampaignPoint>, DataError> {
+    let t = Table::parse(file, text)?;
+    let fixed = ["mu", "observed", "frequency_hz"];
+    t.refuse_unknown(
+        &|h| fixed.contains(&h) || model.params.index(h).is_some(),
+        "mu, observed, frequency_hz or a parameter of the preset",
+    )?;
+    let mu_col = t.need("mu", "the measured friction coefficient, signed (+ KF, - KB)")?;
+    let obs_col = t.need("observed", "stable or unstable")?;
+    let f_col = t.col("frequency_hz");
+    let extra: Vec<(usize, &'static crate::model::ParamSpec)> = t
+        .header
+        .iter()
+        .enumerate()
+        .filter(|(_, h)| !fixed.contains(&h.as_str()))
+        .map(|(i, h)| (i, model.params.spec(model.params.index(h).expect("checked above"))))
+        .collect();
+    let mut points = Vec::new();
+    for (line, f) in &t.rows {
+        let mu =
+            t.number(*line, mu_col, f[mu_col], "a friction coefficient in [-5, 5]", |x| (-5.0..=5.0).contains(&x))?;
+        let unstable = match f[obs_col] {
+            "stable" => false,
+            "unstable" => true,
+            other => {
+                return Err(DataError {
+                    file: file.into(),
+                    line: *line,
+                    column: Some(obs_col + 1),
+                    message: format!("observed = `{other}`: expected stable or unstable"),
+                })
+            }
+        };
+        let frequency_hz = match f_col {
+            Some(c) if !f[c].is_empty() => {
+                if !unstable {
+                    return Err(DataError {
+                        file: file.into(),
+                        line: *line,
+                        column: Some(c + 1),
+                        message: format!("frequency_hz = `{}` on a stable point: expected it empty", f[c]),
+                    });
+                }
+                Some(t.number(*line, c, f[c], "a frequency > 0 Hz (or empty)", |x| x > 0.0)?)
+            }
+            _ => None,
+        };
+        let mut conditions = Vec::new();
+        for (c, spec) in &extra {
+            let v = t.number(*line, *c, f[*c], &format!("{} ({})", spec.constraint, spec.unit), |x| {
+                spec.constraint.admits(x)
+            })?;
+            conditions.push((spec.key.to_string(), v));
+        }
+        points.push(CampaignPoint { line: *line, mu, unstable, frequency_hz, conditions });
+    }
+    Ok(points)
+}
+
+pub fn parse_history(file: &str, text: &str) -> Result<History, DataError> {
+    let t = Table::parse(file, text)?;
+    // `pantoscope simulate` writes more columns than a rig measures: those are read as absent.
+    const SIMULATE_EXTRA: [&str; 5] =
+        ["penetration_m", "in_contact", "friction_force_n", "strip_accel_x_m_per_s2", "strip_accel_z_m_per_s2"];
+    const KNOWN: [&str; 6] = ["t_s", "contact_force_n", "contact_loss", "accel_z_m_per_s2", "joint_fx_n", "joint_fz_n"];
+    t.refuse_unknown(&|h| KNOWN.contains(&h) || SIMULATE_EXTRA.contains(&h), &KNOWN.join(", "))?;
+    let tc = t.need("t_s", "the time in s")?;
+    let ts = t.numbers(tc, "a time in s", |_| true)?;
+    increasing(&t, tc, &ts)?;
+    if ts.len() > 1 {
+        let dt = ts[1] - ts[0];
+        for k in 2..ts.len() {
+            if ((ts[k] - ts[k - 1]) - dt).abs() > 0.01 * dt {
+                return Err(DataError {
+                    file: file.into(),
+                    line: t.rows[k].0,
+                    column: Some(tc + 1),
+                    message: format!(
+                        "t_s = {}: step {:.6} s, expected uniform sampling (first step {dt:.6} s)",
+                        ts[k],
+                        ts[k] - ts[k - 1]
+                    ),
+                });
+            }
+        }
+    }
+    let opt = |name: &str, expected: &str, ok: fn(f64) -> bool| -> Result<Option<Vec<f64>>, DataError> {
+        t.col(name).map(|c| t.numbers(c, expected, ok)).transpose()
+    };
+    let contact_force_n = opt("contact_force_n", "a force in N", |_| true)?;
+    let mut contact_loss = opt("contact_loss", "0 or 1", |x| x == 0.0 || x == 1.0)?;
+    if contact_loss.is_none() {
+        // simulate's in_contact is the complement of contact_loss.
+        contact_loss =
+            opt("in_contact", "0 or 1", |x| x == 0.0 || x == 1.0)?.map(|v| v.iter().map(|x| 1.0 - x).collect());
+    }
+    let accel_z = match opt("accel_z_m_per_s2", "an acceleration in m/s^2", |_| true)? {
+        Some(a) => Some(a),
+        None => opt("strip_accel_z_m_per_s2", "an acceleration in m/s^2", |_| true)?,
+    };
+    let fx = opt("joint_fx_n", "a force in N", |_| true)?;
+    let fz = opt("joint_fz_n", "a force in N", |_| true)?;
+    let joint = match (fx, fz) {
+        (Some(x), Some(z)) => Some((x, z)),
+        (None, None) => None,
+        _ => {
+            return Err(DataError {
+                file: file.into(),
+                line: 1,
+                column: None,
+                message: "joint_fx_n and joint_fz_n come together: expected both columns or neither".into(),
+            })
+        }
+    };
+    if contact_force_n.is_none() && contact_loss.is_none() && accel_z.is_none() && joint.is_none() {
+        return Err(DataError {
+            file: file.into(),
+            line: 1,
+            column: None,
+            message: format!("no signal column: expected at least one of {}", KNOWN[1..].join(", ")),
+        });
+    }
+    Ok(History {
+        file: file.into(),
+        speed_m_per_s: None,
+        direction: None,
+        t_s: ts,
+        contact_force_n,
+        contact_loss,
+        accel_z_m_per_s2: accel_z,
+        joint_forces_n: joint,
+    })
+}

@@ -1,0 +1,165 @@
+//! Friction coefficient from joint-force time histories, by seed 000's method: `mu = f_x / f_z`
+//! per sample, low-pass filtered at 5 Hz (zero phase), averaged per trend rather than over the
+//! whole record, and only up to the onset of collisional vibration.
+//!
+//! Trends are found by binary segmentation of the filtered estimate (decimated to 100 Hz): a
+//! stretch is split where the split removes the most squared deviation, if both parts last at
+//! least [`MIN_TREND_S`] and their means differ by more than [`TREND_STEP`]. The onset is the
+//! first contact loss lasting [`ONSET_HOLD_S`] (from `contact_loss`, or `contact_force_n <= 0`).
+
+use serde::Serialize;
+
+use super::dataset::History;
+use crate::signal::{butterworth4, filtfilt};
+
+pub const FILTER_HZ: f64 = 5.0;
+pub const MIN_TREND_S: f64 = 1.0;
+/// Smallest change of the mean that makes a new trend.
+pub const TREND_STEP: f64 = 0.03;
+pub const ONSET_HOLD_S: f64 = 0.01;
+
+#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+pub struct Trend {
+    pub t_start_s: f64,
+    pub t_end_s: f64,
+    pub mean: f64,
+    pub std: f64,
+}
+
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct MuEstimate {
+    /// Trends up to the onset (or the end of the record), in time order.
+    pub trends: Vec<Trend>,
+    /// Onset of collisional vibration, s (none without a contact signal or without loss).
+    pub onset_s: Option<f64>,
+    /// Whether the record had a contact signal to find an onset in.
+    pub onset_checked: bool,
+    /// The trend that runs into the onset (or the last one): the friction that drove the run.
+    pub representative: f64,
+    /// (t, filtered mu) up to the onset, decimated to 100 Hz, for plots.
+    pub filtered: Vec<(f64, f64)>,
+}
+
+/// Estimate from a history with joint forces; `None` when it has none.
+pub fn estimate(h: &History) -> Option<Result<MuEstimate, String>> {
+    let (fx, fz) = h.joint_forces_n.as_ref()?;
+    Some(estimate_from(&h.t_s, fx, fz, h.contact_loss.as_deref(), h.contact_force_n.as_deref()))
+}
+
+pub fn estimate_from(
+    t: &[f64],
+    fx: &[f64],
+    fz: &[f64],
+    contact_loss: Option<&[f64]>,
+    contact_force: Option<&[f64]>,
+) -> Result<MuEstimate, String> {
+    let n = t.len();
+    if n < 16 {
+        return Err(format!("{n} samples: too short to estimate a friction coefficient"));
+    }
+    let dt = (t[n - 1] - t[0]) / (n - 1) as f64;
+    let fs = 1.0 / dt;
+    if fs < 4.0 * FILTER_HZ {
+        return Err(format!(
+            "sampled at {fs:.1} Hz: expected at least {} Hz for the {FILTER_HZ} Hz filter",
+            4.0 * FILTER_HZ
+        ));
+    }
+    // Onset: the first loss held for ONSET_HOLD_S.
+    let lost: Option<Vec<bool>> = contact_loss
+        .map(|l| l.iter().map(|v| *v > 0.5).collect())
+        .or_else(|| contact_force.map(|f| f.iter().map(|v| *v <= 0.0).collect()));
+    let hold = ((ONSET_HOLD_S / dt).ceil() as usize).max(1);
+    let onset_idx = lost.as_ref().and_then(|l| {
+        let mut run = 0;
+        for (i, &x) in l.iter().enumerate() {
+            run = if x { run + 1 } else { 0 };
+            if run >= hold {
+                return Some(i + 1 - hold);
+            }
+        }
+        None
+    });
+    let end = onset_idx.unwrap_or(n);
+    if end < 16 {
+        return Err(format!(
+            "contact is lost {:.3} s into the record: too little before the onset",
+            t[end.min(n - 1)] - t[0]
+        ));
+    }
+    // mu per sample where the normal force carries it (|f_z| above 5 % of its median).
+    let mut mag: Vec<f64> = fz[..end].iter().map(|v| v.abs()).collect();
+    mag.sort_by(f64::total_cmp);
+    let floor = 0.05 * mag[mag.len() / 2];
+    let mut mu: Vec<f64> = Vec::with_capacity(end);
+    let mut last = 0.0;
+    for k in 0..end {
+        if fz[k].abs() > floor && fz[k].is_finite() && fx[k].is_finite() {
+            last = fx[k] / fz[k];
+        }
+        mu.push(last);
+    }
+    let filtered = filtfilt(&butterworth4(FILTER_HZ, fs), &mu);
+    let step = ((0.01 / dt).round() as usize).max(1);
+    let dec: Vec<(f64, f64)> = (0..end).step_by(step).map(|k| (t[k], filtered[k])).collect();
+    let min_len = ((MIN_TREND_S / (step as f64 * dt)).round() as usize).max(2);
+    let mut cuts = vec![0, dec.len()];
+    split(&dec, 0, dec.len(), min_len, &mut cuts);
+    cuts.sort_unstable();
+    let trends: Vec<Trend> = cuts
+        .windows(2)
+        .map(|w| {
+            let seg = &dec[w[0]..w[1]];
+            let m = seg.iter().map(|p| p.1).sum::<f64>() / seg.len() as f64;
+            let sd = (seg.iter().map(|p| (p.1 - m).powi(2)).sum::<f64>() / seg.len() as f64).sqrt();
+            Trend { t_start_s: seg[0].0, t_end_s: seg[seg.len() - 1].0 + step as f64 * dt, mean: m, std: sd }
+        })
+        .collect();
+    let representative = trends.last().map_or(f64::NAN, |t| t.mean);
+    Ok(MuEstimate {
+        trends,
+        onset_s: onset_idx.map(|i| t[i]),
+        onset_checked: lost.is_some(),
+        representative,
+        filtered: dec,
+    })
+}
+
+/// Binary segmentation of `x[a..b]` into stretches of steady mean.
+fn split(x: &[(f64, f64)], a: usize, b: usize, min_len: usize, cuts: &mut Vec<usize>) {
+    if b - a < 2 * min_len {
+        return;
+    }
+    let (mut s, mut s2) = (0.0, 0.0);
+    for p in &x[a..b] {
+        s += p.1;
+        s2 += p.1 * p.1;
+    }
+    let total = s2 - s * s / (b - a) as f64;
+    let (mut best, mut at) = (f64::INFINITY, 0);
+    let (mut ls, mut ls2) = (0.0, 0.0);
+    for (k, p) in x.iter().enumerate().take(b - 1).skip(a) {
+        ls += p.1;
+        ls2 += p.1 * p.1;
+        let (nl, nr) = ((k + 1 - a) as f64, (b - k - 1) as f64);
+        if (k + 1 - a) < min_len || (b - k - 1) < min_len {
+            continue;
+        }
+        let (rs, rs2) = (s - ls, s2 - ls2);
+        let sse = (ls2 - ls * ls / nl) + (rs2 - rs * rs / nr);
+        if sse < best {
+            best = sse;
+            at = k + 1;
+        }
+    }
+    if at == 0 || best >= total {
+        return;
+    }
+    let mean = |r: std::ops::Range<usize>| x[r.clone()].iter().map(|p| p.1).sum::<f64>() / r.len() as f64;
+    if (mean(a..at) - mean(at..b)).abs() <= TREND_STEP {
+        return;
+    }
+    cuts.push(at);
+    split(x, a, at, min_len, cuts);
+    split(x, at, b, min_len, cuts);
+}

@@ -1,0 +1,184 @@
+//! The measured-data format (docs/data-format.md) and the friction estimate from joint forces.
+
+use std::path::Path;
+use std::process::Command;
+
+use pantoscope::diagnose::dataset::{self, Direction, Quantity};
+use pantoscope::diagnose::mu;
+
+fn write(dir: &Path, name: &str, text: &str) {
+    std::fs::write(dir.join(name), text).unwrap();
+}
+
+const TOML: &str = r#"[dataset]
+name = "rig"
+preset = "frame-flutter"
+
+[noise]
+frf_db = 0.5
+mu = 0.03
+
+[[frf]]
+file = "frf.csv"
+input = "strip"
+output = "strip"
+quantity = "accelerance"
+condition = "free"
+
+[[campaign]]
+file = "campaign.csv"
+
+[[history]]
+file = "run.csv"
+speed_m_per_s = 1.389
+direction = "KB"
+"#;
+
+fn good(dir: &Path) {
+    write(dir, "dataset.toml", TOML);
+    write(dir, "frf.csv", "frequency_hz,magnitude,phase_deg\n1.0,0.5,10\n2.0,0.7,-20\n3.0,0.4,-90\n");
+    write(
+        dir,
+        "campaign.csv",
+        "mu,a_mm,observed,frequency_hz\n-0.9,0,unstable,10.1\n-0.5,10,stable,\n0.9,-10,stable,\n",
+    );
+    let mut run = String::from("t_s,contact_force_n,joint_fx_n,joint_fz_n\n");
+    for k in 0..2000 {
+        run += &format!("{},70,{},-70\n", k as f64 * 1e-3, 0.5 * 70.0);
+    }
+    write(dir, "run.csv", &run);
+}
+
+#[test]
+fn a_dataset_with_every_kind_of_experiment_loads() {
+    let d = tempfile::tempdir().unwrap();
+    good(d.path());
+    let ds = dataset::load(d.path()).unwrap();
+    assert_eq!(ds.preset.name, "frame-flutter");
+    assert_eq!(ds.noise.frf_db, Some(0.5));
+    assert_eq!(ds.frfs[0].quantity, Quantity::Accelerance);
+    assert!((ds.frfs[0].response[1].norm() - 0.7).abs() < 1e-12);
+    assert!((ds.frfs[0].response[2].arg().to_degrees() + 90.0).abs() < 1e-9);
+    let c = &ds.campaigns[0].points;
+    assert_eq!(c.len(), 3);
+    assert!(c[0].unstable && c[0].frequency_hz == Some(10.1));
+    assert_eq!(c[1].conditions, vec![("a_mm".to_string(), 10.0)]);
+    let h = &ds.histories[0];
+    assert_eq!(h.direction, Some(Direction::KB));
+    assert!((h.dt() - 1e-3).abs() < 1e-12);
+    let m = mu::estimate(h).unwrap().unwrap();
+    assert!((m.representative + 0.5).abs() < 1e-9, "{}", m.representative);
+    assert_eq!(m.onset_s, None);
+    assert!(m.onset_checked);
+}
+
+fn error_of(edit: impl Fn(&Path)) -> String {
+    let d = tempfile::tempdir().unwrap();
+    good(d.path());
+    edit(d.path());
+    let Err(e) = dataset::load(d.path()) else { panic!("the dataset loaded: expected an error") };
+    e.to_string().replace(&format!("{}/", d.path().display()), "")
+}
+
+#[test]
+fn bad_datasets_name_file_line_column_and_value() {
+    let e = error_of(|d| write(d, "campaign.csv", "mu,observed,frequency_hz\n-0.9,unstable,10\n-0.5,stabel,\n"));
+    assert_eq!(e, "campaign.csv:3:2: observed = `stabel`: expected stable or unstable");
+    let e = error_of(|d| write(d, "campaign.csv", "mu,observed\n-0.9x,unstable\n"));
+    assert_eq!(e, "campaign.csv:2:1: mu = `-0.9x`: expected a friction coefficient in [-5, 5]");
+    let e = error_of(|d| write(d, "campaign.csv", "mu,observed,frequency_hz\n-0.5,stable,9.0\n"));
+    assert_eq!(e, "campaign.csv:2:3: frequency_hz = `9.0` on a stable point: expected it empty");
+    let e = error_of(|d| write(d, "campaign.csv", "mu,observed,kss\n-0.5,stable,1e5\n"));
+    assert!(
+        e.starts_with("campaign.csv:1:3: unknown column `kss`: expected mu, observed, frequency_hz or a parameter"),
+        "{e}"
+    );
+    let e = error_of(|d| write(d, "campaign.csv", "mu,a_mm,observed\n-0.5,500,stable\n"));
+    assert!(e.starts_with("campaign.csv:2:2: a_mm = `500`: expected a number in [-200, 200] (mm)"), "{e}");
+    let e = error_of(|d| write(d, "frf.csv", "frequency_hz,magnitude,phase_deg\n1.0,0.5,10\n1.0,0.7,-20\n"));
+    assert_eq!(e, "frf.csv:3:1: frequency_hz = 1 after 1: expected strictly increasing values");
+    let e = error_of(|d| write(d, "frf.csv", "frequency_hz,magnitude,phase_deg\n1.0,-0.5,10\n"));
+    assert_eq!(e, "frf.csv:2:2: magnitude = `-0.5`: expected a magnitude > 0 (linear, not dB)");
+    let e = error_of(|d| write(d, "frf.csv", "frequency_hz,magnitude\n1.0,0.5,10\n"));
+    assert_eq!(e, "frf.csv:2: 3 fields, expected 2 (frequency_hz, magnitude)");
+    let e = error_of(|d| write(d, "run.csv", "t_s,joint_fx_n\n0,1\n0.001,1\n"));
+    assert_eq!(e, "run.csv:1: joint_fx_n and joint_fz_n come together: expected both columns or neither");
+    let e = error_of(|d| write(d, "run.csv", "t_s,contact_force_n\n0,1\n0.001,1\n0.003,1\n"));
+    assert_eq!(e, "run.csv:4:1: t_s = 0.003: step 0.002000 s, expected uniform sampling (first step 0.001000 s)");
+    let e = error_of(|d| write(d, "run.csv", "t_s,contact_forc_n\n0,1\n"));
+    assert!(e.starts_with("run.csv:1:2: unknown column `contact_forc_n`"), "{e}");
+    let e = error_of(|d| std::fs::remove_file(d.join("run.csv")).unwrap());
+    assert!(e.starts_with("dataset.toml:20: cannot read \"run.csv\""), "{e}");
+    let e = error_of(|d| write(d, "dataset.toml", &TOML.replace("condition = \"free\"", "condition = \"loose\"")));
+    assert!(e.starts_with("dataset.toml:14: unknown variant `loose`, expected `free` or `contact`"), "{e}");
+    let e = error_of(|d| write(d, "dataset.toml", &TOML.replace("frf_db = 0.5", "frf_db = 0.5\nfrf_dB = 1")));
+    assert!(e.starts_with("dataset.toml:7: unknown field `frf_dB`"), "{e}");
+    let e = error_of(|d| write(d, "dataset.toml", &TOML.replace("\"frame-flutter\"", "\"frame-fluter\"")));
+    assert!(e.starts_with("dataset.toml:3: preset \"frame-fluter\" does not load"), "{e}");
+}
+
+/// A deterministic pseudo-random sequence (no RNG dependency for one test).
+fn noise(seed: u64, n: usize) -> Vec<f64> {
+    let mut s = seed;
+    (0..n)
+        .map(|_| {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((s >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        })
+        .collect()
+}
+
+#[test]
+fn friction_is_averaged_per_trend_up_to_the_onset() {
+    // 0.6 for 4 s, then 0.9; contact lost from 7 s on; 2 kHz with sensor noise of 3 N.
+    let n = 18_000;
+    let t: Vec<f64> = (0..n).map(|k| k as f64 / 2000.0).collect();
+    let (e1, e2) = (noise(1, n), noise(2, n));
+    let mu_true = |t: f64| if t < 4.0 { 0.6 } else { 0.9 };
+    let fz: Vec<f64> = (0..n).map(|k| -70.0 + 3.0 * e1[k]).collect();
+    let fx: Vec<f64> = (0..n).map(|k| mu_true(t[k]) * -70.0 + 3.0 * e2[k]).collect();
+    let loss: Vec<f64> = t.iter().map(|&t| if t >= 7.0 { 1.0 } else { 0.0 }).collect();
+    let m = mu::estimate_from(&t, &fx, &fz, Some(&loss), None).unwrap();
+    assert_eq!(m.onset_s, Some(7.0));
+    assert_eq!(m.trends.len(), 2, "{:?}", m.trends);
+    assert!((m.trends[0].mean - 0.6).abs() < 0.01 && (m.trends[1].mean - 0.9).abs() < 0.01, "{:?}", m.trends);
+    assert!((m.trends[0].t_end_s - 4.0).abs() < 0.2, "the trend changes at 4 s: {:?}", m.trends);
+    assert!(m.trends[1].t_end_s <= 7.0 + 1e-9, "nothing after the onset is averaged");
+    assert!((m.representative - 0.9).abs() < 0.01);
+    // Averaging the whole record, as the seed warns against, gives neither trend.
+    let whole = fx.iter().zip(&fz).take(14_000).map(|(x, z)| x / z).sum::<f64>() / 14_000.0;
+    assert!((whole - 0.6).abs() > 0.1 && (whole - 0.9).abs() > 0.1);
+}
+
+#[test]
+fn mu_estimate_reads_simulated_runs_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let bin = env!("CARGO_BIN_EXE_pantoscope");
+    for (mu, tol) in [(-0.5, 0.005), (0.8, 0.005), (-0.9, 0.05)] {
+        let out = dir.path().join(format!("s{mu}"));
+        let st = Command::new(bin)
+            .args(["simulate", "--preset", "frame-flutter", "--set", &format!("mu={mu}"), "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        assert!(st.status.success());
+        let o = Command::new(bin)
+            .args(["mu-estimate", "--json", "--history"])
+            .arg(out.join("history.csv"))
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        let h = &v["histories"][0];
+        let est = h["representative_mu"].as_f64().unwrap();
+        assert!((est - mu).abs() < tol, "mu = {mu}: estimated {est}");
+        if mu == -0.9 {
+            // The collisional limit cycle starts at 0.947 s (tests/sim.rs): averaging stops there.
+            assert!((h["onset_s"].as_f64().unwrap() - 0.947).abs() < 0.01, "{h}");
+        } else {
+            assert!(h["onset_s"].is_null());
+        }
+    }
+    let o = Command::new(bin).args(["mu-estimate", "--history", "/nonexistent.csv"]).output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+}
