@@ -182,3 +182,70 @@ fn mu_estimate_reads_simulated_runs_back() {
     let o = Command::new(bin).args(["mu-estimate", "--history", "/nonexistent.csv"]).output().unwrap();
     assert_eq!(o.status.code(), Some(2));
 }
+
+fn synth(args: &[&str], out: &Path) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_pantoscope")).arg("synth").args(args).arg("--out").arg(out).output().unwrap()
+}
+
+#[test]
+fn synth_writes_a_loadable_seeded_dataset_with_the_effect_in_it() {
+    let d = tempfile::tempdir().unwrap();
+    let (a, b, c) = (d.path().join("a"), d.path().join("b"), d.path().join("c"));
+    for (dir, seed) in [(&a, "3"), (&b, "3"), (&c, "4")] {
+        let o = synth(&["--preset", "frame-flutter", "--effect", "plate_stiffness=0.5", "--seed", seed], dir);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    for f in ["frf.csv", "campaign.csv", "run_kb.csv", "dataset.toml"] {
+        assert_eq!(std::fs::read(a.join(f)).unwrap(), std::fs::read(b.join(f)).unwrap(), "{f}: same seed, same bytes");
+    }
+    assert_ne!(
+        std::fs::read(a.join("frf.csv")).unwrap(),
+        std::fs::read(c.join("frf.csv")).unwrap(),
+        "another seed, other noise"
+    );
+    let ds = dataset::load(&a).unwrap();
+    assert_eq!((ds.frfs.len(), ds.campaigns.len(), ds.histories.len()), (1, 1, 1));
+    assert_eq!(ds.noise.mu, Some(0.03));
+    let truth = std::fs::read_to_string(a.join("truth.toml")).unwrap();
+    assert!(truth.contains("gamma = 0.5"), "{truth}");
+
+    // Without noise the campaign is the model's own stability: KB boundary -0.698 for the
+    // reference model, -1.08 with the softer plate (tests/reference_model.rs).
+    for (effect, unstable) in [(None, 6), (Some("plate_stiffness=0.5"), 2)] {
+        let dir = d.path().join(format!("n{unstable}"));
+        let mut args = vec!["--preset", "frame-flutter", "--noise", "0", "--seed", "1"];
+        if let Some(e) = effect {
+            args.extend(["--effect", e]);
+        }
+        assert!(synth(&args, &dir).status.success());
+        let ds = dataset::load(&dir).unwrap();
+        let pts = &ds.campaigns[0].points;
+        let n = pts.iter().filter(|p| p.unstable).count();
+        assert_eq!(
+            n,
+            unstable,
+            "{effect:?}: {:?}",
+            pts.iter().filter(|p| p.unstable).map(|p| p.mu).collect::<Vec<_>>()
+        );
+        assert!(pts.iter().filter(|p| p.unstable).all(|p| p.mu < 0.0 && p.frequency_hz.unwrap() > 9.0));
+        // The noiseless FRF is the model's.
+        let sys = ds.preset.system().unwrap();
+        if effect.is_none() {
+            let f = &ds.frfs[0];
+            let model =
+                pantoscope::linear::frf::frf(&sys, pantoscope::linear::frf::FrfConfig::Free, &f.frequency_hz).unwrap();
+            for (m, r) in model.iter().zip(&f.response) {
+                assert!((m.magnitude - r.norm()).abs() <= 1e-12 * m.magnitude);
+            }
+        }
+    }
+    let o = synth(&["--preset", "frame-flutter", "--effect", "friction_rise=1", "--seed", "1"], &d.path().join("x"));
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("unknown effect `friction_rise`: expected one of shaft_compliance")
+    );
+    let o = synth(&["--preset", "double-mass", "--effect", "elastic_frame=9e4", "--seed", "1"], &d.path().join("y"));
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("which a two-mass model does not have"));
+    assert!(!d.path().join("y").exists(), "no dataset on bad input");
+}

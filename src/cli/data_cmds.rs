@@ -3,9 +3,9 @@
 use anyhow::Result;
 use serde_json::json;
 
-use super::{InputError, MuEstimateArgs};
+use super::{InputError, MuEstimateArgs, SynthArgs};
 use crate::diagnose::dataset::{self, History};
-use crate::diagnose::mu;
+use crate::diagnose::{effects, mu, synth};
 use crate::io::{write_atomic, write_json};
 use crate::render::{self, Figure, Panel, Series, BLUE, RED};
 
@@ -107,5 +107,40 @@ pub(super) fn mu_estimate(a: MuEstimateArgs) -> Result<()> {
             println!("  {:>7.2} - {:>7.2} s   mu {:>8.4} (sd {:.4})", t.t_start_s, t.t_end_s, t.mean, t.std);
         }
     }
+    Ok(())
+}
+
+pub(super) fn synth(a: SynthArgs) -> Result<()> {
+    let mut model = a.model.load()?;
+    let mut applied = Vec::new();
+    for arg in &a.effects {
+        let (e, v) = effects::parse_arg(arg).map_err(InputError)?;
+        model = effects::apply(&model, e, v).map_err(|m| InputError(format!("--effect {arg}: {m}")))?;
+        applied.push(json!({"effect": e.name, "param": e.param, "value": v}));
+    }
+    let compare_with = a.compare_with.clone().unwrap_or_else(|| a.model.preset.clone());
+    crate::model::preset::load(&compare_with)?;
+    synth::write(&model, &compare_with, a.noise, a.seed, &a.out).map_err(|e| InputError(e.to_string()))?;
+    write_json(
+        &a.out.join("synth.json"),
+        &json!({
+            "pantoscope_version": crate::VERSION,
+            "command": "synth",
+            "preset": a.model.preset,
+            "overrides": a.model.overrides,
+            "effects": applied,
+            "noise_level": a.noise,
+            "noise": synth::noise_at(a.noise),
+            "seed": a.seed,
+            "compare_with": compare_with,
+        }),
+    )?;
+    println!(
+        "wrote {}/{{dataset.toml, frf.csv, campaign.csv, run_kb.csv, truth.toml, synth.json}} ({} effects, noise level {}, seed {})",
+        a.out.display(),
+        applied.len(),
+        a.noise,
+        a.seed
+    );
     Ok(())
 }

@@ -49,6 +49,29 @@ pub enum Command {
     RailBench(RailBenchArgs),
     /// Friction coefficient from joint-force histories (seed 000's method: f_x/f_z, 5 Hz, per trend, up to the onset).
     MuEstimate(MuEstimateArgs),
+    /// Synthetic dataset (docs/data-format.md) from a model with chosen effects and seeded measurement noise.
+    Synth(SynthArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct SynthArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Switch on a catalogue effect at a strength: shaft_compliance=8e5, elastic_frame=9e4, stribeck=0.5,
+    /// contact_damping=800, contact_offset=10, plate_stiffness=0.5, joint_damping=5e-4.
+    #[arg(long = "effect", value_name = "NAME=VALUE")]
+    pub effects: Vec<String>,
+    /// Noise level: 1 = typical rig noise (0.5 dB FRF, 0.03 in mu, 2 N on forces); 0 = none.
+    #[arg(long, default_value_t = 1.0)]
+    pub noise: f64,
+    #[arg(long)]
+    pub seed: u64,
+    /// The preset the dataset names for comparison (default: --preset).
+    #[arg(long)]
+    pub compare_with: Option<String>,
+    /// Output dataset folder (created).
+    #[arg(long)]
+    pub out: PathBuf,
 }
 
 #[derive(Debug, Args)]
@@ -397,6 +420,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Rail(a) => rail_cmds::rail(a),
         Command::RailBench(a) => rail_cmds::rail_bench(a),
         Command::MuEstimate(a) => data_cmds::mu_estimate(a),
+        Command::Synth(a) => data_cmds::synth(a),
     }
 }
 

@@ -1,0 +1,104 @@
+//! The catalogue of physics a pantograph model may lack or mis-state: each entry is one
+//! parameter (and, where the model can switch the physics off, its effect switch), with the
+//! strength range that synthetic tests draw from. `synth` switches entries on to hide them in
+//! data; the diagnosis (to come) fits them one by one.
+
+use crate::model::Model;
+
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+pub struct Effect {
+    pub name: &'static str,
+    pub doc: &'static str,
+    /// The parameter that sets the effect's strength.
+    pub param: &'static str,
+    /// The effect switch turned on with it, if the model has one.
+    pub switch: Option<&'static str>,
+    /// Strength range of synthetic tests, in the parameter's unit.
+    pub range: (f64, f64),
+}
+
+pub const CATALOGUE: &[Effect] = &[
+    Effect {
+        name: "shaft_compliance",
+        doc: "main shaft on springs k_s instead of a rigid pin",
+        param: "ks_n_per_m",
+        switch: Some("shaft_compliant"),
+        range: (2e5, 2e6),
+    },
+    Effect {
+        name: "elastic_frame",
+        doc: "elastic articulated frame (horizontal stiffness at the head joint): what a double-mass model lacks",
+        param: "kw_n_per_m",
+        switch: Some("frame_elastic"),
+        range: (3e4, 3e5),
+    },
+    Effect {
+        name: "stribeck",
+        doc: "friction rising at low sliding speed (Stribeck strength A)",
+        param: "stribeck_a",
+        switch: None,
+        range: (0.2, 1.0),
+    },
+    Effect {
+        name: "contact_damping",
+        doc: "contact damping beta",
+        param: "beta_n_s_per_m",
+        switch: None,
+        range: (200.0, 2000.0),
+    },
+    Effect {
+        name: "contact_offset",
+        doc: "one-sided contact offset a",
+        param: "a_mm",
+        switch: None,
+        range: (-20.0, 20.0),
+    },
+    Effect {
+        name: "plate_stiffness",
+        doc: "flexible-plate stiffness ratio gamma",
+        param: "gamma",
+        switch: None,
+        range: (0.3, 1.5),
+    },
+    Effect {
+        name: "joint_damping",
+        doc: "structural damping of the frame's joints and bearings (stiffness-proportional), the least known \
+              number on a real rig",
+        param: "rayleigh_a1_s",
+        switch: None,
+        range: (1e-4, 1e-3),
+    },
+];
+
+pub fn find(name: &str) -> Option<&'static Effect> {
+    CATALOGUE.iter().find(|e| e.name == name)
+}
+
+/// The model with `effect` at `value`: its parameter set (checked), its switch on.
+pub fn apply(model: &Model, effect: &Effect, value: f64) -> Result<Model, String> {
+    let mut m = model.clone();
+    if m.params.index(effect.param).is_none() {
+        return Err(format!(
+            "effect `{}` sets `{}`, which a {} model does not have",
+            effect.name,
+            effect.param,
+            model.kind.key()
+        ));
+    }
+    m.params.set(effect.param, value)?;
+    if let Some(sw) = effect.switch {
+        m.params.set_effect(sw, true)?;
+    }
+    m.system().map_err(|e| e.to_string())?;
+    Ok(m)
+}
+
+/// `NAME=VALUE` as typed on the command line.
+pub fn parse_arg(arg: &str) -> Result<(&'static Effect, f64), String> {
+    let names: Vec<&str> = CATALOGUE.iter().map(|e| e.name).collect();
+    let (name, value) = arg.split_once('=').ok_or_else(|| format!("--effect {arg}: expected NAME=VALUE"))?;
+    let e = find(name.trim())
+        .ok_or_else(|| format!("--effect {arg}: unknown effect `{name}`: expected one of {}", names.join(", ")))?;
+    let v: f64 = value.trim().parse().map_err(|_| format!("--effect {arg}: `{value}` is not a number"))?;
+    Ok((e, v))
+}

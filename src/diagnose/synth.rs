@@ -1,0 +1,129 @@
+//! Synthetic datasets: a model (with chosen effects switched on) measured as a rig would
+//! measure it, with seeded noise, written in the format of `docs/data-format.md`. This is how
+//! tests hide an effect in data.
+//!
+//! Experiments written:
+//! - `frf.csv`: free accelerance at the strip, 120 log-spaced points 0.5-30 Hz; magnitude noise
+//!   log-normal with `frf_db`, phase noise `6.6 frf_db` degrees (the phase error of a 1 dB
+//!   magnitude error of a complex Gaussian);
+//! - `campaign.csv`: signed mu from -1.2 to 1.2 in steps of 0.1 (0 left out), observed stable or
+//!   unstable from the model's least-stable mode, the reported mu scattered by `mu`, the
+//!   frequency of unstable points by 0.1 Hz per noise level;
+//! - `run_kb.csv`: a knuckle-backward run at mu = -0.9 (6 s, sampled at 1 kHz) with joint forces,
+//!   contact force and contact loss, and the strip's acceleration, forces noisy by `force_n`.
+//!
+//! Noise at level L: frf_db = 0.5 L, mu = 0.03 L, force_n = 2 L, accel 0.5 L m/s^2.
+
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+
+use crate::io::{write_atomic, Cell, Csv};
+use crate::linear::{self, frf::FrfConfig};
+use crate::model::{preset, Model};
+use crate::sim::kernel::{accelerations, run_block, SEPARATED};
+use crate::sim::{Batch, RunConfig};
+
+/// Noise of a synthetic dataset at level `level`.
+pub fn noise_at(level: f64) -> super::dataset::Noise {
+    super::dataset::Noise { frf_db: Some(0.5 * level), mu: Some(0.03 * level), force_n: Some(2.0 * level) }
+}
+
+fn gauss(rng: &mut ChaCha8Rng, sd: f64) -> f64 {
+    if sd > 0.0 {
+        Normal::new(0.0, sd).expect("sd > 0").sample(rng)
+    } else {
+        0.0
+    }
+}
+
+/// Write a dataset measured from `model` into `dir` (created); `preset_ref` is what its
+/// dataset.toml names as the model to compare with.
+pub fn write(model: &Model, preset_ref: &str, level: f64, seed: u64, dir: &Path) -> Result<()> {
+    if !(level.is_finite() && level >= 0.0) {
+        anyhow::bail!("--noise {level}: expected a level >= 0 (1 = typical rig noise)");
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let noise = noise_at(level);
+    let (sd_db, sd_mu, sd_f) = (noise.frf_db.unwrap_or(0.0), noise.mu.unwrap_or(0.0), noise.force_n.unwrap_or(0.0));
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let sys = model.system()?;
+
+    let freqs = linear::frf::log_frequencies(0.5, 30.0, 120);
+    let pts = linear::frf::frf(&sys, FrfConfig::Free, &freqs)?;
+    let mut frf = Csv::new(&["frequency_hz", "magnitude", "phase_deg"]);
+    for p in &pts {
+        let mag = p.magnitude * 10f64.powf(gauss(&mut rng, sd_db) / 20.0);
+        frf.row(&[Cell::F(p.frequency_hz), Cell::F(mag), Cell::F(p.phase_deg + gauss(&mut rng, 6.6 * sd_db))]);
+    }
+    frf.write(&dir.join("frf.csv"))?;
+
+    let mut camp = Csv::new(&["mu", "observed", "frequency_hz"]);
+    for k in -12..=12 {
+        if k == 0 {
+            continue;
+        }
+        let mu = k as f64 / 10.0;
+        let m = model.with("mu", mu).map_err(anyhow::Error::msg)?;
+        let modes = linear::modes(&m.system()?)?;
+        let least = modes.least_stable();
+        let unstable = least.lambda.re > 0.0;
+        let f = if unstable {
+            Cell::F(least.frequency_hz() + gauss(&mut rng, 0.1 * level))
+        } else {
+            Cell::S(String::new())
+        };
+        let observed = if unstable { "unstable" } else { "stable" };
+        camp.row(&[Cell::F(mu + gauss(&mut rng, sd_mu)), Cell::S(observed.into()), f]);
+    }
+    camp.write(&dir.join("campaign.csv"))?;
+
+    let run = model.with("mu", -0.9).map_err(anyhow::Error::msg)?;
+    let rsys = run.system()?;
+    let cfg = RunConfig::new(6.0, 1e-4);
+    let batch = Batch::from_systems(std::slice::from_ref(&rsys), &cfg)?;
+    let g = batch.systems[0].g;
+    let mut hist =
+        Csv::new(&["t_s", "contact_force_n", "contact_loss", "accel_z_m_per_s2", "joint_fx_n", "joint_fz_n"]);
+    let mut rows = Vec::new();
+    run_block::<f64, 1>(&[&batch.systems[0]], &[&batch.variants[0]], &cfg, |k, s, v, x, smp| {
+        if k % 10 == 0 {
+            let qdd = accelerations(s, v, smp.t, x, &[smp.mode]);
+            let az: f64 = (0..8).map(|i| g[i] * qdd[i][0]).sum();
+            rows.push((smp.t, smp.fc, smp.mode == SEPARATED, az, smp.f_x, smp.f_z));
+        }
+    });
+    for (t, fc, lost, az, fx, fz) in rows {
+        hist.row(&[
+            Cell::F(t),
+            Cell::F(fc + gauss(&mut rng, sd_f)),
+            Cell::I(lost as i64),
+            Cell::F(az + gauss(&mut rng, 0.5 * level)),
+            Cell::F(fx + gauss(&mut rng, sd_f)),
+            Cell::F(fz + gauss(&mut rng, sd_f)),
+        ]);
+    }
+    hist.write(&dir.join("run_kb.csv"))?;
+
+    // dataset.toml last: an interrupted synth leaves no folder that loads as a dataset.
+    let toml = format!(
+        "# Synthetic dataset written by pantoscope {} synth (seed {seed}, noise level {level}).\n\
+         # The data come from {}; the effects switched on are listed in synth.json.\n\
+         [dataset]\nname = \"synth-{seed}\"\npreset = {:?}\n\n\
+         [noise]\nfrf_db = {sd_db:?}\nmu = {sd_mu:?}\nforce_n = {sd_f:?}\n\n\
+         [[frf]]\nfile = \"frf.csv\"\ninput = \"strip\"\noutput = \"strip\"\nquantity = \"accelerance\"\ncondition = \"free\"\n\n\
+         [[campaign]]\nfile = \"campaign.csv\"\n\n\
+         [[history]]\nfile = \"run_kb.csv\"\nspeed_m_per_s = {:?}\ndirection = \"KB\"\n",
+        crate::VERSION,
+        model.origin,
+        preset_ref,
+        model.params.get("speed_m_per_s"),
+    );
+    write_atomic(&dir.join("dataset.toml"), toml.as_bytes())?;
+    // The generating model, for the record (and for tests that check a diagnosis against it).
+    write_atomic(&dir.join("truth.toml"), preset::to_toml(model).as_bytes())?;
+    Ok(())
+}
