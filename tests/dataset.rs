@@ -249,3 +249,50 @@ fn synth_writes_a_loadable_seeded_dataset_with_the_effect_in_it() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("which a two-mass model does not have"));
     assert!(!d.path().join("y").exists(), "no dataset on bad input");
 }
+
+#[test]
+fn replay_shows_what_a_model_gets_wrong() {
+    use pantoscope::diagnose::replay;
+    let d = tempfile::tempdir().unwrap();
+    let (own, soft) = (d.path().join("own"), d.path().join("soft"));
+    assert!(synth(&["--preset", "frame-flutter", "--noise", "1", "--seed", "5"], &own).status.success());
+    assert!(synth(
+        &["--preset", "frame-flutter", "--effect", "plate_stiffness=0.5", "--noise", "0", "--seed", "5"],
+        &soft
+    )
+    .status
+    .success());
+    let ds = dataset::load(&own).unwrap();
+    let ff = ds.preset.clone();
+    let dm = pantoscope::model::preset::load("double-mass").unwrap();
+    // The double-mass model lacks the 11 Hz frame mode and cannot flutter (seed 000).
+    let r = replay::replay_frf(&dm, &ds.frfs[0], ds.noise.frf_db).unwrap();
+    assert!(
+        r.peaks.iter().any(|p| p.verdict == "missing" && (p.measured_hz.unwrap() - 11.1).abs() < 0.5),
+        "{:?}",
+        r.peaks
+    );
+    let c = replay::replay_campaign(&dm, &ds.campaigns[0]).unwrap();
+    assert_eq!(c.model_kb_boundary, None);
+    assert!(c.misclassified >= 5, "{}", c.misclassified);
+    // The generating model replays its own data to the noise.
+    let r = replay::replay_frf(&ff, &ds.frfs[0], ds.noise.frf_db).unwrap();
+    assert!(r.rms_db < 0.7 && r.peaks.iter().all(|p| p.verdict == "matched"), "{} {:?}", r.rms_db, r.peaks);
+    // A softer plate in the data: the reference model misclassifies the KB points between its
+    // boundary (-0.698) and the data's (-1.08), and its boundary sits 0.35 too close to zero.
+    let ds = dataset::load(&soft).unwrap();
+    let c = replay::replay_campaign(&ff, &ds.campaigns[0]).unwrap();
+    assert_eq!(c.misclassified, 4);
+    assert!((c.kb_offset.unwrap() - (-0.698 + 1.05)).abs() < 0.01, "{:?}", c.kb_offset);
+    let o = Command::new(env!("CARGO_BIN_EXE_pantoscope"))
+        .args(["replay", "--data"])
+        .arg(&soft)
+        .arg("--out")
+        .arg(d.path().join("r"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in ["replay.json", "report.md", "frf-0.png", "campaign-0.png"] {
+        assert!(d.path().join("r").join(f).exists(), "{f}");
+    }
+}

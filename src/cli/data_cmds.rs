@@ -3,9 +3,9 @@
 use anyhow::Result;
 use serde_json::json;
 
-use super::{InputError, MuEstimateArgs, SynthArgs};
+use super::{InputError, MuEstimateArgs, ReplayArgs, SynthArgs};
 use crate::diagnose::dataset::{self, History};
-use crate::diagnose::{effects, mu, synth};
+use crate::diagnose::{effects, mu, replay, synth};
 use crate::io::{write_atomic, write_json};
 use crate::render::{self, Figure, Panel, Series, BLUE, RED};
 
@@ -142,5 +142,150 @@ pub(super) fn synth(a: SynthArgs) -> Result<()> {
         a.noise,
         a.seed
     );
+    Ok(())
+}
+
+pub(super) fn replay(a: ReplayArgs) -> Result<()> {
+    let ds = dataset::load(&a.data)?;
+    let mut model = match &a.preset {
+        Some(p) => crate::model::preset::load(p)?,
+        None => ds.preset.clone(),
+    };
+    crate::model::preset::apply_overrides(&mut model, &a.overrides)?;
+    let frfs = ds
+        .frfs
+        .iter()
+        .map(|f| replay::replay_frf(&model, f, ds.noise.frf_db))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(InputError)?;
+    let camps = ds
+        .campaigns
+        .iter()
+        .map(|c| replay::replay_campaign(&model, c))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(InputError)?;
+    std::fs::create_dir_all(&a.out)?;
+    let mut md = format!(
+        "# Replay of dataset `{}` with `{}` ({})\n\npantoscope {}; time histories are not replayed in this version.\n\n",
+        ds.name, model.name, model.origin, crate::VERSION
+    );
+    for (i, r) in frfs.iter().enumerate() {
+        md += &format!("## FRF {} (`{}`)\n\nresidual {:.2} dB rms, {:.2} dB at worst\n\n| measured Hz | model Hz | verdict |\n|---|---|---|\n", i, r.file, r.rms_db, r.max_abs_db);
+        for p in &r.peaks {
+            let f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.2}"));
+            md += &format!("| {} | {} | {} |\n", f(p.measured_hz), f(p.model_hz), p.verdict);
+        }
+        md += "\n";
+        let fig = Figure {
+            title: format!("{}: measured FRF vs {} (residual {:.2} dB rms)", r.file, model.name, r.rms_db),
+            width: 1000,
+            height: 700,
+            panels: vec![
+                Panel {
+                    title: "magnitude".into(),
+                    x_label: "frequency [Hz]".into(),
+                    y_label: "|H|".into(),
+                    x_log: true,
+                    y_log: true,
+                    series: vec![
+                        Series {
+                            label: Some("measured".into()),
+                            points: r.points.iter().map(|p| (p.0, p.1)).collect(),
+                            color: BLUE,
+                            width: 2,
+                        },
+                        Series {
+                            label: Some(model.name.clone()),
+                            points: r.points.iter().map(|p| (p.0, p.2)).collect(),
+                            color: RED,
+                            width: 2,
+                        },
+                    ],
+                    ..Default::default()
+                },
+                Panel {
+                    title: "residual: measured / model".into(),
+                    x_label: "frequency [Hz]".into(),
+                    y_label: "dB".into(),
+                    x_log: true,
+                    series: vec![Series {
+                        label: None,
+                        points: r.points.iter().map(|p| (p.0, p.3)).collect(),
+                        color: BLUE,
+                        width: 2,
+                    }],
+                    hline: Some(0.0),
+                    ..Default::default()
+                },
+            ],
+        };
+        write_atomic(&a.out.join(format!("frf-{i}.png")), &render::render_png(&fig)?)?;
+    }
+    for (i, c) in camps.iter().enumerate() {
+        let f = |v: Option<f64>| v.map_or("none".to_string(), |x| format!("{x:.3}"));
+        md += &format!(
+            "## Stability campaign {} (`{}`)\n\n{} of {} points misclassified; KB onset observed {}, model boundary {}, offset (model - observed) {}\n\n",
+            i, c.file, c.misclassified, c.points.len(), f(c.observed_kb_onset), f(c.model_kb_boundary), f(c.kb_offset)
+        );
+        // The model's growth rate along mu at the campaign's first conditions, and the points on it.
+        let mut at = model.clone();
+        if let Some(p) = ds.campaigns[i].points.first() {
+            for (k, v) in &p.conditions {
+                at.params.set(k, *v).map_err(InputError)?;
+            }
+        }
+        let curve: Vec<(f64, f64)> = (0..=104)
+            .map(|k| -1.3 + 2.6 * k as f64 / 104.0)
+            .filter_map(|mu| Some((mu, crate::linear::boundary::growth_at(&at.with("mu", mu).ok()?, mu).ok()?)))
+            .collect();
+        let markers = c
+            .points
+            .iter()
+            .map(|p| crate::render::Marker {
+                x: p.mu,
+                y: p.growth_rate_per_s,
+                text: format!(
+                    "{}{}",
+                    if p.observed_unstable { "U" } else { "S" },
+                    if p.observed_unstable != p.predicted_unstable { "!" } else { "" }
+                ),
+            })
+            .collect();
+        let fig = Figure {
+            title: format!(
+                "{}: campaign points on {}'s growth rate ({} misclassified)",
+                c.file, model.name, c.misclassified
+            ),
+            width: 1000,
+            height: 500,
+            panels: vec![Panel {
+                title: "points: U observed unstable, S observed stable, ! misclassified by the model".into(),
+                x_label: "mu (signed: KB < 0 < KF)".into(),
+                y_label: "model Re(lambda)max [1/s]".into(),
+                series: vec![Series { label: Some(model.name.clone()), points: curve, color: BLUE, width: 2 }],
+                markers,
+                hline: Some(0.0),
+                ..Default::default()
+            }],
+        };
+        write_atomic(&a.out.join(format!("campaign-{i}.png")), &render::render_png(&fig)?)?;
+    }
+    let meta = json!({
+        "pantoscope_version": crate::VERSION,
+        "command": "replay",
+        "dataset": ds.name,
+        "model": model.name,
+        "preset": model.origin,
+        "parameters": model.params.iter().collect::<Vec<_>>(),
+        "frf": frfs,
+        "campaigns": camps,
+    });
+    write_json(&a.out.join("replay.json"), &meta)?;
+    write_atomic(&a.out.join("report.md"), md.as_bytes())?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&meta)?);
+    } else {
+        print!("{md}");
+    }
     Ok(())
 }

@@ -51,6 +51,25 @@ pub enum Command {
     MuEstimate(MuEstimateArgs),
     /// Synthetic dataset (docs/data-format.md) from a model with chosen effects and seeded measurement noise.
     Synth(SynthArgs),
+    /// Replay a dataset's FRFs and stability campaigns with a model: residuals, missing/extra/shifted peaks, misclassified points.
+    Replay(ReplayArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct ReplayArgs {
+    /// Dataset folder (docs/data-format.md).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Model to replay with (default: the preset the dataset names).
+    #[arg(long)]
+    pub preset: Option<String>,
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub overrides: Vec<String>,
+    /// Output directory (created): replay.json, report.md, frf-N.png, campaign-N.png.
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Args)]
@@ -421,6 +440,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::RailBench(a) => rail_cmds::rail_bench(a),
         Command::MuEstimate(a) => data_cmds::mu_estimate(a),
         Command::Synth(a) => data_cmds::synth(a),
+        Command::Replay(a) => data_cmds::replay(a),
     }
 }
 

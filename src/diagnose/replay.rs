@@ -1,0 +1,245 @@
+//! Replay of a dataset's linear experiments with a model: what the model gets wrong.
+//!
+//! - FRF: the model's response at the measured frequencies (the test's condition and quantity),
+//!   the residual in dB (rms and per point), and the resonance peaks matched between the two:
+//!   a measured peak with no model peak within [`PEAK_MATCH`] (relative) or inside either
+//!   peak's 3 dB band is *missing*, a model peak with no measured one is *extra*, a matched pair
+//!   more than [`PEAK_SHIFT`] apart, the model's outside the measured peak's 3 dB band, is
+//!   *shifted*.
+//! - Stability campaign: each point's predicted stability (the model's least-stable mode at the
+//!   point's mu and conditions), misclassified points, and the KB boundary offset along mu: the
+//!   model's boundary minus the observed onset (midway between the strongest stable and the
+//!   weakest unstable KB point).
+//!
+//! Time histories are not replayed yet (they need a nonlinear run per history).
+
+use num_complex::Complex64;
+use serde::Serialize;
+
+use super::dataset::{Campaign, Condition, Frf, Quantity};
+use crate::linear::frf::{find_peaks, frf, FrfConfig, FrfPoint, Peak};
+use crate::linear::{self, boundary, Side};
+use crate::model::Model;
+
+/// Peaks further apart than this (relative) are different peaks.
+pub const PEAK_MATCH: f64 = 0.15;
+/// Matched peaks further apart than this (relative) are reported as shifted.
+pub const PEAK_SHIFT: f64 = 0.03;
+/// Smallest peak prominence, dB; with a known FRF noise sigma (dB) the threshold is
+/// `max(PEAK_PROMINENCE_DB, 6 sigma)`, so noise wiggles are not read as resonances.
+pub const PEAK_PROMINENCE_DB: f64 = 1.5;
+
+#[derive(Debug, Clone, Serialize)]
+pub struct PeakMatch {
+    pub measured_hz: Option<f64>,
+    pub model_hz: Option<f64>,
+    /// "matched", "shifted", "missing" (in the model) or "extra" (in the model).
+    pub verdict: &'static str,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct FrfReplay {
+    pub file: String,
+    pub rms_db: f64,
+    pub max_abs_db: f64,
+    /// (frequency Hz, measured |H|, model |H|, residual dB).
+    pub points: Vec<(f64, f64, f64, f64)>,
+    pub peaks: Vec<PeakMatch>,
+}
+
+fn as_points(freq: &[f64], h: &[Complex64]) -> Vec<FrfPoint> {
+    freq.iter()
+        .zip(h)
+        .map(|(&f, &v)| FrfPoint { frequency_hz: f, value: v, magnitude: v.norm(), phase_deg: v.arg().to_degrees() })
+        .collect()
+}
+
+/// Accelerance converted to the test's quantity.
+fn convert(q: Quantity, f: f64, acc: Complex64) -> Complex64 {
+    let iw = Complex64::new(0.0, 2.0 * std::f64::consts::PI * f);
+    match q {
+        Quantity::Accelerance => acc,
+        Quantity::Mobility => acc / iw,
+        Quantity::Receptance => acc / (iw * iw),
+    }
+}
+
+pub fn replay_frf(model: &Model, test: &Frf, noise_db: Option<f64>) -> Result<FrfReplay, String> {
+    let prominence = PEAK_PROMINENCE_DB.max(6.0 * noise_db.unwrap_or(0.0));
+    let sys = model.system().map_err(|e| e.to_string())?;
+    let config = match test.condition {
+        Condition::Free => FrfConfig::Free,
+        Condition::Contact => FrfConfig::InContact,
+    };
+    let acc = frf(&sys, config, &test.frequency_hz).map_err(|e| e.to_string())?;
+    let model_h: Vec<Complex64> = acc.iter().map(|p| convert(test.quantity, p.frequency_hz, p.value)).collect();
+    let points: Vec<(f64, f64, f64, f64)> = test
+        .frequency_hz
+        .iter()
+        .zip(&test.response)
+        .zip(&model_h)
+        .map(|((&f, m), h)| (f, m.norm(), h.norm(), 20.0 * (m.norm() / h.norm()).log10()))
+        .collect();
+    let n = points.len() as f64;
+    let rms_db = (points.iter().map(|p| p.3 * p.3).sum::<f64>() / n).sqrt();
+    let max_abs_db = points.iter().map(|p| p.3.abs()).fold(0.0, f64::max);
+    // Peaks of the measured curve are found on its 5-point running mean in dB when noise is
+    // stated: a broad resonance under 0.5 dB of noise otherwise peaks wherever the noise does.
+    let smoothed: Vec<Complex64> = if noise_db.unwrap_or(0.0) > 0.0 {
+        let db: Vec<f64> = test.response.iter().map(|h| h.norm().log10()).collect();
+        (0..db.len())
+            .map(|i| {
+                let (a, b) = (i.saturating_sub(2), (i + 3).min(db.len()));
+                Complex64::new(10f64.powf(db[a..b].iter().sum::<f64>() / (b - a) as f64), 0.0)
+            })
+            .collect()
+    } else {
+        test.response.clone()
+    };
+    let measured = find_peaks(&as_points(&test.frequency_hz, &smoothed), prominence);
+    let modelled = find_peaks(&as_points(&test.frequency_hz, &model_h), prominence);
+    let bands = |h: &[Complex64], peaks: &[Peak]| -> Vec<(f64, f64)> {
+        peaks.iter().map(|p| band(&test.frequency_hz, h, p.frequency_hz)).collect()
+    };
+    let (mb, db) = (bands(&smoothed, &measured), bands(&model_h, &modelled));
+    Ok(FrfReplay {
+        file: test.file.clone(),
+        rms_db,
+        max_abs_db,
+        points,
+        peaks: match_peaks(&measured, &mb, &modelled, &db),
+    })
+}
+
+/// The frequency band around a peak where the curve stays within 3 dB of it: a broad, low-Q
+/// resonance is located only that well, under noise.
+fn band(freq: &[f64], h: &[Complex64], f_peak: f64) -> (f64, f64) {
+    let i =
+        freq.iter().enumerate().min_by(|a, b| (a.1 - f_peak).abs().total_cmp(&(b.1 - f_peak).abs())).map_or(0, |x| x.0);
+    let top = 20.0 * h[i].norm().log10();
+    let within = |k: usize| 20.0 * h[k].norm().log10() >= top - 3.0;
+    let (mut lo, mut hi) = (i, i);
+    while lo > 0 && within(lo - 1) {
+        lo -= 1;
+    }
+    while hi + 1 < freq.len() && within(hi + 1) {
+        hi += 1;
+    }
+    (freq[lo], freq[hi])
+}
+
+/// Greedy nearest matching in log frequency, each peak used once; two peaks match when they
+/// are within [`PEAK_MATCH`] or either lies inside the other's 3 dB band.
+fn match_peaks(measured: &[Peak], m_band: &[(f64, f64)], modelled: &[Peak], d_band: &[(f64, f64)]) -> Vec<PeakMatch> {
+    let inside = |f: f64, b: (f64, f64)| f >= b.0 && f <= b.1;
+    let mut used = vec![false; modelled.len()];
+    let mut out = Vec::new();
+    for (j, m) in measured.iter().enumerate() {
+        let best = modelled
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| !used[*i])
+            .map(|(i, p)| (i, (p.frequency_hz / m.frequency_hz).ln().abs()))
+            .min_by(|a, b| a.1.total_cmp(&b.1));
+        match best {
+            Some((i, d))
+                if d <= (1.0 + PEAK_MATCH).ln()
+                    || inside(modelled[i].frequency_hz, m_band[j])
+                    || inside(m.frequency_hz, d_band[i]) =>
+            {
+                used[i] = true;
+                // A shift inside the measured peak's 3 dB band is below what the test resolves.
+                let shifted = d > (1.0 + PEAK_SHIFT).ln() && !inside(modelled[i].frequency_hz, m_band[j]);
+                let verdict = if shifted { "shifted" } else { "matched" };
+                out.push(PeakMatch {
+                    measured_hz: Some(m.frequency_hz),
+                    model_hz: Some(modelled[i].frequency_hz),
+                    verdict,
+                });
+            }
+            _ => out.push(PeakMatch { measured_hz: Some(m.frequency_hz), model_hz: None, verdict: "missing" }),
+        }
+    }
+    for (_, p) in modelled.iter().enumerate().filter(|(i, _)| !used[*i]) {
+        out.push(PeakMatch { measured_hz: None, model_hz: Some(p.frequency_hz), verdict: "extra" });
+    }
+    out.sort_by(|a, b| {
+        let f = |p: &PeakMatch| p.measured_hz.or(p.model_hz).unwrap_or(0.0);
+        f(a).total_cmp(&f(b))
+    });
+    out
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct PointReplay {
+    pub line: usize,
+    pub mu: f64,
+    pub observed_unstable: bool,
+    pub predicted_unstable: bool,
+    pub growth_rate_per_s: f64,
+    pub observed_hz: Option<f64>,
+    pub predicted_hz: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct CampaignReplay {
+    pub file: String,
+    pub points: Vec<PointReplay>,
+    pub misclassified: usize,
+    /// Observed KB onset (midway between the strongest stable and weakest unstable KB point).
+    pub observed_kb_onset: Option<f64>,
+    /// The model's KB boundary at the campaign's first conditions.
+    pub model_kb_boundary: Option<f64>,
+    /// model - observed, along mu.
+    pub kb_offset: Option<f64>,
+}
+
+pub fn replay_campaign(model: &Model, c: &Campaign) -> Result<CampaignReplay, String> {
+    let mut points = Vec::new();
+    for p in &c.points {
+        let mut m = model.with("mu", p.mu)?;
+        for (k, v) in &p.conditions {
+            m.params.set(k, *v)?;
+        }
+        let modes = linear::modes(&m.system().map_err(|e| e.to_string())?).map_err(|e| e.to_string())?;
+        let least = modes.least_stable();
+        points.push(PointReplay {
+            line: p.line,
+            mu: p.mu,
+            observed_unstable: p.unstable,
+            predicted_unstable: least.lambda.re > 0.0,
+            growth_rate_per_s: least.lambda.re,
+            observed_hz: p.frequency_hz,
+            predicted_hz: least.frequency_hz(),
+        });
+    }
+    let misclassified = points.iter().filter(|p| p.observed_unstable != p.predicted_unstable).count();
+    let kb: Vec<&PointReplay> = points.iter().filter(|p| p.mu < 0.0).collect();
+    let strongest_stable = kb
+        .iter()
+        .filter(|p| !p.observed_unstable)
+        .map(|p| p.mu)
+        .fold(None, |a: Option<f64>, m| Some(a.map_or(m, |a| a.min(m))));
+    let weakest_unstable = kb
+        .iter()
+        .filter(|p| p.observed_unstable)
+        .map(|p| p.mu)
+        .fold(None, |a: Option<f64>, m| Some(a.map_or(m, |a| a.max(m))));
+    let observed_kb_onset = match (strongest_stable, weakest_unstable) {
+        (Some(s), Some(u)) => Some(0.5 * (s + u)),
+        (None, Some(u)) => Some(u),
+        _ => None,
+    };
+    let mut at = model.clone();
+    if let Some(p) = c.points.first() {
+        for (k, v) in &p.conditions {
+            at.params.set(k, *v)?;
+        }
+    }
+    let model_kb_boundary = boundary(&at, Side::Kb, Default::default()).map_err(|e| e.to_string())?.mu();
+    let kb_offset = match (model_kb_boundary, observed_kb_onset) {
+        (Some(m), Some(o)) => Some(m - o),
+        _ => None,
+    };
+    Ok(CampaignReplay { file: c.file.clone(), points, misclassified, observed_kb_onset, model_kb_boundary, kb_offset })
+}
