@@ -275,6 +275,14 @@ fn replay_shows_what_a_model_gets_wrong() {
     let c = replay::replay_campaign(&dm, &ds.campaigns[0]).unwrap();
     assert_eq!(c.model_kb_boundary, None);
     assert!(c.misclassified >= 5, "{}", c.misclassified);
+    // The KB run at mu = -0.9 is a collisional limit cycle; the double-mass model, run at the
+    // friction estimated from the joint forces, keeps contact.
+    let h = replay::replay_history(&dm, &ds.histories[0]).unwrap().unwrap();
+    assert!(h.measured.contact_loss_fraction > 0.3 && h.model.contact_loss_fraction == 0.0, "{h:?}");
+    assert!((h.mu + 0.9).abs() < 0.05, "mu used {}", h.mu);
+    let h = replay::replay_history(&ff, &ds.histories[0]).unwrap().unwrap();
+    assert!((h.measured.contact_loss_fraction - h.model.contact_loss_fraction).abs() < 0.05, "{h:?}");
+    assert!((h.measured.frequency_hz - 10.08).abs() < 0.3 && (h.model.frequency_hz - 10.08).abs() < 0.3, "{h:?}");
     // The generating model replays its own data to the noise.
     let r = replay::replay_frf(&ff, &ds.frfs[0], ds.noise.frf_db).unwrap();
     assert!(r.rms_db < 0.7 && r.peaks.iter().all(|p| p.verdict == "matched"), "{} {:?}", r.rms_db, r.peaks);
@@ -292,7 +300,7 @@ fn replay_shows_what_a_model_gets_wrong() {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    for f in ["replay.json", "report.md", "frf-0.png", "campaign-0.png"] {
+    for f in ["replay.json", "report.md", "frf-0.png", "campaign-0.png", "history-0.png"] {
         assert!(d.path().join("r").join(f).exists(), "{f}");
     }
 }

@@ -164,11 +164,70 @@ pub(super) fn replay(a: ReplayArgs) -> Result<()> {
         .map(|c| replay::replay_campaign(&model, c))
         .collect::<Result<Vec<_>, _>>()
         .map_err(InputError)?;
+    let hists: Vec<replay::HistoryReplay> = ds
+        .histories
+        .iter()
+        .map(|h| replay::replay_history(&model, h))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(InputError)?
+        .into_iter()
+        .flatten()
+        .collect();
     std::fs::create_dir_all(&a.out)?;
     let mut md = format!(
-        "# Replay of dataset `{}` with `{}` ({})\n\npantoscope {}; time histories are not replayed in this version.\n\n",
-        ds.name, model.name, model.origin, crate::VERSION
+        "# Replay of dataset `{}` with `{}` ({})\n\npantoscope {}\n\n",
+        ds.name,
+        model.name,
+        model.origin,
+        crate::VERSION
     );
+    for (i, r) in hists.iter().enumerate() {
+        let row = |name: &str, f: &replay::HistoryFeatures| {
+            format!(
+                "| {name} | {:.3} | {:.2} | {:.1} | {:.3} |\n",
+                f.contact_loss_fraction, f.frequency_hz, f.force_std_n, f.first_loss_s
+            )
+        };
+        md += &format!(
+            "## Time history {} (`{}`)\n\nmodel run at mu = {:.4}, {}\n\n| | contact loss (last third) | frequency Hz | force std N | first loss s |\n|---|---|---|---|---|\n{}{}\n",
+            i,
+            r.file,
+            r.mu,
+            r.mu_source,
+            row("measured", &r.measured),
+            row(&model.name, &r.model)
+        );
+        let fig = Figure {
+            title: format!("{}: contact force, measured vs {} at mu = {:.3} (last second)", r.file, model.name, r.mu),
+            width: 1000,
+            height: 450,
+            panels: vec![Panel {
+                title: format!(
+                    "contact loss {:.3} measured, {:.3} model",
+                    r.measured.contact_loss_fraction, r.model.contact_loss_fraction
+                ),
+                x_label: "time [s]".into(),
+                y_label: "contact force [N]".into(),
+                series: vec![
+                    Series {
+                        label: Some("measured".into()),
+                        points: r.overlay.iter().map(|p| (p.0, p.1)).collect(),
+                        color: BLUE,
+                        width: 1,
+                    },
+                    Series {
+                        label: Some(model.name.clone()),
+                        points: r.overlay.iter().map(|p| (p.0, p.2)).collect(),
+                        color: RED,
+                        width: 1,
+                    },
+                ],
+                hline: Some(0.0),
+                ..Default::default()
+            }],
+        };
+        write_atomic(&a.out.join(format!("history-{i}.png")), &render::render_png(&fig)?)?;
+    }
     for (i, r) in frfs.iter().enumerate() {
         md += &format!("## FRF {} (`{}`)\n\nresidual {:.2} dB rms, {:.2} dB at worst\n\n| measured Hz | model Hz | verdict |\n|---|---|---|\n", i, r.file, r.rms_db, r.max_abs_db);
         for p in &r.peaks {
@@ -279,6 +338,7 @@ pub(super) fn replay(a: ReplayArgs) -> Result<()> {
         "parameters": model.params.iter().collect::<Vec<_>>(),
         "frf": frfs,
         "campaigns": camps,
+        "histories": hists.iter().map(|h| json!({"file": h.file, "mu": h.mu, "mu_source": h.mu_source, "measured": h.measured, "model": h.model})).collect::<Vec<_>>(),
     });
     write_json(&a.out.join("replay.json"), &meta)?;
     write_atomic(&a.out.join("report.md"), md.as_bytes())?;

@@ -51,7 +51,7 @@ pub enum Command {
     MuEstimate(MuEstimateArgs),
     /// Synthetic dataset (docs/data-format.md) from a model with chosen effects and seeded measurement noise.
     Synth(SynthArgs),
-    /// Replay a dataset's FRFs and stability campaigns with a model: residuals, missing/extra/shifted peaks, misclassified points.
+    /// Replay a dataset with a model: FRF residuals and peaks, misclassified campaign points, time-history features.
     Replay(ReplayArgs),
 }
 
@@ -65,7 +65,7 @@ pub struct ReplayArgs {
     pub preset: Option<String>,
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub overrides: Vec<String>,
-    /// Output directory (created): replay.json, report.md, frf-N.png, campaign-N.png.
+    /// Output directory (created): replay.json, report.md, frf-N.png, campaign-N.png, history-N.png.
     #[arg(long)]
     pub out: PathBuf,
     #[arg(long)]

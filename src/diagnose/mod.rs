@@ -1,8 +1,8 @@
 //! Measured data against the model. This room holds the measured-data format and its loader
 //! ([`dataset`], `docs/data-format.md`), the friction estimate from joint forces ([`mu`]), the
 //! catalogue of candidate effects ([`effects`]), synthetic datasets ([`synth`]) and the replay
-//! of the linear experiments with a model ([`replay`]). Replaying time histories, calibration,
-//! fitting the catalogue and naming a cause (issue 5) are not built yet.
+//! of every experiment with a model ([`replay`]). Calibration, fitting the catalogue and naming
+//! a cause (issue 5) are not built yet.
 
 pub mod dataset;
 pub mod effects;

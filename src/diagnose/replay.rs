@@ -10,8 +10,9 @@
 //!   point's mu and conditions), misclassified points, and the KB boundary offset along mu: the
 //!   model's boundary minus the observed onset (midway between the strongest stable and the
 //!   weakest unstable KB point).
-//!
-//! Time histories are not replayed yet (they need a nonlinear run per history).
+//! - Time history: the model run with the standard protocol at the history's friction
+//!   (estimated from its joint forces), and both records' contact-loss fraction, frequency and
+//!   force scatter over the last third, and first contact loss.
 
 use num_complex::Complex64;
 use serde::Serialize;
@@ -242,4 +243,115 @@ pub fn replay_campaign(model: &Model, c: &Campaign) -> Result<CampaignReplay, St
         _ => None,
     };
     Ok(CampaignReplay { file: c.file.clone(), points, misclassified, observed_kb_onset, model_kb_boundary, kb_offset })
+}
+
+/// What a time history shows over its last third (the protocol's evaluation window).
+#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+pub struct HistoryFeatures {
+    pub contact_loss_fraction: f64,
+    /// The largest spectral peak of the contact force between 1 and 40 Hz (Hann window, mean
+    /// removed): impacts of collisional vibration make the force cross its mean several times
+    /// a cycle, so crossings would count bounces, not cycles. NaN when the force does not vary
+    /// (std below 0.01 N).
+    pub frequency_hz: f64,
+    pub force_std_n: f64,
+    /// First contact loss held 10 ms, s (NaN if none).
+    pub first_loss_s: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct HistoryReplay {
+    pub file: String,
+    /// The friction the model ran at, and where it came from.
+    pub mu: f64,
+    pub mu_source: &'static str,
+    pub measured: HistoryFeatures,
+    pub model: HistoryFeatures,
+    /// (t, measured force, model force) over the last second, for the overlay.
+    pub overlay: Vec<(f64, f64, f64)>,
+}
+
+/// Features of a force record (`lost[k]`: contact lost at sample k).
+pub fn features(t: &[f64], force: &[f64], lost: &[bool]) -> HistoryFeatures {
+    let n = t.len();
+    let a = 2 * n / 3;
+    let (tw, fw) = (&t[a..], &force[a..]);
+    let m = fw.iter().sum::<f64>() / fw.len() as f64;
+    let sd = (fw.iter().map(|f| (f - m).powi(2)).sum::<f64>() / fw.len() as f64).sqrt();
+    let loss = lost[a..].iter().filter(|l| **l).count() as f64 / (n - a) as f64;
+    let frequency_hz = if sd >= 0.01 { dominant_frequency(tw, fw, m, 1.0, 40.0) } else { f64::NAN };
+    let dt = (t[n - 1] - t[0]) / (n - 1) as f64;
+    let hold = ((0.01 / dt).ceil() as usize).max(1);
+    let mut run = 0;
+    let mut first = f64::NAN;
+    for (k, l) in lost.iter().enumerate() {
+        run = if *l { run + 1 } else { 0 };
+        if run >= hold {
+            first = t[k + 1 - hold];
+            break;
+        }
+    }
+    HistoryFeatures { contact_loss_fraction: loss, frequency_hz, force_std_n: sd, first_loss_s: first }
+}
+
+/// Frequency of the largest |FFT| bin of `x - mean` in `[f_lo, f_hi]`, refined by a parabola.
+fn dominant_frequency(t: &[f64], x: &[f64], mean: f64, f_lo: f64, f_hi: f64) -> f64 {
+    use rustfft::{num_complex::Complex, FftPlanner};
+    let n = x.len();
+    if n < 16 {
+        return f64::NAN;
+    }
+    let dt = (t[n - 1] - t[0]) / (n - 1) as f64;
+    let hann = |i: usize| 0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / (n - 1) as f64).cos();
+    let mut buf: Vec<Complex<f64>> =
+        x.iter().enumerate().map(|(i, v)| Complex::new((v - mean) * hann(i), 0.0)).collect();
+    FftPlanner::new().plan_fft_forward(n).process(&mut buf);
+    let df = 1.0 / (n as f64 * dt);
+    let (k0, k1) = (((f_lo / df).ceil() as usize).max(1), ((f_hi / df).floor() as usize).min(n / 2 - 1));
+    let Some(k) = (k0..=k1).max_by(|a, b| buf[*a].norm().total_cmp(&buf[*b].norm())) else { return f64::NAN };
+    let (y0, y1, y2) = (buf[k - 1].norm(), buf[k].norm(), buf[k + 1].norm());
+    let den = y0 - 2.0 * y1 + y2;
+    let shift = if den.abs() > 0.0 { (0.5 * (y0 - y2) / den).clamp(-0.5, 0.5) } else { 0.0 };
+    (k as f64 + shift) * df
+}
+
+/// Run the model at the history's friction (estimated from its joint forces, else the preset's
+/// mu) for the record's length with the standard protocol, and compare what both show.
+pub fn replay_history(model: &Model, h: &super::dataset::History) -> Result<Option<HistoryReplay>, String> {
+    use crate::sim::kernel::{run_block, SEPARATED};
+    use crate::sim::{Batch, RunConfig};
+    let Some(force) = h.contact_force_n.as_ref() else { return Ok(None) };
+    let lost: Vec<bool> = match &h.contact_loss {
+        Some(l) => l.iter().map(|v| *v > 0.5).collect(),
+        None => force.iter().map(|f| *f <= 0.0).collect(),
+    };
+    let (mu, mu_source) = match super::mu::estimate(h) {
+        Some(Ok(e)) => (e.representative, "estimated from the joint forces (mu-estimate)"),
+        _ => (model.params.get("mu"), "the preset's mu (no joint forces)"),
+    };
+    let t_end = (h.t_s[h.t_s.len() - 1] - h.t_s[0]).clamp(1.0, 30.0);
+    let m = model.with("mu", mu.clamp(-5.0, 5.0))?;
+    let sys = m.system().map_err(|e| e.to_string())?;
+    let cfg = RunConfig::new(t_end, 1e-4);
+    let batch = Batch::from_systems(std::slice::from_ref(&sys), &cfg).map_err(|e| e.to_string())?;
+    let (mut tm, mut fm, mut lm) = (Vec::new(), Vec::new(), Vec::new());
+    run_block::<f64, 1>(&[&batch.systems[0]], &[&batch.variants[0]], &cfg, |_, _, _, _, s| {
+        tm.push(s.t);
+        fm.push(s.fc);
+        lm.push(s.mode == SEPARATED);
+    });
+    let measured = features(&h.t_s, force, &lost);
+    let modelled = features(&tm, &fm, &lm);
+    let t_last = h.t_s[h.t_s.len() - 1];
+    let overlay = h
+        .t_s
+        .iter()
+        .zip(force)
+        .filter(|(t, _)| **t >= t_last - 1.0)
+        .map(|(t, f)| {
+            let k = ((t - h.t_s[0]) / cfg.dt).round() as usize;
+            (*t, *f, fm.get(k.min(fm.len().saturating_sub(1))).copied().unwrap_or(f64::NAN))
+        })
+        .collect();
+    Ok(Some(HistoryReplay { file: h.file.clone(), mu, mu_source, measured, model: modelled, overlay }))
 }
