@@ -59,3 +59,22 @@ pub fn filtfilt(sections: &[Biquad; 2], x: &[f64]) -> Vec<f64> {
     y.reverse();
     y
 }
+
+/// One-sided amplitude spectrum of `x` sampled every `dt` s: mean removed, Hann window,
+/// amplitude-corrected (a sine of amplitude A reads A at its bin). Bins `1..n/2` as
+/// `(frequency Hz, amplitude)`.
+pub fn amplitude_spectrum(x: &[f64], dt: f64) -> Vec<(f64, f64)> {
+    use rustfft::{num_complex::Complex, FftPlanner};
+    let n = x.len();
+    if n < 4 {
+        return Vec::new();
+    }
+    let mean = x.iter().sum::<f64>() / n as f64;
+    let hann = |i: usize| 0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / (n - 1) as f64).cos();
+    let gain: f64 = (0..n).map(hann).sum::<f64>() / n as f64;
+    let mut buf: Vec<Complex<f64>> =
+        x.iter().enumerate().map(|(i, v)| Complex::new((v - mean) * hann(i), 0.0)).collect();
+    FftPlanner::new().plan_fft_forward(n).process(&mut buf);
+    let df = 1.0 / (n as f64 * dt);
+    (1..n / 2).map(|k| (k as f64 * df, 2.0 * buf[k].norm() / (n as f64 * gain))).collect()
+}

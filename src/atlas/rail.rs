@@ -99,12 +99,10 @@ pub fn parse_csv(sweep: &RailSweep, text: &str) -> Result<Vec<RailCell>> {
 /// The tidy CSV: axis values, the statistics (empty where a cell failed), non_finite, error.
 pub fn csv(sweep: &RailSweep, cells: &[RailCell]) -> String {
     let mut s = csv_header(sweep) + "\n";
-    let strides: Vec<usize> =
-        (0..sweep.axes.len()).map(|k| sweep.axes[k + 1..].iter().map(|a| a.values.len()).product()).collect();
     for c in cells {
         let mut row = vec![c.cell.to_string()];
-        for (k, a) in sweep.axes.iter().enumerate() {
-            row.push(format!("{:?}", a.values[(c.cell / strides[k]) % a.values.len()]));
+        for (a, i) in sweep.axes.iter().zip(sweep.index(c.cell)) {
+            row.push(format!("{:?}", a.values[i]));
         }
         match &c.stats {
             Some(st) => {

@@ -70,6 +70,16 @@ pub struct RunSpec {
     pub dt_s: f64,
 }
 
+/// Axis indices of a cell of a grid over `axes` (row-major: the last axis varies fastest).
+fn cell_index(axes: &[Axis], mut cell: usize) -> Vec<usize> {
+    let mut idx = vec![0; axes.len()];
+    for (k, a) in axes.iter().enumerate().rev() {
+        idx[k] = cell % a.values.len();
+        cell /= a.values.len();
+    }
+    idx
+}
+
 /// A validated sweep: the base model (preset + fixed overrides) and its axes.
 #[derive(Debug, Clone)]
 pub struct Sweep {
@@ -87,13 +97,8 @@ impl Sweep {
     }
 
     /// Axis indices of a cell (row-major: the last axis varies fastest).
-    pub fn index(&self, mut cell: usize) -> Vec<usize> {
-        let mut idx = vec![0; self.axes.len()];
-        for (k, a) in self.axes.iter().enumerate().rev() {
-            idx[k] = cell % a.values.len();
-            cell /= a.values.len();
-        }
-        idx
+    pub fn index(&self, cell: usize) -> Vec<usize> {
+        cell_index(&self.axes, cell)
     }
 
     /// The model of one cell.
@@ -194,13 +199,14 @@ impl RailSweep {
         self.axes.iter().map(|a| a.values.len()).product()
     }
 
-    /// The model of one cell (row-major, the last axis fastest, as [`Sweep::index`]).
-    pub fn model(&self, mut cell: usize) -> Result<RailModel, String> {
-        let mut idx = vec![0; self.axes.len()];
-        for (k, a) in self.axes.iter().enumerate().rev() {
-            idx[k] = cell % a.values.len();
-            cell /= a.values.len();
-        }
+    /// Axis indices of a cell, as [`Sweep::index`].
+    pub fn index(&self, cell: usize) -> Vec<usize> {
+        cell_index(&self.axes, cell)
+    }
+
+    /// The model of one cell.
+    pub fn model(&self, cell: usize) -> Result<RailModel, String> {
+        let idx = self.index(cell);
         // All axes first, then the cross-parameter check once: the axes' order must not matter.
         let mut m = self.base.clone();
         for (a, i) in self.axes.iter().zip(idx) {

@@ -337,6 +337,23 @@ impl GpuBackend {
         })
     }
 
+    /// Map a MAP_READ buffer (after its copy was submitted) and copy its first `count` elements out.
+    pub(crate) async fn read_back<T: Pod>(&self, buf: &wgpu::Buffer, count: usize) -> Result<Vec<T>> {
+        let slice = buf.slice(0..(count * std::mem::size_of::<T>()) as u64);
+        let (tx, rx) = mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| anyhow!("GPU poll failed: {e}"))?;
+        rx.recv().context("GPU readback callback dropped")?.map_err(|e| anyhow!("GPU readback failed: {e}"))?;
+        let out = {
+            let view = slice.get_mapped_range().map_err(|e| anyhow!("GPU readback mapping failed: {e:?}"))?;
+            bytemuck::cast_slice::<u8, T>(&view).to_vec()
+        };
+        buf.unmap();
+        Ok(out)
+    }
+
     /// Integrate and return the raw lanes (final state and accumulators), for tests and diagnostics.
     pub fn run_lanes(&self, batch: &Batch, cfg: &RunConfig) -> Result<Vec<GpuLane>> {
         pollster::block_on(self.run_async(batch, cfg))
@@ -455,30 +472,17 @@ impl GpuBackend {
             if let Some(e) = scope.pop().await {
                 bail!("GPU integration failed on {}: {e}", self.info.name);
             }
-            let bytes = (n * std::mem::size_of::<GpuLane>()) as u64;
-            let slice = readback.slice(0..bytes);
-            let (tx, rx) = mpsc::channel();
-            slice.map_async(wgpu::MapMode::Read, move |r| {
-                let _ = tx.send(r);
-            });
-            self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| anyhow!("GPU poll failed: {e}"))?;
-            rx.recv().context("GPU readback callback dropped")?.map_err(|e| anyhow!("GPU readback failed: {e}"))?;
-            {
-                let view = slice.get_mapped_range().map_err(|e| anyhow!("GPU readback mapping failed: {e:?}"))?;
-                let lanes: &[GpuLane] = bytemuck::cast_slice(&view);
-                if let Some((i, l)) = lanes.iter().enumerate().find(|(_, l)| l.status == 0 && l.steps_done != cfg.steps)
-                {
-                    bail!(
-                        "the GPU driver on {} stopped variant {} after {} of {} steps without an error: its results would be wrong; use --backend cpu",
-                        self.info.name,
-                        out.len() + i,
-                        l.steps_done,
-                        cfg.steps
-                    );
-                }
-                out.extend_from_slice(lanes);
+            let lanes: Vec<GpuLane> = self.read_back(&readback, n).await?;
+            if let Some((i, l)) = lanes.iter().enumerate().find(|(_, l)| l.status == 0 && l.steps_done != cfg.steps) {
+                bail!(
+                    "the GPU driver on {} stopped variant {} after {} of {} steps without an error: its results would be wrong; use --backend cpu",
+                    self.info.name,
+                    out.len() + i,
+                    l.steps_done,
+                    cfg.steps
+                );
             }
-            readback.unmap();
+            out.extend_from_slice(&lanes);
         }
         Ok(out)
     }

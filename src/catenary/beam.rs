@@ -42,15 +42,10 @@ pub struct ModalBeam {
     pub phi_hat: f64,
     /// `pi / L`: the sine argument per metre.
     pub k_x: f64,
-    /// Bare Euler-Bernoulli circular frequencies, rad/s.
-    pub omega_bare: Vec<f64>,
     /// Diagonal stiffness per unit modal mass: `omega_n^2 + k_f / m`.
     pub omega2: Vec<f64>,
     /// Diagonal damping: `2 zeta omega_n + c_f / m`.
     pub damp: Vec<f64>,
-    /// Residue class `r_n` in `0..Ns` (0 and Ns never move a support: class 0 is used for both).
-    pub class: Vec<u32>,
-    pub sign: Vec<f64>,
     /// `k / (m s)` and `c / (m s)` of the support classes.
     pub k_class: f64,
     pub c_class: f64,
@@ -61,28 +56,21 @@ impl ModalBeam {
         let l = g.length_m();
         let m = g.mass_kg_per_m;
         let c_wave = (g.ei_n_m2 / m).sqrt();
-        let ns = g.n_spans as i64;
         let mut b = ModalBeam {
             geometry: *g,
             length_m: l,
             phi_hat: (2.0 / (m * l)).sqrt(),
             k_x: std::f64::consts::PI / l,
-            omega_bare: Vec::with_capacity(g.n_modes),
             omega2: Vec::with_capacity(g.n_modes),
             damp: Vec::with_capacity(g.n_modes),
-            class: Vec::with_capacity(g.n_modes),
-            sign: Vec::with_capacity(g.n_modes),
             k_class: g.k_support / (m * g.span_m),
             c_class: g.c_support / (m * g.span_m),
         };
-        for n in 1..=g.n_modes as i64 {
-            let (class, sign) = pattern_of(n, ns);
+        for n in 1..=g.n_modes {
+            // Bare Euler-Bernoulli circular frequency, rad/s.
             let w = (n as f64 * b.k_x).powi(2) * c_wave;
-            b.omega_bare.push(w);
             b.omega2.push(w * w + g.k_winkler / m);
             b.damp.push(2.0 * g.damping_ratio * w + g.c_winkler / m);
-            b.class.push(class);
-            b.sign.push(sign);
         }
         b
     }
@@ -110,11 +98,8 @@ impl ModalBeam {
     pub fn stiffness_matrix(&self) -> DMatrix<f64> {
         let n = self.n_modes();
         DMatrix::from_fn(n, n, |i, j| {
-            let sup = if self.class[i] == self.class[j] && self.class[i] != 0 {
-                self.k_class * self.sign[i] * self.sign[j]
-            } else {
-                0.0
-            };
+            let ((ci, si), (cj, sj)) = (self.pattern(i), self.pattern(j));
+            let sup = if ci == cj && ci != 0 { self.k_class * si * sj } else { 0.0 };
             sup + if i == j { self.omega2[i] } else { 0.0 }
         })
     }

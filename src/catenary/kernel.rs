@@ -97,7 +97,8 @@ impl RailSetup {
         // pantograph (G M^-1 G^T).
         let (n, ns) = (beam.n_modes() as f64, beam.geometry.n_spans as f64);
         let per_class = (n / ns).ceil();
-        let minv_g = sys.mass.clone().try_inverse().map(|mi| (sys.g.transpose() * mi * &sys.g)[(0, 0)]).unwrap_or(0.0);
+        let minv = sys.mass.clone().try_inverse().ok_or_else(|| RailError("singular pantograph mass matrix".into()))?;
+        let minv_g = (sys.g.transpose() * &minv * &sys.g)[(0, 0)];
         let contact = beam.phi_hat * beam.phi_hat * n + minv_g;
         let w2 =
             beam.omega2.iter().cloned().fold(0.0, f64::max) + beam.k_class * per_class + sys.contact.alpha * contact;
@@ -138,7 +139,6 @@ impl RailSetup {
                  a longer window or a smaller dt"
             )));
         }
-        let minv = sys.mass.clone().try_inverse().ok_or_else(|| RailError("singular pantograph mass matrix".into()))?;
         let flat = |m: nalgebra::DMatrix<f64>| -> Vec<f64> {
             (0..np).flat_map(|r| (0..np).map(move |c| (r, c))).map(|(r, c)| m[(r, c)]).collect()
         };
@@ -271,18 +271,6 @@ impl<T: Real> Consts<T> {
             irr_amp: c(s.irr_amp),
             irr_k: c(s.irr_k),
         }
-    }
-}
-
-/// Integrated state: rail `q`, `q'` then pantograph `d`, `d'`, in one vector.
-struct Layout {
-    n: usize,
-    np: usize,
-}
-
-impl Layout {
-    fn len(&self) -> usize {
-        2 * self.n + 2 * self.np
     }
 }
 
@@ -530,8 +518,8 @@ unsafe fn run_avx2<T: Real>(setup: &RailSetup, record: Option<&mut dyn FnMut(Sam
 #[inline(always)]
 fn run_generic<T: Real>(setup: &RailSetup, mut record: Option<&mut dyn FnMut(Sample)>) -> ContactStats {
     let c = Consts::<T>::new(setup);
-    let lay = Layout { n: c.n, np: c.np };
-    let len = lay.len();
+    // The integrated state: rail q, q', then pantograph d, d', in one vector.
+    let len = 2 * c.n + 2 * c.np;
     let mut x = vec![T::zero(); len];
     let (mut k1, mut k2, mut k3, mut k4, mut tmp) =
         (vec![T::zero(); len], vec![T::zero(); len], vec![T::zero(); len], vec![T::zero(); len], vec![T::zero(); len]);

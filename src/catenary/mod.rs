@@ -324,23 +324,8 @@ pub fn parse(text: &str, origin: &str, dir: Option<&Path>) -> Result<RailModel, 
         }
     }
     let rail_t = doc.sub_table(root, "rail", "a [rail] table with name, pantograph and support")?;
-    const KEYS: [&str; 4] = ["name", "description", "pantograph", "support"];
-    for (k, _) in doc.entries(rail_t) {
-        if !KEYS.contains(&k.get_ref().as_ref()) {
-            return Err(doc.unknown(k, "[rail]", &KEYS));
-        }
-    }
-    let string = |key: &str, required: bool| -> Result<Option<(String, usize)>, PresetError> {
-        match rail_t.get(key) {
-            None if required => Err(doc.missing("[rail]", key, "a string")),
-            None => Ok(None),
-            Some(v) => v
-                .get_ref()
-                .as_str()
-                .map(|s| Some((s.to_string(), v.span().start)))
-                .ok_or_else(|| doc.wrong_type("[rail]", key, v, "a string")),
-        }
-    };
+    doc.only_keys(rail_t, "[rail]", &["name", "description", "pantograph", "support"])?;
+    let string = |key: &str, required: bool| doc.string(rail_t, "[rail]", key, required);
     let (name, _) = string("name", true)?.expect("required");
     let description = string("description", false)?.map(|(s, _)| s).unwrap_or_default();
     let (support_key, support_at) = string("support", true)?.expect("required");

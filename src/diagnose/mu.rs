@@ -69,17 +69,7 @@ pub fn estimate_from(
     let lost: Option<Vec<bool>> = contact_loss
         .map(|l| l.iter().map(|v| *v > 0.5).collect())
         .or_else(|| contact_force.map(|f| f.iter().map(|v| *v <= 0.0).collect()));
-    let hold = ((ONSET_HOLD_S / dt).ceil() as usize).max(1);
-    let onset_idx = lost.as_ref().and_then(|l| {
-        let mut run = 0;
-        for (i, &x) in l.iter().enumerate() {
-            run = if x { run + 1 } else { 0 };
-            if run >= hold {
-                return Some(i + 1 - hold);
-            }
-        }
-        None
-    });
+    let onset_idx = lost.as_ref().and_then(|l| onset(l, dt));
     let end = onset_idx.unwrap_or(n);
     if end < 16 {
         return Err(format!(
@@ -123,6 +113,19 @@ pub fn estimate_from(
         representative,
         filtered: dec,
     })
+}
+
+/// Index of the first contact loss held for [`ONSET_HOLD_S`] in a record sampled every `dt` s.
+pub fn onset(lost: &[bool], dt: f64) -> Option<usize> {
+    let hold = ((ONSET_HOLD_S / dt).ceil() as usize).max(1);
+    let mut run = 0;
+    for (i, &x) in lost.iter().enumerate() {
+        run = if x { run + 1 } else { 0 };
+        if run >= hold {
+            return Some(i + 1 - hold);
+        }
+    }
+    None
 }
 
 /// Binary segmentation of `x[a..b]` into stretches of steady mean.

@@ -279,40 +279,27 @@ pub fn features(t: &[f64], force: &[f64], lost: &[bool]) -> HistoryFeatures {
     let m = fw.iter().sum::<f64>() / fw.len() as f64;
     let sd = (fw.iter().map(|f| (f - m).powi(2)).sum::<f64>() / fw.len() as f64).sqrt();
     let loss = lost[a..].iter().filter(|l| **l).count() as f64 / (n - a) as f64;
-    let frequency_hz = if sd >= 0.01 { dominant_frequency(tw, fw, m, 1.0, 40.0) } else { f64::NAN };
+    let frequency_hz = if sd >= 0.01 { dominant_frequency(tw, fw, 1.0, 40.0) } else { f64::NAN };
     let dt = (t[n - 1] - t[0]) / (n - 1) as f64;
-    let hold = ((0.01 / dt).ceil() as usize).max(1);
-    let mut run = 0;
-    let mut first = f64::NAN;
-    for (k, l) in lost.iter().enumerate() {
-        run = if *l { run + 1 } else { 0 };
-        if run >= hold {
-            first = t[k + 1 - hold];
-            break;
-        }
-    }
+    let first = super::mu::onset(lost, dt).map_or(f64::NAN, |k| t[k]);
     HistoryFeatures { contact_loss_fraction: loss, frequency_hz, force_std_n: sd, first_loss_s: first }
 }
 
-/// Frequency of the largest |FFT| bin of `x - mean` in `[f_lo, f_hi]`, refined by a parabola.
-fn dominant_frequency(t: &[f64], x: &[f64], mean: f64, f_lo: f64, f_hi: f64) -> f64 {
-    use rustfft::{num_complex::Complex, FftPlanner};
+/// Frequency of the largest spectral bin of `x` in `[f_lo, f_hi]`, refined by a parabola.
+fn dominant_frequency(t: &[f64], x: &[f64], f_lo: f64, f_hi: f64) -> f64 {
     let n = x.len();
     if n < 16 {
         return f64::NAN;
     }
     let dt = (t[n - 1] - t[0]) / (n - 1) as f64;
-    let hann = |i: usize| 0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / (n - 1) as f64).cos();
-    let mut buf: Vec<Complex<f64>> =
-        x.iter().enumerate().map(|(i, v)| Complex::new((v - mean) * hann(i), 0.0)).collect();
-    FftPlanner::new().plan_fft_forward(n).process(&mut buf);
-    let df = 1.0 / (n as f64 * dt);
-    let (k0, k1) = (((f_lo / df).ceil() as usize).max(1), ((f_hi / df).floor() as usize).min(n / 2 - 1));
-    let Some(k) = (k0..=k1).max_by(|a, b| buf[*a].norm().total_cmp(&buf[*b].norm())) else { return f64::NAN };
-    let (y0, y1, y2) = (buf[k - 1].norm(), buf[k].norm(), buf[k + 1].norm());
+    let spec = crate::signal::amplitude_spectrum(x, dt);
+    let inside: Vec<usize> =
+        (1..spec.len().saturating_sub(1)).filter(|&k| (f_lo..=f_hi).contains(&spec[k].0)).collect();
+    let Some(&k) = inside.iter().max_by(|a, b| spec[**a].1.total_cmp(&spec[**b].1)) else { return f64::NAN };
+    let (y0, y1, y2) = (spec[k - 1].1, spec[k].1, spec[k + 1].1);
     let den = y0 - 2.0 * y1 + y2;
     let shift = if den.abs() > 0.0 { (0.5 * (y0 - y2) / den).clamp(-0.5, 0.5) } else { 0.0 };
-    (k as f64 + shift) * df
+    spec[k].0 + shift * (spec[1].0 - spec[0].0)
 }
 
 /// Run the model at the history's friction (estimated from its joint forces, else the preset's

@@ -146,6 +146,35 @@ impl Doc<'_> {
         }
     }
 
+    /// Refuse any key of `table` not in `keys`.
+    pub(crate) fn only_keys(&self, table: &DeTable<'_>, table_name: &str, keys: &[&str]) -> Result<(), PresetError> {
+        for (k, _) in self.entries(table) {
+            if !keys.contains(&k.get_ref().as_ref()) {
+                return Err(self.unknown(k, table_name, keys));
+            }
+        }
+        Ok(())
+    }
+
+    /// A string value of `table` with its offset; `None` when optional and absent.
+    pub(crate) fn string(
+        &self,
+        table: &DeTable<'_>,
+        table_name: &str,
+        key: &str,
+        required: bool,
+    ) -> Result<Option<(String, usize)>, PresetError> {
+        match table.get(key) {
+            None if required => Err(self.missing(table_name, key, "a string")),
+            None => Ok(None),
+            Some(v) => v
+                .get_ref()
+                .as_str()
+                .map(|s| Some((s.to_string(), v.span().start)))
+                .ok_or_else(|| self.wrong_type(table_name, key, v, "a string")),
+        }
+    }
+
     /// Read numeric parameters from `table` into `params`, each checked against its spec;
     /// with `require_all`, every parameter of `params` must appear.
     pub(crate) fn read_params(
@@ -234,23 +263,8 @@ pub fn parse(text: &str, origin: &str) -> Result<Model, PresetError> {
 
     // [model]
     let model_t = doc.sub_table(root, "model", "a [model] table with name and kind")?;
-    const MODEL_KEYS: [&str; 3] = ["name", "kind", "description"];
-    for (k, _) in doc.entries(model_t) {
-        if !MODEL_KEYS.contains(&k.get_ref().as_ref()) {
-            return Err(doc.unknown(k, "[model]", &MODEL_KEYS));
-        }
-    }
-    let string = |key: &str, required: bool| -> Result<Option<(String, usize)>, PresetError> {
-        match model_t.get(key) {
-            None if required => Err(doc.missing("[model]", key, "a string")),
-            None => Ok(None),
-            Some(v) => v
-                .get_ref()
-                .as_str()
-                .map(|s| Some((s.to_string(), v.span().start)))
-                .ok_or_else(|| doc.wrong_type("[model]", key, v, "a string")),
-        }
-    };
+    doc.only_keys(model_t, "[model]", &["name", "kind", "description"])?;
+    let string = |key: &str, required: bool| doc.string(model_t, "[model]", key, required);
     let (name, _) = string("name", true)?.expect("required");
     let (kind_key, kind_at) = string("kind", true)?.expect("required");
     let description = string("description", false)?.map(|(s, _)| s).unwrap_or_default();

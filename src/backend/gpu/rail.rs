@@ -3,9 +3,7 @@
 //! lavapipe's loop budget (see the shader's header); every lane counts its steps and a short
 //! lane is an error, never a result.
 
-use std::sync::mpsc;
-
-use anyhow::{anyhow, bail, Context, Result};
+use anyhow::{anyhow, bail, Result};
 use bytemuck::{Pod, Zeroable};
 
 use super::{GpuBackend, WORKGROUP};
@@ -301,32 +299,20 @@ impl GpuBackend {
         if let Some(e) = scope.pop().await {
             bail!("GPU rail integration failed on {}: {e}", self.info.name);
         }
-        let slice = readback.slice(0..lane_bytes);
-        let (tx, rx) = mpsc::channel();
-        slice.map_async(wgpu::MapMode::Read, move |r| {
-            let _ = tx.send(r);
-        });
-        self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| anyhow!("GPU poll failed: {e}"))?;
-        rx.recv().context("GPU readback callback dropped")?.map_err(|e| anyhow!("GPU readback failed: {e}"))?;
-        let out = {
-            let view = slice.get_mapped_range().map_err(|e| anyhow!("GPU readback mapping failed: {e:?}"))?;
-            let lanes: &[RailLaneGpu] = bytemuck::cast_slice(&view);
-            if let Some((i, (l, s))) = lanes
-                .iter()
-                .zip(setups)
-                .enumerate()
-                .find(|(_, (l, s))| l.non_finite == 0 && l.steps_done as u64 != s.steps + 1)
-            {
-                bail!(
-                    "the GPU driver on {} stopped rail run {i} after {} of {} steps without an error: its results would be wrong; use --backend cpu",
-                    self.info.name,
-                    l.steps_done,
-                    s.steps + 1
-                );
-            }
-            lanes.iter().zip(setups).map(|(l, s)| stats_of(l, s.f_static)).collect()
-        };
-        readback.unmap();
-        Ok(out)
+        let lanes: Vec<RailLaneGpu> = self.read_back(&readback, n).await?;
+        if let Some((i, (l, s))) = lanes
+            .iter()
+            .zip(setups)
+            .enumerate()
+            .find(|(_, (l, s))| l.non_finite == 0 && l.steps_done as u64 != s.steps + 1)
+        {
+            bail!(
+                "the GPU driver on {} stopped rail run {i} after {} of {} steps without an error: its results would be wrong; use --backend cpu",
+                self.info.name,
+                l.steps_done,
+                s.steps + 1
+            );
+        }
+        Ok(lanes.iter().zip(setups).map(|(l, s)| stats_of(l, s.f_static)).collect())
     }
 }
