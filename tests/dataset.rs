@@ -273,7 +273,7 @@ fn replay_shows_what_a_model_gets_wrong() {
         r.peaks
     );
     let c = replay::replay_campaign(&dm, &ds.campaigns[0]).unwrap();
-    assert_eq!(c.model_kb_boundary, None);
+    assert_eq!(c.conditions[0].model_kb_boundary, None);
     assert!(c.misclassified >= 5, "{}", c.misclassified);
     // The KB run at mu = -0.9 is a collisional limit cycle; the double-mass model, run at the
     // friction estimated from the joint forces, keeps contact.
@@ -291,7 +291,8 @@ fn replay_shows_what_a_model_gets_wrong() {
     let ds = dataset::load(&soft).unwrap();
     let c = replay::replay_campaign(&ff, &ds.campaigns[0]).unwrap();
     assert_eq!(c.misclassified, 4);
-    assert!((c.kb_offset.unwrap() - (-0.698 + 1.05)).abs() < 0.01, "{:?}", c.kb_offset);
+    let kb_offset = c.conditions[0].kb_offset;
+    assert!((kb_offset.unwrap() - (-0.698 + 1.05)).abs() < 0.01, "{kb_offset:?}");
     let o = Command::new(env!("CARGO_BIN_EXE_pantoscope"))
         .args(["replay", "--data"])
         .arg(&soft)

@@ -145,6 +145,46 @@ pub(super) fn synth(a: SynthArgs) -> Result<()> {
     Ok(())
 }
 
+/// Every experiment of a dataset replayed with one model.
+pub(super) struct Replays {
+    pub frfs: Vec<replay::FrfReplay>,
+    pub camps: Vec<replay::CampaignReplay>,
+    pub hists: Vec<replay::HistoryReplay>,
+}
+
+pub(super) fn replay_all(ds: &dataset::Dataset, model: &crate::model::Model) -> Result<Replays> {
+    let frfs = ds
+        .frfs
+        .iter()
+        .map(|f| replay::replay_frf(model, f, ds.noise.frf_db))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(InputError)?;
+    let camps = ds
+        .campaigns
+        .iter()
+        .map(|c| replay::replay_campaign(model, c))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(InputError)?;
+    let hists: Vec<replay::HistoryReplay> = ds
+        .histories
+        .iter()
+        .map(|h| replay::replay_history(model, h))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(InputError)?
+        .into_iter()
+        .flatten()
+        .collect();
+    Ok(Replays { frfs, camps, hists })
+}
+
+pub(super) fn replay_json(r: &Replays) -> serde_json::Value {
+    json!({
+        "frf": r.frfs,
+        "campaigns": r.camps,
+        "histories": r.hists.iter().map(|h| json!({"file": h.file, "mu": h.mu, "mu_source": h.mu_source, "measured": h.measured, "model": h.model})).collect::<Vec<_>>(),
+    })
+}
+
 pub(super) fn replay(a: ReplayArgs) -> Result<()> {
     let ds = dataset::load(&a.data)?;
     let mut model = match &a.preset {
@@ -152,27 +192,7 @@ pub(super) fn replay(a: ReplayArgs) -> Result<()> {
         None => ds.preset.clone(),
     };
     crate::model::preset::apply_overrides(&mut model, &a.overrides)?;
-    let frfs = ds
-        .frfs
-        .iter()
-        .map(|f| replay::replay_frf(&model, f, ds.noise.frf_db))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(InputError)?;
-    let camps = ds
-        .campaigns
-        .iter()
-        .map(|c| replay::replay_campaign(&model, c))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(InputError)?;
-    let hists: Vec<replay::HistoryReplay> = ds
-        .histories
-        .iter()
-        .map(|h| replay::replay_history(&model, h))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(InputError)?
-        .into_iter()
-        .flatten()
-        .collect();
+    let r = replay_all(&ds, &model)?;
     std::fs::create_dir_all(&a.out)?;
     let mut md = format!(
         "# Replay of dataset `{}` with `{}` ({})\n\npantoscope {}\n\n",
@@ -181,6 +201,38 @@ pub(super) fn replay(a: ReplayArgs) -> Result<()> {
         model.origin,
         crate::VERSION
     );
+    md += &write_replay(&model, &r, &a.out, "")?;
+    let mut meta = json!({
+        "pantoscope_version": crate::VERSION,
+        "command": "replay",
+        "dataset": ds.name,
+        "model": model.name,
+        "preset": model.origin,
+        "parameters": model.params.iter().collect::<Vec<_>>(),
+    });
+    if let (Some(m), serde_json::Value::Object(r)) = (meta.as_object_mut(), replay_json(&r)) {
+        m.extend(r);
+    }
+    write_json(&a.out.join("replay.json"), &meta)?;
+    write_atomic(&a.out.join("report.md"), md.as_bytes())?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&meta)?);
+    } else {
+        print!("{md}");
+    }
+    Ok(())
+}
+
+/// The replay's markdown sections and figures (`{prefix}frf-N.png`, `{prefix}campaign-N.png`,
+/// `{prefix}history-N.png` in `out`).
+pub(super) fn write_replay(
+    model: &crate::model::Model,
+    r: &Replays,
+    out: &std::path::Path,
+    prefix: &str,
+) -> Result<String> {
+    let (frfs, camps, hists) = (&r.frfs, &r.camps, &r.hists);
+    let mut md = String::new();
     for (i, r) in hists.iter().enumerate() {
         let row = |name: &str, f: &replay::HistoryFeatures| {
             format!(
@@ -226,7 +278,7 @@ pub(super) fn replay(a: ReplayArgs) -> Result<()> {
                 ..Default::default()
             }],
         };
-        write_atomic(&a.out.join(format!("history-{i}.png")), &render::render_png(&fig)?)?;
+        write_atomic(&out.join(format!("{prefix}history-{i}.png")), &render::render_png(&fig)?)?;
     }
     for (i, r) in frfs.iter().enumerate() {
         md += &format!("## FRF {} (`{}`)\n\nresidual {:.2} dB rms, {:.2} dB at worst\n\n| measured Hz | model Hz | verdict |\n|---|---|---|\n", i, r.file, r.rms_db, r.max_abs_db);
@@ -278,25 +330,43 @@ pub(super) fn replay(a: ReplayArgs) -> Result<()> {
                 },
             ],
         };
-        write_atomic(&a.out.join(format!("frf-{i}.png")), &render::render_png(&fig)?)?;
+        write_atomic(&out.join(format!("{prefix}frf-{i}.png")), &render::render_png(&fig)?)?;
     }
     for (i, c) in camps.iter().enumerate() {
         let f = |v: Option<f64>| v.map_or("none".to_string(), |x| format!("{x:.3}"));
         md += &format!(
-            "## Stability campaign {} (`{}`)\n\n{} of {} points misclassified; KB onset observed {}, model boundary {}, offset (model - observed) {}\n\n",
-            i, c.file, c.misclassified, c.points.len(), f(c.observed_kb_onset), f(c.model_kb_boundary), f(c.kb_offset)
+            "## Stability campaign {} (`{}`)\n\n{} of {} points misclassified\n\n| conditions | KB onset observed | model KB boundary | offset (model - observed) |\n|---|---|---|---|\n",
+            i, c.file, c.misclassified, c.points.len()
         );
+        for g in &c.conditions {
+            let cond: Vec<String> = g.conditions.iter().map(|(k, v)| format!("{k} = {v}")).collect();
+            let cond = if cond.is_empty() { "as the preset".to_string() } else { cond.join(", ") };
+            md +=
+                &format!("| {cond} | {} | {} | {} |\n", f(g.observed_kb_onset), f(g.model_kb_boundary), f(g.kb_offset));
+        }
+        md += "\n";
         // The model's growth rate along mu at the campaign's first conditions, and the points on it.
-        let mut at = model.clone();
-        if let Some(p) = ds.campaigns[i].points.first() {
-            for (k, v) in &p.conditions {
+        // The model's growth rate along mu, one curve per set of conditions, and the points on it.
+        let mut curves = Vec::new();
+        for (j, g) in c.conditions.iter().enumerate() {
+            let mut at = model.clone();
+            for (k, v) in &g.conditions {
                 at.params.set(k, *v).map_err(InputError)?;
             }
+            let points: Vec<(f64, f64)> = (0..=104)
+                .map(|k| -1.3 + 2.6 * k as f64 / 104.0)
+                .filter_map(|mu| Some((mu, crate::linear::boundary::growth_at(&at, mu).ok()?)))
+                .collect();
+            let cond: Vec<String> = g.conditions.iter().map(|(k, v)| format!("{k} = {v}")).collect();
+            let label =
+                if cond.is_empty() { model.name.clone() } else { format!("{}, {}", model.name, cond.join(", ")) };
+            curves.push(Series {
+                label: Some(label),
+                points,
+                color: render::PALETTE[j % render::PALETTE.len()],
+                width: 2,
+            });
         }
-        let curve: Vec<(f64, f64)> = (0..=104)
-            .map(|k| -1.3 + 2.6 * k as f64 / 104.0)
-            .filter_map(|mu| Some((mu, crate::linear::boundary::growth_at(&at.with("mu", mu).ok()?, mu).ok()?)))
-            .collect();
         let markers = c
             .points
             .iter()
@@ -321,31 +391,13 @@ pub(super) fn replay(a: ReplayArgs) -> Result<()> {
                 title: "points: U observed unstable, S observed stable, ! misclassified by the model".into(),
                 x_label: "mu (signed: KB < 0 < KF)".into(),
                 y_label: "model Re(lambda)max [1/s]".into(),
-                series: vec![Series { label: Some(model.name.clone()), points: curve, color: BLUE, width: 2 }],
+                series: curves,
                 markers,
                 hline: Some(0.0),
                 ..Default::default()
             }],
         };
-        write_atomic(&a.out.join(format!("campaign-{i}.png")), &render::render_png(&fig)?)?;
+        write_atomic(&out.join(format!("{prefix}campaign-{i}.png")), &render::render_png(&fig)?)?;
     }
-    let meta = json!({
-        "pantoscope_version": crate::VERSION,
-        "command": "replay",
-        "dataset": ds.name,
-        "model": model.name,
-        "preset": model.origin,
-        "parameters": model.params.iter().collect::<Vec<_>>(),
-        "frf": frfs,
-        "campaigns": camps,
-        "histories": hists.iter().map(|h| json!({"file": h.file, "mu": h.mu, "mu_source": h.mu_source, "measured": h.measured, "model": h.model})).collect::<Vec<_>>(),
-    });
-    write_json(&a.out.join("replay.json"), &meta)?;
-    write_atomic(&a.out.join("report.md"), md.as_bytes())?;
-    if a.json {
-        println!("{}", serde_json::to_string_pretty(&meta)?);
-    } else {
-        print!("{md}");
-    }
-    Ok(())
+    Ok(md)
 }

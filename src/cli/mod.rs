@@ -3,6 +3,7 @@
 
 mod atlas_cmds;
 mod data_cmds;
+mod diagnose_cmds;
 mod linear_cmds;
 mod rail_cmds;
 mod sim_cmds;
@@ -53,6 +54,45 @@ pub enum Command {
     Synth(SynthArgs),
     /// Replay a dataset with a model: FRF residuals and peaks, misclassified campaign points, time-history features.
     Replay(ReplayArgs),
+    /// Diagnose a dataset: replay, calibrate the baseline, fit every catalogue effect, name the cause, write the extended preset.
+    Diagnose(DiagnoseArgs),
+    /// Hidden-effect trials over many seeds: the diagnosis' confusion matrix.
+    DiagnoseBench(DiagnoseBenchArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct DiagnoseArgs {
+    /// The baseline model (default: the preset the dataset names).
+    #[arg(long)]
+    pub preset: Option<String>,
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub overrides: Vec<String>,
+    /// Dataset folder (docs/data-format.md).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Articulated-frame preset whose frame an elastic-frame extension of a lumped model takes.
+    #[arg(long, default_value = "frame-flutter")]
+    pub frame_template: String,
+    /// Output directory (created): report.md, report.json, extended.toml, before-*.png, after-*.png.
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct DiagnoseBenchArgs {
+    /// Seeds per scenario (1..=N).
+    #[arg(long, default_value_t = 5)]
+    pub seeds: u64,
+    /// Noise level of the synthetic data (1 = typical rig noise).
+    #[arg(long, default_value_t = 1.0)]
+    pub noise: f64,
+    /// Scenarios to run (default: all): catalogue effects, double-mass, null, mis-set, outside.
+    #[arg(long = "scenario")]
+    pub scenarios: Vec<String>,
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Debug, Args)]
@@ -441,6 +481,8 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::MuEstimate(a) => data_cmds::mu_estimate(a),
         Command::Synth(a) => data_cmds::synth(a),
         Command::Replay(a) => data_cmds::replay(a),
+        Command::Diagnose(a) => diagnose_cmds::diagnose(a),
+        Command::DiagnoseBench(a) => diagnose_cmds::bench(a),
     }
 }
 

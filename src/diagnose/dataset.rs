@@ -49,6 +49,8 @@ pub struct Noise {
     pub frf_db: Option<f64>,
     pub mu: Option<f64>,
     pub force_n: Option<f64>,
+    /// Scatter of the observed flutter frequency of unstable campaign points, Hz.
+    pub frequency_hz: Option<f64>,
 }
 
 /// One excitation test: complex response per frequency.
@@ -178,7 +180,12 @@ pub fn load(dir: &Path) -> Result<Dataset, DataError> {
         err(line, e.message().trim().to_string())
     })?;
     let at = |s: &Spanned<String>| line_of(&text, s.span().start);
-    for (name, v) in [("frf_db", raw.noise.frf_db), ("mu", raw.noise.mu), ("force_n", raw.noise.force_n)] {
+    for (name, v) in [
+        ("frf_db", raw.noise.frf_db),
+        ("mu", raw.noise.mu),
+        ("force_n", raw.noise.force_n),
+        ("frequency_hz", raw.noise.frequency_hz),
+    ] {
         if let Some(v) = v.filter(|v| !(v.is_finite() && *v >= 0.0)) {
             return Err(err(0, format!("[noise] {name} = {v}: expected a standard deviation >= 0")));
         }

@@ -1,7 +1,8 @@
 //! The catalogue of physics a pantograph model may lack or mis-state: each entry is one
 //! parameter (and, where the model can switch the physics off, its effect switch), with the
-//! strength range that synthetic tests draw from. `synth` switches entries on to hide them in
-//! data; the diagnosis (to come) fits them one by one.
+//! value that means "absent", the bounds a diagnosis fits it within and the strength range that
+//! synthetic tests draw from. `synth` switches entries on to hide them in data; the diagnosis
+//! fits them one by one.
 
 use crate::model::Model;
 
@@ -13,8 +14,14 @@ pub struct Effect {
     pub param: &'static str,
     /// The effect switch turned on with it, if the model has one.
     pub switch: Option<&'static str>,
-    /// Strength range of synthetic tests, in the parameter's unit.
+    /// Strength range of synthetic tests, in the parameter's unit; an effect fitted over
+    /// bounds of both signs (the contact offset) is drawn with a random sign.
     pub range: (f64, f64),
+    /// The parameter's value when the effect is absent (ignored where a switch turns it off).
+    pub off: f64,
+    /// Bounds of the fit, in the parameter's unit, and whether it is fitted in log scale.
+    pub fit: (f64, f64),
+    pub log: bool,
 }
 
 pub const CATALOGUE: &[Effect] = &[
@@ -24,6 +31,9 @@ pub const CATALOGUE: &[Effect] = &[
         param: "ks_n_per_m",
         switch: Some("shaft_compliant"),
         range: (2e5, 2e6),
+        off: 5e5,
+        fit: (5e4, 2e7),
+        log: true,
     },
     Effect {
         name: "elastic_frame",
@@ -31,13 +41,19 @@ pub const CATALOGUE: &[Effect] = &[
         param: "kw_n_per_m",
         switch: Some("frame_elastic"),
         range: (3e4, 3e5),
+        off: 9e4,
+        fit: (1e4, 1e6),
+        log: true,
     },
     Effect {
         name: "stribeck",
         doc: "friction rising at low sliding speed (Stribeck strength A)",
         param: "stribeck_a",
         switch: None,
-        range: (0.2, 1.0),
+        range: (1.5, 4.0),
+        off: 0.0,
+        fit: (0.0, 8.0),
+        log: false,
     },
     Effect {
         name: "contact_damping",
@@ -45,13 +61,19 @@ pub const CATALOGUE: &[Effect] = &[
         param: "beta_n_s_per_m",
         switch: None,
         range: (200.0, 2000.0),
+        off: 0.0,
+        fit: (0.0, 5000.0),
+        log: false,
     },
     Effect {
         name: "contact_offset",
         doc: "one-sided contact offset a",
         param: "a_mm",
         switch: None,
-        range: (-20.0, 20.0),
+        range: (8.0, 25.0),
+        off: 0.0,
+        fit: (-60.0, 60.0),
+        log: false,
     },
     Effect {
         name: "plate_stiffness",
@@ -59,6 +81,9 @@ pub const CATALOGUE: &[Effect] = &[
         param: "gamma",
         switch: None,
         range: (0.3, 1.5),
+        off: 1.0,
+        fit: (0.1, 3.0),
+        log: true,
     },
     Effect {
         name: "joint_damping",
@@ -67,6 +92,9 @@ pub const CATALOGUE: &[Effect] = &[
         param: "rayleigh_a1_s",
         switch: None,
         range: (1e-4, 1e-3),
+        off: 0.0,
+        fit: (0.0, 3e-3),
+        log: false,
     },
 ];
 
@@ -101,4 +129,19 @@ pub fn parse_arg(arg: &str) -> Result<(&'static Effect, f64), String> {
         .ok_or_else(|| format!("--effect {arg}: unknown effect `{name}`: expected one of {}", names.join(", ")))?;
     let v: f64 = value.trim().parse().map_err(|_| format!("--effect {arg}: `{value}` is not a number"))?;
     Ok((e, v))
+}
+
+/// The model with `effect` absent: its switch off, or its parameter at the `off` value. A model
+/// kind without the parameter lacks the effect already and is returned as it is.
+pub fn remove(model: &Model, effect: &Effect) -> Result<Model, String> {
+    let mut m = model.clone();
+    if m.params.index(effect.param).is_none() {
+        return Ok(m);
+    }
+    match effect.switch {
+        Some(sw) => m.params.set_effect(sw, false)?,
+        None => m.params.set(effect.param, effect.off)?,
+    }
+    m.system().map_err(|e| e.to_string())?;
+    Ok(m)
 }

@@ -5,7 +5,10 @@
 //! a cause (issue 5) are not built yet.
 
 pub mod dataset;
+pub mod diagnosis;
 pub mod effects;
 pub mod mu;
+pub mod objective;
 pub mod replay;
 pub mod synth;
+pub mod trials;

@@ -65,15 +65,26 @@ fn convert(q: Quantity, f: f64, acc: Complex64) -> Complex64 {
     }
 }
 
-pub fn replay_frf(model: &Model, test: &Frf, noise_db: Option<f64>) -> Result<FrfReplay, String> {
-    let prominence = PEAK_PROMINENCE_DB.max(6.0 * noise_db.unwrap_or(0.0));
-    let sys = model.system().map_err(|e| e.to_string())?;
+/// The model's response at the test's frequencies, condition and quantity.
+/// A contact test presses the strip against a wire at rest: contact linearised, no sliding, so
+/// no friction (mu = 0 whatever the preset says).
+pub fn model_frf(model: &Model, test: &Frf) -> Result<Vec<Complex64>, String> {
+    let sys = match test.condition {
+        Condition::Free => model.system(),
+        Condition::Contact => model.with("mu", 0.0)?.system(),
+    }
+    .map_err(|e| e.to_string())?;
     let config = match test.condition {
         Condition::Free => FrfConfig::Free,
         Condition::Contact => FrfConfig::InContact,
     };
     let acc = frf(&sys, config, &test.frequency_hz).map_err(|e| e.to_string())?;
-    let model_h: Vec<Complex64> = acc.iter().map(|p| convert(test.quantity, p.frequency_hz, p.value)).collect();
+    Ok(acc.iter().map(|p| convert(test.quantity, p.frequency_hz, p.value)).collect())
+}
+
+pub fn replay_frf(model: &Model, test: &Frf, noise_db: Option<f64>) -> Result<FrfReplay, String> {
+    let prominence = PEAK_PROMINENCE_DB.max(6.0 * noise_db.unwrap_or(0.0));
+    let model_h = model_frf(model, test)?;
     let points: Vec<(f64, f64, f64, f64)> = test
         .frequency_hz
         .iter()
@@ -182,26 +193,59 @@ pub struct PointReplay {
     pub predicted_hz: f64,
 }
 
+/// The KB boundary of one set of campaign conditions (the points sharing them).
 #[derive(Debug, Clone, Serialize)]
-pub struct CampaignReplay {
-    pub file: String,
-    pub points: Vec<PointReplay>,
-    pub misclassified: usize,
+pub struct ConditionReplay {
+    /// The conditions (key, value); empty where the campaign varies only mu.
+    pub conditions: Vec<(String, f64)>,
     /// Observed KB onset (midway between the strongest stable and weakest unstable KB point).
     pub observed_kb_onset: Option<f64>,
-    /// The model's KB boundary at the campaign's first conditions.
+    /// The model's KB boundary at these conditions.
     pub model_kb_boundary: Option<f64>,
     /// model - observed, along mu.
     pub kb_offset: Option<f64>,
 }
 
+#[derive(Debug, Clone, Serialize)]
+pub struct CampaignReplay {
+    pub file: String,
+    pub points: Vec<PointReplay>,
+    pub misclassified: usize,
+    /// One entry per distinct set of conditions, in order of first appearance.
+    pub conditions: Vec<ConditionReplay>,
+}
+
+impl CampaignReplay {
+    /// Mean |KB offset| over the condition sets where both boundaries exist.
+    pub fn mean_abs_kb_offset(&self) -> Option<f64> {
+        let v: Vec<f64> = self.conditions.iter().filter_map(|c| c.kb_offset).map(f64::abs).collect();
+        (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+    }
+}
+
+/// Midway between the strongest observed-stable and the weakest observed-unstable KB point.
+fn observed_onset<'a>(kb: impl Iterator<Item = (f64, bool)> + Clone + 'a) -> Option<f64> {
+    let strongest_stable = kb.clone().filter(|p| !p.1).map(|p| p.0).reduce(f64::min);
+    let weakest_unstable = kb.filter(|p| p.1).map(|p| p.0).reduce(f64::max);
+    match (strongest_stable, weakest_unstable) {
+        (Some(s), Some(u)) => Some(0.5 * (s + u)),
+        (None, Some(u)) => Some(u),
+        _ => None,
+    }
+}
+
+fn with_conditions(model: &Model, conditions: &[(String, f64)]) -> Result<Model, String> {
+    let mut m = model.clone();
+    for (k, v) in conditions {
+        m.params.set(k, *v)?;
+    }
+    Ok(m)
+}
+
 pub fn replay_campaign(model: &Model, c: &Campaign) -> Result<CampaignReplay, String> {
     let mut points = Vec::new();
     for p in &c.points {
-        let mut m = model.with("mu", p.mu)?;
-        for (k, v) in &p.conditions {
-            m.params.set(k, *v)?;
-        }
+        let m = with_conditions(&model.with("mu", p.mu)?, &p.conditions)?;
         let modes = linear::modes(&m.system().map_err(|e| e.to_string())?).map_err(|e| e.to_string())?;
         let least = modes.least_stable();
         points.push(PointReplay {
@@ -215,34 +259,25 @@ pub fn replay_campaign(model: &Model, c: &Campaign) -> Result<CampaignReplay, St
         });
     }
     let misclassified = points.iter().filter(|p| p.observed_unstable != p.predicted_unstable).count();
-    let kb: Vec<&PointReplay> = points.iter().filter(|p| p.mu < 0.0).collect();
-    let strongest_stable = kb
-        .iter()
-        .filter(|p| !p.observed_unstable)
-        .map(|p| p.mu)
-        .fold(None, |a: Option<f64>, m| Some(a.map_or(m, |a| a.min(m))));
-    let weakest_unstable = kb
-        .iter()
-        .filter(|p| p.observed_unstable)
-        .map(|p| p.mu)
-        .fold(None, |a: Option<f64>, m| Some(a.map_or(m, |a| a.max(m))));
-    let observed_kb_onset = match (strongest_stable, weakest_unstable) {
-        (Some(s), Some(u)) => Some(0.5 * (s + u)),
-        (None, Some(u)) => Some(u),
-        _ => None,
-    };
-    let mut at = model.clone();
-    if let Some(p) = c.points.first() {
-        for (k, v) in &p.conditions {
-            at.params.set(k, *v)?;
+    let mut sets: Vec<Vec<(String, f64)>> = Vec::new();
+    for p in &c.points {
+        if !sets.contains(&p.conditions) {
+            sets.push(p.conditions.clone());
         }
     }
-    let model_kb_boundary = boundary(&at, Side::Kb, Default::default()).map_err(|e| e.to_string())?.mu();
-    let kb_offset = match (model_kb_boundary, observed_kb_onset) {
-        (Some(m), Some(o)) => Some(m - o),
-        _ => None,
-    };
-    Ok(CampaignReplay { file: c.file.clone(), points, misclassified, observed_kb_onset, model_kb_boundary, kb_offset })
+    let mut conditions = Vec::new();
+    for set in sets {
+        let kb = c.points.iter().filter(|p| p.conditions == set && p.mu < 0.0).map(|p| (p.mu, p.unstable));
+        let observed_kb_onset = observed_onset(kb);
+        let at = with_conditions(model, &set)?;
+        let model_kb_boundary = boundary(&at, Side::Kb, Default::default()).map_err(|e| e.to_string())?.mu();
+        let kb_offset = match (model_kb_boundary, observed_kb_onset) {
+            (Some(m), Some(o)) => Some(m - o),
+            _ => None,
+        };
+        conditions.push(ConditionReplay { conditions: set, observed_kb_onset, model_kb_boundary, kb_offset });
+    }
+    Ok(CampaignReplay { file: c.file.clone(), points, misclassified, conditions })
 }
 
 /// What a time history shows over its last third (the protocol's evaluation window).

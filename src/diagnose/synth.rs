@@ -6,13 +6,16 @@
 //! - `frf.csv`: free accelerance at the strip, 120 log-spaced points 0.5-30 Hz; magnitude noise
 //!   log-normal with `frf_db`, phase noise `6.6 frf_db` degrees (the phase error of a 1 dB
 //!   magnitude error of a complex Gaussian);
-//! - `campaign.csv`: signed mu from -1.2 to 1.2 in steps of 0.1 (0 left out), observed stable or
-//!   unstable from the model's least-stable mode, the reported mu scattered by `mu`, the
-//!   frequency of unstable points by 0.1 Hz per noise level;
+//! - `frf_contact.csv`: accelerance pressed against a wire at rest (no friction), 150 log-spaced
+//!   points 5-500 Hz, up to the contact resonance, same noise;
+//! - `campaign.csv`: signed mu from -1.2 to 1.2 in steps of 0.1 (0 left out) at the preset's
+//!   speed and again at the creep speed [`CREEP_SPEED_M_PER_S`] (a `speed_m_per_s` column),
+//!   observed stable or unstable from the model's least-stable mode, the reported mu scattered
+//!   by `mu`, the frequency of unstable points by `frequency_hz`;
 //! - `run_kb.csv`: a knuckle-backward run at mu = -0.9 (6 s, sampled at 1 kHz) with joint forces,
 //!   contact force and contact loss, and the strip's acceleration, forces noisy by `force_n`.
 //!
-//! Noise at level L: frf_db = 0.5 L, mu = 0.03 L, force_n = 2 L, accel 0.5 L m/s^2.
+//! Noise at level L: frf_db = 0.5 L, mu = 0.03 L, force_n = 2 L, frequency_hz = 0.1 L, accel 0.5 L m/s^2.
 
 use std::path::Path;
 
@@ -27,9 +30,18 @@ use crate::model::{preset, Model};
 use crate::sim::kernel::{accelerations, run_block, SEPARATED};
 use crate::sim::{Batch, RunConfig};
 
+/// Creep speed of the second stability campaign, m/s (about 1 km/h): where friction that rises
+/// at low sliding speed (Stribeck) shows in the linear stability.
+pub const CREEP_SPEED_M_PER_S: f64 = 0.3;
+
 /// Noise of a synthetic dataset at level `level`.
 pub fn noise_at(level: f64) -> super::dataset::Noise {
-    super::dataset::Noise { frf_db: Some(0.5 * level), mu: Some(0.03 * level), force_n: Some(2.0 * level) }
+    super::dataset::Noise {
+        frf_db: Some(0.5 * level),
+        mu: Some(0.03 * level),
+        force_n: Some(2.0 * level),
+        frequency_hz: Some(0.1 * level),
+    }
 }
 
 fn gauss(rng: &mut ChaCha8Rng, sd: f64) -> f64 {
@@ -49,6 +61,7 @@ pub fn write(model: &Model, preset_ref: &str, level: f64, seed: u64, dir: &Path)
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let noise = noise_at(level);
     let (sd_db, sd_mu, sd_f) = (noise.frf_db.unwrap_or(0.0), noise.mu.unwrap_or(0.0), noise.force_n.unwrap_or(0.0));
+    let sd_hz = noise.frequency_hz.unwrap_or(0.0);
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let sys = model.system()?;
 
@@ -60,24 +73,31 @@ pub fn write(model: &Model, preset_ref: &str, level: f64, seed: u64, dir: &Path)
         frf.row(&[Cell::F(p.frequency_hz), Cell::F(mag), Cell::F(p.phase_deg + gauss(&mut rng, 6.6 * sd_db))]);
     }
     frf.write(&dir.join("frf.csv"))?;
+    // Pressed against a wire at rest, up to the contact resonance (a hammer test): what shows
+    // the contact's stiffness and damping.
+    let at_rest = model.with("mu", 0.0).map_err(anyhow::Error::msg)?.system()?;
+    let freqs = linear::frf::log_frequencies(5.0, 500.0, 150);
+    let pts = linear::frf::frf(&at_rest, FrfConfig::InContact, &freqs)?;
+    let mut frf = Csv::new(&["frequency_hz", "magnitude", "phase_deg"]);
+    for p in &pts {
+        let mag = p.magnitude * 10f64.powf(gauss(&mut rng, sd_db) / 20.0);
+        frf.row(&[Cell::F(p.frequency_hz), Cell::F(mag), Cell::F(p.phase_deg + gauss(&mut rng, 6.6 * sd_db))]);
+    }
+    frf.write(&dir.join("frf_contact.csv"))?;
 
-    let mut camp = Csv::new(&["mu", "observed", "frequency_hz"]);
-    for k in -12..=12 {
-        if k == 0 {
-            continue;
-        }
+    let mut camp = Csv::new(&["mu", "speed_m_per_s", "observed", "frequency_hz"]);
+    for (speed, k) in [model.params.get("speed_m_per_s"), CREEP_SPEED_M_PER_S]
+        .into_iter()
+        .flat_map(|v| (-12..=12).filter(|k| *k != 0).map(move |k| (v, k)))
+    {
         let mu = k as f64 / 10.0;
-        let m = model.with("mu", mu).map_err(anyhow::Error::msg)?;
+        let m = model.with("mu", mu).and_then(|m| m.with("speed_m_per_s", speed)).map_err(anyhow::Error::msg)?;
         let modes = linear::modes(&m.system()?)?;
         let least = modes.least_stable();
         let unstable = least.lambda.re > 0.0;
-        let f = if unstable {
-            Cell::F(least.frequency_hz() + gauss(&mut rng, 0.1 * level))
-        } else {
-            Cell::S(String::new())
-        };
+        let f = if unstable { Cell::F(least.frequency_hz() + gauss(&mut rng, sd_hz)) } else { Cell::S(String::new()) };
         let observed = if unstable { "unstable" } else { "stable" };
-        camp.row(&[Cell::F(mu + gauss(&mut rng, sd_mu)), Cell::S(observed.into()), f]);
+        camp.row(&[Cell::F(mu + gauss(&mut rng, sd_mu)), Cell::F(speed), Cell::S(observed.into()), f]);
     }
     camp.write(&dir.join("campaign.csv"))?;
 
@@ -113,8 +133,9 @@ pub fn write(model: &Model, preset_ref: &str, level: f64, seed: u64, dir: &Path)
         "# Synthetic dataset written by pantoscope {} synth (seed {seed}, noise level {level}).\n\
          # The data come from {}; the effects switched on are listed in synth.json.\n\
          [dataset]\nname = \"synth-{seed}\"\npreset = {:?}\n\n\
-         [noise]\nfrf_db = {sd_db:?}\nmu = {sd_mu:?}\nforce_n = {sd_f:?}\n\n\
+         [noise]\nfrf_db = {sd_db:?}\nmu = {sd_mu:?}\nforce_n = {sd_f:?}\nfrequency_hz = {sd_hz:?}\n\n\
          [[frf]]\nfile = \"frf.csv\"\ninput = \"strip\"\noutput = \"strip\"\nquantity = \"accelerance\"\ncondition = \"free\"\n\n\
+         [[frf]]\nfile = \"frf_contact.csv\"\ninput = \"strip\"\noutput = \"strip\"\nquantity = \"accelerance\"\ncondition = \"contact\"\n\n\
          [[campaign]]\nfile = \"campaign.csv\"\n\n\
          [[history]]\nfile = \"run_kb.csv\"\nspeed_m_per_s = {:?}\ndirection = \"KB\"\n",
         crate::VERSION,

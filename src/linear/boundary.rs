@@ -110,3 +110,45 @@ pub fn boundary(model: &Model, side: Side, opts: BoundaryOptions) -> Result<Boun
     }
     Ok(Boundary::StableTo { mu_max: s * opts.mu_max, max_growth_rate_per_s: worst })
 }
+
+/// The boundary's |mu| to near machine precision: the bisection's bracket refined by the
+/// Illinois (modified regula falsi) method on the growth rate. Unlike the bisection midpoint it
+/// is continuous in the model's parameters, which a fit that differentiates it numerically
+/// needs. `None` where the side is stable up to `opts.mu_max`; `Some(0.0)` where the model is
+/// already unstable at mu = 0.
+pub fn refined_abs_mu(model: &Model, side: Side, opts: BoundaryOptions) -> Result<Option<f64>, LinearError> {
+    let s = side.sign();
+    let (mut a, mut b) = match boundary(model, side, opts)? {
+        Boundary::StableTo { .. } => return Ok(None),
+        Boundary::UnstableAtZero { .. } => return Ok(Some(0.0)),
+        Boundary::Boundary { bracket, .. } => (bracket.0.abs(), bracket.1.abs()),
+    };
+    let (mut ga, mut gb) = (growth_at(model, s * a)?, growth_at(model, s * b)?);
+    let mut side_kept = 0i8;
+    for _ in 0..40 {
+        if (b - a) <= 1e-13 * b.max(1.0) || ga == gb {
+            break;
+        }
+        let c = b - gb * (b - a) / (gb - ga);
+        let gc = growth_at(model, s * c)?;
+        if gc > 0.0 {
+            b = c;
+            gb = gc;
+            if side_kept == -1 {
+                ga *= 0.5;
+            }
+            side_kept = -1;
+        } else {
+            a = c;
+            ga = gc;
+            if side_kept == 1 {
+                gb *= 0.5;
+            }
+            side_kept = 1;
+        }
+        if gc == 0.0 {
+            return Ok(Some(c));
+        }
+    }
+    Ok(Some(if ga == gb { 0.5 * (a + b) } else { b - gb * (b - a) / (gb - ga) }))
+}

@@ -1,0 +1,115 @@
+//! Hidden-effect trials: synthesise a dataset from a known model, diagnose it against a
+//! baseline and check what the diagnosis names. The tests and `pantoscope diagnose-bench` (the
+//! confusion matrix) run the same trials.
+//!
+//! Scenarios, all on the reference model `frame-flutter`:
+//! - one per catalogue effect: the baseline is the reference with the effect absent
+//!   ([`effects::remove`]), the data come from the reference with the effect at a strength
+//!   drawn from the effect's range (log-uniform for log-scale effects), seeded;
+//! - `double-mass`: the double-mass baseline against data from `frame-flutter` (the seed's
+//!   story: it lacks the elastic frame);
+//! - `null`: the reference against its own data;
+//! - `mis-set`: the reference with its head suspension k_h mis-set by 10-20 % (either way)
+//!   against the reference's data: calibration must absorb it;
+//! - `outside`: data from the reference with a linkage slope kappa of +0.1 instead of -0.1 (a
+//!   geometry error, in no catalogue entry), diagnosed against the reference.
+
+use anyhow::Result;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::Serialize;
+
+use super::dataset;
+use super::diagnosis::{diagnose, Diagnosis, Options, Verdict};
+use super::effects::{self, CATALOGUE};
+use super::objective::Objective;
+use super::synth;
+use crate::model::{preset, Model};
+
+/// Scenario names: the catalogue's effects, then the special cases.
+pub fn scenarios() -> Vec<&'static str> {
+    CATALOGUE.iter().map(|e| e.name).chain(["double-mass", "null", "mis-set", "outside"]).collect()
+}
+
+/// What a scenario's diagnosis should name: an effect, or nothing confident.
+pub fn expected(scenario: &str) -> Option<&'static str> {
+    match scenario {
+        "double-mass" => Some("elastic_frame"),
+        "null" | "mis-set" | "outside" => None,
+        s => effects::find(s).map(|e| e.name),
+    }
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Trial {
+    pub scenario: String,
+    pub seed: u64,
+    /// The hidden strength (effect scenarios), or the scenario's varied value.
+    pub strength: Option<f64>,
+    pub verdict: Verdict,
+    pub named: Vec<&'static str>,
+    /// The column of the confusion matrix: the effect named as cause, else the verdict.
+    pub outcome: String,
+    pub correct: bool,
+}
+
+/// The (baseline, data model, strength) of a scenario at a seed.
+pub fn setup(scenario: &str, seed: u64) -> Result<(Model, Model, Option<f64>)> {
+    let reference = preset::load("frame-flutter")?;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed_d1a6);
+    Ok(match scenario {
+        "double-mass" => (preset::load("double-mass")?, reference, None),
+        "null" => (reference.clone(), reference, None),
+        "mis-set" => {
+            let factor = 1.0 + rng.random_range(0.1..0.2) * if rng.random::<bool>() { 1.0 } else { -1.0 };
+            let kh = reference.params.get("kh_n_per_m") * factor;
+            (reference.with("kh_n_per_m", kh).map_err(anyhow::Error::msg)?, reference, Some(factor))
+        }
+        "outside" => (reference.clone(), reference.with("kappa", 0.1).map_err(anyhow::Error::msg)?, Some(0.1)),
+        name => {
+            let e = effects::find(name).ok_or_else(|| anyhow::anyhow!("unknown scenario `{name}`"))?;
+            let t: f64 = rng.random_range(0.0..1.0);
+            let mut v = if e.log {
+                e.range.0 * (e.range.1 / e.range.0).powf(t)
+            } else {
+                e.range.0 + (e.range.1 - e.range.0) * t
+            };
+            if e.fit.0 < 0.0 && rng.random::<bool>() {
+                v = -v;
+            }
+            let base = effects::remove(&reference, e).map_err(anyhow::Error::msg)?;
+            (base, effects::apply(&reference, e, v).map_err(anyhow::Error::msg)?, Some(v))
+        }
+    })
+}
+
+/// Run one trial: synthesise into a scratch folder, load it back, diagnose.
+pub fn run(scenario: &str, seed: u64, noise: f64) -> Result<(Trial, Diagnosis)> {
+    let (baseline, truth, strength) = setup(scenario, seed)?;
+    let dir = tempfile::tempdir()?;
+    synth::write(&truth, "frame-flutter", noise, seed, dir.path())?;
+    let ds = dataset::load(dir.path())?;
+    let obj = Objective::new(&ds);
+    let d = diagnose(&obj, &baseline, &Options::default()).map_err(anyhow::Error::msg)?;
+    let outcome = match d.verdict {
+        Verdict::Cause => d.named[0].to_string(),
+        Verdict::Partial => format!("partial:{}", d.named[0]),
+        Verdict::Ambiguous => "ambiguous".into(),
+        Verdict::NothingMissing => "nothing".into(),
+        Verdict::Unexplained => "unexplained".into(),
+    };
+    let correct = match expected(scenario) {
+        Some(e) => d.verdict == Verdict::Cause && d.named[0] == e,
+        None => d.verdict != Verdict::Cause,
+    };
+    let trial = Trial {
+        scenario: scenario.into(),
+        seed,
+        strength,
+        verdict: d.verdict,
+        named: d.named.clone(),
+        outcome,
+        correct,
+    };
+    Ok((trial, d))
+}

@@ -1,0 +1,186 @@
+//! The diagnosis finds effects hidden in synthetic data (issue 5, deliverable 5): each
+//! catalogue effect at a seeded random strength under typical rig noise, the double-mass model
+//! against the articulated frame's data, the null case, a mis-set stiffness that calibration
+//! must absorb, and an effect outside the catalogue that must not get a confident cause.
+
+use std::process::Command;
+
+use pantoscope::diagnose::diagnosis::Verdict;
+use pantoscope::diagnose::{effects, trials};
+
+/// Seeds differ per effect, so the strengths drawn spread over each range.
+fn named_with_large_gain(effect: &str, seed: u64) {
+    let (t, d) = trials::run(effect, seed, 1.0).unwrap();
+    let best = d.candidates.iter().find(|c| c.effect == effect).unwrap();
+    assert!(t.correct, "{effect} hidden at {:?} (seed {seed}): diagnosed {} ({})", t.strength, t.outcome, d.summary);
+    assert!(best.gain_aicc > 30.0, "{effect}: AICc gain {}", best.gain_aicc);
+    // The fitted strength is the hidden one, to within its uncertainty (or 10 %).
+    let e = effects::find(effect).unwrap();
+    let fitted = best.fitted.as_ref().unwrap();
+    let p = fitted.params.iter().find(|p| p.key == e.param).unwrap();
+    let truth = t.strength.unwrap();
+    let tol = (4.0 * p.std).max(0.1 * truth.abs());
+    assert!((p.value - truth).abs() < tol, "{effect}: fitted {} +- {} for {truth}", p.value, p.std);
+    assert!(fitted.consistent_with_noise, "{effect}: chi2 {} for {}", fitted.chi2, fitted.n);
+}
+
+#[test]
+fn shaft_compliance_is_found() {
+    named_with_large_gain("shaft_compliance", 101);
+}
+
+#[test]
+fn elastic_frame_is_found() {
+    named_with_large_gain("elastic_frame", 102);
+}
+
+#[test]
+fn stribeck_friction_is_found() {
+    named_with_large_gain("stribeck", 103);
+}
+
+#[test]
+fn contact_damping_is_found() {
+    named_with_large_gain("contact_damping", 104);
+}
+
+#[test]
+fn plate_stiffness_is_found() {
+    named_with_large_gain("plate_stiffness", 105);
+}
+
+#[test]
+fn joint_damping_is_found() {
+    named_with_large_gain("joint_damping", 106);
+}
+
+#[test]
+fn contact_offset_is_unobservable_and_not_misattributed() {
+    // A one-sided contact offset of up to 25 mm leaves the strip's vertical FRFs, both
+    // campaigns and the KB history within the noise (the seed too finds the boundary insensitive
+    // to a): the diagnosis must say nothing is missing rather than blame another effect.
+    for seed in [107, 108] {
+        let (t, d) = trials::run("contact_offset", seed, 1.0).unwrap();
+        assert!(t.strength.unwrap().abs() >= 8.0);
+        assert_eq!(d.verdict, Verdict::NothingMissing, "seed {seed}: {}", d.summary);
+    }
+}
+
+#[test]
+fn double_mass_lacks_the_elastic_frame() {
+    let (t, d) = trials::run("double-mass", 7, 1.0).unwrap();
+    assert!(t.correct, "{}", d.summary);
+    let c = d.candidates.iter().find(|c| c.effect == "elastic_frame").unwrap();
+    assert_eq!(c.promoted_to, Some("articulated-frame"));
+    // Effects a two-mass model has no parameter for are reported as not applicable.
+    let na = d.candidates.iter().filter(|c| c.not_applicable.is_some()).count();
+    assert_eq!(na, 4, "{:?}", d.candidates.iter().map(|c| (c.effect, &c.not_applicable)).collect::<Vec<_>>());
+    // Calibration alone cannot make the double-mass model fit: what it lacks is physics.
+    assert!(!d.calibrated.consistent_with_noise, "calibrated chi2 {}", d.calibrated.chi2);
+}
+
+#[test]
+fn baseline_against_its_own_data_names_nothing() {
+    for seed in [21, 22] {
+        let (t, d) = trials::run("null", seed, 1.0).unwrap();
+        assert_eq!(d.verdict, Verdict::NothingMissing, "seed {seed}: {}", d.summary);
+        assert!(t.correct);
+        assert!(d.candidates.iter().all(|c| c.gain_aicc < 10.0));
+    }
+}
+
+#[test]
+fn a_mis_set_stiffness_is_calibrated_not_blamed() {
+    let (t, d) = trials::run("mis-set", 31, 1.0).unwrap();
+    assert_eq!(d.verdict, Verdict::NothingMissing, "{}", d.summary);
+    assert!(!d.baseline.consistent_with_noise, "the mis-set baseline should misfit: chi2 {}", d.baseline.chi2);
+    // k_h comes back to the data's value.
+    let kh = d.calibrated.params.iter().find(|p| p.key == "kh_n_per_m").unwrap();
+    assert!((kh.value / 6.5e4 - 1.0).abs() < 0.02, "k_h {} (baseline factor {:?})", kh.value, t.strength);
+}
+
+#[test]
+fn an_effect_outside_the_catalogue_gets_no_confident_cause() {
+    let (t, d) = trials::run("outside", 41, 1.0).unwrap();
+    assert!(t.correct && d.verdict != Verdict::Cause, "{}", d.summary);
+    assert!(matches!(d.verdict, Verdict::Partial | Verdict::Unexplained | Verdict::Ambiguous), "{}", d.summary);
+}
+
+#[test]
+fn diagnose_command_writes_report_and_an_extended_preset_atlas_and_compare_accept() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    let out = dir.path().join("diag");
+    let bin = env!("CARGO_BIN_EXE_pantoscope");
+    let run = |args: &[&str]| {
+        let o = Command::new(bin).args(args).output().unwrap();
+        assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    let (data_s, out_s) = (data.to_str().unwrap(), out.to_str().unwrap());
+    run(&["synth", "--preset", "frame-flutter", "--effect", "plate_stiffness=0.5", "--seed", "3", "--out", data_s]);
+    let stdout = run(&["diagnose", "--preset", "frame-flutter", "--data", data_s, "--out", out_s]);
+    assert!(stdout.starts_with("cause: plate_stiffness"), "{stdout}");
+    for f in ["report.md", "report.json", "extended.toml", "atlas-extended.toml", "before-frf-0.png", "after-frf-0.png"]
+    {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    let js: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(js["verdict"], "cause");
+    assert_eq!(js["named"][0], "plate_stiffness");
+    let campaign = js["gains"].as_array().unwrap().iter().find(|g| g["kind"] == "campaign").unwrap();
+    let (before, after) =
+        (campaign["misclassified"][0].as_u64().unwrap(), campaign["misclassified"][1].as_u64().unwrap());
+    assert!(before >= 6 && after <= 1, "misclassified {before} -> {after}");
+    let ext = pantoscope::model::preset::load(out.join("extended.toml").to_str().unwrap()).unwrap();
+    assert!((ext.params.get("gamma") - 0.5).abs() < 0.05, "gamma {}", ext.params.get("gamma"));
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("## Gain per experiment") && md.contains("| plate_stiffness | gamma |"), "{md}");
+    // The extended preset is a preset like any other: atlas maps it, compare sets it against the base.
+    run(&[
+        "atlas",
+        out.join("atlas-extended.toml").to_str().unwrap(),
+        "--out",
+        dir.path().join("atlas").to_str().unwrap(),
+    ]);
+    assert!(dir.path().join("atlas/atlas.csv").is_file());
+    let spec = dir.path().join("sweep.toml");
+    std::fs::write(
+        &spec,
+        "[atlas]\nname = \"c\"\npreset = \"frame-flutter\"\n\n[[axis]]\nparam = \"mu\"\nfrom = -1.2\nto = 0.0\ncount = 7\n\n[[axis]]\nparam = \"gamma\"\nfrom = 0.4\nto = 1.2\ncount = 3\n\n[run]\nnonlinear = false\n",
+    )
+    .unwrap();
+    run(&[
+        "compare",
+        "frame-flutter",
+        out.join("extended.toml").to_str().unwrap(),
+        "--sweep",
+        spec.to_str().unwrap(),
+        "--linear-only",
+        "--out",
+        dir.path().join("cmp").to_str().unwrap(),
+    ]);
+}
+
+#[test]
+fn a_dataset_with_nothing_to_fit_is_refused_clearly() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("dataset.toml"),
+        "[dataset]\nname = \"h\"\npreset = \"frame-flutter\"\n\n[[history]]\nfile = \"h.csv\"\n",
+    )
+    .unwrap();
+    std::fs::write(dir.path().join("h.csv"), "t_s,contact_force_n\n0,70\n0.001,70\n0.002,70\n").unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_pantoscope"))
+        .args(["diagnose", "--data"])
+        .arg(dir.path())
+        .arg("--out")
+        .arg(dir.path().join("o"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("no FRF and no stability campaign"), "{err}");
+    assert!(!dir.path().join("o/report.md").exists());
+}
