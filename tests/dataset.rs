@@ -81,6 +81,30 @@ fn error_of(edit: impl Fn(&Path)) -> String {
 }
 
 #[test]
+fn frf_locations_are_the_contact_or_a_strip_point() {
+    use pantoscope::diagnose::dataset::Location;
+    assert_eq!(Location::parse("strip"), Some(Location::Contact));
+    assert_eq!(Location::parse("strip@200"), Some(Location::Strip { x_mm: 200.0 }));
+    assert_eq!(Location::parse("strip@-150 mm"), Some(Location::Strip { x_mm: -150.0 }));
+    assert_eq!(Location::parse("head"), None);
+    assert_eq!(Location::parse("strip@5000"), None);
+    let e = error_of(|d| write(d, "dataset.toml", &TOML.replace("output = \"strip\"", "output = \"strip@front\"")));
+    assert!(
+        e.starts_with(
+            "dataset.toml:12: output = \"strip@front\": expected \"strip\" (the contact point) or \"strip@X\""
+        ),
+        "{e}"
+    );
+    // On the articulated frame, a point off the contact sees the pitch; at the contact it is g.
+    let ff = pantoscope::model::preset::load("frame-flutter").unwrap().with("a_mm", 20.0).unwrap();
+    let sys = ff.system().unwrap();
+    assert_eq!(Location::Contact.row(&sys), sys.g);
+    assert_eq!(Location::Strip { x_mm: 20.0 }.row(&sys), sys.g);
+    let off = Location::Strip { x_mm: 220.0 }.row(&sys) - &sys.g;
+    assert!((off[4] - 0.2).abs() < 1e-12 && off.iter().enumerate().all(|(i, v)| i == 4 || *v == 0.0), "{off}");
+}
+
+#[test]
 fn bad_datasets_name_file_line_column_and_value() {
     let e = error_of(|d| write(d, "campaign.csv", "mu,observed,frequency_hz\n-0.9,unstable,10\n-0.5,stabel,\n"));
     assert_eq!(e, "campaign.csv:3:2: observed = `stabel`: expected stable or unstable");
@@ -204,7 +228,8 @@ fn synth_writes_a_loadable_seeded_dataset_with_the_effect_in_it() {
         "another seed, other noise"
     );
     let ds = dataset::load(&a).unwrap();
-    assert_eq!((ds.frfs.len(), ds.campaigns.len(), ds.histories.len()), (1, 1, 1));
+    assert_eq!((ds.frfs.len(), ds.campaigns.len(), ds.histories.len()), (3, 1, 1));
+    assert_eq!(ds.frfs[2].output, dataset::Location::Strip { x_mm: 200.0 });
     assert_eq!(ds.noise.mu, Some(0.03));
     let truth = std::fs::read_to_string(a.join("truth.toml")).unwrap();
     assert!(truth.contains("gamma = 0.5"), "{truth}");
@@ -219,7 +244,9 @@ fn synth_writes_a_loadable_seeded_dataset_with_the_effect_in_it() {
         }
         assert!(synth(&args, &dir).status.success());
         let ds = dataset::load(&dir).unwrap();
-        let pts = &ds.campaigns[0].points;
+        // The rig-speed half of the campaign (the creep-speed half follows it).
+        let pts: Vec<_> = ds.campaigns[0].points.iter().filter(|p| p.conditions[0].1 > 1.0).collect();
+        assert_eq!(pts.len(), 24);
         let n = pts.iter().filter(|p| p.unstable).count();
         assert_eq!(
             n,
@@ -287,10 +314,12 @@ fn replay_shows_what_a_model_gets_wrong() {
     let r = replay::replay_frf(&ff, &ds.frfs[0], ds.noise.frf_db).unwrap();
     assert!(r.rms_db < 0.7 && r.peaks.iter().all(|p| p.verdict == "matched"), "{} {:?}", r.rms_db, r.peaks);
     // A softer plate in the data: the reference model misclassifies the KB points between its
-    // boundary (-0.698) and the data's (-1.08), and its boundary sits 0.35 too close to zero.
+    // boundary (-0.698) and the data's (-1.08), at both campaign speeds, and its boundary sits
+    // 0.35 too close to zero.
     let ds = dataset::load(&soft).unwrap();
     let c = replay::replay_campaign(&ff, &ds.campaigns[0]).unwrap();
-    assert_eq!(c.misclassified, 4);
+    assert_eq!(c.misclassified, 8);
+    assert_eq!(c.conditions.len(), 2);
     let kb_offset = c.conditions[0].kb_offset;
     assert!((kb_offset.unwrap() - (-0.698 + 1.05)).abs() < 0.01, "{kb_offset:?}");
     let o = Command::new(env!("CARGO_BIN_EXE_pantoscope"))

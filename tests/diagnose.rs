@@ -17,6 +17,7 @@ fn named_with_large_gain(effect: &str, seed: u64) {
     // The fitted strength is the hidden one, to within its uncertainty (or 10 %).
     let e = effects::find(effect).unwrap();
     let fitted = best.fitted.as_ref().unwrap();
+    assert!(d.calibrated.chi2 > fitted.chi2 + 30.0, "{effect}: chi2 {} -> {}", d.calibrated.chi2, fitted.chi2);
     let p = fitted.params.iter().find(|p| p.key == e.param).unwrap();
     let truth = t.strength.unwrap();
     let tol = (4.0 * p.std).max(0.1 * truth.abs());
@@ -55,15 +56,10 @@ fn joint_damping_is_found() {
 }
 
 #[test]
-fn contact_offset_is_unobservable_and_not_misattributed() {
-    // A one-sided contact offset of up to 25 mm leaves the strip's vertical FRFs, both
-    // campaigns and the KB history within the noise (the seed too finds the boundary insensitive
-    // to a): the diagnosis must say nothing is missing rather than blame another effect.
-    for seed in [107, 108] {
-        let (t, d) = trials::run("contact_offset", seed, 1.0).unwrap();
-        assert!(t.strength.unwrap().abs() >= 8.0);
-        assert_eq!(d.verdict, Verdict::NothingMissing, "seed {seed}: {}", d.summary);
-    }
+fn contact_offset_is_found() {
+    // Only the response off the joint line (frf_pitch.csv) sees it: the seed too finds the
+    // stability boundary insensitive to a.
+    named_with_large_gain("contact_offset", 107);
 }
 
 #[test]
@@ -183,4 +179,21 @@ fn a_dataset_with_nothing_to_fit_is_refused_clearly() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("no FRF and no stability campaign"), "{err}");
     assert!(!dir.path().join("o/report.md").exists());
+}
+
+#[test]
+fn refined_boundary_agrees_with_bisection_and_is_differentiable() {
+    use pantoscope::linear::boundary::{boundary, growth_at, refined_abs_mu, BoundaryOptions};
+    use pantoscope::linear::Side;
+    let ff = pantoscope::model::preset::load("frame-flutter").unwrap();
+    let opts = BoundaryOptions::default();
+    let bisected = boundary(&ff, Side::Kb, opts).unwrap().mu().unwrap();
+    let r = refined_abs_mu(&ff, Side::Kb, opts).unwrap().unwrap();
+    assert!((r + bisected).abs() < 1e-4, "refined {r}, bisected {bisected}");
+    assert!(growth_at(&ff, -r).unwrap().abs() < 1e-9, "growth at the refined boundary {}", growth_at(&ff, -r).unwrap());
+    // A fit differentiates it numerically: forward differences at two steps must agree.
+    let at = |g: f64| refined_abs_mu(&ff.with("gamma", g).unwrap(), Side::Kb, opts).unwrap().unwrap();
+    let (d1, d2) = ((at(1.0 + 1e-6) - r) / 1e-6, (at(1.0 + 1e-4) - r) / 1e-4);
+    assert!(d1 < 0.0 && (d1 - d2).abs() < 0.01 * d2.abs(), "d|mu_b|/dgamma {d1} vs {d2}");
+    assert_eq!(refined_abs_mu(&ff, Side::Kf, opts).unwrap(), None);
 }

@@ -136,7 +136,7 @@ pub(super) fn synth(a: SynthArgs) -> Result<()> {
         }),
     )?;
     println!(
-        "wrote {}/{{dataset.toml, frf.csv, campaign.csv, run_kb.csv, truth.toml, synth.json}} ({} effects, noise level {}, seed {})",
+        "wrote {}/{{dataset.toml, frf.csv, frf_contact.csv, frf_pitch.csv, campaign.csv, run_kb.csv, truth.toml, synth.json}} ({} effects, noise level {}, seed {})",
         a.out.display(),
         applied.len(),
         a.noise,

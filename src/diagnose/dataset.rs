@@ -53,12 +53,50 @@ pub struct Noise {
     pub frequency_hz: Option<f64>,
 }
 
+/// Where an FRF's force is applied or its response measured: vertically on the strips, at the
+/// contact point (`strip`) or at an X offset from the pan-head joint line (`strip@X`, X in mm,
+/// positive in the knuckle-forward direction). Off the contact point the response sees the
+/// pan-head's pitch; a vertical lumped model has none, so every point reads as the contact.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub enum Location {
+    Contact,
+    Strip { x_mm: f64 },
+}
+
+impl Location {
+    pub fn parse(s: &str) -> Option<Location> {
+        let s = s.trim();
+        if s == "strip" {
+            return Some(Location::Contact);
+        }
+        let x: f64 = s.strip_prefix("strip@")?.trim().trim_end_matches("mm").trim().parse().ok()?;
+        (x.is_finite() && x.abs() <= 2000.0).then_some(Location::Strip { x_mm: x })
+    }
+
+    /// The location's vertical displacement row in `sys`.
+    pub fn row(&self, sys: &crate::model::System) -> nalgebra::DVector<f64> {
+        match self {
+            Location::Contact => sys.g.clone(),
+            Location::Strip { x_mm } => sys.strip_point(x_mm * 1e-3),
+        }
+    }
+}
+
+impl std::fmt::Display for Location {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Location::Contact => write!(f, "strip"),
+            Location::Strip { x_mm } => write!(f, "strip@{x_mm}"),
+        }
+    }
+}
+
 /// One excitation test: complex response per frequency.
 #[derive(Debug, Clone)]
 pub struct Frf {
     pub file: String,
-    pub input: String,
-    pub output: String,
+    pub input: Location,
+    pub output: Location,
     pub quantity: Quantity,
     pub condition: Condition,
     pub frequency_hz: Vec<f64>,
@@ -145,8 +183,8 @@ struct RawHead {
 #[serde(deny_unknown_fields)]
 struct RawFrf {
     file: Spanned<String>,
-    input: String,
-    output: String,
+    input: Spanned<String>,
+    output: Spanned<String>,
     quantity: Quantity,
     condition: Condition,
 }
@@ -209,10 +247,21 @@ pub fn load(dir: &Path) -> Result<Dataset, DataError> {
     for f in &raw.frf {
         let (name, t) = file(&f.file)?;
         let (freq, resp) = parse_frf(&name, &t)?;
+        let location = |s: &Spanned<String>, what: &str| {
+            Location::parse(s.get_ref()).ok_or_else(|| {
+                err(
+                    at(s),
+                    format!(
+                        "{what} = \"{}\": expected \"strip\" (the contact point) or \"strip@X\" (X in mm from the pan-head joint line, |X| <= 2000)",
+                        s.get_ref()
+                    ),
+                )
+            })
+        };
         frfs.push(Frf {
             file: name,
-            input: f.input.clone(),
-            output: f.output.clone(),
+            input: location(&f.input, "input")?,
+            output: location(&f.output, "output")?,
             quantity: f.quantity,
             condition: f.condition,
             frequency_hz: freq,

@@ -83,7 +83,7 @@ impl Free {
         }
     }
 
-    fn to_u(&self, v: f64) -> f64 {
+    fn u_of(&self, v: f64) -> f64 {
         let t = self.t(v);
         (t / (1.0 - t)).ln()
     }
@@ -150,7 +150,7 @@ fn set_all(base: &Model, frees: &[Free], values: &[f64]) -> Result<Model, String
 /// Fit `frees` of `base` from `start` (parameter units).
 fn fit(obj: &Objective, base: &Model, frees: &[Free], start: &[f64]) -> Fitted {
     let n = obj.counts.total();
-    let u0: Vec<f64> = frees.iter().zip(start).map(|(f, v)| f.to_u(*v)).collect();
+    let u0: Vec<f64> = frees.iter().zip(start).map(|(f, v)| f.u_of(*v)).collect();
     let values = |u: &[f64]| -> Vec<f64> { frees.iter().zip(u).map(|(f, u)| f.value(*u)).collect() };
     let fit = least_squares(
         |u| match set_all(base, frees, &values(u)) {

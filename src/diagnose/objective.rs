@@ -52,12 +52,17 @@ impl Counts {
     }
 }
 
+/// One campaign point as fitted: signed mu, observed unstable, observed frequency (unstable only).
+type Point = (f64, bool, Option<f64>);
+/// Campaign points sharing one set of conditions (key, value).
+type Group = (Vec<(String, f64)>, Vec<Point>);
+
 /// A dataset's fitted experiments, grouped for fast evaluation.
 pub struct Objective<'a> {
     pub ds: &'a Dataset,
     pub sigmas: Sigmas,
     /// Campaign points by their conditions (the boundary is computed once per group and side).
-    groups: Vec<(Vec<(String, f64)>, Vec<(f64, bool, Option<f64>)>)>,
+    groups: Vec<Group>,
     mu_max: f64,
     pub counts: Counts,
 }
@@ -78,7 +83,7 @@ impl<'a> Objective<'a> {
             mu: ds.noise.mu.unwrap_or(0.03).max(MIN_SIGMA_MU),
             frequency_hz: ds.noise.frequency_hz.unwrap_or(0.2).max(MIN_SIGMA_HZ),
         };
-        let mut map: BTreeMap<String, (Vec<(String, f64)>, Vec<(f64, bool, Option<f64>)>)> = BTreeMap::new();
+        let mut map: BTreeMap<String, Group> = BTreeMap::new();
         let mut mu_max: f64 = 0.0;
         let mut counts = Counts { frf: ds.frfs.iter().map(|f| f.frequency_hz.len()).sum(), ..Default::default() };
         for c in &ds.campaigns {

@@ -18,7 +18,7 @@ use num_complex::Complex64;
 use serde::Serialize;
 
 use super::dataset::{Campaign, Condition, Frf, Quantity};
-use crate::linear::frf::{find_peaks, frf, FrfConfig, FrfPoint, Peak};
+use crate::linear::frf::{find_peaks, frf_between, FrfConfig, FrfPoint, Peak};
 use crate::linear::{self, boundary, Side};
 use crate::model::Model;
 
@@ -78,7 +78,8 @@ pub fn model_frf(model: &Model, test: &Frf) -> Result<Vec<Complex64>, String> {
         Condition::Free => FrfConfig::Free,
         Condition::Contact => FrfConfig::InContact,
     };
-    let acc = frf(&sys, config, &test.frequency_hz).map_err(|e| e.to_string())?;
+    let acc = frf_between(&sys, config, &test.input.row(&sys), &test.output.row(&sys), &test.frequency_hz)
+        .map_err(|e| e.to_string())?;
     Ok(acc.iter().map(|p| convert(test.quantity, p.frequency_hz, p.value)).collect())
 }
 

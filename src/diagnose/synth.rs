@@ -8,6 +8,8 @@
 //!   magnitude error of a complex Gaussian);
 //! - `frf_contact.csv`: accelerance pressed against a wire at rest (no friction), 150 log-spaced
 //!   points 5-500 Hz, up to the contact resonance, same noise;
+//! - `frf_pitch.csv`: free, force at the contact point, response at `strip@200` (200 mm ahead
+//!   of the pan-head joint line), 150 log-spaced points 0.5-120 Hz, past the pitch mode;
 //! - `campaign.csv`: signed mu from -1.2 to 1.2 in steps of 0.1 (0 left out) at the preset's
 //!   speed and again at the creep speed [`CREEP_SPEED_M_PER_S`] (a `speed_m_per_s` column),
 //!   observed stable or unstable from the model's least-stable mode, the reported mu scattered
@@ -24,6 +26,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
+use super::dataset::Location;
 use crate::io::{write_atomic, Cell, Csv};
 use crate::linear::{self, frf::FrfConfig};
 use crate::model::{preset, Model};
@@ -33,6 +36,34 @@ use crate::sim::{Batch, RunConfig};
 /// Creep speed of the second stability campaign, m/s (about 1 km/h): where friction that rises
 /// at low sliding speed (Stribeck) shows in the linear stability.
 pub const CREEP_SPEED_M_PER_S: f64 = 0.3;
+
+/// One synthetic excitation test, force at the contact point.
+struct FrfTest {
+    file: &'static str,
+    output: &'static str,
+    condition: &'static str,
+    f_lo_hz: f64,
+    f_hi_hz: f64,
+    count: usize,
+}
+
+const FRF_TESTS: &[FrfTest] = &[
+    // The frame and suspension modes, free.
+    FrfTest { file: "frf.csv", output: "strip", condition: "free", f_lo_hz: 0.5, f_hi_hz: 30.0, count: 120 },
+    // Pressed against a wire at rest up to the contact resonance (a hammer test): the
+    // contact's stiffness and damping.
+    FrfTest {
+        file: "frf_contact.csv",
+        output: "strip",
+        condition: "contact",
+        f_lo_hz: 5.0,
+        f_hi_hz: 500.0,
+        count: 150,
+    },
+    // Response 200 mm ahead of the joint line, past the pitch mode: a force off the joint line
+    // (a contact offset) excites the pitch, which a response at the contact alone hardly shows.
+    FrfTest { file: "frf_pitch.csv", output: "strip@200", condition: "free", f_lo_hz: 0.5, f_hi_hz: 120.0, count: 150 },
+];
 
 /// Noise of a synthetic dataset at level `level`.
 pub fn noise_at(level: f64) -> super::dataset::Noise {
@@ -65,25 +96,26 @@ pub fn write(model: &Model, preset_ref: &str, level: f64, seed: u64, dir: &Path)
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let sys = model.system()?;
 
-    let freqs = linear::frf::log_frequencies(0.5, 30.0, 120);
-    let pts = linear::frf::frf(&sys, FrfConfig::Free, &freqs)?;
-    let mut frf = Csv::new(&["frequency_hz", "magnitude", "phase_deg"]);
-    for p in &pts {
-        let mag = p.magnitude * 10f64.powf(gauss(&mut rng, sd_db) / 20.0);
-        frf.row(&[Cell::F(p.frequency_hz), Cell::F(mag), Cell::F(p.phase_deg + gauss(&mut rng, 6.6 * sd_db))]);
-    }
-    frf.write(&dir.join("frf.csv"))?;
-    // Pressed against a wire at rest, up to the contact resonance (a hammer test): what shows
-    // the contact's stiffness and damping.
+    // A contact test presses the strip against a wire at rest: no sliding, no friction.
     let at_rest = model.with("mu", 0.0).map_err(anyhow::Error::msg)?.system()?;
-    let freqs = linear::frf::log_frequencies(5.0, 500.0, 150);
-    let pts = linear::frf::frf(&at_rest, FrfConfig::InContact, &freqs)?;
-    let mut frf = Csv::new(&["frequency_hz", "magnitude", "phase_deg"]);
-    for p in &pts {
-        let mag = p.magnitude * 10f64.powf(gauss(&mut rng, sd_db) / 20.0);
-        frf.row(&[Cell::F(p.frequency_hz), Cell::F(mag), Cell::F(p.phase_deg + gauss(&mut rng, 6.6 * sd_db))]);
+    let mut frf_toml = String::new();
+    for t in FRF_TESTS {
+        let s = if t.condition == "contact" { &at_rest } else { &sys };
+        let config = if t.condition == "contact" { FrfConfig::InContact } else { FrfConfig::Free };
+        let freqs = linear::frf::log_frequencies(t.f_lo_hz, t.f_hi_hz, t.count);
+        let (input, output) = (Location::Contact, Location::parse(t.output).expect("bundled locations parse"));
+        let pts = linear::frf::frf_between(s, config, &input.row(s), &output.row(s), &freqs)?;
+        let mut frf = Csv::new(&["frequency_hz", "magnitude", "phase_deg"]);
+        for p in &pts {
+            let mag = p.magnitude * 10f64.powf(gauss(&mut rng, sd_db) / 20.0);
+            frf.row(&[Cell::F(p.frequency_hz), Cell::F(mag), Cell::F(p.phase_deg + gauss(&mut rng, 6.6 * sd_db))]);
+        }
+        frf.write(&dir.join(t.file))?;
+        frf_toml += &format!(
+            "[[frf]]\nfile = {:?}\ninput = \"strip\"\noutput = {:?}\nquantity = \"accelerance\"\ncondition = {:?}\n\n",
+            t.file, t.output, t.condition
+        );
     }
-    frf.write(&dir.join("frf_contact.csv"))?;
 
     let mut camp = Csv::new(&["mu", "speed_m_per_s", "observed", "frequency_hz"]);
     for (speed, k) in [model.params.get("speed_m_per_s"), CREEP_SPEED_M_PER_S]
@@ -134,9 +166,7 @@ pub fn write(model: &Model, preset_ref: &str, level: f64, seed: u64, dir: &Path)
          # The data come from {}; the effects switched on are listed in synth.json.\n\
          [dataset]\nname = \"synth-{seed}\"\npreset = {:?}\n\n\
          [noise]\nfrf_db = {sd_db:?}\nmu = {sd_mu:?}\nforce_n = {sd_f:?}\nfrequency_hz = {sd_hz:?}\n\n\
-         [[frf]]\nfile = \"frf.csv\"\ninput = \"strip\"\noutput = \"strip\"\nquantity = \"accelerance\"\ncondition = \"free\"\n\n\
-         [[frf]]\nfile = \"frf_contact.csv\"\ninput = \"strip\"\noutput = \"strip\"\nquantity = \"accelerance\"\ncondition = \"contact\"\n\n\
-         [[campaign]]\nfile = \"campaign.csv\"\n\n\
+         {frf_toml}[[campaign]]\nfile = \"campaign.csv\"\n\n\
          [[history]]\nfile = \"run_kb.csv\"\nspeed_m_per_s = {:?}\ndirection = \"KB\"\n",
         crate::VERSION,
         model.origin,

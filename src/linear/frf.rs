@@ -34,7 +34,19 @@ pub fn log_frequencies(f_lo: f64, f_hi: f64, count: usize) -> Vec<f64> {
     (0..count).map(|i| (a + (b - a) * i as f64 / (count.max(2) - 1) as f64).exp()).collect()
 }
 
+/// Vertical accelerance at the contact point for a force at the contact point.
 pub fn frf(sys: &System, config: FrfConfig, freqs: &[f64]) -> Result<Vec<FrfPoint>, LinearError> {
+    frf_between(sys, config, &sys.g, &sys.g, freqs)
+}
+
+/// Accelerance of the displacement row `output` for a force along the row `input`.
+pub fn frf_between(
+    sys: &System,
+    config: FrfConfig,
+    input: &DVector<f64>,
+    output: &DVector<f64>,
+    freqs: &[f64],
+) -> Result<Vec<FrfPoint>, LinearError> {
     let (k, c) = match config {
         FrfConfig::Free => (sys.stiffness.clone(), sys.damping.clone()),
         FrfConfig::InContact => {
@@ -44,7 +56,8 @@ pub fn frf(sys: &System, config: FrfConfig, freqs: &[f64]) -> Result<Vec<FrfPoin
     };
     let cx = |m: &DMatrix<f64>| m.map(|x| Complex64::new(x, 0.0));
     let (m, k, c) = (cx(&sys.mass), cx(&k), cx(&c));
-    let g: DVector<Complex64> = sys.g.map(|x| Complex64::new(x, 0.0));
+    let g: DVector<Complex64> = input.map(|x| Complex64::new(x, 0.0));
+    let out: DVector<Complex64> = output.map(|x| Complex64::new(x, 0.0));
     freqs
         .iter()
         .map(|&f| {
@@ -52,7 +65,7 @@ pub fn frf(sys: &System, config: FrfConfig, freqs: &[f64]) -> Result<Vec<FrfPoin
             let iw = Complex64::new(0.0, w);
             let dyn_stiffness = &k + &c * iw + &m * Complex64::new(-w * w, 0.0);
             let x = dyn_stiffness.lu().solve(&g).ok_or(LinearError::SingularMass)?;
-            let value = -w * w * g.dot(&x);
+            let value = -w * w * out.dot(&x);
             Ok(FrfPoint { frequency_hz: f, value, magnitude: value.norm(), phase_deg: value.arg().to_degrees() })
         })
         .collect()

@@ -129,6 +129,8 @@ pub(crate) fn assemble(p: &Params) -> Result<System, ModelError> {
         h,
         joint_x,
         joint_z,
+        pitch: e(4),
+        contact_offset_m: a,
         contact,
         friction,
         wire,

@@ -182,6 +182,11 @@ pub struct System {
     /// head's inertia forces), so that `mu_est = f_x / f_z`.
     pub joint_x: DVector<f64>,
     pub joint_z: DVector<f64>,
+    /// Vertical displacement of a strip point per metre of its X offset (the pan-head pitch);
+    /// zero for vertical models, which have no pitch.
+    pub pitch: DVector<f64>,
+    /// X offset of the contact point from the pan-head joint line, m (the `a` in `g`).
+    pub contact_offset_m: f64,
     pub contact: Contact,
     pub friction: Friction,
     pub wire: Wire,
@@ -190,6 +195,12 @@ pub struct System {
 impl System {
     pub fn ndof(&self) -> usize {
         self.dof_names.len()
+    }
+
+    /// Vertical displacement row of the strip point `x_m` along X from the pan-head joint line
+    /// (the contact point is at `contact_offset_m`).
+    pub fn strip_point(&self, x_m: f64) -> DVector<f64> {
+        &self.g + (x_m - self.contact_offset_m) * &self.pitch
     }
 
     pub(crate) fn stiffness_of(n: usize, springs: &[Spring]) -> DMatrix<f64> {
@@ -221,6 +232,7 @@ impl System {
         self.h = pick_v(&self.h);
         self.joint_x = pick_v(&self.joint_x);
         self.joint_z = pick_v(&self.joint_z);
+        self.pitch = pick_v(&self.pitch);
         self.dof_names = idx.iter().map(|&i| self.dof_names[i]).collect();
         self.dof_units = idx.iter().map(|&i| self.dof_units[i]).collect();
         self
