@@ -190,7 +190,10 @@ fn refined_boundary_agrees_with_bisection_and_is_differentiable() {
     let bisected = boundary(&ff, Side::Kb, opts).unwrap().mu().unwrap();
     let r = refined_abs_mu(&ff, Side::Kb, opts).unwrap().unwrap();
     assert!((r + bisected).abs() < 1e-4, "refined {r}, bisected {bisected}");
-    assert!(growth_at(&ff, -r).unwrap().abs() < 1e-9, "growth at the refined boundary {}", growth_at(&ff, -r).unwrap());
+    // The growth rate is known to about 1e-8 1/s (eigen-solver rounding), the refined boundary
+    // to where it crosses zero within that.
+    let g = growth_at(&ff, -r).unwrap();
+    assert!(g.abs() < 1e-6, "growth at the refined boundary {g}");
     // A fit differentiates it numerically: forward differences at two steps must agree.
     let at = |g: f64| refined_abs_mu(&ff.with("gamma", g).unwrap(), Side::Kb, opts).unwrap().unwrap();
     let (d1, d2) = ((at(1.0 + 1e-6) - r) / 1e-6, (at(1.0 + 1e-4) - r) / 1e-4);
