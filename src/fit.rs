@@ -15,7 +15,9 @@ pub struct Fit {
     pub cost: f64,
     /// Number of residuals.
     pub residuals: usize,
-    /// Covariance estimate `s^2 (J^T J)^-1`, `s^2 = cost / (m - n)`; None where J^T J is singular.
+    /// Covariance estimate `s^2 (J^T J)^+`, `s^2 = cost / (m - n)`, with a NaN row and column
+    /// for every parameter the data do not determine (see [`covariance_of`]); None without
+    /// more residuals than parameters.
     pub covariance: Option<DMatrix<f64>>,
     pub evaluations: usize,
     pub converged: bool,
@@ -25,7 +27,9 @@ impl Fit {
     /// One-sigma uncertainty of each parameter (NaN where unknown).
     pub fn std_errors(&self) -> Vec<f64> {
         match &self.covariance {
-            Some(c) => (0..self.params.len()).map(|i| c[(i, i)].max(0.0).sqrt()).collect(),
+            Some(c) => (0..self.params.len())
+                .map(|i| if c[(i, i)].is_nan() { f64::NAN } else { c[(i, i)].max(0.0).sqrt() })
+                .collect(),
             None => vec![f64::NAN; self.params.len()],
         }
     }
@@ -79,6 +83,36 @@ impl<F: Fn(&[f64]) -> Vec<f64>> LeastSquaresProblem<f64, Dyn, Dyn> for Problem<F
     }
 }
 
+/// `s2 (J^T J)^+` over the directions the data determine. An eigen-direction of `J^T J` whose
+/// eigenvalue is below `1e-10` of the largest is undetermined; every parameter with a
+/// component above 0.1 along one gets NaN variance (it is unknown, not certain), and the rest
+/// keep the pseudo-inverse's values.
+pub fn covariance_of(jac: &DMatrix<f64>, s2: f64) -> Option<DMatrix<f64>> {
+    let n = jac.ncols();
+    let eig = (jac.transpose() * jac).symmetric_eigen();
+    let top = eig.eigenvalues.amax();
+    if !(top.is_finite() && top > 0.0) {
+        return None;
+    }
+    let mut cov = DMatrix::zeros(n, n);
+    let mut unknown = vec![false; n];
+    for (k, &l) in eig.eigenvalues.iter().enumerate() {
+        let v = eig.eigenvectors.column(k);
+        if l > 1e-10 * top {
+            cov += (s2 / l) * v * v.transpose();
+        } else {
+            for (i, u) in unknown.iter_mut().enumerate() {
+                *u |= v[i].abs() > 0.1;
+            }
+        }
+    }
+    for i in (0..n).filter(|&i| unknown[i]) {
+        cov.row_mut(i).fill(f64::NAN);
+        cov.column_mut(i).fill(f64::NAN);
+    }
+    Some(cov)
+}
+
 /// Minimise the sum of squares of `residuals(x)` from `x0`.
 pub fn least_squares(residuals: impl Fn(&[f64]) -> Vec<f64>, x0: &[f64]) -> Fit {
     let x = DVector::from_row_slice(x0);
@@ -90,8 +124,7 @@ pub fn least_squares(residuals: impl Fn(&[f64]) -> Vec<f64>, x0: &[f64]) -> Fit 
     let n = problem.x.len();
     let cost = r.norm_squared();
     let jac = problem.jacobian_at(&problem.x, r);
-    let covariance =
-        if m > n { (jac.transpose() * &jac).try_inverse().map(|inv| inv * (cost / (m - n) as f64)) } else { None };
+    let covariance = if m > n { covariance_of(&jac, cost / (m - n) as f64) } else { None };
     Fit {
         params: problem.x.as_slice().to_vec(),
         cost,
@@ -114,5 +147,14 @@ mod tests {
         let fit = least_squares(|p| t.iter().zip(&y).map(|(t, y)| p[0] * (-p[1] * t).exp() - y).collect(), &[1.0, 0.1]);
         assert!((fit.params[0] - 3.0).abs() < 1e-6 && (fit.params[1] - 0.7).abs() < 1e-6, "{:?}", fit.params);
         assert!(fit.cost < 1e-12, "cost {}", fit.cost);
+    }
+
+    #[test]
+    fn an_undetermined_parameter_has_unknown_not_zero_uncertainty() {
+        // y = (p0 + p1) t: only the sum is determined.
+        let jac = DMatrix::from_fn(10, 3, |r, c| if c < 2 { r as f64 } else { (r * r) as f64 });
+        let cov = covariance_of(&jac, 1.0).unwrap();
+        assert!(cov[(0, 0)].is_nan() && cov[(1, 1)].is_nan());
+        assert!(cov[(2, 2)].is_finite() && cov[(2, 2)] > 0.0);
     }
 }

@@ -304,10 +304,10 @@ fn replay_shows_what_a_model_gets_wrong() {
     assert!(c.misclassified >= 5, "{}", c.misclassified);
     // The KB run at mu = -0.9 is a collisional limit cycle; the double-mass model, run at the
     // friction estimated from the joint forces, keeps contact.
-    let h = replay::replay_history(&dm, &ds.histories[0]).unwrap().unwrap();
+    let h = replay::replay_history(&dm, &ds.histories[0], ds.noise.force_n).unwrap().unwrap();
     assert!(h.measured.contact_loss_fraction > 0.3 && h.model.contact_loss_fraction == 0.0, "{h:?}");
     assert!((h.mu + 0.9).abs() < 0.05, "mu used {}", h.mu);
-    let h = replay::replay_history(&ff, &ds.histories[0]).unwrap().unwrap();
+    let h = replay::replay_history(&ff, &ds.histories[0], ds.noise.force_n).unwrap().unwrap();
     assert!((h.measured.contact_loss_fraction - h.model.contact_loss_fraction).abs() < 0.05, "{h:?}");
     assert!((h.measured.frequency_hz - 10.08).abs() < 0.3 && (h.model.frequency_hz - 10.08).abs() < 0.3, "{h:?}");
     // The generating model replays its own data to the noise.

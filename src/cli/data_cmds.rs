@@ -168,7 +168,7 @@ pub(super) fn replay_all(ds: &dataset::Dataset, model: &crate::model::Model) -> 
     let hists: Vec<replay::HistoryReplay> = ds
         .histories
         .iter()
-        .map(|h| replay::replay_history(model, h))
+        .map(|h| replay::replay_history(model, h, ds.noise.force_n))
         .collect::<Result<Vec<_>, _>>()
         .map_err(InputError)?
         .into_iter()

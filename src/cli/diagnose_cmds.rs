@@ -19,6 +19,21 @@ fn opt(v: Option<f64>, digits: usize) -> String {
     v.filter(|x| x.is_finite()).map_or("-".into(), |x| format!("{x:.digits$}"))
 }
 
+/// A value to 5 significant digits, plain where that reads well.
+fn sig(v: f64) -> String {
+    if v == 0.0 || (1e-2..1e5).contains(&v.abs()) {
+        let digits = (4 - v.abs().log10().floor().max(0.0) as i32).max(0) as usize;
+        format!("{v:.digits$}")
+    } else {
+        format!("{v:.4e}")
+    }
+}
+
+/// A data file's name as the report shows it (the folder is in the header).
+fn short(file: &str) -> String {
+    std::path::Path::new(file).file_name().map_or(file.to_string(), |n| n.to_string_lossy().into_owned())
+}
+
 fn peaks_of(r: &crate::diagnose::replay::FrfReplay, verdict: &str) -> usize {
     r.peaks.iter().filter(|p| p.verdict == verdict).count()
 }
@@ -28,7 +43,7 @@ fn gains(before: &Replays, after: &Replays) -> (Vec<[String; 4]>, serde_json::Va
     let mut rows = Vec::new();
     let mut js = Vec::new();
     for (b, a) in before.frfs.iter().zip(&after.frfs) {
-        let e = format!("FRF `{}`", b.file);
+        let e = format!("FRF `{}`", short(&b.file));
         rows.push([e.clone(), "residual, dB rms".into(), format!("{:.2}", b.rms_db), format!("{:.2}", a.rms_db)]);
         rows.push([
             e.clone(),
@@ -41,7 +56,7 @@ fn gains(before: &Replays, after: &Replays) -> (Vec<[String; 4]>, serde_json::Va
             "shifted": [peaks_of(b, "shifted"), peaks_of(a, "shifted")]}));
     }
     for (b, a) in before.camps.iter().zip(&after.camps) {
-        let e = format!("campaign `{}`", b.file);
+        let e = format!("campaign `{}`", short(&b.file));
         rows.push([
             e.clone(),
             format!("misclassified of {}", b.points.len()),
@@ -50,9 +65,9 @@ fn gains(before: &Replays, after: &Replays) -> (Vec<[String; 4]>, serde_json::Va
         ]);
         rows.push([
             e,
-            "KB boundary error |model - observed|, mean over conditions".into(),
-            opt(b.mean_abs_kb_offset(), 3),
-            opt(a.mean_abs_kb_offset(), 3),
+            "KB boundary error, mean over conditions".into(),
+            b.mean_abs_kb_offset().map_or("no model boundary".into(), |v| format!("{v:.3}")),
+            a.mean_abs_kb_offset().map_or("no model boundary".into(), |v| format!("{v:.3}")),
         ]);
         js.push(json!({"experiment": b.file, "kind": "campaign", "misclassified": [b.misclassified, a.misclassified],
             "kb_boundary_error": [b.mean_abs_kb_offset(), a.mean_abs_kb_offset()]}));
@@ -60,7 +75,7 @@ fn gains(before: &Replays, after: &Replays) -> (Vec<[String; 4]>, serde_json::Va
     for (b, a) in before.hists.iter().zip(&after.hists) {
         let e = format!(
             "history `{}` (measured {:.3} loss, {} Hz)",
-            b.file,
+            short(&b.file),
             b.measured.contact_loss_fraction,
             opt(Some(b.measured.frequency_hz), 2)
         );
@@ -86,13 +101,13 @@ fn param_table(f: &Fitted, preset_model: &Model) -> String {
     for p in &f.params {
         let was = preset_model.params.index(p.key).map(|_| preset_model.params.get(p.key));
         md += &format!(
-            "| {} | {} | {:.6e} | {} | [{:.3e}, {:.3e}]{} |\n",
+            "| {} | {} | {} | {} | [{}, {}]{} |\n",
             p.key,
-            opt(was, 6),
-            p.value,
-            if p.std.is_finite() { format!("{:.2e}", p.std) } else { "unknown".into() },
-            p.bounds.0,
-            p.bounds.1,
+            was.map_or("-".into(), sig),
+            sig(p.value),
+            if p.std.is_finite() { sig(p.std) } else { "unknown".into() },
+            sig(p.bounds.0),
+            sig(p.bounds.1),
             if p.at_bound { " at a bound" } else { "" }
         );
     }
@@ -141,12 +156,12 @@ fn report_md(ds: &dataset::Dataset, base: &Model, d: &Diagnosis, gain_rows: &[[S
             Some(f) => {
                 let p = f.params.iter().find(|p| p.key == c.param).expect("the effect's parameter is fitted");
                 md += &format!(
-                    "| {} | {} | {:.4e}{} | {} | {:.1} | {} | {:.1} | {} | {} |\n",
+                    "| {} | {} | {}{} | {} | {:.1} | {} | {:.1} | {} | {} |\n",
                     c.effect,
                     c.param,
-                    p.value,
+                    sig(p.value),
                     if p.at_bound { " (at a bound)" } else { "" },
-                    if p.std.is_finite() { format!("{:.2e}", p.std) } else { "unknown".into() },
+                    if p.std.is_finite() { sig(p.std) } else { "unknown".into() },
                     f.chi2,
                     f.k,
                     c.gain_aicc,
@@ -321,16 +336,19 @@ pub(super) fn bench(a: DiagnoseBenchArgs) -> Result<()> {
     cols.sort();
     cols.dedup();
     println!("\nconfusion matrix (rows: hidden scenario, expected outcome in brackets; columns: what diagnose named)");
-    print!("{:<32}", "scenario [expected]");
-    for c in &cols {
-        print!(" {:>16}", c);
+    let labels: Vec<String> =
+        chosen.iter().map(|s| format!("{s} [{}]", trials::expected(s).unwrap_or("no cause"))).collect();
+    let w0 = labels.iter().map(|l| l.len()).max().unwrap_or(8).max(19);
+    let widths: Vec<usize> = cols.iter().map(|c| c.len().max(3)).collect();
+    print!("{:<w0$}", "scenario [expected]");
+    for (c, w) in cols.iter().zip(&widths) {
+        print!("  {c:>w$}");
     }
     println!();
-    for s in &chosen {
-        let label = format!("{s} [{}]", trials::expected(s).unwrap_or("no cause"));
-        print!("{label:<32}");
-        for c in &cols {
-            print!(" {:>16}", matrix.get(*s).and_then(|m| m.get(c)).copied().unwrap_or(0));
+    for (s, label) in chosen.iter().zip(&labels) {
+        print!("{label:<w0$}");
+        for (c, w) in cols.iter().zip(&widths) {
+            print!("  {:>w$}", matrix.get(*s).and_then(|m| m.get(c)).copied().unwrap_or(0));
         }
         println!();
     }

@@ -288,7 +288,8 @@ pub struct HistoryFeatures {
     /// The largest spectral peak of the contact force between 1 and 40 Hz (Hann window, mean
     /// removed): impacts of collisional vibration make the force cross its mean several times
     /// a cycle, so crossings would count bounces, not cycles. NaN when the force does not vary
-    /// (std below 0.01 N).
+    /// beyond its sensor noise (std below 3 sigma of the stated force noise, or 0.01 N): the
+    /// peak of pure noise is no vibration frequency.
     pub frequency_hz: f64,
     pub force_std_n: f64,
     /// First contact loss held 10 ms, s (NaN if none).
@@ -307,15 +308,16 @@ pub struct HistoryReplay {
     pub overlay: Vec<(f64, f64, f64)>,
 }
 
-/// Features of a force record (`lost[k]`: contact lost at sample k).
-pub fn features(t: &[f64], force: &[f64], lost: &[bool]) -> HistoryFeatures {
+/// Features of a force record (`lost[k]`: contact lost at sample k) whose sensor noise has
+/// standard deviation `noise_n`.
+pub fn features(t: &[f64], force: &[f64], lost: &[bool], noise_n: f64) -> HistoryFeatures {
     let n = t.len();
     let a = 2 * n / 3;
     let (tw, fw) = (&t[a..], &force[a..]);
     let m = fw.iter().sum::<f64>() / fw.len() as f64;
     let sd = (fw.iter().map(|f| (f - m).powi(2)).sum::<f64>() / fw.len() as f64).sqrt();
     let loss = lost[a..].iter().filter(|l| **l).count() as f64 / (n - a) as f64;
-    let frequency_hz = if sd >= 0.01 { dominant_frequency(tw, fw, 1.0, 40.0) } else { f64::NAN };
+    let frequency_hz = if sd >= (3.0 * noise_n).max(0.01) { dominant_frequency(tw, fw, 1.0, 40.0) } else { f64::NAN };
     let dt = (t[n - 1] - t[0]) / (n - 1) as f64;
     let first = super::mu::onset(lost, dt).map_or(f64::NAN, |k| t[k]);
     HistoryFeatures { contact_loss_fraction: loss, frequency_hz, force_std_n: sd, first_loss_s: first }
@@ -340,7 +342,12 @@ fn dominant_frequency(t: &[f64], x: &[f64], f_lo: f64, f_hi: f64) -> f64 {
 
 /// Run the model at the history's friction (estimated from its joint forces, else the preset's
 /// mu) for the record's length with the standard protocol, and compare what both show.
-pub fn replay_history(model: &Model, h: &super::dataset::History) -> Result<Option<HistoryReplay>, String> {
+/// `force_noise_n`: the dataset's stated force-sensor noise (standard deviation, N), if any.
+pub fn replay_history(
+    model: &Model,
+    h: &super::dataset::History,
+    force_noise_n: Option<f64>,
+) -> Result<Option<HistoryReplay>, String> {
     use crate::sim::kernel::{run_block, SEPARATED};
     use crate::sim::{Batch, RunConfig};
     let Some(force) = h.contact_force_n.as_ref() else { return Ok(None) };
@@ -363,8 +370,8 @@ pub fn replay_history(model: &Model, h: &super::dataset::History) -> Result<Opti
         fm.push(s.fc);
         lm.push(s.mode == SEPARATED);
     });
-    let measured = features(&h.t_s, force, &lost);
-    let modelled = features(&tm, &fm, &lm);
+    let measured = features(&h.t_s, force, &lost, force_noise_n.unwrap_or(0.0));
+    let modelled = features(&tm, &fm, &lm, 0.0);
     let t_last = h.t_s[h.t_s.len() - 1];
     let overlay = h
         .t_s
