@@ -137,15 +137,18 @@ fn report_md(ds: &dataset::Dataset, base: &Model, d: &Diagnosis, gain_rows: &[[S
     for r in gain_rows {
         md += &format!("| {} | {} | {} | {} |\n", r[0], r[1], r[2], r[3]);
     }
+    let kb = |v: Option<f64>| v.map_or("no model KB boundary".to_string(), |v| format!("KB boundary error {v:.3}"));
     md += &format!(
-        "\n## Fits\n\n- baseline as given: {}\n- calibrated baseline: {}\n\n",
+        "\n## Fits\n\n- baseline as given: {}; {}\n- calibrated baseline: {}; {}\n\n",
         fit_line(&d.baseline),
-        fit_line(&d.calibrated)
+        kb(d.baseline_kb_error),
+        fit_line(&d.calibrated),
+        kb(d.calibrated_kb_error)
     );
     md += &format!("Calibration (each within +-{:.0} % of the preset):\n\n", 100.0 * diagnosis::CALIBRATION_BOUND);
     md += &param_table(&d.calibrated, base);
     md += &format!(
-        "\n## Candidates\n\nAICc gain over the calibrated baseline; a cause needs at least {} and no rival within {}.\n\n| effect | parameter | fitted | +- 1 sigma | chi2 | k | AICc gain | consistent with noise | note |\n|---|---|---|---|---|---|---|---|---|\n",
+        "\n## Candidates\n\nAICc gain over the calibrated baseline; a cause needs at least {} and no rival within {}.\n\n| effect | parameter | fitted | +- 1 sigma | chi2 | k | AICc gain | consistent with noise | KB boundary error | note |\n|---|---|---|---|---|---|---|---|---|---|\n",
         diagnosis::MIN_GAIN_AICC,
         diagnosis::DISTINCT_AICC
     );
@@ -156,7 +159,7 @@ fn report_md(ds: &dataset::Dataset, base: &Model, d: &Diagnosis, gain_rows: &[[S
             Some(f) => {
                 let p = f.params.iter().find(|p| p.key == c.param).expect("the effect's parameter is fitted");
                 md += &format!(
-                    "| {} | {} | {}{} | {} | {:.1} | {} | {:.1} | {} | {} |\n",
+                    "| {} | {} | {}{} | {} | {:.1} | {} | {:.1} | {} | {} | {} |\n",
                     c.effect,
                     c.param,
                     sig(p.value),
@@ -166,12 +169,13 @@ fn report_md(ds: &dataset::Dataset, base: &Model, d: &Diagnosis, gain_rows: &[[S
                     f.k,
                     c.gain_aicc,
                     if f.consistent_with_noise { "yes" } else { "no" },
+                    c.kb_boundary_error.map_or("-".into(), |v| format!("{v:.3}")),
                     c.promoted_to.map_or(String::new(), |k| format!("as an {k} model (frame from the template)"))
                 );
             }
             None => {
                 md += &format!(
-                    "| {} | {} | - | - | - | - | - | - | not applicable: {} |\n",
+                    "| {} | {} | - | - | - | - | - | - | - | not applicable: {} |\n",
                     c.effect,
                     c.param,
                     c.not_applicable.as_deref().unwrap_or("")
@@ -296,10 +300,11 @@ pub(super) fn bench(a: DiagnoseBenchArgs) -> Result<()> {
                 let top: Vec<String> =
                     ranked.iter().take(3).map(|c| format!("{} {:.1}", c.effect, c.gain_aicc)).collect();
                 println!(
-                    "{:<18} seed {:>3} strength {:>10} -> {:<28} {} ({:.1} s) chi2 {:.0}->{:.0}/{} [{}]",
+                    "{:<18} seed {:>3} hidden {:>11} fitted {:>24} -> {:<26} {} ({:.1} s) chi2 {:.0} -> {:.0} calibrated, n {} [{}]",
                     s,
                     seed,
-                    trial.strength.map_or("-".into(), |v| format!("{v:.4}")),
+                    trial.strength.map_or("-".into(), |v| format!("{v:.4e}")),
+                    trial.fitted.map_or("-".into(), |(v, sd)| format!("{v:.4e} +- {sd:.1e}")),
                     trial.outcome,
                     if trial.correct { "ok" } else { "WRONG" },
                     t.elapsed().as_secs_f64(),

@@ -150,7 +150,8 @@ fn set_all(base: &Model, frees: &[Free], values: &[f64]) -> Result<Model, String
 /// Fit `frees` of `base` from `start` (parameter units).
 fn fit(obj: &Objective, base: &Model, frees: &[Free], start: &[f64]) -> Fitted {
     let n = obj.counts.total();
-    let u0: Vec<f64> = frees.iter().zip(start).map(|(f, v)| f.u_of(*v)).collect();
+    // Starts a little inside the bounds: at a bound the map has no gradient to leave it by.
+    let u0: Vec<f64> = frees.iter().zip(start).map(|(f, v)| f.u_of(*v).clamp(-4.0, 4.0)).collect();
     let values = |u: &[f64]| -> Vec<f64> { frees.iter().zip(u).map(|(f, u)| f.value(*u)).collect() };
     let fit = least_squares(
         |u| match set_all(base, frees, &values(u)) {
@@ -168,12 +169,14 @@ fn fit(obj: &Objective, base: &Model, frees: &[Free], start: &[f64]) -> Fitted {
         .zip(&std_u)
         .map(|((f, u), su)| {
             let t = f.t(f.value(*u));
+            let at_bound = !(0.01..=0.99).contains(&t);
             FittedParam {
                 key: f.key,
                 value: f.value(*u),
-                std: su * f.slope(*u).abs(),
+                // At a bound the data push past it: no uncertainty describes that.
+                std: if at_bound { f64::NAN } else { su * f.slope(*u).abs() },
                 bounds: (f.lo, f.hi),
-                at_bound: !(0.01..=0.99).contains(&t),
+                at_bound,
             }
         })
         .collect();
@@ -239,10 +242,24 @@ pub struct Candidate {
     pub fitted: Option<Fitted>,
     /// AICc of the calibrated baseline minus this candidate's (positive: better).
     pub gain_aicc: f64,
+    /// Mean |model - observed| KB boundary of the fitted candidate over the campaigns'
+    /// condition sets: how far it leaves the predicted boundary from the observed onset.
+    pub kb_boundary_error: Option<f64>,
 }
 
-/// Fit one candidate on top of the calibrated baseline.
-fn try_effect(obj: &Objective, calibrated: &Model, template: &Model, e: &'static Effect) -> Candidate {
+/// Fit one candidate: the effect's parameter with the calibration parameters, which keep their
+/// bounds around the preset's values. Two starts, the preset's calibration values and the
+/// calibrated ones, each with its own scan of the effect's parameter; the lower chi2 is kept.
+/// (From the calibrated values alone a fit can stay where calibration went to mimic the
+/// effect: a calibration parameter pushed to its bound has almost no gradient through the
+/// bound map.)
+fn try_effect(
+    obj: &Objective,
+    baseline: &Model,
+    calibrated: &Model,
+    template: &Model,
+    e: &'static Effect,
+) -> Candidate {
     let mut c = Candidate {
         effect: e.name,
         doc: e.doc,
@@ -251,13 +268,15 @@ fn try_effect(obj: &Objective, calibrated: &Model, template: &Model, e: &'static
         promoted_to: None,
         fitted: None,
         gain_aicc: f64::NEG_INFINITY,
+        kb_boundary_error: None,
     };
-    let mut base = calibrated.clone();
+    let (mut base, mut cal_starts) = (baseline.clone(), vec![baseline.clone(), calibrated.clone()]);
     if base.params.index(e.param).is_none() {
         if e.name == "elastic_frame" && base.kind != ModelKind::ArticulatedFrame {
-            match promote(&base, template) {
+            match promote(calibrated, template) {
                 Ok(m) => {
-                    base = m;
+                    base = m.clone();
+                    cal_starts = vec![m];
                     c.promoted_to = Some(ModelKind::ArticulatedFrame.key());
                 }
                 Err(msg) => {
@@ -279,21 +298,27 @@ fn try_effect(obj: &Objective, calibrated: &Model, template: &Model, e: &'static
         }
     }
     let free = Free { key: e.param, lo: e.fit.0, hi: e.fit.1, log: e.log };
-    let mut starts: Vec<f64> =
-        (0..SCAN_POINTS).map(|i| free.value_at_t((i as f64 + 0.5) / SCAN_POINTS as f64)).collect();
+    let mut scan: Vec<f64> = (0..SCAN_POINTS).map(|i| free.value_at_t((i as f64 + 0.5) / SCAN_POINTS as f64)).collect();
     if present {
-        starts.push(base.params.get(e.param).clamp(free.lo, free.hi));
+        scan.push(base.params.get(e.param).clamp(free.lo, free.hi));
     }
-    let best = starts
-        .iter()
-        .map(|&v| (v, base.with(e.param, v).map_or(f64::INFINITY, |m| obj.chi2(&m))))
-        .min_by(|a, b| a.1.total_cmp(&b.1))
-        .map_or(starts[0], |x| x.0);
     let mut frees = calibration_frees(&base);
-    let mut start: Vec<f64> = frees.iter().map(|f| base.params.get(f.key)).collect();
     frees.push(free);
-    start.push(best);
-    c.fitted = Some(fit(obj, &base, &frees, &start));
+    let keys: Vec<&str> = calibration(base.kind).to_vec();
+    c.fitted = cal_starts
+        .iter()
+        .filter_map(|from| {
+            let cal: Vec<f64> = keys.iter().map(|k| from.params.get(k)).collect();
+            let at = set_all(&base, &frees[..keys.len()], &cal).ok()?;
+            let best = scan
+                .iter()
+                .map(|&v| (v, at.with(e.param, v).map_or(f64::INFINITY, |m| obj.chi2(&m))))
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .map_or(scan[0], |x| x.0);
+            let start: Vec<f64> = cal.into_iter().chain([best]).collect();
+            Some(fit(obj, &base, &frees, &start))
+        })
+        .min_by(|a, b| a.chi2.total_cmp(&b.chi2));
     c
 }
 
@@ -313,6 +338,10 @@ pub enum Verdict {
 #[derive(Debug, Clone, Serialize)]
 pub struct Diagnosis {
     pub baseline: Fitted,
+    /// Mean |model - observed| KB boundary over the campaigns' condition sets (None without a
+    /// campaign, or where the model has no KB boundary).
+    pub baseline_kb_error: Option<f64>,
+    pub calibrated_kb_error: Option<f64>,
     pub calibrated: Fitted,
     pub candidates: Vec<Candidate>,
     pub verdict: Verdict,
@@ -337,6 +366,61 @@ impl Default for Options {
     }
 }
 
+/// Mean |model - observed| KB boundary over every campaign's condition sets.
+fn kb_boundary_error(obj: &Objective, model: &Model) -> Option<f64> {
+    let errors: Vec<f64> = obj
+        .ds
+        .campaigns
+        .iter()
+        .filter_map(|c| super::replay::replay_campaign(model, c).ok()?.mean_abs_kb_offset())
+        .collect();
+    (!errors.is_empty()).then(|| errors.iter().sum::<f64>() / errors.len() as f64)
+}
+
+/// The selection rule of the module docs applied to fitted candidates.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Decision {
+    pub verdict: Verdict,
+    pub named: Vec<&'static str>,
+    pub explained_fraction: f64,
+    /// Index of the best fitted candidate, if any was fitted.
+    pub best: Option<usize>,
+}
+
+pub fn decide(calibrated: &Fitted, candidates: &[Candidate]) -> Decision {
+    let mut ranked: Vec<usize> = (0..candidates.len()).filter(|&i| candidates[i].fitted.is_some()).collect();
+    ranked.sort_by(|&a, &b| candidates[b].gain_aicc.total_cmp(&candidates[a].gain_aicc));
+    let nu = (calibrated.n as f64 - calibrated.k as f64).max(1.0);
+    let best = ranked.first().copied();
+    match best.map(|i| &candidates[i]) {
+        Some(c) if c.gain_aicc >= MIN_GAIN_AICC => {
+            let f = c.fitted.as_ref().expect("ranked candidates are fitted");
+            let close: Vec<&'static str> = ranked
+                .iter()
+                .map(|&i| &candidates[i])
+                .filter(|o| o.gain_aicc >= c.gain_aicc - DISTINCT_AICC)
+                .map(|o| o.effect)
+                .collect();
+            let explained_fraction = ((calibrated.chi2 - f.chi2) / (calibrated.chi2 - nu).max(1e-9)).clamp(0.0, 1.0);
+            let verdict = if !f.consistent_with_noise {
+                Verdict::Partial
+            } else if close.len() > 1 {
+                Verdict::Ambiguous
+            } else {
+                Verdict::Cause
+            };
+            let named = if verdict == Verdict::Ambiguous { close } else { vec![c.effect] };
+            Decision { verdict, named, explained_fraction, best }
+        }
+        _ => Decision {
+            verdict: if calibrated.consistent_with_noise { Verdict::NothingMissing } else { Verdict::Unexplained },
+            named: Vec::new(),
+            explained_fraction: 0.0,
+            best,
+        },
+    }
+}
+
 pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Diagnosis, String> {
     if obj.counts.total() == 0 {
         return Err("the dataset has no FRF and no stability campaign to fit: nothing to diagnose".into());
@@ -355,41 +439,29 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
     let start: Vec<f64> = frees.iter().map(|f| baseline.params.get(f.key)).collect();
     let calibrated = fit(obj, baseline, &frees, &start);
     let mut candidates: Vec<Candidate> =
-        CATALOGUE.par_iter().map(|e| try_effect(obj, &calibrated.model, &template, e)).collect();
+        CATALOGUE.par_iter().map(|e| try_effect(obj, baseline, &calibrated.model, &template, e)).collect();
     for c in &mut candidates {
         if let Some(f) = &c.fitted {
             c.gain_aicc = calibrated.aicc - f.aicc;
         }
     }
-    let mut ranked: Vec<&Candidate> = candidates.iter().filter(|c| c.fitted.is_some()).collect();
-    ranked.sort_by(|a, b| b.gain_aicc.total_cmp(&a.gain_aicc));
-    let nu = (calibrated.n as f64 - calibrated.k as f64).max(1.0);
-    let (verdict, named, explained, final_model) = match ranked.first() {
-        Some(best) if best.gain_aicc >= MIN_GAIN_AICC => {
-            let f = best.fitted.as_ref().expect("ranked candidates are fitted");
-            let close: Vec<&'static str> =
-                ranked.iter().filter(|c| c.gain_aicc >= best.gain_aicc - DISTINCT_AICC).map(|c| c.effect).collect();
-            let explained = ((calibrated.chi2 - f.chi2) / (calibrated.chi2 - nu).max(1e-9)).clamp(0.0, 1.0);
-            let verdict = if !f.consistent_with_noise {
-                Verdict::Partial
-            } else if close.len() > 1 {
-                Verdict::Ambiguous
-            } else {
-                Verdict::Cause
-            };
-            let named = if verdict == Verdict::Ambiguous { close } else { vec![best.effect] };
-            (verdict, named, explained, f.model.clone())
+    for c in &mut candidates {
+        c.kb_boundary_error = c.fitted.as_ref().and_then(|f| kb_boundary_error(obj, &f.model));
+    }
+    let decision = decide(&calibrated, &candidates);
+    let (verdict, named, explained) = (decision.verdict, decision.named, decision.explained_fraction);
+    let best_gain = decision.best.map_or(f64::NAN, |i| candidates[i].gain_aicc);
+    let final_model = match decision.best {
+        Some(i) if verdict != Verdict::NothingMissing && verdict != Verdict::Unexplained => {
+            candidates[i].fitted.as_ref().expect("the best candidate is fitted").model.clone()
         }
-        _ => {
-            let v = if calibrated.consistent_with_noise { Verdict::NothingMissing } else { Verdict::Unexplained };
-            (v, Vec::new(), 0.0, calibrated.model.clone())
-        }
+        _ => calibrated.model.clone(),
     };
     let summary = match verdict {
         Verdict::Cause => format!(
             "cause: {} (AICc gain {:.1} over the calibrated baseline; the extended model agrees with the data to the noise)",
             named[0],
-            ranked[0].gain_aicc
+            best_gain
         ),
         Verdict::Ambiguous => format!(
             "ambiguous: {} explain the data about equally well (AICc within {DISTINCT_AICC}); the data cannot tell them apart",
@@ -399,7 +471,7 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
             "partial: {} explains {:.0} % of the residual beyond the noise (AICc gain {:.1}); something else is missing too",
             named[0],
             100.0 * explained,
-            ranked[0].gain_aicc
+            best_gain
         ),
         Verdict::NothingMissing => {
             "nothing missing: the calibrated baseline agrees with the data to the noise; no extension gains enough".into()
@@ -409,8 +481,12 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
             calibrated.chi2, calibrated.n
         ),
     };
+    let baseline_kb_error = kb_boundary_error(obj, baseline);
+    let calibrated_kb_error = kb_boundary_error(obj, &calibrated.model);
     Ok(Diagnosis {
         baseline: before,
+        baseline_kb_error,
+        calibrated_kb_error,
         calibrated,
         candidates,
         verdict,
@@ -428,4 +504,66 @@ pub fn extended_preset(d: &Diagnosis, base: &Model) -> Model {
     m.name = format!("{}+{}", base.name, added);
     m.description = format!("{} extended by pantoscope diagnose ({}): {}", base.name, crate::VERSION, d.summary);
     m
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn fitted(chi2: f64, k: usize) -> Fitted {
+        let n = 400;
+        let (aicc, bic, consistent) = criteria(chi2, n, k);
+        Fitted {
+            model: preset::load("frame-flutter").unwrap(),
+            params: Vec::new(),
+            chi2,
+            n,
+            k,
+            aicc,
+            bic,
+            consistent_with_noise: consistent,
+            evaluations: 0,
+        }
+    }
+
+    fn candidate(effect: &'static str, calibrated: &Fitted, chi2: Option<f64>) -> Candidate {
+        let fitted = chi2.map(|c| fitted(c, calibrated.k + 1));
+        Candidate {
+            effect,
+            doc: "",
+            param: "",
+            not_applicable: chi2.is_none().then(|| "n/a".into()),
+            promoted_to: None,
+            gain_aicc: fitted.as_ref().map_or(f64::NEG_INFINITY, |f| calibrated.aicc - f.aicc),
+            fitted,
+            kb_boundary_error: None,
+        }
+    }
+
+    #[test]
+    fn the_selection_rule_gives_each_verdict() {
+        // nu = 397 for the calibrated fit (k = 3): its 99.9 % point is about 484.
+        let noisy = fitted(395.0, 3);
+        let bad = fitted(2000.0, 3);
+        let verdict = |cal: &Fitted, chi2: &[Option<f64>]| {
+            let names = ["a", "b", "c"];
+            let cs: Vec<Candidate> = chi2.iter().zip(names).map(|(c, n)| candidate(n, cal, *c)).collect();
+            decide(cal, &cs)
+        };
+        let d = verdict(&bad, &[Some(400.0), Some(1500.0), None]);
+        assert_eq!((d.verdict, d.named.clone(), d.best), (Verdict::Cause, vec!["a"], Some(0)));
+        assert!(d.explained_fraction > 0.99, "{}", d.explained_fraction);
+        // Two candidates within 4 in AICc: ambiguous, both named.
+        let d = verdict(&bad, &[Some(400.0), Some(402.0), None]);
+        assert_eq!((d.verdict, d.named), (Verdict::Ambiguous, vec!["a", "b"]));
+        // The best gains but leaves chi2 beyond the noise: partial, with the share explained.
+        let d = verdict(&bad, &[Some(1200.0), Some(1500.0), None]);
+        assert_eq!((d.verdict, d.named.clone()), (Verdict::Partial, vec!["a"]));
+        assert!((d.explained_fraction - 800.0 / (2000.0 - 397.0)).abs() < 1e-9);
+        // No gain of 10: nothing missing (baseline at the noise) or unexplained.
+        assert_eq!(verdict(&noisy, &[Some(390.0), None, None]).verdict, Verdict::NothingMissing);
+        assert_eq!(verdict(&bad, &[Some(1995.0), Some(1999.0), None]).verdict, Verdict::Unexplained);
+        // Nothing applicable at all.
+        assert_eq!(verdict(&noisy, &[None, None, None]).best, None);
+    }
 }

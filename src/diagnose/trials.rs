@@ -48,6 +48,8 @@ pub struct Trial {
     pub strength: Option<f64>,
     pub verdict: Verdict,
     pub named: Vec<&'static str>,
+    /// The expected effect's fitted strength and its 1-sigma uncertainty (effect scenarios).
+    pub fitted: Option<(f64, f64)>,
     /// The column of the confusion matrix: the effect named as cause, else the verdict.
     pub outcome: String,
     pub correct: bool,
@@ -102,10 +104,16 @@ pub fn run(scenario: &str, seed: u64, noise: f64) -> Result<(Trial, Diagnosis)> 
         Some(e) => d.verdict == Verdict::Cause && d.named[0] == e,
         None => d.verdict != Verdict::Cause,
     };
+    let fitted = effects::find(scenario).and_then(|e| {
+        let c = d.candidates.iter().find(|c| c.effect == e.name)?;
+        let p = c.fitted.as_ref()?.params.iter().find(|p| p.key == e.param)?;
+        Some((p.value, p.std))
+    });
     let trial = Trial {
         scenario: scenario.into(),
         seed,
         strength,
+        fitted,
         verdict: d.verdict,
         named: d.named.clone(),
         outcome,
