@@ -14,13 +14,13 @@ fn named_with_large_gain(effect: &str, seed: u64) {
     let best = d.candidates.iter().find(|c| c.effect == effect).unwrap();
     assert!(t.correct, "{effect} hidden at {:?} (seed {seed}): diagnosed {} ({})", t.strength, t.outcome, d.summary);
     assert!(best.gain_aicc > 30.0, "{effect}: AICc gain {}", best.gain_aicc);
-    // The fitted strength is the hidden one, to within its uncertainty (or 10 %).
+    // The fitted strength is the hidden one, to within 4 sigma (or 3 %).
     let e = effects::find(effect).unwrap();
     let fitted = best.fitted.as_ref().unwrap();
     assert!(d.calibrated.chi2 > fitted.chi2 + 30.0, "{effect}: chi2 {} -> {}", d.calibrated.chi2, fitted.chi2);
     let p = fitted.params.iter().find(|p| p.key == e.param).unwrap();
     let truth = t.strength.unwrap();
-    let tol = (4.0 * p.std).max(0.1 * truth.abs());
+    let tol = (4.0 * p.std).max(0.03 * truth.abs());
     assert!((p.value - truth).abs() < tol, "{effect}: fitted {} +- {} for {truth}", p.value, p.std);
     assert!(fitted.consistent_with_noise, "{effect}: chi2 {} for {}", fitted.chi2, fitted.n);
 }

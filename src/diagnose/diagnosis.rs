@@ -6,8 +6,10 @@
 //!    dampers), each within +-25 % of the preset, fitted to the [`Objective`]. A mis-set
 //!    stiffness is then not mistaken for missing physics.
 //! 2. Candidates: each catalogue effect's parameter is freed (its switch turned on) within the
-//!    catalogue's fit bounds, together with the calibration parameters: a coarse scan of the
-//!    effect's parameter picks the start, then Levenberg-Marquardt ([`crate::fit`]). An effect
+//!    catalogue's fit bounds, together with the calibration parameters (bounds still around the
+//!    preset): from two starts (the preset's and the calibrated values) a coarse scan of the
+//!    effect's parameter picks the start, then Levenberg-Marquardt ([`crate::fit`]); the lower
+//!    chi2 is kept. An effect
 //!    whose parameter the model kind lacks is not applicable, except the elastic frame of a
 //!    vertical lumped model: that extension is the articulated-frame kind, with the frame
 //!    geometry, arm masses and shaft support of a template preset (the bundled
@@ -213,8 +215,13 @@ fn score(obj: &Objective, model: &Model) -> Fitted {
     }
 }
 
+/// A parameter at zero has no relative bound to scale: it is left out (and stays zero).
 fn calibration_frees(model: &Model) -> Vec<Free> {
-    calibration(model.kind).iter().map(|k| Free::around(k, model.params.get(k))).collect()
+    calibration_keys(model).into_iter().map(|k| Free::around(k, model.params.get(k))).collect()
+}
+
+fn calibration_keys(model: &Model) -> Vec<&'static str> {
+    calibration(model.kind).iter().copied().filter(|k| model.params.get(k) != 0.0).collect()
 }
 
 /// The articulated-frame model a vertical lumped model becomes with an elastic frame: the
@@ -304,7 +311,7 @@ fn try_effect(
     }
     let mut frees = calibration_frees(&base);
     frees.push(free);
-    let keys: Vec<&str> = calibration(base.kind).to_vec();
+    let keys = calibration_keys(&base);
     c.fitted = cal_starts
         .iter()
         .filter_map(|from| {
