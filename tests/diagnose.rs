@@ -79,6 +79,11 @@ fn double_mass_lacks_the_elastic_frame() {
 fn baseline_against_its_own_data_names_nothing() {
     for seed in [21, 22] {
         let (t, d) = trials::run("null", seed, 1.0).unwrap();
+        if seed == 21 {
+            // Same inputs, same diagnosis, to the bit (rayon over candidates, each fitted alone).
+            let (_, again) = trials::run("null", seed, 1.0).unwrap();
+            assert_eq!(serde_json::to_string(&d).unwrap(), serde_json::to_string(&again).unwrap());
+        }
         assert_eq!(d.verdict, Verdict::NothingMissing, "seed {seed}: {}", d.summary);
         assert!(t.correct);
         assert!(d.candidates.iter().all(|c| c.gain_aicc < 10.0));

@@ -123,11 +123,16 @@ fn summary(sweep: &Sweep, cells: &[atlas::CellResult]) {
         } else {
             let lo = found.iter().cloned().fold(f64::INFINITY, f64::min);
             let hi = found.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+            // Axis values come from log spacing: print them to 6 decimals, trailing zeros cut.
+            let short = |v: f64| {
+                let t = format!("{v:.6}");
+                t.trim_end_matches('0').trim_end_matches('.').to_string()
+            };
             println!(
                 "linear KB boundary over {} = {}..{}: mu from {lo:.4} to {hi:.4} ({} of {} rows cross)",
                 sweep.axes[1].param,
-                kb[0].0,
-                kb[kb.len() - 1].0,
+                short(kb[0].0),
+                short(kb[kb.len() - 1].0),
                 found.len(),
                 kb.len()
             );

@@ -222,6 +222,11 @@ pub(super) fn diagnose(a: DiagnoseArgs) -> Result<()> {
     let before = replay_all(&ds, &base)?;
     let after = replay_all(&ds, &d.final_model)?;
     std::fs::create_dir_all(&a.out)?;
+    // A report.md from an earlier run must not sit beside this run's half-written outputs.
+    let report = a.out.join("report.md");
+    if report.exists() {
+        std::fs::remove_file(&report)?;
+    }
     let ext = diagnosis::extended_preset(&d, &base);
     let ext_path = a.out.join("extended.toml");
     write_atomic(&ext_path, preset::to_toml(&ext).as_bytes())?;
@@ -263,7 +268,7 @@ pub(super) fn diagnose(a: DiagnoseArgs) -> Result<()> {
     });
     write_json(&a.out.join("report.json"), &meta)?;
     // report.md last: a folder with it is a finished diagnosis.
-    write_atomic(&a.out.join("report.md"), md.as_bytes())?;
+    write_atomic(&report, md.as_bytes())?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&meta)?);
     } else {
