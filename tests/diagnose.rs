@@ -205,3 +205,26 @@ fn refined_boundary_agrees_with_bisection_and_is_differentiable() {
     assert!(d1 < 0.0 && (d1 - d2).abs() < 0.01 * d2.abs(), "d|mu_b|/dgamma {d1} vs {d2}");
     assert_eq!(refined_abs_mu(&ff, Side::Kf, opts).unwrap(), None);
 }
+
+#[test]
+fn a_campaign_condition_the_baseline_lacks_is_an_input_error() {
+    // The campaign varies the contact offset; a two-mass model has none.
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("dataset.toml"),
+        "[dataset]\nname = \"c\"\npreset = \"frame-flutter\"\n\n[[campaign]]\nfile = \"c.csv\"\n",
+    )
+    .unwrap();
+    std::fs::write(dir.path().join("c.csv"), "mu,a_mm,observed,frequency_hz\n-0.9,10,unstable,10\n-0.5,10,stable,\n")
+        .unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_pantoscope"))
+        .args(["diagnose", "--preset", "double-mass", "--data"])
+        .arg(dir.path())
+        .arg("--out")
+        .arg(dir.path().join("o"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("`double-mass` cannot be compared with the data") && err.contains("a_mm"), "{err}");
+}

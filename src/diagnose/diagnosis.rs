@@ -433,6 +433,9 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
         return Err("the dataset has no FRF and no stability campaign to fit: nothing to diagnose".into());
     }
     baseline.system().map_err(|e| e.to_string())?;
+    // A campaign condition the baseline lacks, or a model it cannot analyse, is an input error
+    // here, not a silently huge misfit inside the fit.
+    obj.try_residuals(baseline).map_err(|e| format!("`{}` cannot be compared with the data: {e}", baseline.name))?;
     let template = preset::load(&opts.frame_template).map_err(|e| format!("frame template: {e}"))?;
     if template.kind != ModelKind::ArticulatedFrame {
         return Err(format!(
