@@ -9,8 +9,9 @@
 //!   running side at the point's conditions and `sigma_mu` the scatter of the measured mu
 //!   (`[noise] mu`, 0.03 if unstated). A point is a noisy threshold observation; the probit
 //!   keeps the residual smooth in the parameters, where a count of misclassified points is not.
-//! - Observed flutter frequencies: (observed - the model's least-stable mode at the point) over
-//!   `[noise] frequency_hz` (0.2 Hz if unstated).
+//! - Observed flutter frequencies: (observed - the model's least-stable mode at the point, or at
+//!   the model's boundary if the point lies inside it) over `[noise] frequency_hz` (0.2 Hz if
+//!   unstated).
 //!
 //! Time histories are not fitted: their features (contact loss, collisional frequency) are
 //! outcomes of a nonlinear, partly chaotic run that no numerical Jacobian can differentiate.
@@ -143,7 +144,11 @@ impl<'a> Objective<'a> {
                 let p_obs = if unstable { ln_phi(margin) } else { ln_phi(-margin) };
                 r.push((-2.0 * p_obs).max(0.0).sqrt());
                 if let Some(f) = f_obs {
-                    let m = at.with("mu", mu)?;
+                    // An observed flutter is the model's flutter mode, which exists only beyond
+                    // the model's boundary: below it, near coalescence, the least-stable mode
+                    // is another branch, up to a hertz away, and the mu scatter of a point
+                    // near the boundary would read as a frequency misfit.
+                    let m = at.with("mu", mu.signum() * mu.abs().max(mu_b))?;
                     let modes = linear::modes(&m.system().map_err(|e| e.to_string())?).map_err(|e| e.to_string())?;
                     freq.push((f - modes.least_stable().frequency_hz()) / self.sigmas.frequency_hz);
                 }
