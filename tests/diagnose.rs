@@ -164,26 +164,40 @@ fn diagnose_command_writes_report_and_an_extended_preset_atlas_and_compare_accep
     ]);
 }
 
-#[test]
-fn a_dataset_with_nothing_to_fit_is_refused_clearly() {
+/// `diagnose` over a dataset of one experiment file: its exit code and stderr, and no report.
+fn refused(section: &str, file: &str, csv: &str, preset: &str) -> (Option<i32>, String) {
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(
         dir.path().join("dataset.toml"),
-        "[dataset]\nname = \"h\"\npreset = \"frame-flutter\"\n\n[[history]]\nfile = \"h.csv\"\n",
+        format!("[dataset]\nname = \"x\"\npreset = \"frame-flutter\"\n\n[[{section}]]\nfile = \"{file}\"\n"),
     )
     .unwrap();
-    std::fs::write(dir.path().join("h.csv"), "t_s,contact_force_n\n0,70\n0.001,70\n0.002,70\n").unwrap();
+    std::fs::write(dir.path().join(file), csv).unwrap();
     let o = Command::new(env!("CARGO_BIN_EXE_pantoscope"))
-        .args(["diagnose", "--data"])
+        .args(["diagnose", "--preset", preset, "--data"])
         .arg(dir.path())
         .arg("--out")
         .arg(dir.path().join("o"))
         .output()
         .unwrap();
-    assert_eq!(o.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("no FRF and no stability campaign"), "{err}");
     assert!(!dir.path().join("o/report.md").exists());
+    (o.status.code(), String::from_utf8_lossy(&o.stderr).into_owned())
+}
+
+#[test]
+fn a_dataset_with_nothing_to_fit_is_refused_clearly() {
+    let (code, err) = refused("history", "h.csv", "t_s,contact_force_n\n0,70\n0.001,70\n0.002,70\n", "frame-flutter");
+    assert_eq!(code, Some(2));
+    assert!(err.contains("no FRF and no stability campaign"), "{err}");
+}
+
+#[test]
+fn a_campaign_condition_the_baseline_lacks_is_an_input_error() {
+    // The campaign varies the contact offset; a two-mass model has none.
+    let csv = "mu,a_mm,observed,frequency_hz\n-0.9,10,unstable,10\n-0.5,10,stable,\n";
+    let (code, err) = refused("campaign", "c.csv", csv, "double-mass");
+    assert_eq!(code, Some(2));
+    assert!(err.contains("`double-mass` cannot be compared with the data") && err.contains("a_mm"), "{err}");
 }
 
 #[test]
@@ -204,27 +218,4 @@ fn refined_boundary_agrees_with_bisection_and_is_differentiable() {
     let (d1, d2) = ((at(1.0 + 1e-6) - r) / 1e-6, (at(1.0 + 1e-4) - r) / 1e-4);
     assert!(d1 < 0.0 && (d1 - d2).abs() < 0.01 * d2.abs(), "d|mu_b|/dgamma {d1} vs {d2}");
     assert_eq!(refined_abs_mu(&ff, Side::Kf, opts).unwrap(), None);
-}
-
-#[test]
-fn a_campaign_condition_the_baseline_lacks_is_an_input_error() {
-    // The campaign varies the contact offset; a two-mass model has none.
-    let dir = tempfile::tempdir().unwrap();
-    std::fs::write(
-        dir.path().join("dataset.toml"),
-        "[dataset]\nname = \"c\"\npreset = \"frame-flutter\"\n\n[[campaign]]\nfile = \"c.csv\"\n",
-    )
-    .unwrap();
-    std::fs::write(dir.path().join("c.csv"), "mu,a_mm,observed,frequency_hz\n-0.9,10,unstable,10\n-0.5,10,stable,\n")
-        .unwrap();
-    let o = Command::new(env!("CARGO_BIN_EXE_pantoscope"))
-        .args(["diagnose", "--preset", "double-mass", "--data"])
-        .arg(dir.path())
-        .arg("--out")
-        .arg(dir.path().join("o"))
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("`double-mass` cannot be compared with the data") && err.contains("a_mm"), "{err}");
 }
