@@ -339,8 +339,8 @@ pub(super) fn write_replay(
             i, c.file, c.misclassified, c.points.len()
         );
         for g in &c.conditions {
-            let cond: Vec<String> = g.conditions.iter().map(|(k, v)| format!("{k} = {v}")).collect();
-            let cond = if cond.is_empty() { "as the preset".to_string() } else { cond.join(", ") };
+            let cond = replay::conditions_label(&g.conditions);
+            let cond = if cond.is_empty() { "as the preset".to_string() } else { cond };
             md +=
                 &format!("| {cond} | {} | {} | {} |\n", f(g.observed_kb_onset), f(g.model_kb_boundary), f(g.kb_offset));
         }
@@ -349,17 +349,13 @@ pub(super) fn write_replay(
         // The model's growth rate along mu, one curve per set of conditions, and the points on it.
         let mut curves = Vec::new();
         for (j, g) in c.conditions.iter().enumerate() {
-            let mut at = model.clone();
-            for (k, v) in &g.conditions {
-                at.params.set(k, *v).map_err(InputError)?;
-            }
+            let at = replay::with_conditions(model, &g.conditions).map_err(InputError)?;
             let points: Vec<(f64, f64)> = (0..=104)
                 .map(|k| -1.3 + 2.6 * k as f64 / 104.0)
                 .filter_map(|mu| Some((mu, crate::linear::boundary::growth_at(&at, mu).ok()?)))
                 .collect();
-            let cond: Vec<String> = g.conditions.iter().map(|(k, v)| format!("{k} = {v}")).collect();
-            let label =
-                if cond.is_empty() { model.name.clone() } else { format!("{}, {}", model.name, cond.join(", ")) };
+            let cond = replay::conditions_label(&g.conditions);
+            let label = if cond.is_empty() { model.name.clone() } else { format!("{}, {cond}", model.name) };
             curves.push(Series {
                 label: Some(label),
                 points,

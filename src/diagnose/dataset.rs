@@ -82,15 +82,6 @@ impl Location {
     }
 }
 
-impl std::fmt::Display for Location {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Location::Contact => write!(f, "strip"),
-            Location::Strip { x_mm } => write!(f, "strip@{x_mm}"),
-        }
-    }
-}
-
 /// One excitation test: complex response per frequency.
 #[derive(Debug, Clone)]
 pub struct Frf {

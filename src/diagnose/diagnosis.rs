@@ -28,7 +28,7 @@
 use rayon::prelude::*;
 use serde::Serialize;
 
-use super::effects::{Effect, CATALOGUE};
+use super::effects::{self, Effect, CATALOGUE};
 use super::objective::Objective;
 use crate::fit::least_squares;
 use crate::model::{params::COMMON_PARAMS, preset, Model, ModelKind};
@@ -78,11 +78,7 @@ impl Free {
     }
 
     fn value_at_t(&self, t: f64) -> f64 {
-        if self.log {
-            self.lo * (self.hi / self.lo).powf(t)
-        } else {
-            self.lo + (self.hi - self.lo) * t
-        }
+        effects::scale(self.lo, self.hi, self.log, t)
     }
 
     fn u_of(&self, v: f64) -> f64 {
@@ -131,6 +127,15 @@ pub struct Fitted {
     /// chi2 within the 99.9 % point for n - k degrees of freedom.
     pub consistent_with_noise: bool,
     pub evaluations: usize,
+}
+
+impl Fitted {
+    /// A fit of `params.len()` parameters with `chi2` over `n` residuals, scored.
+    fn new(model: Model, params: Vec<FittedParam>, chi2: f64, n: usize, evaluations: usize) -> Fitted {
+        let k = params.len();
+        let (aicc, bic, consistent_with_noise) = criteria(chi2, n, k);
+        Fitted { model, params, chi2, n, k, aicc, bic, consistent_with_noise, evaluations }
+    }
 }
 
 fn criteria(chi2: f64, n: usize, k: usize) -> (f64, f64, bool) {
@@ -182,37 +187,13 @@ fn fit(obj: &Objective, base: &Model, frees: &[Free], start: &[f64]) -> Fitted {
             }
         })
         .collect();
-    let chi2 = obj.chi2(&model);
-    let (aicc, bic, consistent) = criteria(chi2, n, frees.len());
-    Fitted {
-        model,
-        params,
-        chi2,
-        n,
-        k: frees.len(),
-        aicc,
-        bic,
-        consistent_with_noise: consistent,
-        evaluations: fit.evaluations,
-    }
+    // LM's cost is the chi2 of exactly these residuals at the optimum.
+    Fitted::new(model, params, fit.cost, n, fit.evaluations)
 }
 
 /// The unfitted model scored like a fit (k = 0).
 fn score(obj: &Objective, model: &Model) -> Fitted {
-    let n = obj.counts.total();
-    let chi2 = obj.chi2(model);
-    let (aicc, bic, consistent) = criteria(chi2, n, 0);
-    Fitted {
-        model: model.clone(),
-        params: Vec::new(),
-        chi2,
-        n,
-        k: 0,
-        aicc,
-        bic,
-        consistent_with_noise: consistent,
-        evaluations: 1,
-    }
+    Fitted::new(model.clone(), Vec::new(), obj.chi2(model), obj.counts.total(), 1)
 }
 
 /// A parameter at zero has no relative bound to scale: it is left out (and stays zero).

@@ -131,6 +131,16 @@ pub fn parse_arg(arg: &str) -> Result<(&'static Effect, f64), String> {
     Ok((e, v))
 }
 
+/// The value a fraction `t` in [0, 1] of the way from `lo` to `hi`, in log scale if `log`:
+/// how fits map their bounds and synthetic tests draw strengths.
+pub fn scale(lo: f64, hi: f64, log: bool, t: f64) -> f64 {
+    if log {
+        lo * (hi / lo).powf(t)
+    } else {
+        lo + (hi - lo) * t
+    }
+}
+
 /// The model with `effect` absent: its switch off, or its parameter at the `off` value. A model
 /// kind without the parameter lacks the effect already and is returned as it is.
 pub fn remove(model: &Model, effect: &Effect) -> Result<Model, String> {

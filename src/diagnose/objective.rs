@@ -20,7 +20,7 @@
 use std::collections::BTreeMap;
 
 use super::dataset::Dataset;
-use super::replay::model_frf;
+use super::replay::{model_frf, with_conditions};
 use crate::linear::{self, boundary, Side};
 use crate::model::Model;
 
@@ -124,10 +124,7 @@ impl<'a> Objective<'a> {
         let opts = boundary::BoundaryOptions { mu_max: self.mu_max, ..Default::default() };
         let mut freq = Vec::new();
         for (conditions, points) in &self.groups {
-            let mut at = model.clone();
-            for (k, v) in conditions {
-                at.params.set(k, *v)?;
-            }
+            let at = with_conditions(model, conditions)?;
             let mut b = [None, None];
             for (i, side) in [Side::Kb, Side::Kf].into_iter().enumerate() {
                 if points.iter().any(|p| (p.0 < 0.0) == (side == Side::Kb)) {

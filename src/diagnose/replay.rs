@@ -20,7 +20,7 @@ use serde::Serialize;
 use super::dataset::{Campaign, Condition, Frf, Quantity};
 use crate::linear::frf::{find_peaks, frf_between, FrfConfig, FrfPoint, Peak};
 use crate::linear::{self, boundary, Side};
-use crate::model::Model;
+use crate::model::{Model, System};
 
 /// Peaks further apart than this (relative) are different peaks.
 pub const PEAK_MATCH: f64 = 0.15;
@@ -65,19 +65,20 @@ fn convert(q: Quantity, f: f64, acc: Complex64) -> Complex64 {
     }
 }
 
-/// The model's response at the test's frequencies, condition and quantity.
-/// A contact test presses the strip against a wire at rest: contact linearised, no sliding, so
-/// no friction (mu = 0 whatever the preset says).
-pub fn model_frf(model: &Model, test: &Frf) -> Result<Vec<Complex64>, String> {
-    let sys = match test.condition {
-        Condition::Free => model.system(),
-        Condition::Contact => model.with("mu", 0.0)?.system(),
-    }
-    .map_err(|e| e.to_string())?;
-    let config = match test.condition {
-        Condition::Free => FrfConfig::Free,
-        Condition::Contact => FrfConfig::InContact,
+/// The system and FRF configuration of an excitation test. A contact test presses the strip
+/// against a wire at rest: contact linearised, no sliding, so no friction (mu = 0 whatever the
+/// preset says).
+pub fn test_system(model: &Model, condition: Condition) -> Result<(System, FrfConfig), String> {
+    let (sys, config) = match condition {
+        Condition::Free => (model.system(), FrfConfig::Free),
+        Condition::Contact => (model.with("mu", 0.0)?.system(), FrfConfig::InContact),
     };
+    Ok((sys.map_err(|e| e.to_string())?, config))
+}
+
+/// The model's response at the test's frequencies, locations, condition and quantity.
+pub fn model_frf(model: &Model, test: &Frf) -> Result<Vec<Complex64>, String> {
+    let (sys, config) = test_system(model, test.condition)?;
     let acc = frf_between(&sys, config, &test.input.row(&sys), &test.output.row(&sys), &test.frequency_hz)
         .map_err(|e| e.to_string())?;
     Ok(acc.iter().map(|p| convert(test.quantity, p.frequency_hz, p.value)).collect())
@@ -225,7 +226,7 @@ impl CampaignReplay {
 }
 
 /// Midway between the strongest observed-stable and the weakest observed-unstable KB point.
-fn observed_onset<'a>(kb: impl Iterator<Item = (f64, bool)> + Clone + 'a) -> Option<f64> {
+fn observed_onset(kb: impl Iterator<Item = (f64, bool)> + Clone) -> Option<f64> {
     let strongest_stable = kb.clone().filter(|p| !p.1).map(|p| p.0).reduce(f64::min);
     let weakest_unstable = kb.filter(|p| p.1).map(|p| p.0).reduce(f64::max);
     match (strongest_stable, weakest_unstable) {
@@ -235,12 +236,18 @@ fn observed_onset<'a>(kb: impl Iterator<Item = (f64, bool)> + Clone + 'a) -> Opt
     }
 }
 
-fn with_conditions(model: &Model, conditions: &[(String, f64)]) -> Result<Model, String> {
+/// The model at a campaign's conditions (key, value), each checked like a preset value.
+pub fn with_conditions(model: &Model, conditions: &[(String, f64)]) -> Result<Model, String> {
     let mut m = model.clone();
     for (k, v) in conditions {
         m.params.set(k, *v)?;
     }
     Ok(m)
+}
+
+/// Conditions as a report shows them: `speed_m_per_s = 0.3, a_mm = 10`; empty when none.
+pub fn conditions_label(conditions: &[(String, f64)]) -> String {
+    conditions.iter().map(|(k, v)| format!("{k} = {v}")).collect::<Vec<_>>().join(", ")
 }
 
 pub fn replay_campaign(model: &Model, c: &Campaign) -> Result<CampaignReplay, String> {

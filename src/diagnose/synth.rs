@@ -26,9 +26,10 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
-use super::dataset::Location;
+use super::dataset::{Condition, Location};
+use super::replay::test_system;
 use crate::io::{write_atomic, Cell, Csv};
-use crate::linear::{self, frf::FrfConfig};
+use crate::linear;
 use crate::model::{preset, Model};
 use crate::sim::kernel::{accelerations, run_block, SEPARATED};
 use crate::sim::{Batch, RunConfig};
@@ -41,7 +42,7 @@ pub const CREEP_SPEED_M_PER_S: f64 = 0.3;
 struct FrfTest {
     file: &'static str,
     output: &'static str,
-    condition: &'static str,
+    condition: Condition,
     f_lo_hz: f64,
     f_hi_hz: f64,
     count: usize,
@@ -49,20 +50,27 @@ struct FrfTest {
 
 const FRF_TESTS: &[FrfTest] = &[
     // The frame and suspension modes, free.
-    FrfTest { file: "frf.csv", output: "strip", condition: "free", f_lo_hz: 0.5, f_hi_hz: 30.0, count: 120 },
+    FrfTest { file: "frf.csv", output: "strip", condition: Condition::Free, f_lo_hz: 0.5, f_hi_hz: 30.0, count: 120 },
     // Pressed against a wire at rest up to the contact resonance (a hammer test): the
     // contact's stiffness and damping.
     FrfTest {
         file: "frf_contact.csv",
         output: "strip",
-        condition: "contact",
+        condition: Condition::Contact,
         f_lo_hz: 5.0,
         f_hi_hz: 500.0,
         count: 150,
     },
     // Response 200 mm ahead of the joint line, past the pitch mode: a force off the joint line
     // (a contact offset) excites the pitch, which a response at the contact alone hardly shows.
-    FrfTest { file: "frf_pitch.csv", output: "strip@200", condition: "free", f_lo_hz: 0.5, f_hi_hz: 120.0, count: 150 },
+    FrfTest {
+        file: "frf_pitch.csv",
+        output: "strip@200",
+        condition: Condition::Free,
+        f_lo_hz: 0.5,
+        f_hi_hz: 120.0,
+        count: 150,
+    },
 ];
 
 /// Noise of a synthetic dataset at level `level`.
@@ -94,17 +102,13 @@ pub fn write(model: &Model, preset_ref: &str, level: f64, seed: u64, dir: &Path)
     let (sd_db, sd_mu, sd_f) = (noise.frf_db.unwrap_or(0.0), noise.mu.unwrap_or(0.0), noise.force_n.unwrap_or(0.0));
     let sd_hz = noise.frequency_hz.unwrap_or(0.0);
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let sys = model.system()?;
 
-    // A contact test presses the strip against a wire at rest: no sliding, no friction.
-    let at_rest = model.with("mu", 0.0).map_err(anyhow::Error::msg)?.system()?;
     let mut frf_toml = String::new();
     for t in FRF_TESTS {
-        let s = if t.condition == "contact" { &at_rest } else { &sys };
-        let config = if t.condition == "contact" { FrfConfig::InContact } else { FrfConfig::Free };
+        let (sys, config) = test_system(model, t.condition).map_err(anyhow::Error::msg)?;
         let freqs = linear::frf::log_frequencies(t.f_lo_hz, t.f_hi_hz, t.count);
         let (input, output) = (Location::Contact, Location::parse(t.output).expect("bundled locations parse"));
-        let pts = linear::frf::frf_between(s, config, &input.row(s), &output.row(s), &freqs)?;
+        let pts = linear::frf::frf_between(&sys, config, &input.row(&sys), &output.row(&sys), &freqs)?;
         let mut frf = Csv::new(&["frequency_hz", "magnitude", "phase_deg"]);
         for p in &pts {
             let mag = p.magnitude * 10f64.powf(gauss(&mut rng, sd_db) / 20.0);
@@ -113,7 +117,12 @@ pub fn write(model: &Model, preset_ref: &str, level: f64, seed: u64, dir: &Path)
         frf.write(&dir.join(t.file))?;
         frf_toml += &format!(
             "[[frf]]\nfile = {:?}\ninput = \"strip\"\noutput = {:?}\nquantity = \"accelerance\"\ncondition = {:?}\n\n",
-            t.file, t.output, t.condition
+            t.file,
+            t.output,
+            match t.condition {
+                Condition::Free => "free",
+                Condition::Contact => "contact",
+            }
         );
     }
 

@@ -71,11 +71,7 @@ pub fn setup(scenario: &str, seed: u64) -> Result<(Model, Model, Option<f64>)> {
         name => {
             let e = effects::find(name).ok_or_else(|| anyhow::anyhow!("unknown scenario `{name}`"))?;
             let t: f64 = rng.random_range(0.0..1.0);
-            let mut v = if e.log {
-                e.range.0 * (e.range.1 / e.range.0).powf(t)
-            } else {
-                e.range.0 + (e.range.1 - e.range.0) * t
-            };
+            let mut v = effects::scale(e.range.0, e.range.1, e.log, t);
             if e.fit.0 < 0.0 && rng.random::<bool>() {
                 v = -v;
             }
