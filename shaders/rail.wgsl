@@ -1,4 +1,4 @@
-// Pantograph on a rigid conductor rail: the same algorithm as src/catenary/kernel.rs, one
+// Pantograph on a rigid conductor rail: the same algorithm as src/rail/kernel.rs, one
 // variant per invocation, f32. Read the two side by side; tests/rail_gpu.rs holds them together.
 //
 // Layout: rail modal state interleaved by variant, st[(slot * n_modes + mode) * n_var + var] =

@@ -177,13 +177,13 @@ pub struct RailBenchRow {
 /// Rail benchmark: one run (no history kept) repeated, then an ensemble over speed, on every
 /// CPU precision, measured in the same process.
 pub fn rail(
-    model: &crate::catenary::RailModel,
+    model: &crate::rail::RailModel,
     dt: f64,
     variants: usize,
     repeats: usize,
     include_software_gpu: bool,
 ) -> Result<Vec<RailBenchRow>> {
-    use crate::catenary::kernel::{self, RailSetup};
+    use crate::rail::kernel::{self, RailSetup};
     let setup = RailSetup::new(model, dt)?;
     let mut rows = Vec::new();
     for p in [Precision::F64, Precision::F32] {

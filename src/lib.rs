@@ -3,7 +3,7 @@
 //! Rooms, from the physics up (see ARCHITECTURE.md):
 //! - [`model`]: presets, parameters with units, assembled equations of motion;
 //! - [`linear`]: complex eigenvalue analysis, stability boundaries, mode tracking, FRFs;
-//! - [`catenary`]: the rigid conductor rail with a moving pantograph, contact-force statistics;
+//! - [`rail`]: the rigid conductor rail with a moving pantograph, contact-force statistics;
 //! - [`diagnose`]: measured datasets (format, loading), friction estimation from joint forces;
 //! - [`signal`]: digital filters;
 //! - [`render`]: PNG plots from result types;
@@ -13,13 +13,14 @@
 pub mod atlas;
 pub mod backend;
 pub mod bench;
-pub mod catenary;
 pub mod cli;
 pub mod diagnose;
 pub mod fit;
 pub mod io;
 pub mod linear;
 pub mod model;
+pub mod precision;
+pub mod rail;
 pub mod render;
 pub mod signal;
 pub mod sim;

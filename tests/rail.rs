@@ -2,16 +2,16 @@
 //! and the thesis' four cases (seed 001, Table 5.1).
 
 use pantoscope::backend::Precision;
-use pantoscope::catenary::beam::ModalBeam;
-use pantoscope::catenary::kernel::RailSetup;
-use pantoscope::catenary::stats::{butterworth4, gain};
-use pantoscope::catenary::{self, run, RailModel};
+use pantoscope::rail::beam::ModalBeam;
+use pantoscope::rail::kernel::RailSetup;
+use pantoscope::rail::stats::{butterworth4, gain};
+use pantoscope::rail::{self, run, RailModel};
 
 const EI: f64 = 69.0e9 * 1.58e-6;
 const M: f64 = 6.1;
 
 fn rail(name: &str, sets: &[(&str, f64)]) -> RailModel {
-    let mut m = catenary::load(name).unwrap();
+    let mut m = rail::load(name).unwrap();
     for (k, v) in sets {
         let r = if m.rail.index(k).is_some() { m.rail.set(k, *v) } else { m.pantograph.params.set(k, *v) };
         r.unwrap_or_else(|e| panic!("{k} = {v}: {e}"));
@@ -141,7 +141,7 @@ fn moving_constant_load_matches_fryba() {
     }
 }
 
-fn stats(m: &RailModel, dt: f64, p: Precision) -> pantoscope::catenary::stats::ContactStats {
+fn stats(m: &RailModel, dt: f64, p: Precision) -> pantoscope::rail::stats::ContactStats {
     run::with_history(&RailSetup::new(m, dt).unwrap(), p).0
 }
 
@@ -152,7 +152,7 @@ fn statistics_converge_in_modes_and_time_step() {
     let at = |n: f64, dt: f64| stats(&base.with("n_modes", n).unwrap(), dt, Precision::F64);
     let coarse = at(32.0, 2e-4);
     let preset = at(96.0, 2e-4);
-    let e = |s: &pantoscope::catenary::stats::ContactStats| {
+    let e = |s: &pantoscope::rail::stats::ContactStats| {
         (
             rel(s.raw.std_n, reference.raw.std_n),
             rel(s.filtered.std_n, reference.filtered.std_n),
@@ -231,24 +231,24 @@ fn filter_is_a_20_hz_butterworth() {
 
 #[test]
 fn rail_preset_errors_name_the_line_and_the_expectation() {
-    let base = catenary::BUNDLED[0].1;
+    let base = rail::BUNDLED[0].1;
     let bad = base.replace("support = \"discrete\"", "support = \"springs\"");
-    let e = catenary::parse(&bad, "r.toml", None).unwrap_err().to_string();
+    let e = rail::parse(&bad, "r.toml", None).unwrap_err().to_string();
     assert!(e.starts_with("r.toml:8: [rail] support = \"springs\" is not valid: expected \"discrete\""), "{e}");
     let bad = base.replace("n_spans = 12 ", "n_spans = 12.5 ");
-    let e = catenary::parse(&bad, "r.toml", None).unwrap_err().to_string();
+    let e = rail::parse(&bad, "r.toml", None).unwrap_err().to_string();
     assert!(
         e.contains("r.toml:12: [parameters] n_spans = 12.5 is not valid: expected a whole number in [2, 64]"),
         "{e}"
     );
     let bad = base.replace("run_in_spans = 2", "run_in_spans = 11");
-    let e = catenary::parse(&bad, "r.toml", None).unwrap_err().to_string();
+    let e = rail::parse(&bad, "r.toml", None).unwrap_err().to_string();
     assert!(e.contains("leave no span of the 12 to evaluate"), "{e}");
     let bad = base.replace("k_support_n_per_m", "k_winkler_n_per_m2");
-    let e = catenary::parse(&bad, "r.toml", None).unwrap_err().to_string();
+    let e = rail::parse(&bad, "r.toml", None).unwrap_err().to_string();
     assert!(e.contains("unknown key `k_winkler_n_per_m2` in [parameters]"), "{e}");
     let bad = base.replace("[pantograph]\nspeed_m_per_s = 20.0", "[pantograph]\nspeed_m_per_s = -1");
-    let e = catenary::parse(&bad, "r.toml", None).unwrap_err().to_string();
+    let e = rail::parse(&bad, "r.toml", None).unwrap_err().to_string();
     assert!(e.contains("[pantograph] speed_m_per_s = -1 is not valid"), "{e}");
     let m = rail("rail-thesis-1dof", &[]);
     let e = RailSetup::new(&m.with("n_modes", 1024.0).unwrap(), 1e-3).unwrap_err().to_string();

@@ -4,8 +4,8 @@
 
 use pantoscope::backend::gpu::GpuBackend;
 use pantoscope::backend::{cpu::CpuBackend, Backend, Precision};
-use pantoscope::catenary::kernel::RailSetup;
-use pantoscope::catenary::{self, RailModel};
+use pantoscope::rail::kernel::RailSetup;
+use pantoscope::rail::{self, RailModel};
 
 fn gpu() -> Option<GpuBackend> {
     match GpuBackend::new(true) {
@@ -21,7 +21,7 @@ fn gpu() -> Option<GpuBackend> {
 }
 
 fn model(name: &str, sets: &[(&str, f64)]) -> RailModel {
-    let mut m = catenary::load(name).unwrap();
+    let mut m = rail::load(name).unwrap();
     for (k, v) in sets {
         let r = if m.rail.index(k).is_some() { m.rail.set(k, *v) } else { m.pantograph.params.set(k, *v) };
         r.unwrap();
@@ -53,8 +53,7 @@ fn gpu_and_cpu_rail_statistics_agree() {
     for (i, (c, q)) in cpu.iter().zip(&gpu).enumerate() {
         assert!(!c.non_finite && !q.non_finite, "run {i}");
         assert_eq!(c.samples, q.samples, "run {i}: samples");
-        for ((x, y), name) in c.values().iter().zip(q.values()).zip(pantoscope::catenary::stats::ContactStats::COLUMNS)
-        {
+        for ((x, y), name) in c.values().iter().zip(q.values()).zip(pantoscope::rail::stats::ContactStats::COLUMNS) {
             let tol = if name.contains("loss") {
                 0.5
             } else if name.contains("mm") {

@@ -10,9 +10,9 @@ use anyhow::Result;
 use super::spec::RailSweep;
 use super::Shard;
 use crate::backend::Backend;
-use crate::catenary::kernel::RailSetup;
-use crate::catenary::stats::ContactStats;
 use crate::io::write_atomic;
+use crate::rail::kernel::RailSetup;
+use crate::rail::stats::ContactStats;
 use crate::render::heatmap::{render_heatmaps, Heatmap, Scale};
 
 /// Cells integrated per backend call (bounds memory and gives progress).

@@ -28,8 +28,8 @@ use serde::Deserialize;
 use thiserror::Error;
 use toml::Spanned;
 
-use crate::catenary::RailModel;
 use crate::model::{preset, Model, ParamSpec, PresetError};
+use crate::rail::RailModel;
 
 pub const MAX_AXES: usize = 4;
 /// Largest grid: every cell keeps ~150 bytes of results for the figures.
@@ -250,7 +250,7 @@ pub fn parse_any(text: &str, origin: &str, dir: Option<&Path>) -> Result<AnySwee
         message,
     };
 
-    let bundled = preset::BUNDLED.iter().chain(crate::catenary::BUNDLED).any(|(n, _)| *n == raw.atlas.preset);
+    let bundled = preset::BUNDLED.iter().chain(crate::rail::BUNDLED).any(|(n, _)| *n == raw.atlas.preset);
     let preset_path = match dir {
         Some(d) if !bundled => d.join(&raw.atlas.preset).to_string_lossy().into_owned(),
         _ => raw.atlas.preset.clone(),
@@ -273,8 +273,8 @@ pub fn parse_any(text: &str, origin: &str, dir: Option<&Path>) -> Result<AnySwee
             format!("a {}th axis (`{}`): at most {MAX_AXES} axes are allowed", raw.axis.len(), fifth.param.get_ref()),
         ));
     }
-    if crate::catenary::is_rail_preset(&preset_path) {
-        let mut base = crate::catenary::load(&preset_path)
+    if crate::rail::is_rail_preset(&preset_path) {
+        let mut base = crate::rail::load(&preset_path)
             .map_err(|source| SpecError::Preset { origin: origin.to_string(), source })?;
         base.apply_overrides(&overrides)
             .map_err(|e| spec_err(format!("[fixed]: {}", e.to_string().trim_start_matches("--set "))))?;
@@ -289,8 +289,7 @@ pub fn parse_any(text: &str, origin: &str, dir: Option<&Path>) -> Result<AnySwee
             ));
         }
         let dt_s = r.dt_s.unwrap_or(2e-4);
-        crate::catenary::kernel::RailSetup::new(&base, dt_s)
-            .map_err(|e| spec_err(format!("[run] dt_s = {dt_s}: {e}")))?;
+        crate::rail::kernel::RailSetup::new(&base, dt_s).map_err(|e| spec_err(format!("[run] dt_s = {dt_s}: {e}")))?;
         let cells = axes.iter().try_fold(1usize, |acc, a| acc.checked_mul(a.values.len()));
         if cells.is_none_or(|c| c > MAX_CELLS) {
             return Err(spec_err(format!("the grid has too many cells: at most {MAX_CELLS} fit in one atlas")));

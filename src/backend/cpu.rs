@@ -7,8 +7,8 @@ use anyhow::Result;
 use rayon::prelude::*;
 
 use super::{Backend, Precision};
-use crate::catenary::kernel::RailSetup;
-use crate::catenary::stats::ContactStats;
+use crate::rail::kernel::{self as rail_kernel, RailSetup};
+use crate::rail::stats::ContactStats;
 use crate::sim::kernel::{run_block, Real};
 use crate::sim::{Accum, Batch, RunConfig, SysData, VarData};
 
@@ -22,6 +22,10 @@ pub fn simd_bits() -> u32 {
     }
     128
 }
+
+/// Lanes per block: one 256-bit vector of f32 or f64.
+pub const F32_LANES: usize = 8;
+pub const F64_LANES: usize = 4;
 
 pub struct CpuBackend {
     precision: Precision,
@@ -61,12 +65,13 @@ impl Backend for CpuBackend {
         // Blocks of one 256-bit vector. Measured slower here: AVX-512 blocks of 16 f32 (the
         // wide units clock down) and two 256-bit vectors per block (register spills).
         Ok(match self.precision {
-            Precision::F32 => run_blocks::<f32, 8>(batch, cfg, true),
-            Precision::F64 => run_blocks::<f64, 4>(batch, cfg, true),
+            Precision::F32 => run_blocks::<f32, F32_LANES>(batch, cfg, true),
+            Precision::F64 => run_blocks::<f64, F64_LANES>(batch, cfg, true),
         })
     }
 
     fn run_rail(&self, setups: &[RailSetup]) -> Result<Vec<ContactStats>> {
-        Ok(crate::catenary::run::ensemble_cpu(setups, self.precision))
+        // One run per task: a rail run's state (hundreds of modes) is too large for SIMD lanes.
+        Ok(setups.par_iter().map(|s| crate::with_real!(self.precision, T => rail_kernel::run::<T>(s, None))).collect())
     }
 }

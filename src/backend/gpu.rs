@@ -507,10 +507,7 @@ impl Backend for GpuBackend {
         Ok(self.run_lanes(batch, cfg)?.iter().map(accum).collect())
     }
 
-    fn run_rail(
-        &self,
-        setups: &[crate::catenary::kernel::RailSetup],
-    ) -> Result<Vec<crate::catenary::stats::ContactStats>> {
+    fn run_rail(&self, setups: &[crate::rail::kernel::RailSetup]) -> Result<Vec<crate::rail::stats::ContactStats>> {
         self.run_rail_setups(setups)
     }
 }

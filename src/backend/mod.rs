@@ -5,28 +5,12 @@
 pub mod cpu;
 pub mod gpu;
 
+pub use crate::precision::Precision;
 use anyhow::Result;
-use serde::Serialize;
 
-use crate::catenary::kernel::RailSetup;
-use crate::catenary::stats::ContactStats;
+use crate::rail::kernel::RailSetup;
+use crate::rail::stats::ContactStats;
 use crate::sim::{Accum, Batch, RunConfig};
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Precision {
-    F32,
-    F64,
-}
-
-impl Precision {
-    pub fn label(self) -> &'static str {
-        match self {
-            Precision::F32 => "f32",
-            Precision::F64 => "f64",
-        }
-    }
-}
 
 /// Something that integrates a batch.
 pub trait Backend {

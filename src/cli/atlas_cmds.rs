@@ -450,7 +450,7 @@ fn rail_compare(a: CompareArgs, sweep: spec::RailSweep) -> Result<()> {
             Some((n, s)) => (n, s.split(',').map(|x| x.trim().to_string()).filter(|x| !x.is_empty()).collect()),
             None => (l.as_str(), Vec::new()),
         };
-        let mut base = crate::catenary::load(name)?;
+        let mut base = crate::rail::load(name)?;
         base.apply_overrides(&fixed).map_err(|e| InputError(format!("{l}: [fixed]: {e}")))?;
         base.apply_overrides(&sets)?;
         for ax in &sweep.axes {

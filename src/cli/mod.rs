@@ -188,8 +188,8 @@ pub struct RailArgs {
     /// Time step (s); the statistics are converged at 2e-4 for the bundled presets (tests/rail.rs).
     #[arg(long, default_value_t = 2e-4)]
     pub dt: f64,
-    #[arg(long, value_enum, default_value_t = PrecisionArg::F64)]
-    pub precision: PrecisionArg,
+    #[arg(long, value_enum, default_value_t = crate::precision::Precision::F64)]
+    pub precision: crate::precision::Precision,
     /// Output directory (created): rail.csv, rail.png, spectrum.png, rail.json.
     #[arg(long)]
     pub out: PathBuf,
@@ -282,7 +282,7 @@ pub struct BackendArgs {
     #[arg(long, value_enum, default_value = "auto")]
     pub backend: crate::backend::BackendChoice,
     #[arg(long, value_enum, default_value = "f32")]
-    pub precision: PrecisionArg,
+    pub precision: crate::precision::Precision,
     /// Let `gpu`/`auto` use a software adapter (Mesa's lavapipe).
     #[arg(long)]
     pub allow_software_gpu: bool,
@@ -290,22 +290,7 @@ pub struct BackendArgs {
 
 impl BackendArgs {
     pub fn select(&self) -> Result<Box<dyn crate::backend::Backend>> {
-        crate::backend::select(self.backend, self.precision.into(), self.allow_software_gpu)
-    }
-}
-
-#[derive(Debug, Clone, Copy, ValueEnum)]
-pub enum PrecisionArg {
-    F32,
-    F64,
-}
-
-impl From<PrecisionArg> for crate::backend::Precision {
-    fn from(p: PrecisionArg) -> Self {
-        match p {
-            PrecisionArg::F32 => crate::backend::Precision::F32,
-            PrecisionArg::F64 => crate::backend::Precision::F64,
-        }
+        crate::backend::select(self.backend, self.precision, self.allow_software_gpu)
     }
 }
 

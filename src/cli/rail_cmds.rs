@@ -5,15 +5,15 @@ use serde_json::json;
 
 use super::{InputError, RailArgs, RailBenchArgs};
 use crate::backend::Precision;
-use crate::catenary::kernel::RailSetup;
-use crate::catenary::stats::{ContactStats, FILTER_HZ};
-use crate::catenary::{self, run, RailModel};
 use crate::io::{write_atomic, write_json, Cell, Csv};
+use crate::rail::kernel::RailSetup;
+use crate::rail::stats::{ContactStats, FILTER_HZ};
+use crate::rail::{self, run, RailModel};
 use crate::render::{self, Figure, Panel, Series, BLUE, GREY, RED};
 
 /// Load a rail preset with `--speed` and `--set` applied.
 pub(super) fn load_rail(preset: &str, speed: Option<f64>, overrides: &[String]) -> Result<RailModel> {
-    let mut model = catenary::load(preset)?;
+    let mut model = rail::load(preset)?;
     let mut all: Vec<String> = overrides.to_vec();
     if let Some(v) = speed {
         all.push(format!("speed_m_per_s={v}"));
@@ -49,7 +49,7 @@ pub(super) fn stats_table(s: &ContactStats) -> String {
 pub(super) fn rail(a: RailArgs) -> Result<()> {
     let model = load_rail(&a.preset, a.speed, &a.overrides)?;
     let setup = RailSetup::new(&model, a.dt).map_err(|e| InputError(format!("{}: {e}", model.origin)))?;
-    let precision: Precision = a.precision.into();
+    let precision: Precision = a.precision;
     let t0 = std::time::Instant::now();
     let (stats, samples) = run::with_history(&setup, precision);
     let wall = t0.elapsed().as_secs_f64();
@@ -86,9 +86,8 @@ pub(super) fn rail(a: RailArgs) -> Result<()> {
 
     let (x0, x1) = model.window_m();
     let g = model.geometry();
-    let pts = |f: &dyn Fn(&catenary::kernel::Sample) -> f64| -> Vec<(f64, f64)> {
-        samples.iter().map(|s| (s.x, f(s))).collect()
-    };
+    let pts =
+        |f: &dyn Fn(&rail::kernel::Sample) -> f64| -> Vec<(f64, f64)> { samples.iter().map(|s| (s.x, f(s))).collect() };
     let series = |label: &str, points, color, width| Series { label: Some(label.into()), points, color, width };
     let title =
         format!("{} at {:.1} m/s ({} supports, span {} m)", model.name, model.speed(), model.support.key(), g.span_m);
@@ -184,7 +183,7 @@ pub(super) fn rail(a: RailArgs) -> Result<()> {
 }
 
 pub(super) fn rail_bench(a: RailBenchArgs) -> Result<()> {
-    let model = catenary::load(&a.preset)?;
+    let model = rail::load(&a.preset)?;
     if a.variants == 0 || a.repeats == 0 {
         return Err(InputError("--variants and --repeats must be > 0".into()).into());
     }

@@ -33,6 +33,7 @@
 
 pub mod batch;
 pub mod kernel;
+pub mod limits;
 
 use serde::Serialize;
 

@@ -1,5 +1,5 @@
 //! The rail kernel on the GPU: `shaders/rail.wgsl`, f32, one variant per invocation, the same
-//! algorithm as [`crate::catenary::kernel`]. Runs are split into dispatches sized from
+//! algorithm as [`crate::rail::kernel`]. Runs are split into dispatches sized from
 //! lavapipe's loop budget (see the shader's header); every lane counts its steps and a short
 //! lane is an error, never a result.
 
@@ -7,8 +7,8 @@ use anyhow::{anyhow, bail, Result};
 use bytemuck::{Pod, Zeroable};
 
 use super::{GpuBackend, WORKGROUP};
-use crate::catenary::kernel::{RailSetup, MAX_PANTO_DOF};
-use crate::catenary::stats::{ContactStats, SignalStats};
+use crate::rail::kernel::{RailSetup, MAX_PANTO_DOF};
+use crate::rail::stats::{ContactStats, SignalStats};
 
 pub const RAIL_SHADER_SOURCE: &str = include_str!("../../../shaders/rail.wgsl");
 

@@ -1,7 +1,7 @@
-//! Rail runs: one run with its history (for `pantoscope rail`), its contact-force spectrum,
-//! and CPU ensembles (the CPU backend's rail runs; the GPU's are in `backend::gpu::rail`).
+//! Rail runs: one run with its history (for `pantoscope rail`) and its contact-force spectrum.
+//! Ensembles run on a backend (`Backend::run_rail`).
 
-use crate::backend::Precision;
+use crate::precision::Precision;
 
 use super::kernel::{self, RailSetup, Sample};
 use super::stats::ContactStats;
@@ -10,10 +10,7 @@ use super::stats::ContactStats;
 pub fn with_history(setup: &RailSetup, precision: Precision) -> (ContactStats, Vec<Sample>) {
     let mut samples = Vec::with_capacity(setup.steps as usize + 1);
     let mut rec = |s: Sample| samples.push(s);
-    let stats = match precision {
-        Precision::F32 => kernel::run::<f32>(setup, Some(&mut rec)),
-        Precision::F64 => kernel::run::<f64>(setup, Some(&mut rec)),
-    };
+    let stats = crate::with_real!(precision, T => kernel::run::<T>(setup, Some(&mut rec)));
     (stats, samples)
 }
 
@@ -26,16 +23,4 @@ pub fn spectrum(samples: &[Sample], window: (u64, u64), dt: f64, f_max: f64) -> 
     }
     let x: Vec<f64> = samples[a..=b].iter().map(|s| s.f_c).collect();
     crate::signal::amplitude_spectrum(&x, dt).into_iter().take_while(|(f, _)| *f <= f_max).collect()
-}
-
-/// Run every setup on the CPU (one variant per task, all cores).
-pub fn ensemble_cpu(setups: &[RailSetup], precision: Precision) -> Vec<ContactStats> {
-    use rayon::prelude::*;
-    setups
-        .par_iter()
-        .map(|s| match precision {
-            Precision::F32 => kernel::run::<f32>(s, None),
-            Precision::F64 => kernel::run::<f64>(s, None),
-        })
-        .collect()
 }
