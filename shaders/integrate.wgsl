@@ -14,9 +14,7 @@
 // of 65535 loop iterations per invocation and dispatch is spent on steps alone. `steps_done`
 // lets the host check that every step of every dispatch really ran.
 
-const SEPARATED: u32 = 0u;
-const CONTACT: u32 = 1u;
-const MAX_EVENTS_PER_STEP: u32 = 4u;
+// shared.wgsl (laws and limits) is prepended by the host.
 
 struct Params {
     n_lanes: u32,
@@ -163,18 +161,14 @@ fn forces(si: u32, vi: u32, t: f32, x: St, on: f32) -> Fo {
     var yd = dot8(g, x.qd);
     let hv = v.v_base + dot8(systems[si].h, x.qd);
     if (v.wire_amp != 0.0) {
-        let ph = v.wire_w * t;
-        dev = dev - v.wire_amp * sin(ph);
-        yd = yd - v.wire_amp * v.wire_w * cos(ph);
+        let z = wire_profile(v.wire_amp, v.wire_w, v.wire_w * t);
+        dev = dev - z.x;
+        yd = yd - z.y;
     }
     let y = v.y_static + dev;
-    // f_c - f_cs: alpha (y - y_s) + beta max(y', 0) in contact, -f_cs when separated.
-    let dfc = on * (v.alpha * dev + v.beta * max(yd, 0.0)) + (on - 1.0) * v.f_cs;
+    let dfc = contact_force_deviation(on, v.alpha, v.beta, dev, yd, v.f_cs);
     let fc = v.f_cs + dfc;
-    var sf = v.mu_abs * hv / sqrt(hv * hv + v.eps2);
-    if (v.str_a != 0.0) {
-        sf = sf * (1.0 + v.str_a * (exp(-abs(hv) * v.inv_vs) - v.e_v));
-    }
+    let sf = friction_factor(v.mu_abs, hv, v.eps2, v.str_a, v.inv_vs, v.e_v);
     let fx = -sf * fc;
     let dfx = -(sf * dfc + (sf - v.s0) * v.f_cs);
     return Fo(y, yd, fc, fx, dfc, dfx);
@@ -218,7 +212,7 @@ fn hermite_root(si: u32, vi: u32, t: f32, h: f32, a: St, b: St) -> f32 {
     let positive_at_lo = y0 > 0.0;
     var lo = 0.0;
     var hi = 1.0;
-    for (var i = 0u; i < 24u; i++) {
+    for (var i = 0u; i < HERMITE_HALVINGS; i++) {
         let u = 0.5 * (lo + hi);
         let u2 = u * u;
         let u3 = u2 * u;
@@ -237,7 +231,7 @@ fn mode_of(si: u32, vi: u32, t: f32, x: St) -> u32 {
     return select(SEPARATED, CONTACT, f.y > 0.0);
 }
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP_SIZE)
 fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
     let lane = gid.x + gid.y * P.pitch;
     if (lane >= P.n_lanes) {
@@ -290,7 +284,7 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
                 var hi = h;
                 var x_hi = tr;
                 let guess = hermite_root(si, vi, tt, h, x, tr);
-                let delta = 1.0 / 256.0;
+                let delta = SWITCH_PROBE_OFFSET;
                 let probe_hi = min((guess + delta) * h, h);
                 if (probe_hi < h) {
                     let xm = rk4(si, vi, tt, probe_hi, x, mode);
@@ -359,7 +353,7 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
         let y = f.y;
         let yd = f.yd;
         // NaN fails every comparison, so a non-finite state is caught by the negated test.
-        if (!(abs(y) <= 1.0 && abs(yd) <= 1000.0)) {
+        if (!(abs(y) <= BLOWUP_PENETRATION_M && abs(yd) <= BLOWUP_PENETRATION_RATE_M_PER_S)) {
             a.status = 1u;
             break;
         }

@@ -8,7 +8,8 @@
 // lavapipe stops an invocation after 65535 loop iterations per dispatch without an error, so
 // the host sizes `step_count` from the loop iterations of one step, every lane counts its steps
 // and the host rejects a short one. Mode loops run over blocks of 8 (two vec4 chains), as the
-// CPU's 8 interleaved accumulators and rotation chains.
+// CPU's 8 interleaved accumulators and rotation chains. shared.wgsl (laws and limits) is
+// prepended by the host.
 
 struct Params {
     n_var: u32,
@@ -18,12 +19,12 @@ struct Params {
 }
 
 struct RailVar {
-    a_k: array<f32, 64>,
-    a_c: array<f32, 64>,
-    m_g: array<f32, 8>,
-    m_h: array<f32, 8>,
-    g: array<f32, 8>,
-    h: array<f32, 8>,
+    a_k: array<f32, RAIL_MAX_PANTO_DOF * RAIL_MAX_PANTO_DOF>,
+    a_c: array<f32, RAIL_MAX_PANTO_DOF * RAIL_MAX_PANTO_DOF>,
+    m_g: array<f32, RAIL_MAX_PANTO_DOF>,
+    m_h: array<f32, RAIL_MAX_PANTO_DOF>,
+    g: array<f32, RAIL_MAX_PANTO_DOF>,
+    h: array<f32, RAIL_MAX_PANTO_DOF>,
     filt: array<f32, 10>,
     np: u32,
     ns: u32,
@@ -41,11 +42,11 @@ struct RailVar {
     beta: f32,
     mu_abs: f32,
     str_a: f32,
-    str_v: f32,
-    v_eps: f32,
+    inv_vs: f32,
+    eps2: f32,
     v_base: f32,
     f_x_static: f32,
-    mu_k_offset: f32,
+    e_v: f32,
     irr_amp: f32,
     irr_k: f32,
     dt: f32,
@@ -54,8 +55,8 @@ struct RailVar {
 }
 
 struct Lane {
-    d: array<f32, 8>,
-    dd: array<f32, 8>,
+    d: array<f32, RAIL_MAX_PANTO_DOF>,
+    dd: array<f32, RAIL_MAX_PANTO_DOF>,
     filt_z: vec4<f32>,
     steps_done: u32,
     non_finite: u32,
@@ -102,18 +103,18 @@ fn kahan(s: f32, c: f32, x: f32) -> KSum {
 
 // This invocation's constants, loaded once (not copied per stage).
 var<private> V: RailVar;
-var<private> pat_q: array<f32, 128>;
-var<private> pat_v: array<f32, 128>;
-var<private> fsup: array<f32, 128>;
+var<private> pat_q: array<f32, RAIL_PATTERN_SLOTS>;
+var<private> pat_v: array<f32, RAIL_PATTERN_SLOTS>;
+var<private> fsup: array<f32, RAIL_PATTERN_SLOTS>;
 // Pantograph: state, stage input, accumulator, and the derivative of the current stage.
-var<private> pd: array<f32, 8>;
-var<private> pdd: array<f32, 8>;
-var<private> td: array<f32, 8>;
-var<private> tdd: array<f32, 8>;
-var<private> ad: array<f32, 8>;
-var<private> add: array<f32, 8>;
-var<private> kd: array<f32, 8>;
-var<private> kdd: array<f32, 8>;
+var<private> pd: array<f32, RAIL_MAX_PANTO_DOF>;
+var<private> pdd: array<f32, RAIL_MAX_PANTO_DOF>;
+var<private> td: array<f32, RAIL_MAX_PANTO_DOF>;
+var<private> tdd: array<f32, RAIL_MAX_PANTO_DOF>;
+var<private> ad: array<f32, RAIL_MAX_PANTO_DOF>;
+var<private> add: array<f32, RAIL_MAX_PANTO_DOF>;
+var<private> kd: array<f32, RAIL_MAX_PANTO_DOF>;
+var<private> kdd: array<f32, RAIL_MAX_PANTO_DOF>;
 
 struct Contact {
     f_c: f32,
@@ -262,22 +263,19 @@ fn stage(v: u32, t: f32, src: u32, stage_no: u32) -> Contact {
     }
     let y = V.y_static + gd - wc - V.irr_amp * zs;
     let yd = gdd - wcd - V.speed * (wx + V.irr_amp * V.irr_k * zc);
-    var f_c = 0.0;
-    if y > 0.0 {
-        f_c = V.alpha * y + V.beta * max(yd, 0.0);
-    }
+    let f_c = contact_force(V.alpha, V.beta, y, yd);
     let vs = V.v_base + hdd;
+    // Uniform for the run: no friction work at all where mu = 0.
     var f_x = 0.0;
     if V.mu_abs != 0.0 {
-        let mu_k = V.mu_abs * (1.0 + V.str_a * (exp(-abs(vs) / V.str_v) - V.mu_k_offset));
-        f_x = -mu_k * f_c * vs / sqrt(vs * vs + V.v_eps * V.v_eps);
+        f_x = -friction_factor(V.mu_abs, vs, V.eps2, V.str_a, V.inv_vs, V.e_v) * f_c;
     }
     let fz = f_c - V.f_static;
     let fx = f_x - V.f_x_static;
     for (var r = 0u; r < V.np; r++) {
         var acc = -fz * V.m_g[r] + fx * V.m_h[r];
         for (var k = 0u; k < V.np; k++) {
-            acc = acc - V.a_k[r * 8u + k] * td[k] - V.a_c[r * 8u + k] * tdd[k];
+            acc = acc - V.a_k[r * RAIL_MAX_PANTO_DOF + k] * td[k] - V.a_c[r * RAIL_MAX_PANTO_DOF + k] * tdd[k];
         }
         kd[r] = tdd[r];
         kdd[r] = acc;
@@ -374,7 +372,7 @@ fn filter_push(lane: ptr<function, Lane>, x_in: f32) -> f32 {
     return y;
 }
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(WORKGROUP_SIZE)
 fn rail(@builtin(global_invocation_id) gid: vec3<u32>) {
     let v = gid.x + gid.y * P.pitch;
     if v >= P.n_var {
@@ -385,7 +383,7 @@ fn rail(@builtin(global_invocation_id) gid: vec3<u32>) {
     if lane.non_finite != 0u || lane.steps_done > V.steps {
         return;
     }
-    for (var r = 0u; r < 8u; r++) {
+    for (var r = 0u; r < RAIL_MAX_PANTO_DOF; r++) {
         pd[r] = lane.d[r];
         pdd[r] = lane.dd[r];
         td[r] = pd[r];
@@ -399,9 +397,9 @@ fn rail(@builtin(global_invocation_id) gid: vec3<u32>) {
         let t = f32(k) * V.dt;
         let h = V.dt;
         let ct = stage(v, t, 0u, 1u);
-        // kernel::DIVERGED_FORCE_N and DIVERGED_DISPLACEMENT_M (comparisons are false for NaN).
-        let fc_ok = abs(ct.f_c) <= 1e9;
-        let w_ok = abs(ct.w_c) <= 1.0 && abs(ct.z_p) <= 1.0;
+        // Comparisons are false for NaN.
+        let fc_ok = abs(ct.f_c) <= RAIL_DIVERGED_FORCE_N;
+        let w_ok = abs(ct.w_c) <= RAIL_DIVERGED_DISPLACEMENT_M && abs(ct.z_p) <= RAIL_DIVERGED_DISPLACEMENT_M;
         if !(fc_ok && w_ok) {
             lane.non_finite = 1u;
             break;
@@ -441,7 +439,7 @@ fn rail(@builtin(global_invocation_id) gid: vec3<u32>) {
         _ = stage(v, th, 1u, 3u);
         _ = stage(v, t1, 1u, 4u);
     }
-    for (var r = 0u; r < 8u; r++) {
+    for (var r = 0u; r < RAIL_MAX_PANTO_DOF; r++) {
         lane.d[r] = pd[r];
         lane.dd[r] = pdd[r];
     }

@@ -5,27 +5,11 @@
 
 mod common;
 
-use common::{blow_up_batch, boundary_set, ff};
+use common::{blow_up_batch, boundary_set, ff, gpu};
 use pantoscope::backend::gpu::GpuBackend;
 use pantoscope::backend::{cpu::CpuBackend, Backend, Precision};
 use pantoscope::linear;
 use pantoscope::sim::{classify, Batch, Class, Outcome, RunConfig};
-
-fn gpu() -> Option<GpuBackend> {
-    match GpuBackend::new(true) {
-        Ok(g) => {
-            eprintln!("gpu tests on {}", g.name());
-            Some(g)
-        }
-        Err(e) if std::env::var("PANTOSCOPE_SKIP_GPU_TESTS").as_deref() == Ok("1") => {
-            eprintln!("SKIPPED: no GPU adapter ({e}) and PANTOSCOPE_SKIP_GPU_TESTS=1");
-            None
-        }
-        Err(e) => panic!(
-            "no wgpu adapter: {e}. Install Mesa's lavapipe (mesa-vulkan-drivers) or set PANTOSCOPE_SKIP_GPU_TESTS=1"
-        ),
-    }
-}
 
 fn classified(b: &dyn Backend, batch: &Batch, cfg: &RunConfig) -> Vec<Outcome> {
     b.run(batch, cfg).unwrap().iter().map(|a| classify(a, cfg)).collect()

@@ -4,27 +4,76 @@
 use std::mem::{offset_of, size_of};
 
 use naga::valid::{Capabilities, ValidationFlags, Validator};
-use pantoscope::backend::gpu::{GpuLane, GpuParams, GpuSys, GpuVar};
+use pantoscope::backend::gpu::{GpuLane, GpuParams, GpuSys, GpuVar, SHADERS, SHARED_CONSTANTS, WORKGROUP};
 
-fn module(path: &str) -> naga::Module {
-    let src = std::fs::read_to_string(path).unwrap();
-    naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("{path}: {}", e.emit_to_string(&src)))
+/// A shader as the host compiles it (kernels with shared.wgsl prepended).
+fn module(file: &str) -> naga::Module {
+    let (_, src) = SHADERS.iter().find(|(f, _)| *f == file).unwrap_or_else(|| panic!("{file} is not in SHADERS"));
+    naga::front::wgsl::parse_str(src).unwrap_or_else(|e| panic!("{file}: {}", e.emit_to_string(src)))
 }
 
 #[test]
 fn every_shader_validates() {
-    let mut n = 0;
-    for entry in std::fs::read_dir("shaders").unwrap() {
-        let path = entry.unwrap().path();
-        if path.extension().is_some_and(|e| e == "wgsl") {
-            let m = module(path.to_str().unwrap());
-            Validator::new(ValidationFlags::all(), Capabilities::empty())
-                .validate(&m)
-                .unwrap_or_else(|e| panic!("{}: {e:?}", path.display()));
-            n += 1;
-        }
+    // Every .wgsl file in shaders/ is one the host compiles, and validates as compiled.
+    let mut files: Vec<String> = std::fs::read_dir("shaders")
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "wgsl"))
+        .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    files.sort();
+    let mut listed: Vec<String> = SHADERS.iter().map(|(f, _)| f.to_string()).collect();
+    listed.sort();
+    assert_eq!(files, listed, "shaders/ and backend::gpu::SHADERS must list the same files");
+    for (file, _) in SHADERS {
+        let m = module(file);
+        Validator::new(ValidationFlags::all(), Capabilities::empty())
+            .validate(&m)
+            .unwrap_or_else(|e| panic!("{file}: {e:?}"));
     }
-    assert!(n >= 1, "no shaders found");
+}
+
+/// The value of a scalar constant's initialiser.
+fn literal(m: &naga::Module, c: &naga::Constant) -> f64 {
+    match m.global_expressions[c.init] {
+        naga::Expression::Literal(naga::Literal::U32(v)) => v as f64,
+        naga::Expression::Literal(naga::Literal::I32(v)) => v as f64,
+        naga::Expression::Literal(naga::Literal::F32(v)) => v as f64,
+        ref e => panic!("constant {:?} is not a plain literal: {e:?}", c.name),
+    }
+}
+
+#[test]
+fn shared_constants_match_their_rust_definitions() {
+    let m = module("shared.wgsl");
+    let mut wgsl: Vec<(String, f64)> =
+        m.constants.iter().map(|(_, c)| (c.name.clone().expect("named constant"), literal(&m, c))).collect();
+    wgsl.sort_by(|a, b| a.0.cmp(&b.0));
+    // Rust values as the shader stores them (f32).
+    let mut rust: Vec<(String, f64)> =
+        SHARED_CONSTANTS.iter().map(|(n, v)| (n.to_string(), *v as f32 as f64)).collect();
+    rust.sort_by(|a, b| a.0.cmp(&b.0));
+    assert_eq!(wgsl, rust, "shaders/shared.wgsl vs backend::gpu::SHARED_CONSTANTS");
+    // No kernel redefines a limit of its own: the kernels add no constants to the shared ones.
+    for file in ["integrate.wgsl", "rail.wgsl"] {
+        let k = module(file);
+        let names: Vec<String> = k.constants.iter().filter_map(|(_, c)| c.name.clone()).collect();
+        let extra: Vec<&String> = names.iter().filter(|n| !wgsl.iter().any(|(w, _)| w == *n)).collect();
+        assert!(extra.is_empty(), "{file} defines constants outside shared.wgsl: {extra:?}");
+    }
+}
+
+#[test]
+fn workgroup_sizes_come_from_the_shared_constant() {
+    for file in ["integrate.wgsl", "rail.wgsl"] {
+        let m = module(file);
+        assert_eq!(m.entry_points.len(), 1, "{file}: one entry point");
+        assert_eq!(
+            m.entry_points[0].workgroup_size,
+            [WORKGROUP, 1, 1],
+            "{file}: workgroup size vs backend::gpu::WORKGROUP"
+        );
+    }
 }
 
 /// (size, [(member name, offset)]) of a struct in the module.
@@ -53,7 +102,7 @@ macro_rules! check_struct {
 
 #[test]
 fn batch_structs_match_the_shader() {
-    let m = module("shaders/integrate.wgsl");
+    let m = module("integrate.wgsl");
     check_struct!(
         m,
         "Params",
@@ -129,45 +178,15 @@ fn batch_structs_match_the_shader() {
 #[test]
 fn rail_structs_match_the_shader() {
     use pantoscope::backend::gpu::rail::{RailLaneGpu, RailParams, RailVarGpu};
-    let m = module("shaders/rail.wgsl");
+    let m = module("rail.wgsl");
     check_struct!(m, "Params", RailParams, [n_var, n_modes, pitch, step_count]);
     check_struct!(
         m,
         "RailVar",
         RailVarGpu,
         [
-            a_k,
-            a_c,
-            m_g,
-            m_h,
-            g,
-            h,
-            filt,
-            np,
-            ns,
-            steps,
-            win0,
-            win1,
-            phi_hat,
-            k_x,
-            speed,
-            k_class,
-            c_class,
-            y_static,
-            f_static,
-            alpha,
-            beta,
-            mu_abs,
-            str_a,
-            str_v,
-            v_eps,
-            v_base,
-            f_x_static,
-            mu_k_offset,
-            irr_amp,
-            irr_k,
-            dt,
-            span,
+            a_k, a_c, m_g, m_h, g, h, filt, np, ns, steps, win0, win1, phi_hat, k_x, speed, k_class, c_class, y_static,
+            f_static, alpha, beta, mu_abs, str_a, inv_vs, eps2, v_base, f_x_static, e_v, irr_amp, irr_k, dt, span,
             _pad0
         ]
     );

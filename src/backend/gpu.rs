@@ -18,8 +18,40 @@ use super::{Backend, Precision};
 use crate::sim::kernel::ENVELOPE_FLOOR;
 use crate::sim::{Accum, Batch, RunConfig, SysData, VarData, MAX_DOF};
 
-pub const SHADER_SOURCE: &str = include_str!("../../shaders/integrate.wgsl");
-const WORKGROUP: u32 = 64;
+/// `shaders/integrate.wgsl` as compiled: `shaders/shared.wgsl` prepended.
+pub const SHADER_SOURCE: &str =
+    concat!(include_str!("../../shaders/shared.wgsl"), include_str!("../../shaders/integrate.wgsl"));
+/// Invocations per workgroup of every kernel (`WORKGROUP_SIZE` in `shaders/shared.wgsl`).
+pub const WORKGROUP: u32 = 64;
+
+/// Every constant of `shaders/shared.wgsl` with the Rust definition it mirrors (as f64);
+/// `tests/shaders.rs` checks that the two lists are equal.
+pub const SHARED_CONSTANTS: &[(&str, f64)] = {
+    use crate::rail::kernel as rk;
+    use crate::sim::kernel as sk;
+    use crate::sim::limits as sl;
+    &[
+        ("SEPARATED", sk::SEPARATED as f64),
+        ("CONTACT", sk::CONTACT as f64),
+        ("MAX_EVENTS_PER_STEP", sk::MAX_EVENTS_PER_STEP as f64),
+        ("WORKGROUP_SIZE", WORKGROUP as f64),
+        ("BLOWUP_PENETRATION_M", sl::BLOWUP_PENETRATION_M),
+        ("BLOWUP_PENETRATION_RATE_M_PER_S", sl::BLOWUP_PENETRATION_RATE_M_PER_S),
+        ("HERMITE_HALVINGS", sl::HERMITE_HALVINGS as f64),
+        ("SWITCH_PROBE_OFFSET", sl::SWITCH_PROBE_OFFSET),
+        ("RAIL_DIVERGED_FORCE_N", rk::DIVERGED_FORCE_N),
+        ("RAIL_DIVERGED_DISPLACEMENT_M", rk::DIVERGED_DISPLACEMENT_M),
+        ("RAIL_PATTERN_SLOTS", (2 * crate::rail::MAX_SPANS) as f64),
+        ("RAIL_MAX_PANTO_DOF", rk::MAX_PANTO_DOF as f64),
+    ]
+};
+
+/// The WGSL files and the sources the host compiles from them, for validation in tests.
+pub const SHADERS: &[(&str, &str)] = &[
+    ("shared.wgsl", include_str!("../../shaders/shared.wgsl")),
+    ("integrate.wgsl", SHADER_SOURCE),
+    ("rail.wgsl", rail::RAIL_SHADER_SOURCE),
+];
 /// Steps per dispatch: short enough for display watchdogs, long enough to amortise submits.
 pub const STEPS_PER_DISPATCH: u32 = 2000;
 

@@ -13,6 +13,7 @@
 //! `M`, `K_s`, `C_s`, `G`, `H` follow from the parameters) plus a preset holding the numbers.
 
 mod articulated_frame;
+pub mod laws;
 mod lumped;
 pub mod params;
 pub mod preset;
@@ -119,26 +120,33 @@ pub struct Friction {
 }
 
 impl Friction {
+    fn inv_vs(&self) -> f64 {
+        1.0 / self.stribeck_v
+    }
+
+    /// exp(-V / v_s): makes mu_k(V) = |mu| exactly.
+    pub fn e_v(&self) -> f64 {
+        (-self.speed / self.stribeck_v).exp()
+    }
+
     /// Kinetic friction magnitude at sliding speed `|v|`; equals `|mu|` at the train speed.
     pub fn mu_k(&self, v_abs: f64) -> f64 {
-        let s = self.stribeck_a * ((-v_abs / self.stribeck_v).exp() - (-self.speed / self.stribeck_v).exp());
-        self.mu.abs() * (1.0 + s)
+        self.mu.abs() * laws::stribeck_factor(self.stribeck_a, v_abs, self.inv_vs(), self.e_v())
     }
 
     /// d mu_k / d|v|.
     pub fn mu_k_slope(&self, v_abs: f64) -> f64 {
-        -self.mu.abs() * self.stribeck_a * (-v_abs / self.stribeck_v).exp() / self.stribeck_v
+        laws::stribeck_slope(self.mu.abs(), self.stribeck_a, v_abs, self.inv_vs())
     }
 
     /// Regularised sign, `v / sqrt(v^2 + eps^2)`.
     pub fn sgn(&self, v: f64) -> f64 {
-        v / (v * v + self.v_eps * self.v_eps).sqrt()
+        laws::regularised_sign(v, self.v_eps * self.v_eps)
     }
 
     /// d sgn / dv.
     pub fn sgn_slope(&self, v: f64) -> f64 {
-        let e2 = self.v_eps * self.v_eps;
-        e2 / (v * v + e2).powf(1.5)
+        laws::regularised_sign_slope(v, self.v_eps * self.v_eps)
     }
 
     /// Sliding velocity of the strip relative to the wire at rest (`H q' = 0`).
@@ -152,7 +160,8 @@ impl Friction {
 
     /// Friction force along X on the strip for sliding velocity `v` and contact force `f_c`.
     pub fn force(&self, v: f64, f_c: f64) -> f64 {
-        -self.mu_k(v.abs()) * f_c * self.sgn(v)
+        let eps2 = self.v_eps * self.v_eps;
+        -laws::friction_factor(self.mu.abs(), v, eps2, self.stribeck_a, self.inv_vs(), self.e_v()) * f_c
     }
 }
 

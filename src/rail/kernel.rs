@@ -24,8 +24,9 @@
 
 #![allow(clippy::needless_range_loop)]
 
+use crate::model::laws;
 use crate::model::System;
-use crate::sim::kernel::Real;
+use crate::precision::Real;
 
 use super::beam::ModalBeam;
 use super::stats::{butterworth4, Biquad, ContactStats, SignalStats, FILTER_HZ};
@@ -223,11 +224,11 @@ struct Consts<T> {
     h: Vec<T>,
     mu_abs: T,
     str_a: T,
-    str_v: T,
-    v_eps: T,
+    inv_vs: T,
+    eps2: T,
     v_base: T,
     f_x_static: T,
-    mu_k_offset: T,
+    e_v: T,
     irr_amp: T,
     irr_k: T,
 }
@@ -263,11 +264,11 @@ impl<T: Real> Consts<T> {
             h: v(&s.h),
             mu_abs: c(s.mu_abs),
             str_a: c(s.stribeck_a),
-            str_v: c(s.stribeck_v),
-            v_eps: c(s.v_eps),
+            inv_vs: c(1.0 / s.stribeck_v),
+            eps2: c(s.v_eps * s.v_eps),
             v_base: c(s.v_base),
             f_x_static: c(s.f_x_static),
-            mu_k_offset: c((-s.speed / s.stribeck_v).exp()),
+            e_v: c((-s.speed / s.stribeck_v).exp()),
             irr_amp: c(s.irr_amp),
             irr_k: c(s.irr_k),
         }
@@ -381,11 +382,11 @@ fn rhs<T: Real>(
     }
     let y = c.y_static + gd - wc - c.irr_amp * zs;
     let yd = gdd - wcd - c.speed * (wx + c.irr_amp * c.irr_k * zc);
-    let f_c = if y > T::zero() { c.alpha * y + c.beta * yd.max(T::zero()) } else { T::zero() };
+    let f_c = laws::contact_force(c.alpha, c.beta, y, yd);
     let vs = c.v_base + hdd;
+    // Uniform for the run: no friction work at all where mu = 0.
     let f_x = if c.mu_abs != T::zero() {
-        let mu_k = c.mu_abs * (T::one() + c.str_a * ((-vs.abs() / c.str_v).exp() - c.mu_k_offset));
-        -mu_k * f_c * vs / (vs * vs + c.v_eps * c.v_eps).sqrt()
+        -laws::friction_factor(c.mu_abs, vs, c.eps2, c.str_a, c.inv_vs, c.e_v) * f_c
     } else {
         T::zero()
     };

@@ -84,7 +84,7 @@ impl VarData {
 
     /// Static friction factor mu_k(V) sgn_eps(v_base): f_Xs = -S0 f_cs.
     pub fn s0(&self) -> f64 {
-        self.mu_abs * self.v_base / (self.v_base * self.v_base + self.v_eps * self.v_eps).sqrt()
+        crate::model::laws::coulomb_factor(self.mu_abs, self.v_base, self.v_eps * self.v_eps)
     }
 
     /// exp(-V / v_s), which makes the Stribeck law give |mu| at the train speed.

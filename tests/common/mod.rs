@@ -1,5 +1,8 @@
 //! Fixtures shared by the integration tests.
 
+// Each test binary uses its own subset of these.
+#![allow(dead_code)]
+
 use pantoscope::model::{preset, Model};
 use pantoscope::sim::{Batch, RunConfig};
 
@@ -30,4 +33,23 @@ pub fn blow_up_batch(cfg: &RunConfig) -> Batch {
     batch.systems.push(bad);
     batch.variants[1].sys = 1;
     batch
+}
+
+/// The GPU backend on any adapter (lavapipe included). Never passes silently: without an
+/// adapter this fails, unless the visible switch PANTOSCOPE_SKIP_GPU_TESTS=1 is set.
+pub fn gpu() -> Option<pantoscope::backend::gpu::GpuBackend> {
+    use pantoscope::backend::Backend;
+    match pantoscope::backend::gpu::GpuBackend::new(true) {
+        Ok(g) => {
+            eprintln!("gpu tests on {}", g.name());
+            Some(g)
+        }
+        Err(e) if std::env::var("PANTOSCOPE_SKIP_GPU_TESTS").as_deref() == Ok("1") => {
+            eprintln!("SKIPPED: no GPU adapter ({e}) and PANTOSCOPE_SKIP_GPU_TESTS=1");
+            None
+        }
+        Err(e) => panic!(
+            "no wgpu adapter: {e}. Install Mesa's lavapipe (mesa-vulkan-drivers) or set PANTOSCOPE_SKIP_GPU_TESTS=1"
+        ),
+    }
 }

@@ -10,7 +10,9 @@ use super::{GpuBackend, WORKGROUP};
 use crate::rail::kernel::{RailSetup, MAX_PANTO_DOF};
 use crate::rail::stats::{ContactStats, SignalStats};
 
-pub const RAIL_SHADER_SOURCE: &str = include_str!("../../../shaders/rail.wgsl");
+/// `shaders/rail.wgsl` as compiled: `shaders/shared.wgsl` prepended.
+pub const RAIL_SHADER_SOURCE: &str =
+    concat!(include_str!("../../../shaders/shared.wgsl"), include_str!("../../../shaders/rail.wgsl"));
 
 /// Loop iterations lavapipe allows one invocation per dispatch (65535), with a margin.
 const LOOP_BUDGET: u64 = 50_000;
@@ -52,11 +54,11 @@ pub struct RailVarGpu {
     pub beta: f32,
     pub mu_abs: f32,
     pub str_a: f32,
-    pub str_v: f32,
-    pub v_eps: f32,
+    pub inv_vs: f32,
+    pub eps2: f32,
     pub v_base: f32,
     pub f_x_static: f32,
-    pub mu_k_offset: f32,
+    pub e_v: f32,
     pub irr_amp: f32,
     pub irr_k: f32,
     pub dt: f32,
@@ -134,11 +136,11 @@ impl From<&RailSetup> for RailVarGpu {
             beta: s.beta as f32,
             mu_abs: s.mu_abs as f32,
             str_a: s.stribeck_a as f32,
-            str_v: s.stribeck_v as f32,
-            v_eps: s.v_eps as f32,
+            inv_vs: (1.0 / s.stribeck_v) as f32,
+            eps2: (s.v_eps * s.v_eps) as f32,
             v_base: s.v_base as f32,
             f_x_static: s.f_x_static as f32,
-            mu_k_offset: (-s.speed / s.stribeck_v).exp() as f32,
+            e_v: (-s.speed / s.stribeck_v).exp() as f32,
             irr_amp: s.irr_amp as f32,
             irr_k: s.irr_k as f32,
             dt: s.dt as f32,

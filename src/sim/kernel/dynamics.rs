@@ -6,6 +6,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::lanes::{zero, zero_n, BlockSys, BlockVar, State, Vn, V};
+use crate::model::laws;
 use crate::precision::Real;
 
 /// Contact states. The right-hand side is continuous inside each; it jumps between them
@@ -61,26 +62,26 @@ pub fn forces<T: Real, const L: usize>(
     }
     if v.any_wire {
         for l in 0..L {
-            let ph = v.wire_w[l] * t;
-            dev[l] = dev[l] - v.wire_amp[l] * ph.sin();
-            yd[l] = yd[l] - v.wire_amp[l] * v.wire_w[l] * ph.cos();
+            let (z, zd) = laws::wire_profile(v.wire_amp[l], v.wire_w[l], v.wire_w[l] * t);
+            dev[l] = dev[l] - z;
+            yd[l] = yd[l] - zd;
         }
     }
     let mut f = Forces { y: zero(), yd, fc: zero(), fx: zero(), dfc: zero(), dfx: zero() };
     for l in 0..L {
         f.y[l] = v.y_s[l] + dev[l];
-        // f_c - f_cs: alpha (y - y_s) + beta max(y', 0) in contact, -f_cs when separated.
-        f.dfc[l] = on[l] * (v.alpha[l] * dev[l] + v.beta[l] * yd[l].max(T::zero())) + (on[l] - T::one()) * v.f_cs[l];
+        f.dfc[l] = laws::contact_force_deviation(on[l], v.alpha[l], v.beta[l], dev[l], yd[l], v.f_cs[l]);
         f.fc[l] = v.f_cs[l] + f.dfc[l];
     }
+    // laws::friction_factor, split so the lane loops stay branch-free: the Stribeck factor is
+    // exactly 1 where A = 0, so it is skipped only when no lane of the block has it.
     let mut sf = zero::<T, L>();
     for l in 0..L {
-        sf[l] = v.mu_abs[l] * hv[l] / (hv[l] * hv[l] + v.eps2[l]).sqrt();
+        sf[l] = laws::coulomb_factor(v.mu_abs[l], hv[l], v.eps2[l]);
     }
     if v.any_stribeck {
         for l in 0..L {
-            let st = v.str_a[l] * ((-hv[l].abs() * v.inv_vs[l]).exp() - v.e_v[l]);
-            sf[l] = sf[l] * (T::one() + st);
+            sf[l] = sf[l] * laws::stribeck_factor(v.str_a[l], hv[l].abs(), v.inv_vs[l], v.e_v[l]);
         }
     }
     for l in 0..L {
@@ -200,7 +201,7 @@ pub fn modes_of<T: Real, const L: usize>(s: &BlockSys<T, L>, v: &BlockVar<T, L>,
     }
     if v.any_wire {
         for l in 0..L {
-            dev[l] = dev[l] - v.wire_amp[l] * (v.wire_w[l] * t).sin();
+            dev[l] = dev[l] - laws::wire_profile(v.wire_amp[l], v.wire_w[l], v.wire_w[l] * t).0;
         }
     }
     let mut m = [SEPARATED; L];

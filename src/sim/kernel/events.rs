@@ -5,6 +5,7 @@ use super::accumulators::Acc;
 use super::dynamics::{forces, modes_of, rk4, MAX_EVENTS_PER_STEP, SEPARATED};
 use super::lanes::{BlockSys, BlockVar, State};
 use crate::precision::Real;
+use crate::sim::limits::{HERMITE_HALVINGS, SWITCH_PROBE_OFFSET};
 
 /// What one lane's step did besides moving the state.
 #[derive(Clone, Copy, Default)]
@@ -33,7 +34,7 @@ fn hermite_root<T: Real>(s: &BlockSys<T, 1>, v: &BlockVar<T, 1>, t: T, h: T, a: 
     };
     let (mut lo, mut hi) = (T::zero(), T::one());
     let positive_at_lo = y0 > T::zero();
-    for _ in 0..24 {
+    for _ in 0..HERMITE_HALVINGS {
         let mid = T::c(0.5) * (lo + hi);
         if (p(mid) > T::zero()) == positive_at_lo {
             lo = mid;
@@ -76,7 +77,7 @@ pub fn step_events<T: Real>(
         let (mut lo, mut hi) = (T::zero(), h);
         let mut x_hi = trial;
         let guess = hermite_root(s, v, t, h, x, &trial);
-        let delta = T::c(1.0 / 256.0);
+        let delta = T::c(SWITCH_PROBE_OFFSET);
         let probe_hi = ((guess + delta) * h).min(h);
         if probe_hi < h {
             let xm = rk4(s, v, t, probe_hi, x, &[*mode]);
