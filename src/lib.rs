@@ -15,6 +15,7 @@ pub mod backend;
 pub mod bench;
 pub mod cli;
 pub mod diagnose;
+pub mod error;
 pub mod fit;
 pub mod io;
 pub mod linear;

@@ -1,27 +1,34 @@
-//! Design-space atlases: every cell of a sweep grid analysed linearly (least-stable mode) and,
-//! optionally, integrated in time on a backend; streamed in chunks, sharded for clusters, merged
-//! back, written as a tidy CSV and rendered as heatmaps.
+//! Design-space atlases: every cell of a sweep grid analysed (linearly and in time for friction
+//! atlases, contact-force statistics for rail atlases), streamed in chunks, sharded for
+//! clusters, merged back, written as a tidy CSV with its provenance and rendered as heatmaps.
+//!
+//! Both sweep kinds go through one pipeline ([`write_atlas`], [`merge`], [`compare`]) over the
+//! [`SweepKind`] trait: [`friction`] (over a pantograph preset) and [`rail`] (over a rail
+//! preset) say only what a cell is, how it is computed, written, read back and drawn.
 
+pub mod friction;
 pub mod plots;
 pub mod rail;
+pub mod scan;
 pub mod spec;
 
 use std::fmt::Write as _;
 use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
-use rayon::prelude::*;
 use serde::Serialize;
+use serde_json::json;
 
 use crate::backend::Backend;
-use crate::io::{Cell, Csv};
-use crate::sim::{classify, Batch, Class, Outcome, RunConfig, OUTCOME_COLUMNS};
+use crate::error::InputError;
+use crate::io::{write_atomic, write_json};
+pub use friction::{
+    csv_header, csv_rows, kb_boundaries, merge_csv, parse_class, parse_csv, run, CellResult, StableFractions, Timings,
+    CHUNK,
+};
 pub use spec::{Axis, Spacing, Sweep};
-
-/// Cells analysed per chunk: bounds the working set (models, systems, batches); the per-cell
-/// results themselves (about 150 bytes a cell) are kept for the CSV and the figures.
-pub const CHUNK: usize = 8192;
 
 /// One slice of a grid for a cluster job: shard `index` of `count` (0-based).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -52,161 +59,204 @@ impl Shard {
     }
 }
 
-/// What an atlas cell holds.
-#[derive(Debug, Clone, Serialize)]
-pub struct CellResult {
-    pub cell: usize,
-    /// Re(lambda)max (1/s), frequency (Hz) and damping ratio of the least-stable mode.
-    pub linear_re: f64,
-    pub linear_freq: f64,
-    pub linear_zeta: f64,
-    pub outcome: Option<Outcome>,
-    /// Why the cell could not be analysed (never shown as stable).
-    pub error: Option<String>,
-}
+/// A sweep kind the atlas pipeline runs: what a cell is and how it is computed, written, read
+/// back, described and drawn.
+pub trait SweepKind: Clone + Sized {
+    type Cell: Clone;
 
-impl CellResult {
-    pub fn failed(&self) -> bool {
-        self.error.is_some()
+    /// "atlas" or "rail atlas", for messages.
+    fn kind(&self) -> &'static str;
+    fn name(&self) -> &str;
+    fn axes(&self) -> &[Axis];
+    fn cells(&self) -> usize {
+        self.axes().iter().map(|a| a.values.len()).product()
     }
+    /// Whether the cells need a backend (a linear-only friction atlas does not).
+    fn needs_backend(&self) -> bool;
+    /// Compute the cells of `shard`, in cell order; timings as JSON for `atlas.json`.
+    fn run_cells(
+        &self,
+        backend: Option<&dyn Backend>,
+        shard: Shard,
+        progress: &mut dyn FnMut(usize, usize),
+    ) -> Result<(Vec<Self::Cell>, serde_json::Value)>;
+    /// The CSV of some cells, header first (one row a cell, led by its index).
+    fn csv(&self, cells: &[Self::Cell]) -> String;
+    fn csv_header(&self) -> String;
+    fn parse_csv(&self, text: &str) -> Result<Vec<Self::Cell>>;
+    /// Everything that determines the results, recorded in `atlas.json`.
+    fn describe(&self) -> serde_json::Value;
+    /// The keys of [`SweepKind::describe`] that shards must share to be merged.
+    fn fingerprint_keys(&self) -> &'static [&'static str];
+    /// Cell counts for `atlas.json` (failed, non-finite).
+    fn counts(&self, cells: &[Self::Cell]) -> serde_json::Value;
+    fn precision_label(&self, backend: Option<&dyn Backend>) -> &'static str;
+    /// Write the heatmaps of a whole atlas into `out`; `measured` points overlay friction maps.
+    fn render(&self, cells: &[Self::Cell], measured: &[(f64, f64, bool)], out: &Path) -> Result<Vec<String>>;
+    /// What a whole atlas shows, as lines for the terminal.
+    fn summary(&self, cells: &[Self::Cell]) -> Vec<String>;
+    /// Cells, time and failures in one line.
+    fn timing_line(&self, cells: &[Self::Cell], timings: &serde_json::Value) -> String;
+    /// This sweep over another design, `preset` or `preset:key=value,...`, with the spec's
+    /// `[fixed]` overrides applied to it.
+    fn with_design(&self, design: &str) -> Result<Self>;
+    /// The comparison of designs run on this sweep's axes: table, figures, in `out`.
+    fn compare(&self, labels: &[String], results: &[(Self, Vec<Self::Cell>)], out: &Path) -> Result<Comparison>;
 }
 
-/// CSV header of an atlas (axis columns first).
-pub fn csv_header(sweep: &Sweep) -> Vec<String> {
-    let mut h = vec!["cell".to_string()];
-    h.extend(sweep.axes.iter().map(|a| a.param.clone()));
-    let linear = ["linear_re_max_per_s", "linear_frequency_hz", "linear_damping_ratio", "linear_stable", "class"];
-    h.extend(linear.iter().chain(OUTCOME_COLUMNS.iter()).map(|c| c.to_string()));
-    h.push("error".to_string());
-    h
+/// What [`compare`] produced.
+#[derive(Debug, Clone)]
+pub struct Comparison {
+    /// One JSON object a design.
+    pub table: Vec<serde_json::Value>,
+    /// The table as terminal lines.
+    pub lines: Vec<String>,
+    pub files: Vec<String>,
 }
 
-pub fn parse_class(s: &str) -> Option<Class> {
-    [Class::Decays, Class::Grows, Class::CollisionalLimitCycle, Class::NonFinite].into_iter().find(|c| c.key() == s)
+/// An atlas written to disk.
+#[derive(Debug, Clone)]
+pub struct AtlasRun {
+    pub cells: usize,
+    pub files: Vec<String>,
+    /// Summary lines (whole atlases only) and the timing line.
+    pub summary: Vec<String>,
+    pub timing: String,
+    pub meta: serde_json::Value,
 }
 
-/// Undo the CSV quoting of a field.
-fn unquote(s: &str) -> String {
-    match s.strip_prefix('"').and_then(|x| x.strip_suffix('"')) {
-        Some(inner) => inner.replace("\"\"", "\""),
-        None => s.to_string(),
-    }
-}
-
-/// The CSV rows of some cells (no header), in the given order.
-pub fn csv_rows(sweep: &Sweep, cells: &[CellResult]) -> String {
-    let header = csv_header(sweep);
-    let refs: Vec<&str> = header.iter().map(|s| s.as_str()).collect();
-    let mut csv = Csv::new(&refs);
-    for c in cells {
-        let idx = sweep.index(c.cell);
-        let mut row = vec![Cell::I(c.cell as i64)];
-        row.extend(sweep.axes.iter().zip(&idx).map(|(a, &i)| Cell::F(a.values[i])));
-        row.push(Cell::F(c.linear_re));
-        row.push(Cell::F(c.linear_freq));
-        row.push(Cell::F(c.linear_zeta));
-        row.push(Cell::S(if c.failed() { String::new() } else { (c.linear_re <= 0.0).to_string() }));
-        match (&c.outcome, c.failed()) {
-            (Some(o), false) => {
-                row.push(Cell::S(o.class.key().into()));
-                row.extend(o.values().map(Cell::F));
-            }
-            (_, failed) => {
-                row.push(Cell::S(if failed { "failed".into() } else { String::new() }));
-                row.extend(OUTCOME_COLUMNS.map(|_| Cell::S(String::new())));
-            }
-        }
-        row.push(Cell::S(c.error.clone().unwrap_or_default()));
-        csv.row(&row);
-    }
-    let text = csv.as_str();
-    text[text.find('\n').map_or(0, |i| i + 1)..].to_string()
-}
-
-/// Timings of an atlas run (s).
-#[derive(Debug, Clone, Copy, Default, Serialize)]
-pub struct Timings {
-    pub linear_s: f64,
-    pub nonlinear_s: f64,
-}
-
-/// Analyse the cells of `shard`. `progress(done, total)` is called after every chunk.
-pub fn run(
-    sweep: &Sweep,
+/// Run the cells of `shard` and write `atlas.csv`, the heatmaps (whole atlases) and
+/// `atlas.json` into `out`.
+pub fn write_atlas<K: SweepKind>(
+    sweep: &K,
     backend: Option<&dyn Backend>,
     shard: Shard,
+    measured: &[(f64, f64, bool)],
+    out: &Path,
     mut progress: impl FnMut(usize, usize),
-) -> Result<(Vec<CellResult>, Timings)> {
-    let range = shard.range(sweep.cells());
-    let total = range.len();
-    let cfg = RunConfig::new(sweep.run.t_s, sweep.run.dt_s);
-    let mut out = Vec::with_capacity(total);
-    let mut timings = Timings::default();
-    let cells: Vec<usize> = range.collect();
-    for chunk in cells.chunks(CHUNK) {
-        let t = Instant::now();
-        let analysed: Vec<(CellResult, Option<crate::model::System>)> = chunk
-            .par_iter()
-            .map(|&cell| {
-                let fail = |e: String| {
-                    (
-                        CellResult {
-                            cell,
-                            linear_re: f64::NAN,
-                            linear_freq: f64::NAN,
-                            linear_zeta: f64::NAN,
-                            outcome: None,
-                            error: Some(e),
-                        },
-                        None,
-                    )
-                };
-                let model = match sweep.model(cell) {
-                    Ok(m) => m,
-                    Err(e) => return fail(e),
-                };
-                let sys = match model.system() {
-                    Ok(s) => s,
-                    Err(e) => return fail(e.to_string()),
-                };
-                match crate::linear::modes(&sys) {
-                    Ok(m) => {
-                        let least = m.least_stable();
-                        (
-                            CellResult {
-                                cell,
-                                linear_re: least.lambda.re,
-                                linear_freq: least.frequency_hz(),
-                                linear_zeta: least.damping_ratio(),
-                                outcome: None,
-                                error: None,
-                            },
-                            Some(sys),
-                        )
-                    }
-                    Err(e) => fail(e.to_string()),
-                }
-            })
-            .collect();
-        timings.linear_s += t.elapsed().as_secs_f64();
-        let (mut results, systems): (Vec<CellResult>, Vec<Option<crate::model::System>>) = analysed.into_iter().unzip();
-        if let (Some(b), true) = (backend, sweep.run.nonlinear) {
-            let t = Instant::now();
-            let ok: Vec<usize> = (0..results.len()).filter(|&i| systems[i].is_some()).collect();
-            let sys: Vec<crate::model::System> = ok.iter().map(|&i| systems[i].clone().expect("filtered")).collect();
-            if !sys.is_empty() {
-                let batch = Batch::from_systems(&sys, &cfg)?;
-                let acc = b.run(&batch, &cfg)?;
-                for (&i, a) in ok.iter().zip(&acc) {
-                    results[i].outcome = Some(classify(a, &cfg));
-                }
-            }
-            timings.nonlinear_s += t.elapsed().as_secs_f64();
-        }
-        out.extend(results);
-        progress(out.len(), total);
+) -> Result<AtlasRun> {
+    let (cells, timings) = sweep.run_cells(backend, shard, &mut progress)?;
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    write_atomic(&out.join("atlas.csv"), sweep.csv(&cells).as_bytes())?;
+    let whole = shard == Shard::WHOLE;
+    let files = if whole { sweep.render(&cells, measured, out)? } else { Vec::new() };
+    let mut meta = json!({
+        "pantoscope_version": crate::VERSION,
+        "sweep": sweep.describe(),
+        "shard": shard,
+        "backend": backend.map(|b| b.name()),
+        "precision": sweep.precision_label(backend),
+        "timings_s": timings,
+        "files": std::iter::once("atlas.csv".to_string()).chain(files.iter().cloned()).collect::<Vec<_>>(),
+    });
+    extend(&mut meta, sweep.counts(&cells));
+    write_json(&out.join("atlas.json"), &meta)?;
+    Ok(AtlasRun {
+        cells: cells.len(),
+        summary: if whole { sweep.summary(&cells) } else { Vec::new() },
+        timing: sweep.timing_line(&cells, &timings),
+        files,
+        meta,
+    })
+}
+
+fn extend(meta: &mut serde_json::Value, more: serde_json::Value) {
+    if let (Some(m), serde_json::Value::Object(more)) = (meta.as_object_mut(), more) {
+        m.extend(more);
     }
-    Ok((out, timings))
+}
+
+/// Join the shard folders of `sweep` (each with `atlas.csv` and `atlas.json`) into the whole
+/// atlas in `out`: rows in cell order, figures, `atlas.json` with the shards' timings summed.
+pub fn merge<K: SweepKind>(sweep: &K, shards: &[PathBuf], out: &Path) -> Result<AtlasRun> {
+    let mut texts = Vec::new();
+    let mut metas = Vec::new();
+    let here = sweep.describe();
+    for d in shards {
+        texts.push(
+            std::fs::read_to_string(d.join("atlas.csv"))
+                .with_context(|| format!("cannot read {}/atlas.csv", d.display()))?,
+        );
+        let m: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(d.join("atlas.json"))
+                .with_context(|| format!("cannot read {}/atlas.json", d.display()))?,
+        )
+        .with_context(|| format!("{}/atlas.json is not valid JSON", d.display()))?;
+        if sweep.fingerprint_keys().iter().any(|k| m["sweep"][k] != here[k]) {
+            bail!(InputError(format!("{}: this shard was computed from a different sweep", d.display())));
+        }
+        metas.push(m);
+    }
+    let csv = merge_rows(&sweep.csv_header(), sweep.cells(), &texts)?;
+    std::fs::create_dir_all(out)?;
+    write_atomic(&out.join("atlas.csv"), csv.as_bytes())?;
+    let cells = sweep.parse_csv(&csv)?;
+    let files = sweep.render(&cells, &[], out)?;
+    // Timings: every shard's, key by key.
+    let mut timings = serde_json::Map::new();
+    for m in &metas {
+        if let Some(t) = m["timings_s"].as_object() {
+            for (k, v) in t {
+                let sum = timings.get(k).and_then(|x| x.as_f64()).unwrap_or(0.0) + v.as_f64().unwrap_or(0.0);
+                timings.insert(k.clone(), json!(sum));
+            }
+        }
+    }
+    let mut meta = json!({
+        "pantoscope_version": crate::VERSION,
+        "sweep": here,
+        "merged_from": shards.iter().map(|d| d.display().to_string()).collect::<Vec<_>>(),
+        "backend": metas.first().map(|m| m["backend"].clone()),
+        "precision": metas.first().map(|m| m["precision"].clone()),
+        "timings_s": timings,
+        "files": std::iter::once("atlas.csv".to_string()).chain(files.iter().cloned()).collect::<Vec<_>>(),
+    });
+    extend(&mut meta, sweep.counts(&cells));
+    write_json(&out.join("atlas.json"), &meta)?;
+    let timings = meta["timings_s"].clone();
+    Ok(AtlasRun {
+        cells: cells.len(),
+        summary: sweep.summary(&cells),
+        timing: sweep.timing_line(&cells, &timings),
+        files,
+        meta,
+    })
+}
+
+/// Countermeasures side by side: `designs[0]` is the base, every design runs on the axes of
+/// the 2-axis `sweep` and the same scale; `compare.csv`, figures and `compare.json` in `out`.
+pub fn compare<K: SweepKind>(
+    sweep: &K,
+    designs: &[String],
+    backend: Option<&dyn Backend>,
+    out: &Path,
+    mut progress: impl FnMut(&str, usize, usize),
+) -> Result<Comparison> {
+    if sweep.axes().len() != 2 {
+        bail!(InputError(format!("compare needs a 2-axis sweep, this one has {}", sweep.axes().len())));
+    }
+    let sweeps = designs.iter().map(|d| sweep.with_design(d)).collect::<Result<Vec<_>>>()?;
+    let mut results = Vec::new();
+    for (l, sw) in designs.iter().zip(sweeps) {
+        let (cells, _) = sw.run_cells(backend, Shard::WHOLE, &mut |d, t| progress(l, d, t))?;
+        results.push((sw, cells));
+    }
+    std::fs::create_dir_all(out)?;
+    let c = sweep.compare(designs, &results, out)?;
+    let mut files = c.files.clone();
+    files.push("compare.json".into());
+    write_json(
+        &out.join("compare.json"),
+        &json!({
+            "pantoscope_version": crate::VERSION,
+            "sweep": sweep.describe(),
+            "designs": designs,
+            "backend": backend.map(|b| b.name()),
+            "table": c.table,
+            "files": files,
+        }),
+    )?;
+    Ok(Comparison { files, ..c })
 }
 
 /// A progress reporter: a bar on a terminal, plain lines otherwise, nothing when quiet.
@@ -229,55 +279,6 @@ pub fn progress_reporter(quiet: bool, label: String) -> impl FnMut(usize, usize)
             eprintln!("{label}: {done}/{total} cells ({pct:.1} %, {el:.1} s)");
         }
     }
-}
-
-/// Parse atlas CSV rows back into cell results (for merge and rendering).
-pub fn parse_csv(sweep: &Sweep, text: &str) -> Result<Vec<CellResult>> {
-    let header = csv_header(sweep).join(",");
-    let mut lines = text.lines();
-    let first = lines.next().context("empty atlas CSV")?;
-    if first != header {
-        bail!("atlas CSV header does not match the sweep: expected `{header}`, found `{first}`");
-    }
-    let na = sweep.axes.len();
-    let f = |s: &str| -> f64 {
-        if s.is_empty() {
-            f64::NAN
-        } else {
-            s.parse().unwrap_or(f64::NAN)
-        }
-    };
-    lines
-        .enumerate()
-        .map(|(k, line)| {
-            // The error column may hold quoted commas: split the fixed columns off the front.
-            let cols: Vec<&str> = line.splitn(na + 13, ',').collect();
-            if cols.len() != na + 13 {
-                bail!("atlas CSV line {}: expected {} columns", k + 2, na + 13);
-            }
-            let cell: usize =
-                cols[0].parse().with_context(|| format!("atlas CSV line {}: bad cell `{}`", k + 2, cols[0]))?;
-            let c = &cols[na + 1..];
-            let error = if c[11].is_empty() { None } else { Some(unquote(c[11])) };
-            let outcome = parse_class(c[4]).map(|class| Outcome {
-                class,
-                growth_rate_per_s: f(c[5]),
-                contact_loss_fraction: f(c[6]),
-                frequency_hz: f(c[7]),
-                peak_contact_force_n: f(c[8]),
-                largest_gap_m: f(c[9]),
-                mu_estimate: f(c[10]),
-                first_contact_loss_s: f64::NAN,
-                events: 0,
-            });
-            Ok(CellResult { cell, linear_re: f(c[0]), linear_freq: f(c[1]), linear_zeta: f(c[2]), outcome, error })
-        })
-        .collect()
-}
-
-/// Join shard CSV texts into the whole atlas CSV; every cell must appear exactly once.
-pub fn merge_csv(sweep: &Sweep, shards: &[String]) -> Result<String> {
-    merge_rows(&csv_header(sweep).join(","), sweep.cells(), shards)
 }
 
 /// Join shard CSVs (same header, rows led by their cell index) into one covering cells
@@ -314,29 +315,4 @@ pub fn merge_rows(header: &str, n: usize, shards: &[String]) -> Result<String> {
         let _ = writeln!(out, "{line}");
     }
     Ok(out)
-}
-
-/// Along a mu axis (axis 0) of a 2-D atlas: for every value of axis 1, the linear KB boundary,
-/// the zero of Re(lambda)max interpolated between the last stable and the first unstable cell
-/// going from mu = 0 towards negative mu. None where no crossing lies on the grid. `cells` is a
-/// whole (or merged) atlas in cell order.
-pub fn kb_boundaries(sweep: &Sweep, cells: &[CellResult]) -> Vec<(f64, Option<f64>)> {
-    if sweep.axes.len() != 2 || sweep.axes[0].param != "mu" {
-        return Vec::new();
-    }
-    let (mu, other) = (&sweep.axes[0].values, &sweep.axes[1].values);
-    let n1 = other.len();
-    let re =
-        |i: usize, j: usize| cells.get(i * n1 + j).filter(|c| c.cell == i * n1 + j).map_or(f64::NAN, |c| c.linear_re);
-    let mut order: Vec<usize> = (0..mu.len()).filter(|&i| mu[i] <= 0.0).collect();
-    order.sort_by(|&a, &b| mu[b].total_cmp(&mu[a]));
-    (0..n1)
-        .map(|j| {
-            let crossing = order.windows(2).find_map(|w| {
-                let (a, b) = (re(w[0], j), re(w[1], j));
-                (a <= 0.0 && b > 0.0).then(|| mu[w[0]] + (mu[w[1]] - mu[w[0]]) * (0.0 - a) / (b - a))
-            });
-            (other[j], crossing)
-        })
-        .collect()
 }

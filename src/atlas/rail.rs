@@ -5,12 +5,13 @@
 use std::path::Path;
 use std::time::Instant;
 
-use anyhow::Result;
+use anyhow::{bail, Result};
+use serde_json::json;
 
 use super::spec::RailSweep;
-use super::Shard;
+use super::{Shard, SweepKind};
 use crate::backend::Backend;
-use crate::io::write_atomic;
+use crate::io::{write_atomic, Cell, Csv};
 use crate::rail::kernel::RailSetup;
 use crate::rail::stats::ContactStats;
 use crate::render::heatmap::{render_heatmaps, Heatmap, Scale};
@@ -213,4 +214,207 @@ pub fn render(sweep: &RailSweep, cells: &[RailCell], subtitle: &str, dir: &Path)
         files.push(file);
     }
     Ok(files)
+}
+
+impl RailSweep {
+    fn subtitle(&self) -> String {
+        let fixed: Vec<String> = self.fixed.iter().map(|(k, v)| format!("{k} = {v}")).collect();
+        if fixed.is_empty() {
+            self.base.origin.clone()
+        } else {
+            format!("{}, {}", self.base.origin, fixed.join(", "))
+        }
+    }
+}
+
+impl SweepKind for RailSweep {
+    type Cell = RailCell;
+
+    fn kind(&self) -> &'static str {
+        "rail atlas"
+    }
+
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn axes(&self) -> &[super::Axis] {
+        &self.axes
+    }
+
+    fn needs_backend(&self) -> bool {
+        true
+    }
+
+    fn run_cells(
+        &self,
+        backend: Option<&dyn Backend>,
+        shard: Shard,
+        progress: &mut dyn FnMut(usize, usize),
+    ) -> Result<(Vec<RailCell>, serde_json::Value)> {
+        let backend = backend.ok_or_else(|| anyhow::anyhow!("internal: a rail atlas runs on a backend"))?;
+        let (cells, secs) = run(self, backend, shard, progress)?;
+        Ok((cells, json!({ "runs": secs })))
+    }
+
+    fn csv(&self, cells: &[RailCell]) -> String {
+        csv(self, cells)
+    }
+
+    fn csv_header(&self) -> String {
+        csv_header(self)
+    }
+
+    fn parse_csv(&self, text: &str) -> Result<Vec<RailCell>> {
+        parse_csv(self, text)
+    }
+
+    fn describe(&self) -> serde_json::Value {
+        json!({
+            "name": self.name,
+            "spec": self.origin,
+            "preset": self.base.origin,
+            "model": self.base.name,
+            "kind": "rigid-rail",
+            "parameters": self.base.params_json(),
+            "fixed": self.fixed,
+            "axes": self.axes,
+            "cells": self.cells(),
+            "dt_s": self.dt_s,
+        })
+    }
+
+    fn fingerprint_keys(&self) -> &'static [&'static str] {
+        &["axes", "parameters", "dt_s"]
+    }
+
+    fn counts(&self, cells: &[RailCell]) -> serde_json::Value {
+        json!({
+            "failed_cells": cells.iter().filter(|c| c.error.is_some()).count(),
+            "non_finite_cells": cells.iter().filter(|c| c.stats.is_some_and(|s| s.non_finite)).count(),
+        })
+    }
+
+    fn precision_label(&self, backend: Option<&dyn Backend>) -> &'static str {
+        backend.map_or("-", |b| b.precision().label())
+    }
+
+    fn render(&self, cells: &[RailCell], measured: &[(f64, f64, bool)], out: &Path) -> Result<Vec<String>> {
+        if !measured.is_empty() {
+            bail!("internal: a rail atlas has no measured overlay");
+        }
+        render(self, cells, &self.subtitle(), out)
+    }
+
+    fn summary(&self, cells: &[RailCell]) -> Vec<String> {
+        let lossy = cells.iter().filter(|c| c.stats.is_some_and(|s| !s.non_finite && s.contact_loss_pct > 0.0)).count();
+        vec![format!("contact lost in {lossy} of {} cells", cells.len())]
+    }
+
+    fn timing_line(&self, cells: &[RailCell], timings: &serde_json::Value) -> String {
+        let failed = cells.iter().filter(|c| c.error.is_some()).count();
+        let non_finite = cells.iter().filter(|c| c.stats.is_some_and(|s| s.non_finite)).count();
+        format!(
+            "{} cells in {:.1} s; {failed} failed, {non_finite} non-finite",
+            cells.len(),
+            timings["runs"].as_f64().unwrap_or(0.0)
+        )
+    }
+
+    fn with_design(&self, design: &str) -> Result<RailSweep> {
+        let (name, sets) = crate::model::preset::split_design(design);
+        let mut base = crate::rail::load(name)?;
+        let fixed: Vec<String> = self.fixed.iter().map(|(k, v)| format!("{k}={v}")).collect();
+        base.apply_overrides(&fixed).map_err(|e| crate::error::InputError(format!("{design}: [fixed]: {e}")))?;
+        base.apply_overrides(&sets)?;
+        for ax in &self.axes {
+            if base.param_spec(&ax.param).is_none() {
+                bail!(crate::error::InputError(format!(
+                    "{design}: has no parameter `{}` for the sweep's axis",
+                    ax.param
+                )));
+            }
+        }
+        Ok(RailSweep { base, ..self.clone() })
+    }
+
+    fn compare(
+        &self,
+        labels: &[String],
+        results: &[(RailSweep, Vec<RailCell>)],
+        out: &Path,
+    ) -> Result<super::Comparison> {
+        let mut lines = Vec::new();
+        let mut csv = Csv::new(&[
+            "design",
+            "cells_with_contact_loss_fraction",
+            "mean_contact_loss_pct",
+            "mean_filtered_std_n",
+            "max_filtered_max_n",
+        ]);
+        let mut table = Vec::new();
+        for (l, (_, cells)) in labels.iter().zip(results) {
+            let ok: Vec<_> = cells.iter().filter_map(|c| c.stats).filter(|s| !s.non_finite).collect();
+            let n = ok.len().max(1) as f64;
+            let lossy = ok.iter().filter(|s| s.contact_loss_pct > 0.0).count() as f64 / n;
+            let loss = ok.iter().map(|s| s.contact_loss_pct).sum::<f64>() / n;
+            let std = ok.iter().map(|s| s.filtered.std_n).sum::<f64>() / n;
+            let max = ok.iter().map(|s| s.filtered.max_n).fold(f64::NAN, f64::max);
+            csv.row(&[Cell::S(l.clone()), Cell::F(lossy), Cell::F(loss), Cell::F(std), Cell::F(max)]);
+            table.push(json!({"design": l, "cells_with_contact_loss_fraction": lossy, "mean_contact_loss_pct": loss,
+                "mean_filtered_std_n": std, "max_filtered_max_n": max}));
+            lines.push(format!(
+                "{l:<50} contact lost in {:>5.1} % of cells, mean loss {loss:>5.1} %, mean std (20 Hz) {std:>6.1} N",
+                100.0 * lossy
+            ));
+        }
+        csv.write(&out.join("compare.csv"))?;
+        let std_col = FIGURES[0].1;
+        let loss_col = FIGURES[1].1;
+        let mut std_panels = Vec::new();
+        for (l, (sw, cells)) in labels.iter().zip(results) {
+            let mut p = panels(sw, &stat(cells, std_col)).remove(0);
+            p.title = l.clone();
+            std_panels.push(p);
+        }
+        let hi = std_panels
+            .iter()
+            .flat_map(|p| p.values.iter().flatten().copied())
+            .filter(|v| v.is_finite())
+            .fold(1.0, f64::max);
+        let png = render_heatmaps(
+            "countermeasures: std of the contact force (20 Hz) on one scale",
+            &std_panels,
+            std_panels.len().min(3),
+            &Scale::Sequential { lo: 0.0, hi, label: "std of f_c, 20 Hz [N]".into() },
+            (460, 380),
+        )?;
+        write_atomic(&out.join("compare_std.png"), &png)?;
+        let base_cells = &results[0].1;
+        let mut diff = Vec::new();
+        for (l, (sw, cells)) in labels[1..].iter().zip(&results[1..]) {
+            let (b, v) = (stat(base_cells, loss_col), stat(cells, loss_col));
+            let mut p = panels(sw, &|c| v(c) - b(c)).remove(0);
+            p.title = format!("{l} minus {}", labels[0]);
+            diff.push(p);
+        }
+        let limit = diff
+            .iter()
+            .flat_map(|p| p.values.iter().flatten().map(|v| v.abs()))
+            .filter(|v| v.is_finite())
+            .fold(1.0, f64::max);
+        let png = render_heatmaps(
+            "countermeasures: change of contact loss against the base (blue: less loss)",
+            &diff,
+            diff.len().min(3),
+            &Scale::Diverging { limit, label: "contact loss change [% points]".into() },
+            (460, 380),
+        )?;
+        write_atomic(&out.join("compare_difference.png"), &png)?;
+        Ok(super::Comparison {
+            table,
+            lines,
+            files: vec!["compare.csv".into(), "compare_std.png".into(), "compare_difference.png".into()],
+        })
+    }
 }

@@ -485,7 +485,4 @@ pub fn exit_code(err: &anyhow::Error) -> i32 {
     }
 }
 
-/// A command-line value that is well-formed but unusable.
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct InputError(pub String);
+pub use crate::error::InputError;

@@ -355,8 +355,8 @@ pub fn replay_history(
     h: &super::dataset::History,
     force_noise_n: Option<f64>,
 ) -> Result<Option<HistoryReplay>, String> {
-    use crate::sim::kernel::{run_block, SEPARATED};
-    use crate::sim::{Batch, RunConfig};
+    use crate::sim::history::{record, Recording};
+    use crate::sim::RunConfig;
     let Some(force) = h.contact_force_n.as_ref() else { return Ok(None) };
     let lost: Vec<bool> = match &h.contact_loss {
         Some(l) => l.iter().map(|v| *v > 0.5).collect(),
@@ -370,13 +370,10 @@ pub fn replay_history(
     let m = model.with("mu", mu.clamp(-5.0, 5.0))?;
     let sys = m.system().map_err(|e| e.to_string())?;
     let cfg = RunConfig::new(t_end, 1e-4);
-    let batch = Batch::from_systems(std::slice::from_ref(&sys), &cfg).map_err(|e| e.to_string())?;
-    let (mut tm, mut fm, mut lm) = (Vec::new(), Vec::new(), Vec::new());
-    run_block::<f64, 1>(&[&batch.systems[0]], &[&batch.variants[0]], &cfg, |_, _, _, _, s| {
-        tm.push(s.t);
-        fm.push(s.fc);
-        lm.push(s.mode == SEPARATED);
-    });
+    let run = record(&sys, &cfg, Recording { every: 1, accelerations: false }).map_err(|e| e.to_string())?;
+    let tm: Vec<f64> = run.samples.iter().map(|s| s.t_s).collect();
+    let fm: Vec<f64> = run.samples.iter().map(|s| s.contact_force_n).collect();
+    let lm = run.lost();
     let measured = features(&h.t_s, force, &lost, force_noise_n.unwrap_or(0.0));
     let modelled = features(&tm, &fm, &lm, 0.0);
     let t_last = h.t_s[h.t_s.len() - 1];

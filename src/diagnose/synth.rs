@@ -31,8 +31,8 @@ use super::replay::test_system;
 use crate::io::{write_atomic, Cell, Csv};
 use crate::linear;
 use crate::model::{preset, Model};
-use crate::sim::kernel::{accelerations, run_block, SEPARATED};
-use crate::sim::{Batch, RunConfig};
+use crate::sim::history::{self, Recording};
+use crate::sim::RunConfig;
 
 /// Creep speed of the second stability campaign, m/s (about 1 km/h): where friction that rises
 /// at low sliding speed (Stribeck) shows in the linear stability.
@@ -145,18 +145,13 @@ pub fn write(model: &Model, preset_ref: &str, level: f64, seed: u64, dir: &Path)
     let run = model.with("mu", -0.9).map_err(anyhow::Error::msg)?;
     let rsys = run.system()?;
     let cfg = RunConfig::new(6.0, 1e-4);
-    let batch = Batch::from_systems(std::slice::from_ref(&rsys), &cfg)?;
-    let g = batch.systems[0].g;
+    let run_h = history::record(&rsys, &cfg, Recording { every: 10, accelerations: true })?;
     let mut hist =
         Csv::new(&["t_s", "contact_force_n", "contact_loss", "accel_z_m_per_s2", "joint_fx_n", "joint_fz_n"]);
-    let mut rows = Vec::new();
-    run_block::<f64, 1>(&[&batch.systems[0]], &[&batch.variants[0]], &cfg, |k, s, v, x, smp| {
-        if k % 10 == 0 {
-            let qdd = accelerations(s, v, smp.t, x, &[smp.mode]);
-            let az: f64 = (0..8).map(|i| g[i] * qdd[i][0]).sum();
-            rows.push((smp.t, smp.fc, smp.mode == SEPARATED, az, smp.f_x, smp.f_z));
-        }
-    });
+    let rows = run_h
+        .samples
+        .iter()
+        .map(|s| (s.t_s, s.contact_force_n, !s.in_contact, s.accel_z_m_per_s2, s.joint_fx_n, s.joint_fz_n));
     for (t, fc, lost, az, fx, fz) in rows {
         hist.row(&[
             Cell::F(t),

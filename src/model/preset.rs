@@ -334,6 +334,23 @@ pub fn apply_overrides(model: &mut Model, overrides: &[String]) -> Result<(), Pr
     Ok(())
 }
 
+/// Split a design `preset` or `preset:key=value,key=value` into the preset and its overrides.
+pub fn split_design(design: &str) -> (&str, Vec<String>) {
+    match design.split_once(':') {
+        Some((n, s)) => (n, s.split(',').map(|x| x.trim().to_string()).filter(|x| !x.is_empty()).collect()),
+        None => (design, Vec::new()),
+    }
+}
+
+/// A design: a preset (file or bundled name) with overrides, written `preset` or
+/// `preset:key=value,key=value` (as `compare` takes them).
+pub fn load_design(design: &str) -> Result<Model, PresetError> {
+    let (name, sets) = split_design(design);
+    let mut m = load(name)?;
+    apply_overrides(&mut m, &sets)?;
+    Ok(m)
+}
+
 /// Write a model back as preset text (for derived models: fitted, extended).
 pub fn to_toml(model: &Model) -> String {
     let mut s = String::new();

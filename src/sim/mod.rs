@@ -32,6 +32,7 @@
 //! and flagged [`Class::NonFinite`]; it never stops the batch and is never reported stable.
 
 pub mod batch;
+pub mod history;
 pub mod kernel;
 pub mod limits;
 

@@ -1,0 +1,549 @@
+//! Friction atlases: every cell of a sweep over a pantograph preset analysed linearly
+//! (least-stable mode) and, optionally, integrated in time on a backend; streamed in chunks;
+//! the tidy CSV, its parser, the summary (stable fractions, KB boundary) and the comparison of
+//! designs (countermeasures) on one scale.
+
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use plotters::style::RGBColor;
+use rayon::prelude::*;
+use serde::Serialize;
+use serde_json::json;
+
+use super::spec::{Spacing, Sweep};
+use super::{merge_rows, plots, Shard, SweepKind};
+use crate::backend::Backend;
+use crate::io::{write_atomic, Cell, Csv};
+use crate::render::heatmap::{render_heatmaps, Heatmap, Scale};
+use crate::sim::{classify, Batch, Class, Outcome, RunConfig, OUTCOME_COLUMNS};
+
+/// Cells analysed per chunk: bounds the working set (models, systems, batches); the per-cell
+/// results themselves (about 150 bytes a cell) are kept for the CSV and the figures.
+pub const CHUNK: usize = 8192;
+
+/// What an atlas cell holds.
+#[derive(Debug, Clone, Serialize)]
+pub struct CellResult {
+    pub cell: usize,
+    /// Re(lambda)max (1/s), frequency (Hz) and damping ratio of the least-stable mode.
+    pub linear_re: f64,
+    pub linear_freq: f64,
+    pub linear_zeta: f64,
+    pub outcome: Option<Outcome>,
+    /// Why the cell could not be analysed (never shown as stable).
+    pub error: Option<String>,
+}
+
+impl CellResult {
+    pub fn failed(&self) -> bool {
+        self.error.is_some()
+    }
+}
+
+/// CSV header of an atlas (axis columns first).
+pub fn csv_header(sweep: &Sweep) -> Vec<String> {
+    let mut h = vec!["cell".to_string()];
+    h.extend(sweep.axes.iter().map(|a| a.param.clone()));
+    let linear = ["linear_re_max_per_s", "linear_frequency_hz", "linear_damping_ratio", "linear_stable", "class"];
+    h.extend(linear.iter().chain(OUTCOME_COLUMNS.iter()).map(|c| c.to_string()));
+    h.push("error".to_string());
+    h
+}
+
+pub fn parse_class(s: &str) -> Option<Class> {
+    [Class::Decays, Class::Grows, Class::CollisionalLimitCycle, Class::NonFinite].into_iter().find(|c| c.key() == s)
+}
+
+/// Undo the CSV quoting of a field.
+fn unquote(s: &str) -> String {
+    match s.strip_prefix('"').and_then(|x| x.strip_suffix('"')) {
+        Some(inner) => inner.replace("\"\"", "\""),
+        None => s.to_string(),
+    }
+}
+
+/// The CSV rows of some cells (no header), in the given order.
+pub fn csv_rows(sweep: &Sweep, cells: &[CellResult]) -> String {
+    let header = csv_header(sweep);
+    let refs: Vec<&str> = header.iter().map(|s| s.as_str()).collect();
+    let mut csv = Csv::new(&refs);
+    for c in cells {
+        let idx = sweep.index(c.cell);
+        let mut row = vec![Cell::I(c.cell as i64)];
+        row.extend(sweep.axes.iter().zip(&idx).map(|(a, &i)| Cell::F(a.values[i])));
+        row.push(Cell::F(c.linear_re));
+        row.push(Cell::F(c.linear_freq));
+        row.push(Cell::F(c.linear_zeta));
+        row.push(Cell::S(if c.failed() { String::new() } else { (c.linear_re <= 0.0).to_string() }));
+        match (&c.outcome, c.failed()) {
+            (Some(o), false) => {
+                row.push(Cell::S(o.class.key().into()));
+                row.extend(o.values().map(Cell::F));
+            }
+            (_, failed) => {
+                row.push(Cell::S(if failed { "failed".into() } else { String::new() }));
+                row.extend(OUTCOME_COLUMNS.map(|_| Cell::S(String::new())));
+            }
+        }
+        row.push(Cell::S(c.error.clone().unwrap_or_default()));
+        csv.row(&row);
+    }
+    let text = csv.as_str();
+    text[text.find('\n').map_or(0, |i| i + 1)..].to_string()
+}
+
+/// Timings of an atlas run (s).
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct Timings {
+    pub linear_s: f64,
+    pub nonlinear_s: f64,
+}
+
+/// Analyse the cells of `shard`. `progress(done, total)` is called after every chunk.
+pub fn run(
+    sweep: &Sweep,
+    backend: Option<&dyn Backend>,
+    shard: Shard,
+    mut progress: impl FnMut(usize, usize),
+) -> Result<(Vec<CellResult>, Timings)> {
+    let range = shard.range(sweep.cells());
+    let total = range.len();
+    let cfg = RunConfig::new(sweep.run.t_s, sweep.run.dt_s);
+    let mut out = Vec::with_capacity(total);
+    let mut timings = Timings::default();
+    let cells: Vec<usize> = range.collect();
+    for chunk in cells.chunks(CHUNK) {
+        let t = Instant::now();
+        let analysed: Vec<(CellResult, Option<crate::model::System>)> = chunk
+            .par_iter()
+            .map(|&cell| {
+                let fail = |e: String| {
+                    (
+                        CellResult {
+                            cell,
+                            linear_re: f64::NAN,
+                            linear_freq: f64::NAN,
+                            linear_zeta: f64::NAN,
+                            outcome: None,
+                            error: Some(e),
+                        },
+                        None,
+                    )
+                };
+                let model = match sweep.model(cell) {
+                    Ok(m) => m,
+                    Err(e) => return fail(e),
+                };
+                let sys = match model.system() {
+                    Ok(s) => s,
+                    Err(e) => return fail(e.to_string()),
+                };
+                match crate::linear::modes(&sys) {
+                    Ok(m) => {
+                        let least = m.least_stable();
+                        (
+                            CellResult {
+                                cell,
+                                linear_re: least.lambda.re,
+                                linear_freq: least.frequency_hz(),
+                                linear_zeta: least.damping_ratio(),
+                                outcome: None,
+                                error: None,
+                            },
+                            Some(sys),
+                        )
+                    }
+                    Err(e) => fail(e.to_string()),
+                }
+            })
+            .collect();
+        timings.linear_s += t.elapsed().as_secs_f64();
+        let (mut results, systems): (Vec<CellResult>, Vec<Option<crate::model::System>>) = analysed.into_iter().unzip();
+        if let (Some(b), true) = (backend, sweep.run.nonlinear) {
+            let t = Instant::now();
+            let ok: Vec<usize> = (0..results.len()).filter(|&i| systems[i].is_some()).collect();
+            let sys: Vec<crate::model::System> = ok.iter().map(|&i| systems[i].clone().expect("filtered")).collect();
+            if !sys.is_empty() {
+                let batch = Batch::from_systems(&sys, &cfg)?;
+                let acc = b.run(&batch, &cfg)?;
+                for (&i, a) in ok.iter().zip(&acc) {
+                    results[i].outcome = Some(classify(a, &cfg));
+                }
+            }
+            timings.nonlinear_s += t.elapsed().as_secs_f64();
+        }
+        out.extend(results);
+        progress(out.len(), total);
+    }
+    Ok((out, timings))
+}
+
+/// Parse atlas CSV rows back into cell results (for merge and rendering).
+pub fn parse_csv(sweep: &Sweep, text: &str) -> Result<Vec<CellResult>> {
+    let header = csv_header(sweep).join(",");
+    let mut lines = text.lines();
+    let first = lines.next().context("empty atlas CSV")?;
+    if first != header {
+        bail!("atlas CSV header does not match the sweep: expected `{header}`, found `{first}`");
+    }
+    let na = sweep.axes.len();
+    let f = |s: &str| -> f64 {
+        if s.is_empty() {
+            f64::NAN
+        } else {
+            s.parse().unwrap_or(f64::NAN)
+        }
+    };
+    lines
+        .enumerate()
+        .map(|(k, line)| {
+            // The error column may hold quoted commas: split the fixed columns off the front.
+            let cols: Vec<&str> = line.splitn(na + 13, ',').collect();
+            if cols.len() != na + 13 {
+                bail!("atlas CSV line {}: expected {} columns", k + 2, na + 13);
+            }
+            let cell: usize =
+                cols[0].parse().with_context(|| format!("atlas CSV line {}: bad cell `{}`", k + 2, cols[0]))?;
+            let c = &cols[na + 1..];
+            let error = if c[11].is_empty() { None } else { Some(unquote(c[11])) };
+            let outcome = parse_class(c[4]).map(|class| Outcome {
+                class,
+                growth_rate_per_s: f(c[5]),
+                contact_loss_fraction: f(c[6]),
+                frequency_hz: f(c[7]),
+                peak_contact_force_n: f(c[8]),
+                largest_gap_m: f(c[9]),
+                mu_estimate: f(c[10]),
+                first_contact_loss_s: f64::NAN,
+                events: 0,
+            });
+            Ok(CellResult { cell, linear_re: f(c[0]), linear_freq: f(c[1]), linear_zeta: f(c[2]), outcome, error })
+        })
+        .collect()
+}
+
+/// Join shard CSV texts into the whole atlas CSV; every cell must appear exactly once.
+pub fn merge_csv(sweep: &Sweep, shards: &[String]) -> Result<String> {
+    merge_rows(&csv_header(sweep).join(","), sweep.cells(), shards)
+}
+
+/// Along a mu axis (axis 0) of a 2-D atlas: for every value of axis 1, the linear KB boundary,
+/// the zero of Re(lambda)max interpolated between the last stable and the first unstable cell
+/// going from mu = 0 towards negative mu. None where no crossing lies on the grid. `cells` is a
+/// whole (or merged) atlas in cell order.
+pub fn kb_boundaries(sweep: &Sweep, cells: &[CellResult]) -> Vec<(f64, Option<f64>)> {
+    if sweep.axes.len() != 2 || sweep.axes[0].param != "mu" {
+        return Vec::new();
+    }
+    let (mu, other) = (&sweep.axes[0].values, &sweep.axes[1].values);
+    let n1 = other.len();
+    let re =
+        |i: usize, j: usize| cells.get(i * n1 + j).filter(|c| c.cell == i * n1 + j).map_or(f64::NAN, |c| c.linear_re);
+    let mut order: Vec<usize> = (0..mu.len()).filter(|&i| mu[i] <= 0.0).collect();
+    order.sort_by(|&a, &b| mu[b].total_cmp(&mu[a]));
+    (0..n1)
+        .map(|j| {
+            let crossing = order.windows(2).find_map(|w| {
+                let (a, b) = (re(w[0], j), re(w[1], j));
+                (a <= 0.0 && b > 0.0).then(|| mu[w[0]] + (mu[w[1]] - mu[w[0]]) * (0.0 - a) / (b - a))
+            });
+            (other[j], crossing)
+        })
+        .collect()
+}
+
+/// The stable fractions of a whole (or merged) atlas: of the cells that ran, the linearly
+/// stable share and, where cells were integrated, the share that stayed stable in time.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct StableFractions {
+    pub cells_ok: usize,
+    pub linear: f64,
+    /// Share of integrated cells whose class is neither unstable nor non-finite; None without integration.
+    pub nonlinear: Option<f64>,
+}
+
+pub fn stable_fractions(cells: &[CellResult]) -> StableFractions {
+    let ok: Vec<_> = cells.iter().filter(|c| !c.failed()).collect();
+    let linear = ok.iter().filter(|c| c.linear_re <= 0.0).count() as f64 / ok.len().max(1) as f64;
+    let with: Vec<Outcome> = ok.iter().filter_map(|c| c.outcome).collect();
+    let nonlinear = (!with.is_empty()).then(|| {
+        with.iter().filter(|o| !o.class.is_unstable() && o.class != Class::NonFinite).count() as f64 / with.len() as f64
+    });
+    StableFractions { cells_ok: ok.len(), linear, nonlinear }
+}
+
+/// The KB boundary (linear, interpolated between cells) of a design with the contact offset
+/// at 0 where the kind has one: the single number a countermeasure table compares.
+pub fn kb_boundary_at_zero_offset(model: &crate::model::Model) -> Result<f64> {
+    let mut at0 = model.clone();
+    if at0.params.index("a_mm").is_some() {
+        at0.params.set("a_mm", 0.0).map_err(anyhow::Error::msg)?;
+    }
+    Ok(crate::linear::boundary(&at0, crate::linear::Side::Kb, Default::default())?.mu().unwrap_or(f64::NAN))
+}
+
+/// The summary lines of a whole atlas: stable fractions and the KB boundary along mu.
+pub fn summary(sweep: &Sweep, cells: &[CellResult]) -> Vec<String> {
+    let mut lines = Vec::new();
+    let f = stable_fractions(cells);
+    if f.cells_ok == 0 {
+        return lines;
+    }
+    let mut l = format!("linearly stable: {:.1} % of cells", 100.0 * f.linear);
+    if let Some(nl) = f.nonlinear {
+        l += &format!("; stable in time integration: {:.1} %", 100.0 * nl);
+    }
+    lines.push(l);
+    let kb = kb_boundaries(sweep, cells);
+    if !kb.is_empty() {
+        let found: Vec<f64> = kb.iter().filter_map(|k| k.1).collect();
+        if found.is_empty() {
+            lines.push("no KB boundary on the grid".into());
+        } else {
+            let lo = found.iter().cloned().fold(f64::INFINITY, f64::min);
+            let hi = found.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+            // Axis values come from log spacing: print them to 6 decimals, trailing zeros cut.
+            let short = |v: f64| {
+                let t = format!("{v:.6}");
+                t.trim_end_matches('0').trim_end_matches('.').to_string()
+            };
+            lines.push(format!(
+                "linear KB boundary over {} = {}..{}: mu from {lo:.4} to {hi:.4} ({} of {} rows cross)",
+                sweep.axes[1].param,
+                short(kb[0].0),
+                short(kb[kb.len() - 1].0),
+                found.len(),
+                kb.len()
+            ));
+        }
+    }
+    lines
+}
+
+impl Sweep {
+    /// Subtitle of the figures: the preset and the spec's fixed overrides.
+    fn subtitle(&self) -> String {
+        let fixed: Vec<String> = self.fixed.iter().map(|(k, v)| format!("{k} = {v}")).collect();
+        if fixed.is_empty() {
+            format!("preset {}", self.base.origin)
+        } else {
+            format!("preset {}, {}", self.base.origin, fixed.join(", "))
+        }
+    }
+}
+
+impl SweepKind for Sweep {
+    type Cell = CellResult;
+
+    fn kind(&self) -> &'static str {
+        "atlas"
+    }
+
+    fn name(&self) -> &str {
+        &self.name
+    }
+
+    fn axes(&self) -> &[super::Axis] {
+        &self.axes
+    }
+
+    fn needs_backend(&self) -> bool {
+        self.run.nonlinear
+    }
+
+    fn run_cells(
+        &self,
+        backend: Option<&dyn Backend>,
+        shard: Shard,
+        progress: &mut dyn FnMut(usize, usize),
+    ) -> Result<(Vec<CellResult>, serde_json::Value)> {
+        let (cells, t) = run(self, backend, shard, progress)?;
+        Ok((cells, json!(t)))
+    }
+
+    fn csv(&self, cells: &[CellResult]) -> String {
+        format!("{}\n{}", csv_header(self).join(","), csv_rows(self, cells))
+    }
+
+    fn csv_header(&self) -> String {
+        csv_header(self).join(",")
+    }
+
+    fn parse_csv(&self, text: &str) -> Result<Vec<CellResult>> {
+        parse_csv(self, text)
+    }
+
+    fn describe(&self) -> serde_json::Value {
+        json!({
+            "name": self.name,
+            "spec": self.origin,
+            "preset": self.base.origin,
+            "model": self.base.name,
+            "kind": self.base.kind.key(),
+            "fixed": self.fixed,
+            "parameters": self.base.params.iter().collect::<Vec<_>>(),
+            "effects": self.base.params.effects_iter().collect::<Vec<_>>(),
+            "axes": self.axes,
+            "cells": self.cells(),
+            "run": self.run,
+        })
+    }
+
+    fn fingerprint_keys(&self) -> &'static [&'static str] {
+        &["axes", "parameters", "run"]
+    }
+
+    fn counts(&self, cells: &[CellResult]) -> serde_json::Value {
+        json!({ "failed_cells": cells.iter().filter(|c| c.failed()).count() })
+    }
+
+    fn precision_label(&self, backend: Option<&dyn Backend>) -> &'static str {
+        backend.map_or("f64 (linear)", |b| b.precision().label())
+    }
+
+    fn render(&self, cells: &[CellResult], measured: &[(f64, f64, bool)], out: &Path) -> Result<Vec<String>> {
+        plots::render(self, cells, &self.subtitle(), measured, out)
+    }
+
+    fn summary(&self, cells: &[CellResult]) -> Vec<String> {
+        summary(self, cells)
+    }
+
+    fn timing_line(&self, cells: &[CellResult], timings: &serde_json::Value) -> String {
+        let (l, n) = (timings["linear_s"].as_f64().unwrap_or(0.0), timings["nonlinear_s"].as_f64().unwrap_or(0.0));
+        format!(
+            "{} cells in {:.1} s (linear {l:.1} s, nonlinear {n:.1} s); {} failed",
+            cells.len(),
+            l + n,
+            cells.iter().filter(|c| c.failed()).count()
+        )
+    }
+
+    fn with_design(&self, design: &str) -> Result<Sweep> {
+        let mut sw = self.clone();
+        sw.base = crate::model::preset::load_design(design)?;
+        for ax in &self.axes {
+            if sw.base.params.index(&ax.param).is_none() {
+                bail!(crate::error::InputError(format!(
+                    "{design}: has no parameter `{}` for the sweep's axis",
+                    ax.param
+                )));
+            }
+        }
+        // The spec's [fixed] overrides hold for every design, as for the atlas itself.
+        let fixed: Vec<String> = self.fixed.iter().map(|(k, v)| format!("{k}={v}")).collect();
+        crate::model::preset::apply_overrides(&mut sw.base, &fixed)
+            .map_err(|e| crate::error::InputError(format!("{design}: [fixed]: {e}")))?;
+        Ok(sw)
+    }
+
+    fn compare(
+        &self,
+        labels: &[String],
+        results: &[(Sweep, Vec<CellResult>)],
+        out: &Path,
+    ) -> Result<super::Comparison> {
+        // Table.
+        let mut csv =
+            Csv::new(&["design", "linear_stable_fraction", "nonlinear_stable_fraction", "kb_boundary_mu_at_a0"]);
+        let mut rows = Vec::new();
+        for (l, (sw, cells)) in labels.iter().zip(results) {
+            let f = stable_fractions(cells);
+            let (lin, nls) = (f.linear, f.nonlinear.unwrap_or(f64::NAN));
+            let kb = kb_boundary_at_zero_offset(&sw.base)?;
+            csv.row(&[Cell::S(l.clone()), Cell::F(lin), Cell::F(nls), Cell::F(kb)]);
+            rows.push((l.clone(), lin, nls, kb));
+        }
+        csv.write(&out.join("compare.csv"))?;
+        // Side-by-side maps on one scale.
+        let (ax, ay) = (&self.axes[0], &self.axes[1]);
+        let grid = |cells: &[CellResult], f: &dyn Fn(&CellResult) -> f64| -> Vec<Vec<f64>> {
+            (0..ay.values.len())
+                .map(|iy| (0..ax.values.len()).map(|ix| f(&cells[ix * ay.values.len() + iy])).collect())
+                .collect()
+        };
+        let panel = |title: String, values: Vec<Vec<f64>>, boundary: Option<Vec<Vec<f64>>>| Heatmap {
+            title,
+            x: ax.values.clone(),
+            y: ay.values.clone(),
+            x_log: ax.spacing == Spacing::Log,
+            y_log: ay.spacing == Spacing::Log,
+            x_label: ax.label(),
+            y_label: ay.label(),
+            values,
+            boundary,
+            labels: Vec::new(),
+            vlines: if ax.param == "mu" { vec![0.0] } else { Vec::new() },
+            points: Vec::new(),
+        };
+        let limit = results
+            .iter()
+            .flat_map(|(_, c)| c.iter().map(|x| x.linear_re.abs()))
+            .filter(|v| v.is_finite())
+            .fold(0.0, f64::max)
+            .clamp(1e-3, 20.0);
+        let lin_panels: Vec<Heatmap> = labels
+            .iter()
+            .zip(results)
+            .map(|(l, (_, c))| panel(l.clone(), grid(c, &|x| x.linear_re), Some(grid(c, &|x| x.linear_re))))
+            .collect();
+        let n = lin_panels.len();
+        let png = render_heatmaps(
+            "countermeasures: linear Re(λ)max on one scale, stability boundary in black",
+            &lin_panels,
+            n.min(3),
+            &Scale::Diverging { limit, label: "Re(λ)max [1/s]".into() },
+            (460, 380),
+        )?;
+        write_atomic(&out.join("compare_linear.png"), &png)?;
+        // Difference maps against the base (linear stability).
+        let base = &results[0].1;
+        let diff_panels: Vec<Heatmap> = labels[1..]
+            .iter()
+            .zip(&results[1..])
+            .map(|(l, (_, c))| {
+                let code = |i: usize| {
+                    let (b, v) = (&base[i], &c[i]);
+                    if b.failed() || v.failed() {
+                        return f64::NAN;
+                    }
+                    match (b.linear_re > 0.0, v.linear_re > 0.0) {
+                        (false, false) => 0.0,
+                        (true, true) => 1.0,
+                        (true, false) => 2.0,
+                        (false, true) => 3.0,
+                    }
+                };
+                let values = (0..ay.values.len())
+                    .map(|iy| (0..ax.values.len()).map(|ix| code(ix * ay.values.len() + iy)).collect())
+                    .collect();
+                panel(format!("{l} vs {}", labels[0]), values, None)
+            })
+            .collect();
+        let png = render_heatmaps(
+            "countermeasures: change of linear stability against the base",
+            &diff_panels,
+            diff_panels.len().min(3),
+            &Scale::Categories(vec![
+                (RGBColor(235, 235, 235), "stable in both".into()),
+                (RGBColor(150, 150, 150), "unstable in both".into()),
+                (RGBColor(26, 152, 80), "stabilised".into()),
+                (RGBColor(215, 48, 39), "destabilised".into()),
+            ]),
+            (460, 380),
+        )?;
+        write_atomic(&out.join("compare_difference.png"), &png)?;
+        Ok(super::Comparison {
+            table: rows
+                .iter()
+                .map(|r| json!({"design": r.0, "linear_stable_fraction": r.1, "nonlinear_stable_fraction": r.2, "kb_boundary_mu_at_a0": r.3}))
+                .collect(),
+            lines: std::iter::once(format!("{:<40} {:>14} {:>17} {:>14}", "design", "linear stable", "nonlinear stable", "KB mu at a=0"))
+                .chain(rows.iter().map(|(l, lin, nls, kb)| format!("{:<40} {:>13.1}% {:>16.1}% {:>14.4}", l, 100.0 * lin, 100.0 * nls, kb)))
+                .collect(),
+            files: vec!["compare.csv".into(), "compare_linear.png".into(), "compare_difference.png".into()],
+        })
+    }
+}

@@ -1,0 +1,202 @@
+//! One variant's time history: the CPU kernel in f64 with every step's end recorded (or every
+//! `every`-th), as `simulate` writes it, `synth` measures it and the diagnosis replays it. The
+//! recorder is [`record`]; [`History::csv`] and [`History::figure`] are its outputs.
+
+use crate::io::{Cell, Csv};
+use crate::model::System;
+use crate::render::{Figure, Panel, Series, BLUE, RED};
+use crate::sim::batch::BatchError;
+use crate::sim::kernel::{accelerations, run_block, CONTACT};
+use crate::sim::{classify, Batch, Outcome, RunConfig};
+
+/// What a step's end shows, as a rig's sensors would.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HistorySample {
+    pub t_s: f64,
+    pub contact_force_n: f64,
+    pub penetration_m: f64,
+    pub in_contact: bool,
+    pub friction_force_n: f64,
+    /// Strip accelerations at the contact point, vertical and along the travel (NaN unless
+    /// recorded with accelerations).
+    pub accel_z_m_per_s2: f64,
+    pub accel_x_m_per_s2: f64,
+    /// Joint forces between pan-head and frame (the seed's transducers).
+    pub joint_fx_n: f64,
+    pub joint_fz_n: f64,
+}
+
+/// What to record.
+#[derive(Debug, Clone, Copy)]
+pub struct Recording {
+    /// Keep every `every`-th step's end (1: all).
+    pub every: u32,
+    /// Also evaluate the strip accelerations (one more right-hand side per kept sample).
+    pub accelerations: bool,
+}
+
+impl Recording {
+    pub const ALL: Recording = Recording { every: 1, accelerations: true };
+}
+
+/// A recorded run: the samples, the run's outcome and its protocol.
+#[derive(Debug, Clone)]
+pub struct History {
+    pub samples: Vec<HistorySample>,
+    pub outcome: Outcome,
+    pub run: RunConfig,
+}
+
+/// Integrate one system from its standard start (static sliding state plus the least-stable
+/// mode, [`crate::sim`]) under `cfg`, recording samples as asked.
+pub fn record(sys: &System, cfg: &RunConfig, rec: Recording) -> Result<History, BatchError> {
+    let batch = Batch::from_systems(std::slice::from_ref(sys), cfg)?;
+    let (g, h) = (&batch.systems[0].g, &batch.systems[0].h);
+    let mut samples = Vec::with_capacity((cfg.steps / rec.every.max(1)) as usize + 1);
+    let acc = run_block::<f64, 1>(&[&batch.systems[0]], &[&batch.variants[0]], cfg, |k, s, v, x, smp| {
+        if k % rec.every.max(1) != 0 {
+            return;
+        }
+        let (zz, xx) = if rec.accelerations {
+            let qdd = accelerations(s, v, smp.t, x, &[smp.mode]);
+            ((0..8).map(|i| g[i] * qdd[i][0]).sum(), (0..8).map(|i| h[i] * qdd[i][0]).sum())
+        } else {
+            (f64::NAN, f64::NAN)
+        };
+        samples.push(HistorySample {
+            t_s: smp.t,
+            contact_force_n: smp.fc,
+            penetration_m: smp.y,
+            in_contact: smp.mode == CONTACT,
+            friction_force_n: smp.f_friction,
+            accel_z_m_per_s2: zz,
+            accel_x_m_per_s2: xx,
+            joint_fx_n: smp.f_x,
+            joint_fz_n: smp.f_z,
+        });
+    });
+    Ok(History { samples, outcome: classify(&acc[0], cfg), run: *cfg })
+}
+
+/// CSV columns of [`History::csv`].
+pub const HISTORY_COLUMNS: [&str; 9] = [
+    "t_s",
+    "contact_force_n",
+    "penetration_m",
+    "in_contact",
+    "friction_force_n",
+    "strip_accel_z_m_per_s2",
+    "strip_accel_x_m_per_s2",
+    "joint_fx_n",
+    "joint_fz_n",
+];
+
+impl History {
+    /// The samples as a CSV (the format `mu-estimate --history` and the dataset loader read).
+    pub fn csv(&self) -> Csv {
+        let mut csv = Csv::new(&HISTORY_COLUMNS);
+        for s in &self.samples {
+            csv.row(&[
+                Cell::F(s.t_s),
+                Cell::F(s.contact_force_n),
+                Cell::F(s.penetration_m),
+                Cell::I(s.in_contact as i64),
+                Cell::F(s.friction_force_n),
+                Cell::F(s.accel_z_m_per_s2),
+                Cell::F(s.accel_x_m_per_s2),
+                Cell::F(s.joint_fx_n),
+                Cell::F(s.joint_fz_n),
+            ]);
+        }
+        csv
+    }
+
+    /// Contact force with the contact-loss band, strip accelerations and joint forces, like the
+    /// seed's Figs. 5/11.
+    pub fn figure(&self, title: String) -> Figure {
+        let pts = |f: &dyn Fn(&HistorySample) -> f64| -> Vec<(f64, f64)> {
+            self.samples.iter().map(|s| (s.t_s, f(s))).collect()
+        };
+        let peak = self.samples.iter().map(|s| s.contact_force_n).fold(1.0, f64::max);
+        let line = |pts: Vec<(f64, f64)>, label: &str, color| Series {
+            label: Some(label.into()),
+            points: pts,
+            color,
+            width: 1,
+        };
+        let lost = |s: &HistorySample| if s.in_contact { 0.0 } else { 1.0 };
+        Figure {
+            title,
+            width: 1200,
+            height: 1200,
+            panels: vec![
+                Panel {
+                    title: "contact force; contact lost where the red band is up".into(),
+                    x_label: "time [s]".into(),
+                    y_label: "force [N]".into(),
+                    series: vec![
+                        line(pts(&|s| s.contact_force_n), "contact force", BLUE),
+                        line(pts(&|s| -0.1 * peak + 0.08 * peak * lost(s)), "contact loss", RED),
+                    ],
+                    ..Default::default()
+                },
+                Panel {
+                    title: "strip accelerations at the contact point".into(),
+                    x_label: "time [s]".into(),
+                    y_label: "acceleration [m/s²]".into(),
+                    series: vec![
+                        line(pts(&|s| s.accel_z_m_per_s2), "vertical", BLUE),
+                        line(pts(&|s| s.accel_x_m_per_s2), "horizontal (travel)", RED),
+                    ],
+                    ..Default::default()
+                },
+                Panel {
+                    title: "joint forces between pan-head and frame (transducers)".into(),
+                    x_label: "time [s]".into(),
+                    y_label: "force [N]".into(),
+                    series: vec![line(pts(&|s| s.joint_fx_n), "f_x", RED), line(pts(&|s| s.joint_fz_n), "f_z", BLUE)],
+                    hline: Some(0.0),
+                    ..Default::default()
+                },
+            ],
+        }
+    }
+
+    /// The samples' separated flags (true where contact is lost).
+    pub fn lost(&self) -> Vec<bool> {
+        self.samples.iter().map(|s| !s.in_contact).collect()
+    }
+}
+
+/// `pantoscope simulate`: one variant of `model` recorded at every step, written to `out` as
+/// `history.csv`, `history.png` and `outcome.json` (returned as well).
+pub fn simulate(
+    model: &crate::model::Model,
+    cfg: &RunConfig,
+    out: &std::path::Path,
+) -> anyhow::Result<(History, serde_json::Value)> {
+    let sys = model.system()?;
+    let h = record(&sys, cfg, Recording::ALL)?;
+    std::fs::create_dir_all(out)?;
+    h.csv().write(&out.join("history.csv"))?;
+    let o = &h.outcome;
+    let title = format!(
+        "{}: mu = {}, V = {} m/s — {} ({:.2} Hz, contact loss {:.1} %)",
+        model.name,
+        model.params.get("mu"),
+        model.params.get("speed_m_per_s"),
+        o.class.label(),
+        o.frequency_hz,
+        100.0 * o.contact_loss_fraction
+    );
+    crate::io::write_atomic(&out.join("history.png"), &crate::render::render_png(&h.figure(title))?)?;
+    let meta = serde_json::json!({
+        "provenance": crate::io::Provenance::new("simulate", model),
+        "backend": "cpu scalar (history recorder)",
+        "run": cfg,
+        "outcome": o,
+        "files": ["history.csv", "history.png"],
+    });
+    crate::io::write_json(&out.join("outcome.json"), &meta)?;
+    Ok((h, meta))
+}
