@@ -258,3 +258,25 @@ fn measured_points_overlay_and_their_errors() {
         "error: bad.csv:2: column `observed` = `maybe`: expected stable or unstable"
     );
 }
+
+#[test]
+fn every_bundled_spec_round_trips_through_to_toml() {
+    let mut n = 0;
+    for entry in std::fs::read_dir("presets").unwrap() {
+        let path = entry.unwrap().path();
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        if !name.starts_with("atlas-") {
+            continue;
+        }
+        let sweep = spec::load_any(&path).unwrap();
+        let text = sweep.spec().to_toml();
+        let back = spec::parse_any(&text, "written.toml", path.parent())
+            .unwrap_or_else(|e| panic!("{name}: the written spec does not parse: {e}\n{text}"));
+        assert_eq!(back.spec(), sweep.spec(), "{name}: spec after the round trip\n{text}");
+        let values =
+            |s: &spec::AnySweep| s.axes().iter().map(|a| (a.param.clone(), a.values.clone())).collect::<Vec<_>>();
+        assert_eq!(values(&back), values(&sweep), "{name}: axes after the round trip");
+        n += 1;
+    }
+    assert!(n >= 5, "bundled atlas specs found: {n}");
+}

@@ -8,7 +8,7 @@ use anyhow::{bail, Result};
 use serde_json::json;
 
 use super::friction::{self, CellResult};
-use super::spec::{Axis, RunSpec, Spacing, Sweep};
+use super::spec::{Axis, AxisSpec, RunFile, RunSpec, Spacing, SpecFile, SpecHeader, Sweep};
 use super::Shard;
 use crate::backend::Backend;
 use crate::error::InputError;
@@ -41,9 +41,16 @@ pub fn scan(
 ) -> Result<ScanRun> {
     let spec = model.params.spec(model.params.index(key).ok_or_else(|| InputError(format!("no parameter `{key}`")))?);
     let values: Vec<f64> = (0..count).map(|i| from + (to - from) * i as f64 / (count - 1) as f64).collect();
+    let spec_file = SpecFile {
+        atlas: SpecHeader { name: format!("scan-{key}"), preset: model.origin.clone(), description: String::new() },
+        axis: vec![AxisSpec { param: key.to_string(), from, to, count: count as i64, spacing: None }],
+        fixed: Default::default(),
+        run: Some(RunFile { nonlinear: Some(true), t_s: Some(t_s), dt_s: Some(dt_s) }),
+    };
     let sweep = Sweep {
         name: format!("scan-{key}"),
         origin: model.origin.clone(),
+        spec: spec_file,
         base: model.clone(),
         fixed: Vec::new(),
         axes: vec![Axis { param: key.to_string(), unit: spec.unit.to_string(), spacing: Spacing::Linear, values }],

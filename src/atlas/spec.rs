@@ -24,7 +24,7 @@
 
 use std::path::Path;
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 use thiserror::Error;
 use toml::Spanned;
 
@@ -70,6 +70,59 @@ pub struct RunSpec {
     pub dt_s: f64,
 }
 
+/// A sweep spec as its file states it, before validation: what [`SpecFile::to_toml`] writes
+/// and [`parse_any`] reads back (the round trip is tested). Validated sweeps keep theirs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpecFile {
+    pub atlas: SpecHeader,
+    #[serde(default)]
+    pub axis: Vec<AxisSpec>,
+    #[serde(default, skip_serializing_if = "toml::Table::is_empty")]
+    pub fixed: toml::Table,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub run: Option<RunFile>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpecHeader {
+    pub name: String,
+    /// A bundled preset name, or a path relative to the spec file.
+    pub preset: String,
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub description: String,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AxisSpec {
+    pub param: String,
+    pub from: f64,
+    pub to: f64,
+    pub count: i64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spacing: Option<Spacing>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunFile {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub nonlinear: Option<bool>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub t_s: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dt_s: Option<f64>,
+}
+
+impl SpecFile {
+    /// The spec as TOML in the grammar [`parse_any`] reads.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a sweep spec always serialises")
+    }
+}
+
 /// Axis indices of a cell of a grid over `axes` (row-major: the last axis varies fastest).
 fn cell_index(axes: &[Axis], mut cell: usize) -> Vec<usize> {
     let mut idx = vec![0; axes.len()];
@@ -85,6 +138,8 @@ fn cell_index(axes: &[Axis], mut cell: usize) -> Vec<usize> {
 pub struct Sweep {
     pub name: String,
     pub origin: String,
+    /// The spec as its file stated it.
+    pub spec: SpecFile,
     pub base: Model,
     pub fixed: Vec<(String, String)>,
     pub axes: Vec<Axis>,
@@ -142,7 +197,6 @@ struct RawAtlas {
     name: String,
     preset: String,
     #[serde(default)]
-    #[allow(dead_code)]
     description: String,
 }
 
@@ -183,11 +237,30 @@ pub enum AnySweep {
     Rail(RailSweep),
 }
 
+impl AnySweep {
+    /// The spec as its file stated it.
+    pub fn spec(&self) -> &SpecFile {
+        match self {
+            AnySweep::Friction(s) => &s.spec,
+            AnySweep::Rail(s) => &s.spec,
+        }
+    }
+
+    pub fn axes(&self) -> &[Axis] {
+        match self {
+            AnySweep::Friction(s) => &s.axes,
+            AnySweep::Rail(s) => &s.axes,
+        }
+    }
+}
+
 /// A validated sweep over a rail preset: the same axes, `[fixed]` and file format.
 #[derive(Debug, Clone)]
 pub struct RailSweep {
     pub name: String,
     pub origin: String,
+    /// The spec as its file stated it.
+    pub spec: SpecFile,
     pub base: RailModel,
     pub fixed: Vec<(String, String)>,
     pub axes: Vec<Axis>,
@@ -243,6 +316,26 @@ pub fn parse_any(text: &str, origin: &str, dir: Option<&Path>) -> Result<AnySwee
         origin: origin.to_string(),
         message: e.to_string().trim_end().replace('\n', " "),
     })?;
+    let file = SpecFile {
+        atlas: SpecHeader {
+            name: raw.atlas.name.clone(),
+            preset: raw.atlas.preset.clone(),
+            description: raw.atlas.description.clone(),
+        },
+        axis: raw
+            .axis
+            .iter()
+            .map(|a| AxisSpec {
+                param: a.param.get_ref().clone(),
+                from: *a.from.get_ref(),
+                to: *a.to.get_ref(),
+                count: *a.count.get_ref(),
+                spacing: a.spacing,
+            })
+            .collect(),
+        fixed: raw.fixed.clone(),
+        run: raw.run.as_ref().map(|r| RunFile { nonlinear: r.nonlinear, t_s: r.t_s, dt_s: r.dt_s }),
+    };
     let spec_err = |message: String| SpecError::Spec { origin: origin.to_string(), message };
     let at = |offset: usize, message: String| SpecError::Invalid {
         origin: origin.to_string(),
@@ -297,6 +390,7 @@ pub fn parse_any(text: &str, origin: &str, dir: Option<&Path>) -> Result<AnySwee
         return Ok(AnySweep::Rail(RailSweep {
             name: raw.atlas.name,
             origin: origin.to_string(),
+            spec: file,
             base,
             fixed,
             axes,
@@ -324,7 +418,15 @@ pub fn parse_any(text: &str, origin: &str, dir: Option<&Path>) -> Result<AnySwee
             dims.join(" x ")
         )));
     }
-    Ok(AnySweep::Friction(Sweep { name: raw.atlas.name, origin: origin.to_string(), base, fixed, axes, run }))
+    Ok(AnySweep::Friction(Sweep {
+        name: raw.atlas.name,
+        origin: origin.to_string(),
+        spec: file,
+        base,
+        fixed,
+        axes,
+        run,
+    }))
 }
 
 /// What axes can sweep: a pantograph model or a rail model.

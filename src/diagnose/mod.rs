@@ -3,7 +3,8 @@
 //! catalogue of candidate effects ([`effects`]), synthetic datasets ([`synth`]), the replay of
 //! every experiment with a model ([`replay`]), the noise-weighted misfit a fit minimises
 //! ([`objective`]), the diagnosis itself: calibration, the catalogue fitted, the cause named
-//! ([`diagnosis`]), and the hidden-effect trials the tests and `diagnose-bench` run ([`trials`]).
+//! ([`diagnosis`]), the replay and diagnosis output sets ([`report`]), and the hidden-effect
+//! trials the tests and `diagnose-bench` run ([`trials`]).
 
 pub mod dataset;
 pub mod diagnosis;
@@ -11,5 +12,6 @@ pub mod effects;
 pub mod mu;
 pub mod objective;
 pub mod replay;
+pub mod report;
 pub mod synth;
 pub mod trials;

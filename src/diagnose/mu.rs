@@ -166,3 +166,94 @@ fn split(x: &[(f64, f64)], a: usize, b: usize, min_len: usize, cuts: &mut Vec<us
     split(x, a, at, min_len, cuts);
     split(x, at, b, min_len, cuts);
 }
+
+/// The friction estimates of some histories written out: `mu.json` and one `mu-N.png` per
+/// history with joint forces (when `out` is given). Histories without joint forces are
+/// skipped (named in `skipped`); none with them is an input error.
+pub struct MuReport<'a> {
+    pub results: Vec<(&'a History, MuEstimate)>,
+    pub skipped: Vec<String>,
+    pub meta: serde_json::Value,
+}
+
+pub fn write_estimates<'a>(histories: &'a [History], out: Option<&std::path::Path>) -> anyhow::Result<MuReport<'a>> {
+    use crate::error::InputError;
+    use crate::io::{write_atomic, write_json};
+    use crate::render::{self, Figure, Panel, Series, BLUE, RED};
+    use serde_json::json;
+    let mut results = Vec::new();
+    let mut skipped = Vec::new();
+    for h in histories {
+        match estimate(h) {
+            None => skipped.push(h.file.clone()),
+            Some(Err(e)) => return Err(InputError(format!("{}: {e}", h.file)).into()),
+            Some(Ok(m)) => results.push((h, m)),
+        }
+    }
+    if results.is_empty() {
+        return Err(
+            InputError("no time history with joint forces (joint_fx_n, joint_fz_n) to estimate from".into()).into()
+        );
+    }
+    let report: Vec<serde_json::Value> = results
+        .iter()
+        .map(|(h, m)| {
+            json!({
+                "file": h.file,
+                "direction": h.direction,
+                "speed_m_per_s": h.speed_m_per_s,
+                "representative_mu": m.representative,
+                "onset_s": m.onset_s,
+                "onset_checked": m.onset_checked,
+                "trends": m.trends,
+            })
+        })
+        .collect();
+    let meta = json!({
+        "pantoscope_version": crate::VERSION,
+        "command": "mu-estimate",
+        "method": format!("mu = f_x / f_z, {} Hz zero-phase low-pass, per trend (>= {} s, steps > {}), up to the onset", FILTER_HZ, MIN_TREND_S, TREND_STEP),
+        "histories": report,
+    });
+    if let Some(out) = out {
+        std::fs::create_dir_all(out)?;
+        for (i, (h, m)) in results.iter().enumerate() {
+            let trends: Vec<Series> = m
+                .trends
+                .iter()
+                .map(|t| Series {
+                    label: None,
+                    points: vec![(t.t_start_s, t.mean), (t.t_end_s, t.mean)],
+                    color: RED,
+                    width: 3,
+                })
+                .collect();
+            let mut series = vec![Series {
+                label: Some(format!("f_x / f_z, {} Hz", FILTER_HZ)),
+                points: m.filtered.clone(),
+                color: BLUE,
+                width: 1,
+            }];
+            series.extend(trends);
+            let fig = Figure {
+                title: format!("{}: friction coefficient per trend (representative {:.3})", h.file, m.representative),
+                width: 1000,
+                height: 450,
+                panels: vec![Panel {
+                    title: match m.onset_s {
+                        Some(t) => format!("up to the onset of collisional vibration at {t:.3} s"),
+                        None if m.onset_checked => "no contact loss: the whole record".into(),
+                        None => "no contact signal: the whole record (onset not checked)".into(),
+                    },
+                    x_label: "time [s]".into(),
+                    y_label: "mu".into(),
+                    series,
+                    ..Default::default()
+                }],
+            };
+            write_atomic(&out.join(format!("mu-{i}.png")), &render::render_png(&fig)?)?;
+        }
+        write_json(&out.join("mu.json"), &meta)?;
+    }
+    Ok(MuReport { results, skipped, meta })
+}

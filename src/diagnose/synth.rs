@@ -182,3 +182,46 @@ pub fn write(model: &Model, preset_ref: &str, level: f64, seed: u64, dir: &Path)
     write_atomic(&dir.join("truth.toml"), preset::to_toml(model).as_bytes())?;
     Ok(())
 }
+
+/// `pantoscope synth`: `model` with catalogue effects switched on (`name=value` each), measured
+/// as [`write`] does into `dir`, and `synth.json` recording how. `preset` and `overrides` are
+/// how `model` was given; `compare_with` is the preset the dataset names (default: `preset`).
+#[allow(clippy::too_many_arguments)]
+pub fn write_with_effects(
+    model: &Model,
+    preset_name: &str,
+    overrides: &[String],
+    effect_args: &[String],
+    level: f64,
+    seed: u64,
+    compare_with: Option<&str>,
+    dir: &Path,
+) -> Result<usize> {
+    use crate::error::InputError;
+    use serde_json::json;
+    let mut model = model.clone();
+    let mut applied = Vec::new();
+    for arg in effect_args {
+        let (e, v) = super::effects::parse_arg(arg).map_err(InputError)?;
+        model = super::effects::apply(&model, e, v).map_err(|m| InputError(format!("--effect {arg}: {m}")))?;
+        applied.push(json!({"effect": e.name, "param": e.param, "value": v}));
+    }
+    let compare_with = compare_with.unwrap_or(preset_name).to_string();
+    preset::load(&compare_with)?;
+    write(&model, &compare_with, level, seed, dir).map_err(|e| InputError(e.to_string()))?;
+    crate::io::write_json(
+        &dir.join("synth.json"),
+        &json!({
+            "pantoscope_version": crate::VERSION,
+            "command": "synth",
+            "preset": preset_name,
+            "overrides": overrides,
+            "effects": applied,
+            "noise_level": level,
+            "noise": noise_at(level),
+            "seed": seed,
+            "compare_with": compare_with,
+        }),
+    )?;
+    Ok(applied.len())
+}

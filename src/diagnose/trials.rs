@@ -117,3 +117,112 @@ pub fn run(scenario: &str, seed: u64, noise: f64) -> Result<(Trial, Diagnosis)> 
     };
     Ok((trial, d))
 }
+
+/// One line of `diagnose-bench` for a finished trial: hidden and fitted strength, outcome and
+/// the three best candidates.
+pub fn trial_line(trial: &Trial, d: &Diagnosis, seconds: f64) -> String {
+    let mut ranked: Vec<_> = d.candidates.iter().filter(|c| c.fitted.is_some()).collect();
+    ranked.sort_by(|x, y| y.gain_aicc.total_cmp(&x.gain_aicc));
+    let top: Vec<String> = ranked.iter().take(3).map(|c| format!("{} {:.1}", c.effect, c.gain_aicc)).collect();
+    format!(
+        "{:<18} seed {:>3} hidden {:>11} fitted {:>24} -> {:<26} {} ({:.1} s) chi2 {:.0} -> {:.0} calibrated, n {} [{}]",
+        trial.scenario,
+        trial.seed,
+        trial.strength.map_or("-".into(), |v| format!("{v:.4e}")),
+        trial.fitted.map_or("-".into(), |(v, sd)| format!("{v:.4e} +- {sd:.1e}")),
+        trial.outcome,
+        if trial.correct { "ok" } else { "WRONG" },
+        seconds,
+        d.baseline.chi2,
+        d.calibrated.chi2,
+        d.calibrated.n,
+        top.join(", ")
+    )
+}
+
+/// The trials of `diagnose-bench` and their confusion matrix.
+#[derive(Debug, Clone, Serialize)]
+pub struct Bench {
+    pub scenarios: Vec<String>,
+    pub noise_level: f64,
+    pub seeds: u64,
+    pub rows: Vec<Trial>,
+    /// scenario -> outcome -> count.
+    pub confusion: std::collections::BTreeMap<String, std::collections::BTreeMap<String, usize>>,
+    pub correct: usize,
+    pub wall_s: f64,
+}
+
+/// Run every scenario at seeds `1..=seeds` and noise level `noise`; `on_trial` sees each
+/// trial as it finishes (with its wall time in s). Unknown scenario names are input errors.
+pub fn bench(
+    scenarios_wanted: &[String],
+    seeds: u64,
+    noise: f64,
+    mut on_trial: impl FnMut(&Trial, &Diagnosis, f64),
+) -> Result<Bench> {
+    let all = scenarios();
+    let chosen: Vec<String> = if scenarios_wanted.is_empty() {
+        all.iter().map(|s| s.to_string()).collect()
+    } else {
+        scenarios_wanted.to_vec()
+    };
+    for s in &chosen {
+        if !all.contains(&s.as_str()) {
+            anyhow::bail!(crate::error::InputError(format!("--scenario {s}: expected one of {}", all.join(", "))));
+        }
+    }
+    let t0 = std::time::Instant::now();
+    let mut rows = Vec::new();
+    for s in &chosen {
+        for seed in 1..=seeds {
+            let t = std::time::Instant::now();
+            let (trial, d) = run(s, seed, noise)?;
+            on_trial(&trial, &d, t.elapsed().as_secs_f64());
+            rows.push(trial);
+        }
+    }
+    let mut confusion: std::collections::BTreeMap<String, std::collections::BTreeMap<String, usize>> =
+        Default::default();
+    for r in &rows {
+        *confusion.entry(r.scenario.clone()).or_default().entry(r.outcome.clone()).or_default() += 1;
+    }
+    let correct = rows.iter().filter(|r| r.correct).count();
+    Ok(Bench {
+        scenarios: chosen,
+        noise_level: noise,
+        seeds,
+        rows,
+        confusion,
+        correct,
+        wall_s: t0.elapsed().as_secs_f64(),
+    })
+}
+
+impl Bench {
+    /// The confusion matrix as text: rows the hidden scenarios (expected outcome in brackets),
+    /// columns what the diagnosis named.
+    pub fn confusion_table(&self) -> String {
+        use std::fmt::Write as _;
+        let mut cols: Vec<String> = self.confusion.values().flat_map(|m| m.keys().cloned()).collect();
+        cols.sort();
+        cols.dedup();
+        let labels: Vec<String> =
+            self.scenarios.iter().map(|s| format!("{s} [{}]", expected(s).unwrap_or("no cause"))).collect();
+        let w0 = labels.iter().map(|l| l.len()).max().unwrap_or(8).max(19);
+        let widths: Vec<usize> = cols.iter().map(|c| c.len().max(3)).collect();
+        let mut t = format!("{:<w0$}", "scenario [expected]");
+        for (c, w) in cols.iter().zip(&widths) {
+            let _ = write!(t, "  {c:>w$}");
+        }
+        t.push('\n');
+        for (s, label) in self.scenarios.iter().zip(&labels) {
+            let _ = write!(t, "{label:<w0$}");
+            for (c, w) in cols.iter().zip(&widths) {
+                let _ = write!(t, "  {:>w$}", self.confusion.get(s).and_then(|m| m.get(c)).copied().unwrap_or(0));
+            }
+            t.push('\n');
+        }
+        t
+    }
+}

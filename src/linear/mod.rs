@@ -15,6 +15,7 @@
 pub mod boundary;
 pub mod frf;
 pub mod modes;
+pub mod outputs;
 pub mod track;
 
 use nalgebra::{DMatrix, DVector};

@@ -31,6 +31,7 @@
 
 pub mod beam;
 pub mod kernel;
+pub mod outputs;
 pub mod run;
 pub mod stats;
 

@@ -77,6 +77,25 @@ pub struct Figure {
     pub panels: Vec<Panel>,
 }
 
+/// One curve of a line panel: label (None: not in the legend), points, colour.
+pub type Curve = (Option<String>, Vec<(f64, f64)>, RGBColor);
+
+/// A frequency-response magnitude panel: log-log, frequency in Hz, one line a curve
+/// (`(label, points, colour)`), optional labelled peaks. The one FRF panel of the project:
+/// `frf`, the FRF replay and the diagnosis draw with it.
+pub fn frf_panel(title: String, y_label: &str, curves: Vec<Curve>, markers: Vec<Marker>) -> Panel {
+    Panel {
+        title,
+        x_label: "frequency [Hz]".into(),
+        y_label: y_label.into(),
+        x_log: true,
+        y_log: true,
+        series: curves.into_iter().map(|(label, points, color)| Series { label, points, color, width: 2 }).collect(),
+        markers,
+        ..Default::default()
+    }
+}
+
 /// 1-2-5 ticks per decade in log10 space covering [lo, hi] (log10 values).
 pub(crate) fn log_ticks(lo: f64, hi: f64) -> Vec<f64> {
     let mut t = Vec::new();

@@ -1,0 +1,397 @@
+//! The options of every command (clap derive), with the checks that need only the options.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use clap::{Args, ValueEnum};
+
+use super::InputError;
+use crate::model::{preset, Model, PresetError};
+
+#[derive(Debug, Args)]
+pub struct DiagnoseArgs {
+    /// The baseline model (default: the preset the dataset names).
+    #[arg(long)]
+    pub preset: Option<String>,
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub overrides: Vec<String>,
+    /// Dataset folder (docs/data-format.md).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Articulated-frame preset whose frame an elastic-frame extension of a lumped model takes.
+    #[arg(long, default_value = "frame-flutter")]
+    pub frame_template: String,
+    /// Output directory (created): report.md, report.json, extended.toml, before-*.png, after-*.png.
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct DiagnoseBenchArgs {
+    /// Seeds per scenario (1..=N).
+    #[arg(long, default_value_t = 5)]
+    pub seeds: u64,
+    /// Noise level of the synthetic data (1 = typical rig noise).
+    #[arg(long, default_value_t = 1.0)]
+    pub noise: f64,
+    /// Scenarios to run (default: all): catalogue effects, double-mass, null, mis-set, outside.
+    #[arg(long = "scenario")]
+    pub scenarios: Vec<String>,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct ReplayArgs {
+    /// Dataset folder (docs/data-format.md).
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Model to replay with (default: the preset the dataset names).
+    #[arg(long)]
+    pub preset: Option<String>,
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub overrides: Vec<String>,
+    /// Output directory (created): replay.json, report.md, frf-N.png, campaign-N.png, history-N.png.
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct SynthArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Switch on a catalogue effect at a strength: shaft_compliance=8e5, elastic_frame=9e4, stribeck=0.5,
+    /// contact_damping=800, contact_offset=10, plate_stiffness=0.5, joint_damping=5e-4.
+    #[arg(long = "effect", value_name = "NAME=VALUE")]
+    pub effects: Vec<String>,
+    /// Noise level: 1 = typical rig noise (0.5 dB FRF, 0.03 in mu, 2 N on forces); 0 = none.
+    #[arg(long, default_value_t = 1.0)]
+    pub noise: f64,
+    #[arg(long)]
+    pub seed: u64,
+    /// The preset the dataset names for comparison (default: --preset).
+    #[arg(long)]
+    pub compare_with: Option<String>,
+    /// Output dataset folder (created).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+#[derive(Debug, Args)]
+#[group(required = true, multiple = false, id = "source")]
+pub struct MuSource {
+    /// A dataset folder (docs/data-format.md): every time history in it with joint forces.
+    #[arg(long, group = "source")]
+    pub data: Option<PathBuf>,
+    /// One time-history CSV (the format of docs/data-format.md, or `simulate`'s history.csv).
+    #[arg(long, group = "source")]
+    pub history: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+pub struct MuEstimateArgs {
+    #[command(flatten)]
+    pub source: MuSource,
+    /// Output directory (created): mu.json and one mu-N.png per history.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct RailBenchArgs {
+    #[arg(long, default_value = "rail-thesis-1dof")]
+    pub preset: String,
+    #[arg(long, default_value_t = 2e-4)]
+    pub dt: f64,
+    /// Ensemble size (speeds from 0.5 to 1.5 times the preset's).
+    #[arg(long, default_value_t = 64)]
+    pub variants: usize,
+    /// Repeats of the single run (best and median are reported).
+    #[arg(long, default_value_t = 7)]
+    pub repeats: usize,
+    /// Also measure a software GPU adapter (lavapipe) when no hardware one exists.
+    #[arg(long)]
+    pub allow_software_gpu: bool,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct RailArgs {
+    /// Rail preset file, or a bundled one (rail-thesis-1dof, rail-thesis-2dof, rail-winkler-1dof, rail-frame-flutter).
+    #[arg(long)]
+    pub preset: String,
+    /// Train speed (m/s); overrides the pantograph's speed_m_per_s.
+    #[arg(long)]
+    pub speed: Option<f64>,
+    /// Override a rail or pantograph parameter: --set span_m=12 --set f0_n=100.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub overrides: Vec<String>,
+    /// Time step (s); the statistics are converged at 2e-4 for the bundled presets (tests/rail.rs).
+    #[arg(long, default_value_t = 2e-4)]
+    pub dt: f64,
+    #[arg(long, value_enum, default_value_t = crate::precision::Precision::F64)]
+    pub precision: crate::precision::Precision,
+    /// Output directory (created): rail.csv, rail.png, spectrum.png, rail.json.
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct CompareArgs {
+    /// The base design: a preset (file or bundled name), optionally with overrides,
+    /// e.g. `frame-flutter` or `frame-flutter:ks=1e7,gamma=0.5`.
+    pub base: String,
+    /// Variants, written like the base.
+    #[arg(required = true)]
+    pub variants: Vec<String>,
+    /// Sweep spec giving the axes and run settings (its preset is replaced by each design).
+    #[arg(long)]
+    pub sweep: PathBuf,
+    #[arg(long)]
+    pub out: PathBuf,
+    #[command(flatten)]
+    pub backend: BackendArgs,
+    #[arg(long)]
+    pub linear_only: bool,
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct AtlasArgs {
+    /// Sweep spec (TOML), e.g. presets/atlas-mu-a.toml.
+    pub spec: PathBuf,
+    /// Output directory (created): atlas.csv, atlas.json, PNG heatmaps.
+    #[arg(long)]
+    pub out: PathBuf,
+    #[command(flatten)]
+    pub backend: BackendArgs,
+    /// Compute one slice of the grid: shard i of n (0-based), for cluster job arrays.
+    #[arg(long)]
+    pub shard: Option<String>,
+    /// Linear analysis only (overrides the spec's [run] nonlinear).
+    #[arg(long)]
+    pub linear_only: bool,
+    /// Overlay measured stability points: CSV with the two axis columns and observed = stable|unstable.
+    #[arg(long)]
+    pub measured: Option<PathBuf>,
+    /// No progress output.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct MergeArgs {
+    /// The sweep spec the shards were computed from.
+    pub spec: PathBuf,
+    /// Shard output directories (each with atlas.csv and atlas.json).
+    #[arg(required = true)]
+    pub shards: Vec<PathBuf>,
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+#[derive(Debug, Args)]
+pub struct ScanArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    #[command(flatten)]
+    pub path: PathArgs,
+    /// Number of variants (evenly spaced, ends included).
+    #[arg(long, default_value_t = 49)]
+    pub count: usize,
+    /// Simulated time per variant (s).
+    #[arg(long = "t", default_value_t = 6.0)]
+    pub t_end: f64,
+    #[arg(long, default_value_t = 1e-4)]
+    pub dt: f64,
+    #[command(flatten)]
+    pub backend: BackendArgs,
+    /// Output directory (created): scan.csv, scan.png, scan.json.
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Which backend integrates, in which precision.
+#[derive(Debug, Args, Clone, Copy)]
+pub struct BackendArgs {
+    /// auto: a hardware GPU if there is one, else the CPU (said on stderr).
+    #[arg(long, value_enum, default_value = "auto")]
+    pub backend: crate::backend::BackendChoice,
+    #[arg(long, value_enum, default_value = "f32")]
+    pub precision: crate::precision::Precision,
+    /// Let `gpu`/`auto` use a software adapter (Mesa's lavapipe).
+    #[arg(long)]
+    pub allow_software_gpu: bool,
+}
+
+impl BackendArgs {
+    pub fn select(&self) -> Result<Box<dyn crate::backend::Backend>> {
+        crate::backend::select(self.backend, self.precision, self.allow_software_gpu)
+    }
+}
+
+#[derive(Debug, Args)]
+pub struct SimulateArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Simulated time (s).
+    #[arg(long = "t", default_value_t = 6.0)]
+    pub t_end: f64,
+    /// Time step (s).
+    #[arg(long, default_value_t = 1e-4)]
+    pub dt: f64,
+    /// Largest DOF velocity of the initial least-stable-mode disturbance (m/s).
+    #[arg(long, default_value_t = 1e-3)]
+    pub kick: f64,
+    /// Output directory (created): history.csv, history.png, outcome.json.
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Preset whose variants (mu from -1.2 to 1.2) are integrated.
+    #[arg(long, default_value = "frame-flutter")]
+    pub preset: String,
+    #[arg(long, default_value_t = 4096)]
+    pub variants: usize,
+    #[arg(long, default_value_t = 20000)]
+    pub steps: u32,
+    /// Also measure a software GPU adapter (lavapipe) when no hardware one exists.
+    #[arg(long)]
+    pub allow_software_gpu: bool,
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Which preset, with which overrides.
+#[derive(Debug, Args, Clone)]
+pub struct ModelArgs {
+    /// Preset file, or the name of a bundled preset (frame-flutter, double-mass, single-mass-thesis, two-mass-thesis).
+    #[arg(long)]
+    pub preset: String,
+    /// Override a preset parameter or effect, validated like the file: --set mu=-0.9 --set frame_elastic=false.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub overrides: Vec<String>,
+}
+
+/// A straight path through one parameter.
+#[derive(Debug, Args, Clone)]
+pub struct PathArgs {
+    /// Parameter to vary (any preset parameter; aliases such as ks, a accepted).
+    #[arg(long, default_value = "mu")]
+    pub param: String,
+    #[arg(long, allow_hyphen_values = true)]
+    pub from: f64,
+    #[arg(long, allow_hyphen_values = true)]
+    pub to: f64,
+}
+
+impl PathArgs {
+    /// The parameter's index in `model`, with both ends checked like a preset value.
+    pub fn resolve(&self, model: &Model) -> Result<usize, InputError> {
+        let Some(i) = model.params.index(&self.param) else {
+            return Err(InputError(format!(
+                "--param {}: {}",
+                self.param,
+                model.params.unknown_key_message(&self.param)
+            )));
+        };
+        let key = model.params.spec(i).key;
+        for v in [self.from, self.to] {
+            model.with(key, v).map_err(|e| InputError(format!("--from/--to: {e}")))?;
+        }
+        Ok(i)
+    }
+}
+
+impl ModelArgs {
+    pub fn load(&self) -> Result<Model, PresetError> {
+        let mut model = preset::load(&self.preset)?;
+        preset::apply_overrides(&mut model, &self.overrides)?;
+        Ok(model)
+    }
+}
+
+#[derive(Debug, Args)]
+pub struct ModesArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum SideArg {
+    Kb,
+    Kf,
+    Both,
+}
+
+#[derive(Debug, Args)]
+pub struct BoundaryArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    #[arg(long, value_enum, default_value = "both")]
+    pub side: SideArg,
+    /// Largest |mu| examined.
+    #[arg(long, default_value_t = 3.0)]
+    pub mu_max: f64,
+    /// Bisection tolerance on mu.
+    #[arg(long, default_value_t = 1e-4)]
+    pub tol: f64,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct FrfArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Output directory (created): frf.csv, frf.png, frf.json.
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long, default_value_t = 0.5)]
+    pub fmin: f64,
+    #[arg(long, default_value_t = 200.0)]
+    pub fmax: f64,
+    /// Number of log-spaced frequencies.
+    #[arg(long, default_value_t = 4000)]
+    pub points: usize,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct TrackArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    #[command(flatten)]
+    pub path: PathArgs,
+    /// Number of intervals along the path.
+    #[arg(long, default_value_t = 240)]
+    pub steps: usize,
+    /// Hide modes above this frequency in the plot (Hz); the CSV has them all.
+    #[arg(long, default_value_t = 60.0)]
+    pub plot_fmax: f64,
+    /// Output directory (created): track.csv, track.png, track.json.
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long)]
+    pub json: bool,
+}

@@ -1,0 +1,521 @@
+//! The replay and diagnosis output sets: markdown reports, JSON, before/after figures, the
+//! extended preset and an atlas spec over it. `pantoscope replay` and `pantoscope diagnose`
+//! call [`write_replay_report`] and [`write_diagnosis`].
+
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::Result;
+use serde_json::json;
+
+use super::dataset::{self, Dataset};
+use super::diagnosis::{self, Diagnosis, Fitted, Options};
+use super::objective::Objective;
+use super::{effects, replay};
+use crate::error::InputError;
+use crate::io::{write_atomic, write_json};
+use crate::model::{preset, Model};
+use crate::render::{self, frf_panel, Figure, Panel, Series, BLUE, RED};
+
+/// Every experiment of a dataset replayed with one model.
+pub struct Replays {
+    pub frfs: Vec<replay::FrfReplay>,
+    pub camps: Vec<replay::CampaignReplay>,
+    pub hists: Vec<replay::HistoryReplay>,
+}
+
+pub fn replay_all(ds: &dataset::Dataset, model: &crate::model::Model) -> Result<Replays> {
+    let frfs = ds
+        .frfs
+        .iter()
+        .map(|f| replay::replay_frf(model, f, ds.noise.frf_db))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(InputError)?;
+    let camps = ds
+        .campaigns
+        .iter()
+        .map(|c| replay::replay_campaign(model, c))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(InputError)?;
+    let hists: Vec<replay::HistoryReplay> = ds
+        .histories
+        .iter()
+        .map(|h| replay::replay_history(model, h, ds.noise.force_n))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(InputError)?
+        .into_iter()
+        .flatten()
+        .collect();
+    Ok(Replays { frfs, camps, hists })
+}
+
+pub fn replay_json(r: &Replays) -> serde_json::Value {
+    json!({
+        "frf": r.frfs,
+        "campaigns": r.camps,
+        "histories": r.hists.iter().map(|h| json!({"file": h.file, "mu": h.mu, "mu_source": h.mu_source, "measured": h.measured, "model": h.model})).collect::<Vec<_>>(),
+    })
+}
+
+/// `pantoscope replay`: every experiment of `ds` replayed with `model`; `report.md`,
+/// `replay.json` and the figures in `out`. Returns the markdown and the JSON.
+pub fn write_replay_report(ds: &Dataset, model: &Model, out: &Path) -> Result<(String, serde_json::Value)> {
+    let r = replay_all(ds, model)?;
+    std::fs::create_dir_all(out)?;
+    let mut md = format!(
+        "# Replay of dataset `{}` with `{}` ({})\n\npantoscope {}\n\n",
+        ds.name,
+        model.name,
+        model.origin,
+        crate::VERSION
+    );
+    md += &write_replay(model, &r, out, "")?;
+    let mut meta = json!({
+        "pantoscope_version": crate::VERSION,
+        "command": "replay",
+        "dataset": ds.name,
+        "model": model.name,
+        "preset": model.origin,
+        "parameters": model.params.iter().collect::<Vec<_>>(),
+    });
+    if let (Some(m), serde_json::Value::Object(r)) = (meta.as_object_mut(), replay_json(&r)) {
+        m.extend(r);
+    }
+    write_json(&out.join("replay.json"), &meta)?;
+    write_atomic(&out.join("report.md"), md.as_bytes())?;
+    Ok((md, meta))
+}
+
+/// The replay's markdown sections and figures (`{prefix}frf-N.png`, `{prefix}campaign-N.png`,
+/// `{prefix}history-N.png` in `out`).
+pub fn write_replay(model: &crate::model::Model, r: &Replays, out: &std::path::Path, prefix: &str) -> Result<String> {
+    let (frfs, camps, hists) = (&r.frfs, &r.camps, &r.hists);
+    let mut md = String::new();
+    for (i, r) in hists.iter().enumerate() {
+        let row = |name: &str, f: &replay::HistoryFeatures| {
+            format!(
+                "| {name} | {:.3} | {:.2} | {:.1} | {:.3} |\n",
+                f.contact_loss_fraction, f.frequency_hz, f.force_std_n, f.first_loss_s
+            )
+        };
+        md += &format!(
+            "## Time history {} (`{}`)\n\nmodel run at mu = {:.4}, {}\n\n| | contact loss (last third) | frequency Hz | force std N | first loss s |\n|---|---|---|---|---|\n{}{}\n",
+            i,
+            r.file,
+            r.mu,
+            r.mu_source,
+            row("measured", &r.measured),
+            row(&model.name, &r.model)
+        );
+        let fig = Figure {
+            title: format!("{}: contact force, measured vs {} at mu = {:.3} (last second)", r.file, model.name, r.mu),
+            width: 1000,
+            height: 450,
+            panels: vec![Panel {
+                title: format!(
+                    "contact loss {:.3} measured, {:.3} model",
+                    r.measured.contact_loss_fraction, r.model.contact_loss_fraction
+                ),
+                x_label: "time [s]".into(),
+                y_label: "contact force [N]".into(),
+                series: vec![
+                    Series {
+                        label: Some("measured".into()),
+                        points: r.overlay.iter().map(|p| (p.0, p.1)).collect(),
+                        color: BLUE,
+                        width: 1,
+                    },
+                    Series {
+                        label: Some(model.name.clone()),
+                        points: r.overlay.iter().map(|p| (p.0, p.2)).collect(),
+                        color: RED,
+                        width: 1,
+                    },
+                ],
+                hline: Some(0.0),
+                ..Default::default()
+            }],
+        };
+        write_atomic(&out.join(format!("{prefix}history-{i}.png")), &render::render_png(&fig)?)?;
+    }
+    for (i, r) in frfs.iter().enumerate() {
+        md += &format!("## FRF {} (`{}`)\n\nresidual {:.2} dB rms, {:.2} dB at worst\n\n| measured Hz | model Hz | verdict |\n|---|---|---|\n", i, r.file, r.rms_db, r.max_abs_db);
+        for p in &r.peaks {
+            let f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.2}"));
+            md += &format!("| {} | {} | {} |\n", f(p.measured_hz), f(p.model_hz), p.verdict);
+        }
+        md += "\n";
+        let fig = Figure {
+            title: format!("{}: measured FRF vs {} (residual {:.2} dB rms)", r.file, model.name, r.rms_db),
+            width: 1000,
+            height: 700,
+            panels: vec![
+                frf_panel(
+                    "magnitude".into(),
+                    "|H|",
+                    vec![
+                        (Some("measured".into()), r.points.iter().map(|p| (p.0, p.1)).collect(), BLUE),
+                        (Some(model.name.clone()), r.points.iter().map(|p| (p.0, p.2)).collect(), RED),
+                    ],
+                    Vec::new(),
+                ),
+                Panel {
+                    title: "residual: measured / model".into(),
+                    x_label: "frequency [Hz]".into(),
+                    y_label: "dB".into(),
+                    x_log: true,
+                    series: vec![Series {
+                        label: None,
+                        points: r.points.iter().map(|p| (p.0, p.3)).collect(),
+                        color: BLUE,
+                        width: 2,
+                    }],
+                    hline: Some(0.0),
+                    ..Default::default()
+                },
+            ],
+        };
+        write_atomic(&out.join(format!("{prefix}frf-{i}.png")), &render::render_png(&fig)?)?;
+    }
+    for (i, c) in camps.iter().enumerate() {
+        let f = |v: Option<f64>| v.map_or("none".to_string(), |x| format!("{x:.3}"));
+        md += &format!(
+            "## Stability campaign {} (`{}`)\n\n{} of {} points misclassified\n\n| conditions | KB onset observed | model KB boundary | offset (model - observed) |\n|---|---|---|---|\n",
+            i, c.file, c.misclassified, c.points.len()
+        );
+        for g in &c.conditions {
+            let cond = replay::conditions_label(&g.conditions);
+            let cond = if cond.is_empty() { "as the preset".to_string() } else { cond };
+            md +=
+                &format!("| {cond} | {} | {} | {} |\n", f(g.observed_kb_onset), f(g.model_kb_boundary), f(g.kb_offset));
+        }
+        md += "\n";
+        // The model's growth rate along mu at the campaign's first conditions, and the points on it.
+        // The model's growth rate along mu, one curve per set of conditions, and the points on it.
+        let mut curves = Vec::new();
+        for (j, g) in c.conditions.iter().enumerate() {
+            let at = replay::with_conditions(model, &g.conditions).map_err(InputError)?;
+            let points: Vec<(f64, f64)> = (0..=104)
+                .map(|k| -1.3 + 2.6 * k as f64 / 104.0)
+                .filter_map(|mu| Some((mu, crate::linear::boundary::growth_at(&at, mu).ok()?)))
+                .collect();
+            let cond = replay::conditions_label(&g.conditions);
+            let label = if cond.is_empty() { model.name.clone() } else { format!("{}, {cond}", model.name) };
+            curves.push(Series {
+                label: Some(label),
+                points,
+                color: render::PALETTE[j % render::PALETTE.len()],
+                width: 2,
+            });
+        }
+        let markers = c
+            .points
+            .iter()
+            .map(|p| crate::render::Marker {
+                x: p.mu,
+                y: p.growth_rate_per_s,
+                text: format!(
+                    "{}{}",
+                    if p.observed_unstable { "U" } else { "S" },
+                    if p.observed_unstable != p.predicted_unstable { "!" } else { "" }
+                ),
+            })
+            .collect();
+        let fig = Figure {
+            title: format!(
+                "{}: campaign points on {}'s growth rate ({} misclassified)",
+                c.file, model.name, c.misclassified
+            ),
+            width: 1000,
+            height: 500,
+            panels: vec![Panel {
+                title: "points: U observed unstable, S observed stable, ! misclassified by the model".into(),
+                x_label: "mu (signed: KB < 0 < KF)".into(),
+                y_label: "model Re(lambda)max [1/s]".into(),
+                series: curves,
+                markers,
+                hline: Some(0.0),
+                ..Default::default()
+            }],
+        };
+        write_atomic(&out.join(format!("{prefix}campaign-{i}.png")), &render::render_png(&fig)?)?;
+    }
+    Ok(md)
+}
+
+fn opt(v: Option<f64>, digits: usize) -> String {
+    v.filter(|x| x.is_finite()).map_or("-".into(), |x| format!("{x:.digits$}"))
+}
+
+/// A value to 5 significant digits, plain where that reads well.
+fn sig(v: f64) -> String {
+    if v == 0.0 || (1e-2..1e5).contains(&v.abs()) {
+        let digits = (4 - v.abs().log10().floor().max(0.0) as i32).max(0) as usize;
+        format!("{v:.digits$}")
+    } else {
+        format!("{v:.4e}")
+    }
+}
+
+/// A data file's name as the report shows it (the folder is in the header).
+fn short(file: &str) -> String {
+    std::path::Path::new(file).file_name().map_or(file.to_string(), |n| n.to_string_lossy().into_owned())
+}
+
+fn peaks_of(r: &crate::diagnose::replay::FrfReplay, verdict: &str) -> usize {
+    r.peaks.iter().filter(|p| p.verdict == verdict).count()
+}
+
+/// Gain per experiment: (experiment, measure, before, after) rows, and the same as JSON.
+fn gains(before: &Replays, after: &Replays) -> (Vec<[String; 4]>, serde_json::Value) {
+    let mut rows = Vec::new();
+    let mut js = Vec::new();
+    for (b, a) in before.frfs.iter().zip(&after.frfs) {
+        let e = format!("FRF `{}`", short(&b.file));
+        rows.push([e.clone(), "residual, dB rms".into(), format!("{:.2}", b.rms_db), format!("{:.2}", a.rms_db)]);
+        rows.push([
+            e.clone(),
+            "peaks missing / extra / shifted".into(),
+            format!("{} / {} / {}", peaks_of(b, "missing"), peaks_of(b, "extra"), peaks_of(b, "shifted")),
+            format!("{} / {} / {}", peaks_of(a, "missing"), peaks_of(a, "extra"), peaks_of(a, "shifted")),
+        ]);
+        js.push(json!({"experiment": b.file, "kind": "frf", "rms_db": [b.rms_db, a.rms_db],
+            "missing": [peaks_of(b, "missing"), peaks_of(a, "missing")], "extra": [peaks_of(b, "extra"), peaks_of(a, "extra")],
+            "shifted": [peaks_of(b, "shifted"), peaks_of(a, "shifted")]}));
+    }
+    for (b, a) in before.camps.iter().zip(&after.camps) {
+        let e = format!("campaign `{}`", short(&b.file));
+        rows.push([
+            e.clone(),
+            format!("misclassified of {}", b.points.len()),
+            b.misclassified.to_string(),
+            a.misclassified.to_string(),
+        ]);
+        rows.push([
+            e,
+            "KB boundary error, mean over conditions".into(),
+            b.mean_abs_kb_offset().map_or("no model boundary".into(), |v| format!("{v:.3}")),
+            a.mean_abs_kb_offset().map_or("no model boundary".into(), |v| format!("{v:.3}")),
+        ]);
+        js.push(json!({"experiment": b.file, "kind": "campaign", "misclassified": [b.misclassified, a.misclassified],
+            "kb_boundary_error": [b.mean_abs_kb_offset(), a.mean_abs_kb_offset()]}));
+    }
+    for (b, a) in before.hists.iter().zip(&after.hists) {
+        let e = format!(
+            "history `{}` (measured {:.3} loss, {} Hz)",
+            short(&b.file),
+            b.measured.contact_loss_fraction,
+            opt(Some(b.measured.frequency_hz), 2)
+        );
+        rows.push([
+            e.clone(),
+            "contact-loss fraction, model".into(),
+            format!("{:.3}", b.model.contact_loss_fraction),
+            format!("{:.3}", a.model.contact_loss_fraction),
+        ]);
+        rows.push([
+            e,
+            "frequency Hz, model".into(),
+            opt(Some(b.model.frequency_hz), 2),
+            opt(Some(a.model.frequency_hz), 2),
+        ]);
+        js.push(json!({"experiment": b.file, "kind": "history", "measured": b.measured, "model": [b.model, a.model]}));
+    }
+    (rows, serde_json::Value::Array(js))
+}
+
+fn param_table(f: &Fitted, preset_model: &Model) -> String {
+    let mut md = "| parameter | preset | fitted | +- 1 sigma | bounds |\n|---|---|---|---|---|\n".to_string();
+    for p in &f.params {
+        let was = preset_model.params.index(p.key).map(|_| preset_model.params.get(p.key));
+        md += &format!(
+            "| {} | {} | {} | {} | [{}, {}]{} |\n",
+            p.key,
+            was.map_or("-".into(), sig),
+            sig(p.value),
+            if p.std.is_finite() { sig(p.std) } else { "unknown".into() },
+            sig(p.bounds.0),
+            sig(p.bounds.1),
+            if p.at_bound { " at a bound" } else { "" }
+        );
+    }
+    md
+}
+
+fn fit_line(f: &Fitted) -> String {
+    format!(
+        "chi2 {:.1} for {} residuals and {} parameters (AICc {:.1}, BIC {:.1}){}",
+        f.chi2,
+        f.n,
+        f.k,
+        f.aicc,
+        f.bic,
+        if f.consistent_with_noise { ", consistent with the noise" } else { ", beyond the noise" }
+    )
+}
+
+fn report_md(ds: &dataset::Dataset, base: &Model, d: &Diagnosis, gain_rows: &[[String; 4]], ext_name: &str) -> String {
+    let mut md = format!(
+        "# Diagnosis of dataset `{}` against `{}` ({})\n\npantoscope {}; linear analysis on the CPU in f64; time histories on the CPU kernel in f64.\n\n",
+        ds.name, base.name, base.origin, crate::VERSION
+    );
+    md += &format!("**{}**\n\n", d.summary);
+    md += &format!("The extended model is `extended.toml` (preset `{ext_name}`); `atlas-extended.toml` maps it.\n\n");
+    md += "## Gain per experiment\n\n| experiment | measure | baseline | extended |\n|---|---|---|---|\n";
+    for r in gain_rows {
+        md += &format!("| {} | {} | {} | {} |\n", r[0], r[1], r[2], r[3]);
+    }
+    let kb = |v: Option<f64>| v.map_or("no model KB boundary".to_string(), |v| format!("KB boundary error {v:.3}"));
+    md += &format!(
+        "\n## Fits\n\n- baseline as given: {}; {}\n- calibrated baseline: {}; {}\n\n",
+        fit_line(&d.baseline),
+        kb(d.baseline_kb_error),
+        fit_line(&d.calibrated),
+        kb(d.calibrated_kb_error)
+    );
+    md += &format!("Calibration (each within +-{:.0} % of the preset):\n\n", 100.0 * diagnosis::CALIBRATION_BOUND);
+    md += &param_table(&d.calibrated, base);
+    md += &format!(
+        "\n## Candidates\n\nAICc gain over the calibrated baseline; a cause needs at least {} and no rival within {}.\n\n| effect | parameter | fitted | +- 1 sigma | chi2 | k | AICc gain | consistent with noise | KB boundary error | note |\n|---|---|---|---|---|---|---|---|---|---|\n",
+        diagnosis::MIN_GAIN_AICC,
+        diagnosis::DISTINCT_AICC
+    );
+    let mut ranked: Vec<_> = d.candidates.iter().collect();
+    ranked.sort_by(|a, b| b.gain_aicc.total_cmp(&a.gain_aicc));
+    for c in ranked {
+        match &c.fitted {
+            Some(f) => {
+                let p = f.params.iter().find(|p| p.key == c.param).expect("the effect's parameter is fitted");
+                md += &format!(
+                    "| {} | {} | {}{} | {} | {:.1} | {} | {:.1} | {} | {} | {} |\n",
+                    c.effect,
+                    c.param,
+                    sig(p.value),
+                    if p.at_bound { " (at a bound)" } else { "" },
+                    if p.std.is_finite() { sig(p.std) } else { "unknown".into() },
+                    f.chi2,
+                    f.k,
+                    c.gain_aicc,
+                    if f.consistent_with_noise { "yes" } else { "no" },
+                    c.kb_boundary_error.map_or("-".into(), |v| format!("{v:.3}")),
+                    c.promoted_to.map_or(String::new(), |k| format!("as an {k} model (frame from the template)"))
+                );
+            }
+            None => {
+                md += &format!(
+                    "| {} | {} | - | - | - | - | - | - | - | not applicable: {} |\n",
+                    c.effect,
+                    c.param,
+                    c.not_applicable.as_deref().unwrap_or("")
+                )
+            }
+        }
+    }
+    md
+}
+
+/// A sweep spec over the extended preset: mu against the named effect's parameter.
+fn atlas_spec(ext: &Model, d: &Diagnosis) -> String {
+    use crate::atlas::spec::{AxisSpec, RunFile, SpecFile, SpecHeader};
+    let mut axis = vec![AxisSpec { param: "mu".into(), from: -1.5, to: 1.5, count: 31, spacing: None }];
+    if let Some(e) = d.named.first().and_then(|n| effects::find(n)).filter(|e| ext.params.index(e.param).is_some()) {
+        axis.push(AxisSpec {
+            param: e.param.into(),
+            from: e.fit.0,
+            to: e.fit.1,
+            count: 9,
+            spacing: e.log.then_some(crate::atlas::Spacing::Log),
+        });
+    }
+    let spec = SpecFile {
+        atlas: SpecHeader {
+            name: format!("{}-atlas", ext.name),
+            preset: "extended.toml".into(),
+            description: format!(
+                "the model extended by pantoscope diagnose: mu x {}",
+                axis.last().map_or("", |a| a.param.as_str())
+            ),
+        },
+        axis,
+        fixed: Default::default(),
+        run: Some(RunFile { nonlinear: Some(false), t_s: None, dt_s: None }),
+    };
+    format!(
+        "# Atlas of the extended model written by pantoscope diagnose: run `pantoscope atlas atlas-extended.toml --out DIR`.\n{}",
+        spec.to_toml()
+    )
+}
+
+/// A diagnosis written to disk.
+pub struct DiagnosisRun {
+    pub diagnosis: Diagnosis,
+    /// Gain per experiment: (experiment, measure, before, after).
+    pub gains: Vec<[String; 4]>,
+    pub meta: serde_json::Value,
+}
+
+/// `pantoscope diagnose`: calibrate `base` against `ds`, fit every catalogue effect, select,
+/// and write `report.md` (last), `report.json`, `extended.toml`, `atlas-extended.toml` and the
+/// before/after figures into `out`. `overrides` are recorded as given.
+pub fn write_diagnosis(
+    ds: &Dataset,
+    base: &Model,
+    overrides: &[String],
+    opts: &Options,
+    out: &Path,
+) -> Result<DiagnosisRun> {
+    let t0 = Instant::now();
+    let obj = Objective::new(ds);
+    let d = diagnosis::diagnose(&obj, base, opts).map_err(InputError)?;
+    let before = replay_all(ds, base)?;
+    let after = replay_all(ds, &d.final_model)?;
+    std::fs::create_dir_all(out)?;
+    // A report.md from an earlier run must not sit beside this run's half-written outputs.
+    let report = out.join("report.md");
+    if report.exists() {
+        std::fs::remove_file(&report)?;
+    }
+    let ext = diagnosis::extended_preset(&d, base);
+    let ext_path = out.join("extended.toml");
+    write_atomic(&ext_path, preset::to_toml(&ext).as_bytes())?;
+    // What we wrote must load as a preset: atlas and compare read it the same way.
+    preset::load(&ext_path.to_string_lossy())
+        .map_err(|e| anyhow::anyhow!("internal: the extended preset does not load back: {e}"))?;
+    write_atomic(&out.join("atlas-extended.toml"), atlas_spec(&ext, &d).as_bytes())?;
+    let (rows, gains_js) = gains(&before, &after);
+    let mut md = report_md(ds, base, &d, &rows, &ext.name);
+    md += &format!("\n# Replay with the baseline `{}`\n\nFigures `before-*.png`.\n\n", base.name);
+    md += &write_replay(base, &before, out, "before-")?;
+    md += &format!("\n# Replay with the extended model `{}`\n\nFigures `after-*.png`.\n\n", ext.name);
+    md += &write_replay(&ext, &after, out, "after-")?;
+    let meta = json!({
+        "pantoscope_version": crate::VERSION,
+        "command": "diagnose",
+        "dataset": ds.name,
+        "data_dir": ds.dir,
+        "preset": base.origin,
+        "overrides": overrides,
+        "frame_template": opts.frame_template,
+        "backend": "cpu",
+        "precision": "f64",
+        "sigmas": obj.sigmas,
+        "residual_counts": obj.counts,
+        "wall_s": t0.elapsed().as_secs_f64(),
+        "verdict": d.verdict,
+        "named": d.named,
+        "summary": d.summary,
+        "explained_fraction": d.explained_fraction,
+        "baseline": d.baseline,
+        "calibrated": d.calibrated,
+        "candidates": d.candidates,
+        "gains": gains_js,
+        "extended_preset": "extended.toml",
+        "extended_parameters": ext.params.iter().collect::<Vec<_>>(),
+        "replay_before": replay_json(&before),
+        "replay_after": replay_json(&after),
+    });
+    write_json(&out.join("report.json"), &meta)?;
+    // report.md last: a folder with it is a finished diagnosis.
+    write_atomic(&report, md.as_bytes())?;
+    Ok(DiagnosisRun { diagnosis: d, gains: rows, meta })
+}

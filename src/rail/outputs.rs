@@ -1,0 +1,162 @@
+//! The `rail` output set: one run with its history (`rail.csv`), spectrum (`spectrum.csv`),
+//! figures (`rail.png`, `spectrum.png`) and statistics (`rail.json`), and the statistics as a
+//! printed table.
+
+use std::path::Path;
+
+use anyhow::Result;
+use serde_json::json;
+
+use super::kernel::RailSetup;
+use super::stats::{ContactStats, FILTER_HZ};
+use super::{run, RailModel};
+use crate::error::InputError;
+use crate::io::{write_atomic, write_json, Cell, Csv};
+use crate::precision::Precision;
+use crate::render::{self, Figure, Panel, Series, BLUE, GREY, RED};
+
+/// The statistics as the report prints them.
+pub fn table(s: &ContactStats) -> String {
+    if s.non_finite {
+        return "  NON-FINITE: the run blew up (NaN/inf, f_c > 1e9 N or a displacement beyond 1 m); no statistic is valid\n".into();
+    }
+    let row = |name: &str, v: [f64; 2]| format!("  {name:<26} {:>10.2} {:>10.2}\n", v[0], v[1]);
+    let (r, f) = (&s.raw, &s.filtered);
+    let mut t = format!("  {:<26} {:>10} {:>10}\n", "contact force [N]", "raw", format!("{FILTER_HZ:.0} Hz"));
+    t += &row("mean", [r.mean_n, f.mean_n]);
+    t += &row("standard deviation", [r.std_n, f.std_n]);
+    t += &row("statistical max (m+3s)", [r.stat_max_n, f.stat_max_n]);
+    t += &row("statistical min (m-3s)", [r.stat_min_n, f.stat_min_n]);
+    t += &row("actual max", [r.max_n, f.max_n]);
+    t += &row("actual min", [r.min_n, f.min_n]);
+    t += &format!("  {:<26} {:>10.2} %\n", "contact loss", s.contact_loss_pct);
+    if s.uplift_at_support_m.is_finite() {
+        t += &format!("  {:<26} {:>10.3} mm\n", "uplift at supports (max)", s.uplift_at_support_m * 1e3);
+    } else {
+        t += &format!("  {:<26} {:>10}\n", "uplift at supports (max)", "n/a (no support in the window)");
+    }
+    t += &format!("  {:<26} {:>10.3} mm\n", "rail uplift at contact", s.uplift_at_contact_m * 1e3);
+    t
+}
+
+/// A rail run written to disk.
+pub struct RailRun {
+    pub stats: ContactStats,
+    pub setup: RailSetup,
+    pub wall_s: f64,
+    pub meta: serde_json::Value,
+}
+
+/// Run `model` once at step `dt` in `precision` on the CPU, recording every sample, and write
+/// the output set into `out`.
+pub fn write_run(model: &RailModel, dt: f64, precision: Precision, out: &Path) -> Result<RailRun> {
+    let setup = RailSetup::new(model, dt).map_err(|e| InputError(format!("{}: {e}", model.origin)))?;
+    let t0 = std::time::Instant::now();
+    let (stats, samples) = run::with_history(&setup, precision);
+    let wall = t0.elapsed().as_secs_f64();
+    let spectrum = run::spectrum(&samples, setup.window, setup.dt, 100.0);
+
+    std::fs::create_dir_all(out)?;
+    let mut csv = Csv::new(&[
+        "t_s",
+        "x_m",
+        "contact_force_n",
+        "contact_force_20hz_n",
+        "pantograph_displacement_mm",
+        "rail_displacement_mm",
+        "in_window",
+    ]);
+    for (k, s) in samples.iter().enumerate() {
+        let inside = (setup.window.0..=setup.window.1).contains(&(k as u64));
+        csv.row(&[
+            Cell::F(s.t),
+            Cell::F(s.x),
+            Cell::F(s.f_c),
+            Cell::F(s.f_filtered),
+            Cell::F(s.z_panto * 1e3),
+            Cell::F(s.w_rail * 1e3),
+            Cell::I(inside as i64),
+        ]);
+    }
+    csv.write(&out.join("rail.csv"))?;
+    let mut spec_csv = Csv::new(&["frequency_hz", "amplitude_n"]);
+    for (f, v) in &spectrum {
+        spec_csv.row(&[Cell::F(*f), Cell::F(*v)]);
+    }
+    spec_csv.write(&out.join("spectrum.csv"))?;
+
+    let (x0, x1) = model.window_m();
+    let g = model.geometry();
+    let pts = |f: &dyn Fn(&super::kernel::Sample) -> f64| -> Vec<(f64, f64)> {
+        samples.iter().map(|s| (s.x, f(s))).collect()
+    };
+    let series = |label: &str, points, color, width| Series { label: Some(label.into()), points, color, width };
+    let title =
+        format!("{} at {:.1} m/s ({} supports, span {} m)", model.name, model.speed(), model.support.key(), g.span_m);
+    let fig = Figure {
+        title,
+        width: 1200,
+        height: 800,
+        panels: vec![
+            Panel {
+                title: format!(
+                    "contact force: mean {:.1} N, std {:.1} N ({FILTER_HZ:.0} Hz: {:.1} N), loss {:.1} %; window {x0:.0}-{x1:.0} m",
+                    stats.raw.mean_n, stats.raw.std_n, stats.filtered.std_n, stats.contact_loss_pct
+                ),
+                x_label: "position x [m]".into(),
+                y_label: "contact force [N]".into(),
+                series: vec![
+                    series("raw", pts(&|s| s.f_c), GREY, 1),
+                    series(&format!("low-pass {FILTER_HZ:.0} Hz"), pts(&|s| s.f_filtered), RED, 2),
+                ],
+                hline: Some(0.0),
+                ..Default::default()
+            },
+            Panel {
+                title: "displacements at the contact point (from the static state on the undeflected rail)".into(),
+                x_label: "position x [m]".into(),
+                y_label: "displacement [mm]".into(),
+                series: vec![
+                    series("pantograph", pts(&|s| s.z_panto * 1e3), BLUE, 2),
+                    series("rail", pts(&|s| s.w_rail * 1e3), RED, 1),
+                ],
+                ..Default::default()
+            },
+        ],
+    };
+    write_atomic(&out.join("rail.png"), &render::render_png(&fig)?)?;
+    let spec_fig = Figure {
+        title: format!("{}: contact-force spectrum over the window ({:.1} m/s)", model.name, model.speed()),
+        width: 1000,
+        height: 500,
+        panels: vec![Panel {
+            title: format!("span passing frequency V/s = {:.2} Hz", model.speed() / g.span_m),
+            x_label: "frequency [Hz]".into(),
+            y_label: "amplitude [N]".into(),
+            series: vec![series("|F(f)| (Hann window)", spectrum.clone(), BLUE, 2)],
+            ..Default::default()
+        }],
+    };
+    write_atomic(&out.join("spectrum.png"), &render::render_png(&spec_fig)?)?;
+
+    let meta = json!({
+        "pantoscope_version": crate::VERSION,
+        "command": "rail",
+        "preset": model.origin,
+        "model": model.name,
+        "parameters": model.params_json(),
+        "backend": "cpu",
+        "precision": precision.label(),
+        "dt_s": setup.dt,
+        "steps": setup.steps,
+        "n_modes": setup.n_modes(),
+        "highest_mode_hz": setup.beam.omega2.last().map_or(0.0, |w2| w2.sqrt()) / (2.0 * std::f64::consts::PI),
+        "window_m": [x0, x1],
+        "static_force_n": setup.f_static,
+        "statistics": stats,
+        "wall_s": wall,
+        "compute_ms_per_simulated_s": wall / setup.t_end() * 1e3,
+    });
+    write_json(&out.join("rail.json"), &meta)?;
+    Ok(RailRun { stats, setup, wall_s: wall, meta })
+}
