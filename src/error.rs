@@ -6,3 +6,45 @@
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
 pub struct InputError(pub String);
+
+/// Exit code for bad input: the user can fix it.
+pub const EXIT_INPUT: i32 = 2;
+/// Exit code for everything else: an internal failure, or a missing device or driver.
+pub const EXIT_FAILURE: i32 = 1;
+
+/// The exit code an error chain maps to: [`EXIT_INPUT`] when its first typed cause is an
+/// input error (a preset, override, spec, dataset, parameter or option the user can fix),
+/// [`EXIT_FAILURE`] otherwise (numerical or internal failures, GPU and I/O errors).
+pub fn exit_code(err: &anyhow::Error) -> i32 {
+    use crate::atlas::spec::SpecError;
+    use crate::diagnose::dataset::DataError;
+    use crate::diagnose::DiagnoseError;
+    use crate::linear::LinearError;
+    use crate::model::{ModelError, ParamError, PresetError};
+    for e in err.chain() {
+        if e.is::<InputError>()
+            || e.is::<PresetError>()
+            || e.is::<SpecError>()
+            || e.is::<DataError>()
+            || e.is::<ParamError>()
+            || e.is::<ModelError>()
+            || e.is::<crate::sim::RunError>()
+            || e.is::<crate::rail::RailError>()
+        {
+            return EXIT_INPUT;
+        }
+        if let Some(d) = e.downcast_ref::<DiagnoseError>() {
+            return if d.is_input() { EXIT_INPUT } else { EXIT_FAILURE };
+        }
+        if let Some(l) = e.downcast_ref::<LinearError>() {
+            return if l.is_input() { EXIT_INPUT } else { EXIT_FAILURE };
+        }
+        if let Some(b) = e.downcast_ref::<crate::sim::batch::BatchError>() {
+            return if b.is_input() { EXIT_INPUT } else { EXIT_FAILURE };
+        }
+        if e.is::<crate::backend::gpu::GpuError>() {
+            return EXIT_FAILURE;
+        }
+    }
+    EXIT_FAILURE
+}

@@ -128,7 +128,10 @@ fn moving_constant_load_matches_fryba() {
                 ("speed_m_per_s", v),
             ],
         );
-        assert!(m.with("run_in_spans", 2.0).is_err(), "run-in + run-out must leave a span");
+        assert!(
+            matches!(m.with("run_in_spans", 2.0), Err(pantoscope::model::ParamError::Inconsistent { .. })),
+            "run-in + run-out must leave a span"
+        );
         let setup = RailSetup::new(&m, 5e-5).unwrap();
         let (_, h) = run::with_history(&setup, Precision::F64);
         let peak = h.iter().map(|s| fryba(90.0, 20.0, v, s.x, s.t).abs()).fold(0.0, f64::max);

@@ -134,7 +134,7 @@ pub fn run(
                 };
                 let model = match sweep.model(cell) {
                     Ok(m) => m,
-                    Err(e) => return fail(e),
+                    Err(e) => return fail(e.to_string()),
                 };
                 let sys = match model.system() {
                     Ok(s) => s,

@@ -41,14 +41,15 @@ impl Shard {
     pub const WHOLE: Shard = Shard { index: 0, count: 1 };
 
     /// Parse `i/n`.
-    pub fn parse(s: &str) -> Result<Shard, String> {
-        let (i, n) = s.split_once('/').ok_or_else(|| format!("--shard {s}: expected i/n, e.g. 0/4"))?;
+    pub fn parse(s: &str) -> Result<Shard, InputError> {
+        let bad = |m: String| InputError(format!("--shard {s}: {m}"));
+        let (i, n) = s.split_once('/').ok_or_else(|| bad("expected i/n, e.g. 0/4".into()))?;
         let (i, n): (usize, usize) = (
-            i.trim().parse().map_err(|_| format!("--shard {s}: `{i}` is not a shard index"))?,
-            n.trim().parse().map_err(|_| format!("--shard {s}: `{n}` is not a shard count"))?,
+            i.trim().parse().map_err(|_| bad(format!("`{i}` is not a shard index")))?,
+            n.trim().parse().map_err(|_| bad(format!("`{n}` is not a shard count")))?,
         );
         if n == 0 || i >= n {
-            return Err(format!("--shard {s}: expected 0 <= i < n"));
+            return Err(bad("expected 0 <= i < n".into()));
         }
         Ok(Shard { index: i, count: n })
     }

@@ -42,7 +42,9 @@ pub fn run(
     for chunk in cells.chunks(CHUNK) {
         let built: Vec<Result<RailSetup, String>> = chunk
             .iter()
-            .map(|&c| sweep.model(c).and_then(|m| RailSetup::new(&m, sweep.dt_s).map_err(|e| e.0)))
+            .map(|&c| {
+                sweep.model(c).map_err(|e| e.to_string()).and_then(|m| RailSetup::new(&m, sweep.dt_s).map_err(|e| e.0))
+            })
             .collect();
         let ok: Vec<RailSetup> = built.iter().filter_map(|b| b.as_ref().ok().cloned()).collect();
         let mut stats = backend.run_rail(&ok)?.into_iter();

@@ -28,7 +28,7 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 use toml::Spanned;
 
-use crate::model::{preset, Model, ParamSpec, PresetError};
+use crate::model::{preset, Model, ParamError, ParamSpec, PresetError};
 use crate::rail::RailModel;
 
 pub const MAX_AXES: usize = 4;
@@ -157,7 +157,7 @@ impl Sweep {
     }
 
     /// The model of one cell.
-    pub fn model(&self, cell: usize) -> Result<Model, String> {
+    pub fn model(&self, cell: usize) -> Result<Model, ParamError> {
         let mut m = self.base.clone();
         for (a, i) in self.axes.iter().zip(self.index(cell)) {
             m.params.set(&a.param, a.values[i])?;
@@ -278,14 +278,14 @@ impl RailSweep {
     }
 
     /// The model of one cell.
-    pub fn model(&self, cell: usize) -> Result<RailModel, String> {
+    pub fn model(&self, cell: usize) -> Result<RailModel, ParamError> {
         let idx = self.index(cell);
         // All axes first, then the cross-parameter check once: the axes' order must not matter.
         let mut m = self.base.clone();
         for (a, i) in self.axes.iter().zip(idx) {
             m.set_unchecked(&a.param, a.values[i])?;
         }
-        m.check().map_err(|e| e.0)?;
+        m.check().map_err(|e| ParamError::Inconsistent { message: e.0 })?;
         Ok(m)
     }
 }
@@ -434,7 +434,7 @@ pub trait AxisTarget {
     fn spec_of(&self, key: &str) -> Option<&'static ParamSpec>;
     fn unknown(&self, key: &str) -> String;
     /// Whether `key = v` gives a valid model.
-    fn try_value(&self, key: &str, v: f64) -> Result<(), String>;
+    fn try_value(&self, key: &str, v: f64) -> Result<(), ParamError>;
 }
 
 impl AxisTarget for Model {
@@ -444,7 +444,7 @@ impl AxisTarget for Model {
     fn unknown(&self, key: &str) -> String {
         self.params.unknown_key_message(key)
     }
-    fn try_value(&self, key: &str, v: f64) -> Result<(), String> {
+    fn try_value(&self, key: &str, v: f64) -> Result<(), ParamError> {
         self.with(key, v).map(|_| ())
     }
 }
@@ -456,7 +456,7 @@ impl AxisTarget for RailModel {
     fn unknown(&self, key: &str) -> String {
         self.unknown_key_message(key)
     }
-    fn try_value(&self, key: &str, v: f64) -> Result<(), String> {
+    fn try_value(&self, key: &str, v: f64) -> Result<(), ParamError> {
         self.with(key, v).map(|_| ())
     }
 }

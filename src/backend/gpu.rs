@@ -10,7 +10,7 @@ pub mod rail;
 
 use std::sync::mpsc;
 
-use anyhow::{anyhow, bail, Context, Result};
+use anyhow::Result;
 use bytemuck::{Pod, Zeroable};
 use wgpu::util::DeviceExt;
 
@@ -54,6 +54,34 @@ pub const SHADERS: &[(&str, &str)] = &[
 ];
 /// Steps per dispatch: short enough for display watchdogs, long enough to amortise submits.
 pub const STEPS_PER_DISPATCH: u32 = 2000;
+
+/// What can go wrong on the GPU path. None of these is an input error: the machine lacks a
+/// device, the device refuses, or the driver misbehaves.
+#[derive(Debug, thiserror::Error)]
+pub enum GpuError {
+    #[error("no GPU adapter found (no Vulkan/Metal/DX12/GL driver answered): use --backend cpu, or install a driver (Mesa's lavapipe gives a software one)")]
+    NoAdapter,
+    #[error("no hardware GPU adapter found (seen: {seen}); a software adapter is used only with --allow-software-gpu, or use --backend cpu")]
+    SoftwareOnly { seen: String },
+    #[error("the gpu backend computes in f32 only (WGSL has no portable f64): use --precision f32 or --backend cpu")]
+    F64Unsupported,
+    #[error("cannot open GPU device {device}: {message}")]
+    DeviceOpen { device: String, message: String },
+    #[error("the integration shaders failed to build on {device}: {message}")]
+    ShaderBuild { device: String, message: String },
+    #[error("{what} exceed the device's limits: {limit}")]
+    Limits { what: String, limit: String },
+    #[error("GPU out of memory allocating {what}: {message}")]
+    OutOfMemory { what: String, message: String },
+    #[error("GPU {stage} failed{on}: {message}")]
+    Failed { stage: &'static str, on: String, message: String },
+    #[error("the GPU driver on {device} stopped {what} after {done} of {steps} steps without an error: its results would be wrong; use --backend cpu")]
+    ShortRun { device: String, what: String, done: u64, steps: u64 },
+}
+
+fn failed(stage: &'static str, message: impl std::fmt::Display) -> GpuError {
+    GpuError::Failed { stage, on: String::new(), message: message.to_string() }
+}
 
 /// `Params` in the shader.
 #[repr(C)]
@@ -305,12 +333,9 @@ impl GpuBackend {
             .min_by_key(|a| rank(&a.get_info()));
         let Some(adapter) = adapter else {
             if seen.is_empty() {
-                bail!("no GPU adapter found (no Vulkan/Metal/DX12/GL driver answered): use --backend cpu, or install a driver (Mesa's lavapipe gives a software one)");
+                return Err(GpuError::NoAdapter.into());
             }
-            bail!(
-                "no hardware GPU adapter found (seen: {}); a software adapter is used only with --allow-software-gpu, or use --backend cpu",
-                seen.join("; ")
-            );
+            return Err(GpuError::SoftwareOnly { seen: seen.join("; ") }.into());
         };
         let info = adapter.get_info();
         let limits = adapter.limits();
@@ -321,7 +346,7 @@ impl GpuBackend {
                 ..Default::default()
             })
             .await
-            .with_context(|| format!("cannot open GPU device {}", info.name))?;
+            .map_err(|e| GpuError::DeviceOpen { device: info.name.clone(), message: e.to_string() })?;
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("integrate.wgsl"),
@@ -348,7 +373,7 @@ impl GpuBackend {
             cache: None,
         });
         if let Some(e) = scope.pop().await {
-            bail!("the integration shaders failed to build on {}: {e}", info.name);
+            return Err(GpuError::ShaderBuild { device: info.name.clone(), message: e.to_string() }.into());
         }
         let lane_size = std::mem::size_of::<GpuLane>() as u64;
         let var_size = std::mem::size_of::<GpuVar>() as u64;
@@ -376,10 +401,10 @@ impl GpuBackend {
         slice.map_async(wgpu::MapMode::Read, move |r| {
             let _ = tx.send(r);
         });
-        self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| anyhow!("GPU poll failed: {e}"))?;
-        rx.recv().context("GPU readback callback dropped")?.map_err(|e| anyhow!("GPU readback failed: {e}"))?;
+        self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| failed("poll", e))?;
+        rx.recv().map_err(|_| failed("readback", "callback dropped"))?.map_err(|e| failed("readback", e))?;
         let out = {
-            let view = slice.get_mapped_range().map_err(|e| anyhow!("GPU readback mapping failed: {e:?}"))?;
+            let view = slice.get_mapped_range().map_err(|e| failed("readback mapping", format!("{e:?}")))?;
             bytemuck::cast_slice::<u8, T>(&view).to_vec()
         };
         buf.unmap();
@@ -398,12 +423,11 @@ impl GpuBackend {
         let sys: Vec<GpuSys> = batch.systems.iter().map(GpuSys::from).collect();
         let sys_bytes = bytemuck::cast_slice(&sys);
         if sys_bytes.len() as u64 > self.limits.max_storage_buffer_binding_size {
-            bail!(
-                "{} distinct systems ({} MiB) exceed the device's storage binding limit of {} MiB",
-                sys.len(),
-                sys_bytes.len() >> 20,
-                self.limits.max_storage_buffer_binding_size >> 20
-            );
+            return Err(GpuError::Limits {
+                what: format!("{} distinct systems ({} MiB)", sys.len(), sys_bytes.len() >> 20),
+                limit: format!("storage binding of {} MiB", self.limits.max_storage_buffer_binding_size >> 20),
+            }
+            .into());
         }
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let oom = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
@@ -446,10 +470,12 @@ impl GpuBackend {
             ],
         });
         if let Some(e) = oom.pop().await {
-            bail!("GPU out of memory allocating a chunk of {chunk} variants: {e}");
+            return Err(
+                GpuError::OutOfMemory { what: format!("a chunk of {chunk} variants"), message: e.to_string() }.into()
+            );
         }
         if let Some(e) = scope.pop().await {
-            bail!("GPU buffer setup failed: {e}");
+            return Err(failed("buffer setup", e).into());
         }
 
         let mut out = Vec::with_capacity(batch.len());
@@ -498,21 +524,26 @@ impl GpuBackend {
                 self.queue.submit([enc.finish()]);
                 // Wait per dispatch so the uniform written next cannot race this one's reads
                 // and a hung device is noticed here.
-                self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| anyhow!("GPU poll failed: {e}"))?;
+                self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| failed("poll", e))?;
                 step += count;
             }
             if let Some(e) = scope.pop().await {
-                bail!("GPU integration failed on {}: {e}", self.info.name);
+                return Err(GpuError::Failed {
+                    stage: "integration",
+                    on: format!(" on {}", self.info.name),
+                    message: e.to_string(),
+                }
+                .into());
             }
             let lanes: Vec<GpuLane> = self.read_back(&readback, n).await?;
             if let Some((i, l)) = lanes.iter().enumerate().find(|(_, l)| l.status == 0 && l.steps_done != cfg.steps) {
-                bail!(
-                    "the GPU driver on {} stopped variant {} after {} of {} steps without an error: its results would be wrong; use --backend cpu",
-                    self.info.name,
-                    out.len() + i,
-                    l.steps_done,
-                    cfg.steps
-                );
+                return Err(GpuError::ShortRun {
+                    device: self.info.name.clone(),
+                    what: format!("variant {}", out.len() + i),
+                    done: l.steps_done as u64,
+                    steps: cfg.steps as u64,
+                }
+                .into());
             }
             out.extend_from_slice(&lanes);
         }

@@ -33,26 +33,34 @@ pub enum BackendChoice {
     Gpu,
 }
 
+/// A backend picked by [`select`], and what `auto` chose (for the caller to tell the user).
+pub struct Selected {
+    pub backend: Box<dyn Backend>,
+    /// `auto` only: which backend it took and why.
+    pub note: Option<String>,
+}
+
 /// Pick a backend. `auto` never takes a software adapter; `gpu` fails clearly without one.
-pub fn select(choice: BackendChoice, precision: Precision, allow_software_gpu: bool) -> Result<Box<dyn Backend>> {
+pub fn select(choice: BackendChoice, precision: Precision, allow_software_gpu: bool) -> Result<Selected> {
+    let plain = |backend: Box<dyn Backend>| Selected { backend, note: None };
     match choice {
-        BackendChoice::Cpu => Ok(Box::new(cpu::CpuBackend::new(precision))),
+        BackendChoice::Cpu => Ok(plain(Box::new(cpu::CpuBackend::new(precision)))),
         BackendChoice::Gpu => {
             if precision == Precision::F64 {
-                anyhow::bail!("the gpu backend computes in f32 only (WGSL has no portable f64): use --precision f32 or --backend cpu");
+                return Err(gpu::GpuError::F64Unsupported.into());
             }
-            Ok(Box::new(gpu::GpuBackend::new(allow_software_gpu)?))
+            Ok(plain(Box::new(gpu::GpuBackend::new(allow_software_gpu)?)))
         }
         BackendChoice::Auto => {
             if precision == Precision::F32 {
                 if let Ok(g) = gpu::GpuBackend::new(allow_software_gpu) {
-                    eprintln!("pantoscope: backend auto -> {}", g.name());
-                    return Ok(Box::new(g));
+                    let note = format!("backend auto -> {}", g.name());
+                    return Ok(Selected { backend: Box::new(g), note: Some(note) });
                 }
             }
             let c = cpu::CpuBackend::new(precision);
-            eprintln!("pantoscope: backend auto -> {} (no hardware GPU adapter)", c.name());
-            Ok(Box::new(c))
+            let note = format!("backend auto -> {} (no hardware GPU adapter)", c.name());
+            Ok(Selected { backend: Box::new(c), note: Some(note) })
         }
     }
 }

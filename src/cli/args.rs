@@ -238,7 +238,11 @@ pub struct BackendArgs {
 
 impl BackendArgs {
     pub fn select(&self) -> Result<Box<dyn crate::backend::Backend>> {
-        crate::backend::select(self.backend, self.precision, self.allow_software_gpu)
+        let s = crate::backend::select(self.backend, self.precision, self.allow_software_gpu)?;
+        if let Some(note) = s.note {
+            eprintln!("pantoscope: {note}");
+        }
+        Ok(s.backend)
     }
 }
 

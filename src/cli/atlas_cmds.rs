@@ -7,7 +7,7 @@ use crate::atlas::{self, plots, spec, Shard, SweepKind};
 
 pub(super) fn atlas(a: AtlasArgs) -> Result<()> {
     let shard = match &a.shard {
-        Some(s) => Shard::parse(s).map_err(InputError)?,
+        Some(s) => Shard::parse(s)?,
         None => Shard::WHOLE,
     };
     match spec::load_any(&a.spec)? {

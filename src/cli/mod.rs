@@ -12,7 +12,6 @@ mod sim_cmds;
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 
-use crate::model::PresetError;
 pub use args::*;
 
 #[derive(Debug, Parser)]
@@ -83,18 +82,5 @@ pub fn run(cli: Cli) -> Result<()> {
     }
 }
 
-/// Exit code for an error: 2 for bad input (preset, override, argument), 1 otherwise.
-pub fn exit_code(err: &anyhow::Error) -> i32 {
-    if err.chain().any(|e| {
-        e.downcast_ref::<PresetError>().is_some()
-            || e.downcast_ref::<InputError>().is_some()
-            || e.downcast_ref::<crate::atlas::spec::SpecError>().is_some()
-            || e.downcast_ref::<crate::diagnose::dataset::DataError>().is_some()
-    }) {
-        2
-    } else {
-        1
-    }
-}
-
+pub use crate::error::exit_code;
 pub use crate::error::InputError;

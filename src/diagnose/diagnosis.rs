@@ -30,7 +30,9 @@ use serde::Serialize;
 
 use super::effects::{self, Effect, CATALOGUE};
 use super::objective::Objective;
+use super::DiagnoseError;
 use crate::fit::least_squares;
+use crate::model::ParamError;
 use crate::model::{params::COMMON_PARAMS, preset, Model, ModelKind};
 
 /// Smallest AICc gain over the calibrated baseline that counts as evidence ("very strong" on
@@ -146,7 +148,7 @@ fn criteria(chi2: f64, n: usize, k: usize) -> (f64, f64, bool) {
     (aicc, bic, chi2 <= nu + 3.09 * (2.0 * nu).sqrt())
 }
 
-fn set_all(base: &Model, frees: &[Free], values: &[f64]) -> Result<Model, String> {
+fn set_all(base: &Model, frees: &[Free], values: &[f64]) -> Result<Model, ParamError> {
     let mut m = base.clone();
     for (f, v) in frees.iter().zip(values) {
         m.params.set(f.key, *v)?;
@@ -207,7 +209,7 @@ fn calibration_keys(model: &Model) -> Vec<&'static str> {
 
 /// The articulated-frame model a vertical lumped model becomes with an elastic frame: the
 /// template's frame, the lumped model's contact, friction and operation.
-pub fn promote(lumped: &Model, template: &Model) -> Result<Model, String> {
+pub fn promote(lumped: &Model, template: &Model) -> Result<Model, ParamError> {
     let mut m = template.clone();
     for spec in COMMON_PARAMS {
         m.params.set(spec.key, lumped.params.get(spec.key))?;
@@ -268,7 +270,7 @@ fn try_effect(
                     c.promoted_to = Some(ModelKind::ArticulatedFrame.key());
                 }
                 Err(msg) => {
-                    c.not_applicable = Some(msg);
+                    c.not_applicable = Some(msg.to_string());
                     return c;
                 }
             }
@@ -409,21 +411,26 @@ pub fn decide(calibrated: &Fitted, candidates: &[Candidate]) -> Decision {
     }
 }
 
-pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Diagnosis, String> {
+pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Diagnosis, DiagnoseError> {
     if obj.counts.total() == 0 {
-        return Err("the dataset has no FRF and no stability campaign to fit: nothing to diagnose".into());
+        return Err(DiagnoseError::Incomparable(
+            "the dataset has no FRF and no stability campaign to fit: nothing to diagnose".into(),
+        ));
     }
-    baseline.system().map_err(|e| e.to_string())?;
+    baseline.system()?;
     // A campaign condition the baseline lacks, or a model it cannot analyse, is an input error
     // here, not a silently huge misfit inside the fit.
-    obj.try_residuals(baseline).map_err(|e| format!("`{}` cannot be compared with the data: {e}", baseline.name))?;
-    let template = preset::load(&opts.frame_template).map_err(|e| format!("frame template: {e}"))?;
+    obj.try_residuals(baseline).map_err(|e| {
+        DiagnoseError::Incomparable(format!("`{}` cannot be compared with the data: {e}", baseline.name))
+    })?;
+    let template =
+        preset::load(&opts.frame_template).map_err(|e| DiagnoseError::Effect(format!("frame template: {e}")))?;
     if template.kind != ModelKind::ArticulatedFrame {
-        return Err(format!(
+        return Err(DiagnoseError::Effect(format!(
             "frame template `{}` is a {} model: expected an articulated-frame preset",
             opts.frame_template,
             template.kind.key()
-        ));
+        )));
     }
     let before = score(obj, baseline);
     let frees = calibration_frees(baseline);

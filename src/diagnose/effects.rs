@@ -4,6 +4,7 @@
 //! synthetic tests draw from. `synth` switches entries on to hide them in data; the diagnosis
 //! fits them one by one.
 
+use super::DiagnoseError;
 use crate::model::Model;
 
 #[derive(Debug, Clone, Copy, serde::Serialize)]
@@ -103,31 +104,32 @@ pub fn find(name: &str) -> Option<&'static Effect> {
 }
 
 /// The model with `effect` at `value`: its parameter set (checked), its switch on.
-pub fn apply(model: &Model, effect: &Effect, value: f64) -> Result<Model, String> {
+pub fn apply(model: &Model, effect: &Effect, value: f64) -> Result<Model, DiagnoseError> {
     let mut m = model.clone();
     if m.params.index(effect.param).is_none() {
-        return Err(format!(
+        return Err(DiagnoseError::Effect(format!(
             "effect `{}` sets `{}`, which a {} model does not have",
             effect.name,
             effect.param,
             model.kind.key()
-        ));
+        )));
     }
     m.params.set(effect.param, value)?;
     if let Some(sw) = effect.switch {
         m.params.set_effect(sw, true)?;
     }
-    m.system().map_err(|e| e.to_string())?;
+    m.system()?;
     Ok(m)
 }
 
 /// `NAME=VALUE` as typed on the command line.
-pub fn parse_arg(arg: &str) -> Result<(&'static Effect, f64), String> {
+pub fn parse_arg(arg: &str) -> Result<(&'static Effect, f64), DiagnoseError> {
     let names: Vec<&str> = CATALOGUE.iter().map(|e| e.name).collect();
-    let (name, value) = arg.split_once('=').ok_or_else(|| format!("--effect {arg}: expected NAME=VALUE"))?;
+    let bad = |m: String| DiagnoseError::Effect(format!("--effect {arg}: {m}"));
+    let (name, value) = arg.split_once('=').ok_or_else(|| bad("expected NAME=VALUE".into()))?;
     let e = find(name.trim())
-        .ok_or_else(|| format!("--effect {arg}: unknown effect `{name}`: expected one of {}", names.join(", ")))?;
-    let v: f64 = value.trim().parse().map_err(|_| format!("--effect {arg}: `{value}` is not a number"))?;
+        .ok_or_else(|| bad(format!("unknown effect `{name}`: expected one of {}", names.join(", "))))?;
+    let v: f64 = value.trim().parse().map_err(|_| bad(format!("`{value}` is not a number")))?;
     Ok((e, v))
 }
 
@@ -143,7 +145,7 @@ pub fn scale(lo: f64, hi: f64, log: bool, t: f64) -> f64 {
 
 /// The model with `effect` absent: its switch off, or its parameter at the `off` value. A model
 /// kind without the parameter lacks the effect already and is returned as it is.
-pub fn remove(model: &Model, effect: &Effect) -> Result<Model, String> {
+pub fn remove(model: &Model, effect: &Effect) -> Result<Model, DiagnoseError> {
     let mut m = model.clone();
     if m.params.index(effect.param).is_none() {
         return Ok(m);
@@ -152,6 +154,6 @@ pub fn remove(model: &Model, effect: &Effect) -> Result<Model, String> {
         Some(sw) => m.params.set_effect(sw, false)?,
         None => m.params.set(effect.param, effect.off)?,
     }
-    m.system().map_err(|e| e.to_string())?;
+    m.system()?;
     Ok(m)
 }

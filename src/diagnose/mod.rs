@@ -15,3 +15,43 @@ pub mod replay;
 pub mod report;
 pub mod synth;
 pub mod trials;
+
+use thiserror::Error;
+
+use crate::linear::LinearError;
+use crate::model::{ModelError, ParamError};
+use crate::sim::batch::BatchError;
+
+/// Why a dataset cannot be replayed or diagnosed with a model.
+#[derive(Debug, Error)]
+pub enum DiagnoseError {
+    /// The data and the model cannot be compared (a campaign condition the model lacks,
+    /// nothing to fit).
+    #[error("{0}")]
+    Incomparable(String),
+    /// An effect that does not exist, is given badly, or does not apply to the model.
+    #[error("{0}")]
+    Effect(String),
+    /// The histories do not allow a friction estimate.
+    #[error("{0}")]
+    Estimate(String),
+    #[error(transparent)]
+    Param(#[from] ParamError),
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    #[error(transparent)]
+    Linear(#[from] LinearError),
+    #[error(transparent)]
+    Batch(#[from] BatchError),
+}
+
+impl DiagnoseError {
+    /// Whether the error is in the input (dataset, model, options), not in pantoscope.
+    pub fn is_input(&self) -> bool {
+        match self {
+            DiagnoseError::Linear(e) => e.is_input(),
+            DiagnoseError::Batch(b) => b.is_input(),
+            _ => true,
+        }
+    }
+}

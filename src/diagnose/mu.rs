@@ -10,6 +10,7 @@
 use serde::Serialize;
 
 use super::dataset::History;
+use super::DiagnoseError;
 use crate::signal::{butterworth4, filtfilt};
 
 pub const FILTER_HZ: f64 = 5.0;
@@ -41,7 +42,7 @@ pub struct MuEstimate {
 }
 
 /// Estimate from a history with joint forces; `None` when it has none.
-pub fn estimate(h: &History) -> Option<Result<MuEstimate, String>> {
+pub fn estimate(h: &History) -> Option<Result<MuEstimate, DiagnoseError>> {
     let (fx, fz) = h.joint_forces_n.as_ref()?;
     Some(estimate_from(&h.t_s, fx, fz, h.contact_loss.as_deref(), h.contact_force_n.as_deref()))
 }
@@ -52,18 +53,18 @@ pub fn estimate_from(
     fz: &[f64],
     contact_loss: Option<&[f64]>,
     contact_force: Option<&[f64]>,
-) -> Result<MuEstimate, String> {
+) -> Result<MuEstimate, DiagnoseError> {
     let n = t.len();
     if n < 16 {
-        return Err(format!("{n} samples: too short to estimate a friction coefficient"));
+        return Err(DiagnoseError::Estimate(format!("{n} samples: too short to estimate a friction coefficient")));
     }
     let dt = (t[n - 1] - t[0]) / (n - 1) as f64;
     let fs = 1.0 / dt;
     if fs < 4.0 * FILTER_HZ {
-        return Err(format!(
+        return Err(DiagnoseError::Estimate(format!(
             "sampled at {fs:.1} Hz: expected at least {} Hz for the {FILTER_HZ} Hz filter",
             4.0 * FILTER_HZ
-        ));
+        )));
     }
     // Onset: the first loss held for ONSET_HOLD_S.
     let lost: Option<Vec<bool>> = contact_loss
@@ -72,10 +73,10 @@ pub fn estimate_from(
     let onset_idx = lost.as_ref().and_then(|l| onset(l, dt));
     let end = onset_idx.unwrap_or(n);
     if end < 16 {
-        return Err(format!(
+        return Err(DiagnoseError::Estimate(format!(
             "contact is lost {:.3} s into the record: too little before the onset",
             t[end.min(n - 1)] - t[0]
-        ));
+        )));
     }
     // mu per sample where the normal force carries it (|f_z| above 5 % of its median).
     let mut mag: Vec<f64> = fz[..end].iter().map(|v| v.abs()).collect();

@@ -21,6 +21,7 @@ use std::collections::BTreeMap;
 
 use super::dataset::Dataset;
 use super::replay::{model_frf, with_conditions};
+use super::DiagnoseError;
 use crate::linear::{self, boundary, Side};
 use crate::model::Model;
 
@@ -112,7 +113,7 @@ impl<'a> Objective<'a> {
         self.residuals(model).iter().map(|r| r * r).sum()
     }
 
-    pub fn try_residuals(&self, model: &Model) -> Result<Vec<f64>, String> {
+    pub fn try_residuals(&self, model: &Model) -> Result<Vec<f64>, DiagnoseError> {
         let mut r = Vec::with_capacity(self.counts.total());
         for test in &self.ds.frfs {
             let h = model_frf(model, test)?;
@@ -130,9 +131,7 @@ impl<'a> Objective<'a> {
                 if points.iter().any(|p| (p.0 < 0.0) == (side == Side::Kb)) {
                     // Stable to mu_max: the boundary is taken at mu_max, which keeps the residual
                     // continuous as a fit moves the boundary past it.
-                    b[i] = Some(
-                        boundary::refined_abs_mu(&at, side, opts).map_err(|e| e.to_string())?.unwrap_or(opts.mu_max),
-                    );
+                    b[i] = Some(boundary::refined_abs_mu(&at, side, opts)?.unwrap_or(opts.mu_max));
                 }
             }
             for &(mu, unstable, f_obs) in points {
@@ -146,7 +145,7 @@ impl<'a> Objective<'a> {
                     // is another branch, up to a hertz away, and the mu scatter of a point
                     // near the boundary would read as a frequency misfit.
                     let m = at.with("mu", mu.signum() * mu.abs().max(mu_b))?;
-                    let modes = linear::modes(&m.system().map_err(|e| e.to_string())?).map_err(|e| e.to_string())?;
+                    let modes = linear::modes(&m.system()?)?;
                     freq.push((f - modes.least_stable().frequency_hz()) / self.sigmas.frequency_hz);
                 }
             }

@@ -18,8 +18,10 @@ use num_complex::Complex64;
 use serde::Serialize;
 
 use super::dataset::{Campaign, Condition, Frf, Quantity};
+use super::DiagnoseError;
 use crate::linear::frf::{find_peaks, frf_between, FrfConfig, FrfPoint, Peak};
 use crate::linear::{self, boundary, Side};
+use crate::model::ParamError;
 use crate::model::{Model, System};
 
 /// Peaks further apart than this (relative) are different peaks.
@@ -68,23 +70,22 @@ fn convert(q: Quantity, f: f64, acc: Complex64) -> Complex64 {
 /// The system and FRF configuration of an excitation test. A contact test presses the strip
 /// against a wire at rest: contact linearised, no sliding, so no friction (mu = 0 whatever the
 /// preset says).
-pub fn test_system(model: &Model, condition: Condition) -> Result<(System, FrfConfig), String> {
+pub fn test_system(model: &Model, condition: Condition) -> Result<(System, FrfConfig), DiagnoseError> {
     let (sys, config) = match condition {
         Condition::Free => (model.system(), FrfConfig::Free),
         Condition::Contact => (model.with("mu", 0.0)?.system(), FrfConfig::InContact),
     };
-    Ok((sys.map_err(|e| e.to_string())?, config))
+    Ok((sys?, config))
 }
 
 /// The model's response at the test's frequencies, locations, condition and quantity.
-pub fn model_frf(model: &Model, test: &Frf) -> Result<Vec<Complex64>, String> {
+pub fn model_frf(model: &Model, test: &Frf) -> Result<Vec<Complex64>, DiagnoseError> {
     let (sys, config) = test_system(model, test.condition)?;
-    let acc = frf_between(&sys, config, &test.input.row(&sys), &test.output.row(&sys), &test.frequency_hz)
-        .map_err(|e| e.to_string())?;
+    let acc = frf_between(&sys, config, &test.input.row(&sys), &test.output.row(&sys), &test.frequency_hz)?;
     Ok(acc.iter().map(|p| convert(test.quantity, p.frequency_hz, p.value)).collect())
 }
 
-pub fn replay_frf(model: &Model, test: &Frf, noise_db: Option<f64>) -> Result<FrfReplay, String> {
+pub fn replay_frf(model: &Model, test: &Frf, noise_db: Option<f64>) -> Result<FrfReplay, DiagnoseError> {
     let prominence = PEAK_PROMINENCE_DB.max(6.0 * noise_db.unwrap_or(0.0));
     let model_h = model_frf(model, test)?;
     let points: Vec<(f64, f64, f64, f64)> = test
@@ -237,7 +238,7 @@ fn observed_onset(kb: impl Iterator<Item = (f64, bool)> + Clone) -> Option<f64> 
 }
 
 /// The model at a campaign's conditions (key, value), each checked like a preset value.
-pub fn with_conditions(model: &Model, conditions: &[(String, f64)]) -> Result<Model, String> {
+pub fn with_conditions(model: &Model, conditions: &[(String, f64)]) -> Result<Model, ParamError> {
     let mut m = model.clone();
     for (k, v) in conditions {
         m.params.set(k, *v)?;
@@ -250,11 +251,11 @@ pub fn conditions_label(conditions: &[(String, f64)]) -> String {
     conditions.iter().map(|(k, v)| format!("{k} = {v}")).collect::<Vec<_>>().join(", ")
 }
 
-pub fn replay_campaign(model: &Model, c: &Campaign) -> Result<CampaignReplay, String> {
+pub fn replay_campaign(model: &Model, c: &Campaign) -> Result<CampaignReplay, DiagnoseError> {
     let mut points = Vec::new();
     for p in &c.points {
         let m = with_conditions(&model.with("mu", p.mu)?, &p.conditions)?;
-        let modes = linear::modes(&m.system().map_err(|e| e.to_string())?).map_err(|e| e.to_string())?;
+        let modes = linear::modes(&m.system()?)?;
         let least = modes.least_stable();
         points.push(PointReplay {
             line: p.line,
@@ -278,7 +279,7 @@ pub fn replay_campaign(model: &Model, c: &Campaign) -> Result<CampaignReplay, St
         let kb = c.points.iter().filter(|p| p.conditions == set && p.mu < 0.0).map(|p| (p.mu, p.unstable));
         let observed_kb_onset = observed_onset(kb);
         let at = with_conditions(model, &set)?;
-        let model_kb_boundary = boundary(&at, Side::Kb, Default::default()).map_err(|e| e.to_string())?.mu();
+        let model_kb_boundary = boundary(&at, Side::Kb, Default::default())?.mu();
         let kb_offset = match (model_kb_boundary, observed_kb_onset) {
             (Some(m), Some(o)) => Some(m - o),
             _ => None,
@@ -354,7 +355,7 @@ pub fn replay_history(
     model: &Model,
     h: &super::dataset::History,
     force_noise_n: Option<f64>,
-) -> Result<Option<HistoryReplay>, String> {
+) -> Result<Option<HistoryReplay>, DiagnoseError> {
     use crate::sim::history::{record, Recording};
     use crate::sim::RunConfig;
     let Some(force) = h.contact_force_n.as_ref() else { return Ok(None) };
@@ -368,9 +369,9 @@ pub fn replay_history(
     };
     let t_end = (h.t_s[h.t_s.len() - 1] - h.t_s[0]).clamp(1.0, 30.0);
     let m = model.with("mu", mu.clamp(-5.0, 5.0))?;
-    let sys = m.system().map_err(|e| e.to_string())?;
+    let sys = m.system()?;
     let cfg = RunConfig::new(t_end, 1e-4);
-    let run = record(&sys, &cfg, Recording { every: 1, accelerations: false }).map_err(|e| e.to_string())?;
+    let run = record(&sys, &cfg, Recording { every: 1, accelerations: false })?;
     let tm: Vec<f64> = run.samples.iter().map(|s| s.t_s).collect();
     let fm: Vec<f64> = run.samples.iter().map(|s| s.contact_force_n).collect();
     let lm = run.lost();

@@ -12,7 +12,6 @@ use super::dataset::{self, Dataset};
 use super::diagnosis::{self, Diagnosis, Fitted, Options};
 use super::objective::Objective;
 use super::{effects, replay};
-use crate::error::InputError;
 use crate::io::{write_atomic, write_json};
 use crate::model::{preset, Model};
 use crate::render::{self, frf_panel, Figure, Panel, Series, BLUE, RED};
@@ -25,24 +24,13 @@ pub struct Replays {
 }
 
 pub fn replay_all(ds: &dataset::Dataset, model: &crate::model::Model) -> Result<Replays> {
-    let frfs = ds
-        .frfs
-        .iter()
-        .map(|f| replay::replay_frf(model, f, ds.noise.frf_db))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(InputError)?;
-    let camps = ds
-        .campaigns
-        .iter()
-        .map(|c| replay::replay_campaign(model, c))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(InputError)?;
+    let frfs = ds.frfs.iter().map(|f| replay::replay_frf(model, f, ds.noise.frf_db)).collect::<Result<Vec<_>, _>>()?;
+    let camps = ds.campaigns.iter().map(|c| replay::replay_campaign(model, c)).collect::<Result<Vec<_>, _>>()?;
     let hists: Vec<replay::HistoryReplay> = ds
         .histories
         .iter()
         .map(|h| replay::replay_history(model, h, ds.noise.force_n))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(InputError)?
+        .collect::<Result<Vec<_>, _>>()?
         .into_iter()
         .flatten()
         .collect();
@@ -194,7 +182,7 @@ pub fn write_replay(model: &crate::model::Model, r: &Replays, out: &std::path::P
         // The model's growth rate along mu, one curve per set of conditions, and the points on it.
         let mut curves = Vec::new();
         for (j, g) in c.conditions.iter().enumerate() {
-            let at = replay::with_conditions(model, &g.conditions).map_err(InputError)?;
+            let at = replay::with_conditions(model, &g.conditions)?;
             let points: Vec<(f64, f64)> = (0..=104)
                 .map(|k| -1.3 + 2.6 * k as f64 / 104.0)
                 .filter_map(|mu| Some((mu, crate::linear::boundary::growth_at(&at, mu).ok()?)))
@@ -466,7 +454,7 @@ pub fn write_diagnosis(
 ) -> Result<DiagnosisRun> {
     let t0 = Instant::now();
     let obj = Objective::new(ds);
-    let d = diagnosis::diagnose(&obj, base, opts).map_err(InputError)?;
+    let d = diagnosis::diagnose(&obj, base, opts)?;
     let before = replay_all(ds, base)?;
     let after = replay_all(ds, &d.final_model)?;
     std::fs::create_dir_all(out)?;

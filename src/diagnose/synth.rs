@@ -202,7 +202,7 @@ pub fn write_with_effects(
     let mut model = model.clone();
     let mut applied = Vec::new();
     for arg in effect_args {
-        let (e, v) = super::effects::parse_arg(arg).map_err(InputError)?;
+        let (e, v) = super::effects::parse_arg(arg)?;
         model = super::effects::apply(&model, e, v).map_err(|m| InputError(format!("--effect {arg}: {m}")))?;
         applied.push(json!({"effect": e.name, "param": e.param, "value": v}));
     }

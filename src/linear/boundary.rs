@@ -72,7 +72,7 @@ impl Boundary {
 
 /// Re(lambda)max of `model` with mu replaced.
 pub fn growth_at(model: &Model, mu: f64) -> Result<f64, LinearError> {
-    let m = model.with("mu", mu).map_err(LinearError::Model)?;
+    let m = model.with("mu", mu).map_err(LinearError::Param)?;
     let sys = m.system().map_err(|e| LinearError::Model(e.to_string()))?;
     max_growth_rate(&sys)
 }
@@ -100,7 +100,7 @@ pub fn boundary(model: &Model, side: Side, opts: BoundaryOptions) -> Result<Boun
                 }
             }
             let mu = s * 0.5 * (lo + hi);
-            let at = model.with("mu", s * hi).map_err(LinearError::Model)?;
+            let at = model.with("mu", s * hi).map_err(LinearError::Param)?;
             let sys = at.system().map_err(|e| LinearError::Model(e.to_string()))?;
             let frequency_hz = modes(&sys)?.least_stable().frequency_hz();
             return Ok(Boundary::Boundary { mu, frequency_hz, bracket: (s * lo, s * hi) });

@@ -40,6 +40,22 @@ pub enum LinearError {
     SingularMass,
     #[error("{0}")]
     Model(String),
+    #[error(transparent)]
+    Param(#[from] crate::model::ParamError),
+}
+
+impl LinearError {
+    /// Whether the error lies in the model given (no sliding state exists for these numbers),
+    /// not in the numerics.
+    pub fn is_input(&self) -> bool {
+        matches!(
+            self,
+            LinearError::NoStaticState { .. }
+                | LinearError::NoContact { .. }
+                | LinearError::Model(_)
+                | LinearError::Param(_)
+        )
+    }
 }
 
 /// The linearised system about the static sliding state.

@@ -51,7 +51,7 @@ pub fn track(model: &Model, param: &str, from: f64, to: f64, steps: usize) -> Re
     // Active tracks: (track index, last mode).
     let mut active: Vec<(usize, Mode)> = Vec::new();
     for (step, &v) in values.iter().enumerate() {
-        let m = model.with(param, v).map_err(LinearError::Model)?;
+        let m = model.with(param, v).map_err(LinearError::Param)?;
         let sys = m.system().map_err(|e| LinearError::Model(e.to_string()))?;
         let current = modes(&sys)?.modes;
         // Score every (active, new) pair: shape similarity, penalised by eigenvalue distance.

@@ -21,7 +21,7 @@ pub mod preset;
 use nalgebra::{DMatrix, DVector};
 use thiserror::Error;
 
-pub use params::{Constraint, EffectSpec, ParamSpec, Params};
+pub use params::{Constraint, EffectSpec, ParamError, ParamSpec, Params};
 pub use preset::PresetError;
 
 /// Which equations a preset's numbers feed.
@@ -278,7 +278,7 @@ impl Model {
     }
 
     /// A copy with one parameter changed (constraint-checked); for sweeps and tracks.
-    pub fn with(&self, key: &str, value: f64) -> Result<Model, String> {
+    pub fn with(&self, key: &str, value: f64) -> Result<Model, ParamError> {
         let mut m = self.clone();
         m.params.set(key, value)?;
         Ok(m)

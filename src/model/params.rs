@@ -7,6 +7,19 @@
 
 use std::fmt;
 
+/// A parameter value that cannot be set: an unknown key, a value outside its constraint, or
+/// a value that makes the parameter set inconsistent (a check across parameters).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ParamError {
+    #[error("unknown parameter `{key}`: expected one of {expected}")]
+    Unknown { key: String, expected: String },
+    #[error("{key} = {value} is out of range: expected {expected}")]
+    OutOfRange { key: &'static str, value: f64, expected: String },
+    /// Values each admissible that together give no valid model.
+    #[error("{message}")]
+    Inconsistent { message: String },
+}
+
 /// What values a parameter accepts; checked on every load and every override.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Constraint {
@@ -243,32 +256,34 @@ impl Params {
         self.switches[i] = v;
     }
 
-    /// Set a parameter by key, checking its constraint; the error text says what was expected.
-    pub fn set(&mut self, key: &str, v: f64) -> Result<(), String> {
-        let i = self.index(key).ok_or_else(|| self.unknown_key_message(key))?;
+    /// Set a parameter by key, checking its constraint; the error says what was expected.
+    pub fn set(&mut self, key: &str, v: f64) -> Result<(), ParamError> {
+        let i = self.index(key).ok_or_else(|| self.unknown(key))?;
         let spec = self.spec(i);
         if !spec.constraint.admits(v) {
-            return Err(format!(
-                "{} = {} is out of range: expected {} ({})",
-                spec.key,
-                v,
-                spec.constraint,
-                unit_text(spec.unit)
-            ));
+            return Err(ParamError::OutOfRange {
+                key: spec.key,
+                value: v,
+                expected: format!("{} ({})", spec.constraint, unit_text(spec.unit)),
+            });
         }
         self.values[i] = v;
         Ok(())
     }
 
-    pub fn set_effect(&mut self, key: &str, v: bool) -> Result<(), String> {
-        let i = self.effect_index(key).ok_or_else(|| self.unknown_key_message(key))?;
+    pub fn set_effect(&mut self, key: &str, v: bool) -> Result<(), ParamError> {
+        let i = self.effect_index(key).ok_or_else(|| self.unknown(key))?;
         self.switches[i] = v;
         Ok(())
     }
 
-    pub(crate) fn unknown_key_message(&self, key: &str) -> String {
+    fn unknown(&self, key: &str) -> ParamError {
         let keys: Vec<&str> = self.specs().map(|s| s.key).chain(self.effects.iter().map(|e| e.key)).collect();
-        format!("unknown parameter `{key}`: expected one of {}", keys.join(", "))
+        ParamError::Unknown { key: key.to_string(), expected: keys.join(", ") }
+    }
+
+    pub(crate) fn unknown_key_message(&self, key: &str) -> String {
+        self.unknown(key).to_string()
     }
 
     /// (key, value) pairs in storage order, for metadata and reports.

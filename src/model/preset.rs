@@ -318,7 +318,7 @@ pub fn apply_overrides(model: &mut Model, overrides: &[String]) -> Result<(), Pr
                 "false" => false,
                 _ => return Err(err(format!("effect `{key}` takes true or false, not `{value}`"))),
             };
-            model.params.set_effect(key, b).map_err(err)?;
+            model.params.set_effect(key, b).map_err(|e| err(e.to_string()))?;
         } else {
             let Some(i) = model.params.index(key) else {
                 return Err(err(model.params.unknown_key_message(key)));
@@ -327,7 +327,7 @@ pub fn apply_overrides(model: &mut Model, overrides: &[String]) -> Result<(), Pr
             let v: f64 = value.parse().map_err(|_| {
                 err(format!("`{value}` is not a number: expected {} ({})", spec.constraint, unit_text(spec.unit)))
             })?;
-            model.params.set(key, v).map_err(err)?;
+            model.params.set(key, v).map_err(|e| err(e.to_string()))?;
         }
     }
     model.system().map_err(|source| PresetError::Model { origin: format!("{} with --set", model.origin), source })?;

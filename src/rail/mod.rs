@@ -41,7 +41,7 @@ use toml::de::DeTable;
 
 use crate::model::params::{Constraint, ParamSpec};
 use crate::model::preset::{self, Doc, PresetError};
-use crate::model::{Model, Params};
+use crate::model::{Model, ParamError, Params};
 
 use Constraint::{Count, NonNegative, Positive, Range};
 
@@ -186,34 +186,37 @@ impl RailModel {
     }
 
     /// A copy with one parameter (rail or pantograph) changed and checked.
-    pub fn with(&self, key: &str, value: f64) -> Result<RailModel, String> {
+    pub fn with(&self, key: &str, value: f64) -> Result<RailModel, ParamError> {
         let mut m = self.clone();
         m.set(key, value)?;
         Ok(m)
     }
 
-    pub fn set(&mut self, key: &str, value: f64) -> Result<(), String> {
+    pub fn set(&mut self, key: &str, value: f64) -> Result<(), ParamError> {
         self.set_unchecked(key, value)?;
-        self.check().map_err(|e| e.to_string())
+        self.check().map_err(|e| ParamError::Inconsistent { message: format!("{key} = {value}: {}", e.0) })
     }
 
     /// Set one value against its own constraint only; the cross-parameter [`Self::check`] is
     /// left to the caller (overrides are checked once, after all of them, so their order
     /// does not matter).
-    pub(crate) fn set_unchecked(&mut self, key: &str, value: f64) -> Result<(), String> {
+    pub(crate) fn set_unchecked(&mut self, key: &str, value: f64) -> Result<(), ParamError> {
         if self.rail.index(key).is_some() {
-            self.rail.set(key, value)?;
+            self.rail.set(key, value)
         } else if self.pantograph.params.index(key).is_some() {
-            self.pantograph.params.set(key, value)?;
+            self.pantograph.params.set(key, value)
         } else {
-            return Err(self.unknown_key_message(key));
+            Err(self.unknown(key))
         }
-        Ok(())
+    }
+
+    fn unknown(&self, key: &str) -> ParamError {
+        let keys: Vec<&str> = self.rail.specs().chain(self.pantograph.params.specs()).map(|s| s.key).collect();
+        ParamError::Unknown { key: key.to_string(), expected: keys.join(", ") }
     }
 
     pub fn unknown_key_message(&self, key: &str) -> String {
-        let keys: Vec<&str> = self.rail.specs().chain(self.pantograph.params.specs()).map(|s| s.key).collect();
-        format!("unknown parameter `{key}`: expected one of {}", keys.join(", "))
+        self.unknown(key).to_string()
     }
 
     /// Checks across parameters that no single constraint can express.
@@ -249,7 +252,7 @@ impl RailModel {
             let v: f64 = value
                 .parse()
                 .map_err(|_| err(format!("`{value}` is not a number: expected {} ({})", spec.constraint, spec.unit)))?;
-            self.set_unchecked(key, v).map_err(err)?;
+            self.set_unchecked(key, v).map_err(|e| err(e.to_string()))?;
         }
         self.check()
             .map_err(|e| PresetError::Rail { origin: format!("{} with the overrides", self.origin), message: e.0 })

@@ -114,6 +114,16 @@ pub enum BatchError {
     TooManyDofs { index: usize, n: usize },
 }
 
+impl BatchError {
+    /// Whether the variant's model itself is at fault (no sliding state, too many DOFs).
+    pub fn is_input(&self) -> bool {
+        match self {
+            BatchError::Linear { source, .. } => source.is_input(),
+            BatchError::TooManyDofs { .. } => true,
+        }
+    }
+}
+
 fn pad(v: &DVector<f64>) -> Vec8 {
     let mut out = [0.0; MAX_DOF];
     out[..v.len()].copy_from_slice(v.as_slice());

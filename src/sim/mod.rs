@@ -63,13 +63,21 @@ pub struct RunConfig {
 pub const MAX_STEPS: f64 = 16_777_216.0;
 
 /// Check a run length and step (s) before building a [`RunConfig`]; the message says what fits.
-pub fn check_run(t_end: f64, dt: f64) -> Result<(), String> {
+pub fn check_run(t_end: f64, dt: f64) -> Result<(), RunError> {
     if !(dt > 0.0 && dt <= 1e-3 && t_end >= 10.0 * dt && t_end <= 600.0 && t_end / dt <= MAX_STEPS) {
-        return Err(format!(
-            "run of {t_end} s at dt = {dt} s: expected 0 < dt <= 1e-3 s, 10 dt <= t <= 600 s and at most {MAX_STEPS} steps"
-        ));
+        return Err(RunError { t_end, dt });
     }
     Ok(())
+}
+
+/// A run length or step the integrator cannot take.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error(
+    "run of {t_end} s at dt = {dt} s: expected 0 < dt <= 1e-3 s, 10 dt <= t <= 600 s and at most {MAX_STEPS} steps"
+)]
+pub struct RunError {
+    pub t_end: f64,
+    pub dt: f64,
 }
 
 impl RunConfig {

@@ -3,10 +3,10 @@
 //! lavapipe's loop budget (see the shader's header); every lane counts its steps and a short
 //! lane is an error, never a result.
 
-use anyhow::{anyhow, bail, Result};
+use anyhow::Result;
 use bytemuck::{Pod, Zeroable};
 
-use super::{GpuBackend, WORKGROUP};
+use super::{failed, GpuBackend, GpuError, WORKGROUP};
 use crate::rail::kernel::{RailSetup, MAX_PANTO_DOF};
 use crate::rail::stats::{ContactStats, SignalStats};
 
@@ -202,7 +202,11 @@ impl GpuBackend {
 
     async fn run_rail_group(&self, setups: &[&RailSetup], n_modes: usize) -> Result<Vec<ContactStats>> {
         if setups.iter().any(|s| s.np > MAX_PANTO_DOF || s.steps >= u32::MAX as u64) {
-            bail!("a rail setup exceeds the GPU kernel's limits ({MAX_PANTO_DOF} pantograph DOFs, 2^32 steps)");
+            return Err(GpuError::Limits {
+                what: "a rail setup".into(),
+                limit: format!("{MAX_PANTO_DOF} pantograph DOFs, 2^32 steps in the GPU kernel"),
+            }
+            .into());
         }
         let state_per_var = (3 * n_modes * 8) as u64;
         let binding = self.limits.max_storage_buffer_binding_size.min(self.limits.max_buffer_size);
@@ -261,10 +265,14 @@ impl GpuBackend {
             ],
         });
         if let Some(e) = oom.pop().await {
-            bail!("GPU out of memory allocating {n} rail runs of {n_modes} modes: {e}");
+            return Err(GpuError::OutOfMemory {
+                what: format!("{n} rail runs of {n_modes} modes"),
+                message: e.to_string(),
+            }
+            .into());
         }
         if let Some(e) = scope.pop().await {
-            bail!("GPU buffer setup for rail runs failed: {e}");
+            return Err(failed("buffer setup for rail runs", e).into());
         }
         // The state buffer starts at zero (the rail at rest): wgpu zero-initialises buffers.
         let per_step =
@@ -296,10 +304,15 @@ impl GpuBackend {
                 enc.copy_buffer_to_buffer(&lane_buf, 0, &readback, 0, lane_bytes);
             }
             self.queue.submit([enc.finish()]);
-            self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| anyhow!("GPU poll failed: {e}"))?;
+            self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| failed("poll", e))?;
         }
         if let Some(e) = scope.pop().await {
-            bail!("GPU rail integration failed on {}: {e}", self.info.name);
+            return Err(GpuError::Failed {
+                stage: "rail integration",
+                on: format!(" on {}", self.info.name),
+                message: e.to_string(),
+            }
+            .into());
         }
         let lanes: Vec<RailLaneGpu> = self.read_back(&readback, n).await?;
         if let Some((i, (l, s))) = lanes
@@ -308,12 +321,13 @@ impl GpuBackend {
             .enumerate()
             .find(|(_, (l, s))| l.non_finite == 0 && l.steps_done as u64 != s.steps + 1)
         {
-            bail!(
-                "the GPU driver on {} stopped rail run {i} after {} of {} steps without an error: its results would be wrong; use --backend cpu",
-                self.info.name,
-                l.steps_done,
-                s.steps + 1
-            );
+            return Err(GpuError::ShortRun {
+                device: self.info.name.clone(),
+                what: format!("rail run {i}"),
+                done: l.steps_done as u64,
+                steps: s.steps + 1,
+            }
+            .into());
         }
         Ok(lanes.iter().zip(setups).map(|(l, s)| stats_of(l, s.f_static)).collect())
     }
