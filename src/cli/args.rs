@@ -6,7 +6,7 @@ use anyhow::Result;
 use clap::{Args, ValueEnum};
 
 use super::InputError;
-use crate::model::{preset, Model, PresetError};
+use pantoscope::model::{preset, Model, PresetError};
 
 #[derive(Debug, Args)]
 pub struct DiagnoseArgs {
@@ -136,8 +136,8 @@ pub struct RailArgs {
     /// Time step (s); the statistics are converged at 2e-4 for the bundled presets (tests/rail.rs).
     #[arg(long, default_value_t = 2e-4)]
     pub dt: f64,
-    #[arg(long, value_enum, default_value_t = crate::precision::Precision::F64)]
-    pub precision: crate::precision::Precision,
+    #[arg(long, value_enum, default_value_t = pantoscope::precision::Precision::F64)]
+    pub precision: pantoscope::precision::Precision,
     /// Output directory (created): rail.csv, rail.png, spectrum.png, rail.json.
     #[arg(long)]
     pub out: PathBuf,
@@ -228,17 +228,17 @@ pub struct ScanArgs {
 pub struct BackendArgs {
     /// auto: a hardware GPU if there is one, else the CPU (said on stderr).
     #[arg(long, value_enum, default_value = "auto")]
-    pub backend: crate::backend::BackendChoice,
+    pub backend: pantoscope::backend::BackendChoice,
     #[arg(long, value_enum, default_value = "f32")]
-    pub precision: crate::precision::Precision,
+    pub precision: pantoscope::precision::Precision,
     /// Let `gpu`/`auto` use a software adapter (Mesa's lavapipe).
     #[arg(long)]
     pub allow_software_gpu: bool,
 }
 
 impl BackendArgs {
-    pub fn select(&self) -> Result<Box<dyn crate::backend::Backend>> {
-        let s = crate::backend::select(self.backend, self.precision, self.allow_software_gpu)?;
+    pub fn select(&self) -> Result<Box<dyn pantoscope::backend::Backend>> {
+        let s = pantoscope::backend::select(self.backend, self.precision, self.allow_software_gpu)?;
         if let Some(note) = s.note {
             eprintln!("pantoscope: {note}");
         }
@@ -308,13 +308,7 @@ pub struct PathArgs {
 impl PathArgs {
     /// The parameter's index in `model`, with both ends checked like a preset value.
     pub fn resolve(&self, model: &Model) -> Result<usize, InputError> {
-        let Some(i) = model.params.index(&self.param) else {
-            return Err(InputError(format!(
-                "--param {}: {}",
-                self.param,
-                model.params.unknown_key_message(&self.param)
-            )));
-        };
+        let i = model.params.require(&self.param).map_err(|e| InputError(format!("--param {}: {e}", self.param)))?;
         let key = model.params.spec(i).key;
         for v in [self.from, self.to] {
             model.with(key, v).map_err(|e| InputError(format!("--from/--to: {e}")))?;

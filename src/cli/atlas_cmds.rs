@@ -3,7 +3,7 @@
 use anyhow::Result;
 
 use super::{AtlasArgs, CompareArgs, InputError, MergeArgs};
-use crate::atlas::{self, plots, spec, Shard, SweepKind};
+use pantoscope::atlas::{self, plots, spec, Shard, SweepKind};
 
 pub(super) fn atlas(a: AtlasArgs) -> Result<()> {
     let shard = match &a.shard {

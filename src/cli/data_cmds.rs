@@ -3,8 +3,8 @@
 use anyhow::Result;
 
 use super::{InputError, MuEstimateArgs, ReplayArgs, SynthArgs};
-use crate::diagnose::dataset::{self, History};
-use crate::diagnose::{mu, report, synth};
+use pantoscope::diagnose::dataset::{self, History};
+use pantoscope::diagnose::{mu, report, synth};
 
 pub(super) fn mu_estimate(a: MuEstimateArgs) -> Result<()> {
     let histories: Vec<History> = match (&a.source.data, &a.source.history) {
@@ -63,10 +63,10 @@ pub(super) fn synth(a: SynthArgs) -> Result<()> {
 pub(super) fn replay(a: ReplayArgs) -> Result<()> {
     let ds = dataset::load(&a.data)?;
     let mut model = match &a.preset {
-        Some(p) => crate::model::preset::load(p)?,
+        Some(p) => pantoscope::model::preset::load(p)?,
         None => ds.preset.clone(),
     };
-    crate::model::preset::apply_overrides(&mut model, &a.overrides)?;
+    pantoscope::model::preset::apply_overrides(&mut model, &a.overrides)?;
     let (md, meta) = report::write_replay_report(&ds, &model, &a.out)?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&meta)?);

@@ -5,9 +5,9 @@ use anyhow::Result;
 use serde_json::json;
 
 use super::{DiagnoseArgs, DiagnoseBenchArgs};
-use crate::diagnose::diagnosis::Options;
-use crate::diagnose::{dataset, report, trials};
-use crate::model::preset;
+use pantoscope::diagnose::diagnosis::Options;
+use pantoscope::diagnose::{dataset, report, trials};
+use pantoscope::model::preset;
 
 pub(super) fn diagnose(a: DiagnoseArgs) -> Result<()> {
     let ds = dataset::load(&a.data)?;
@@ -42,7 +42,7 @@ pub(super) fn bench(a: DiagnoseBenchArgs) -> Result<()> {
     })?;
     if a.json {
         let meta = json!({
-            "pantoscope_version": crate::VERSION,
+            "pantoscope_version": pantoscope::VERSION,
             "command": "diagnose-bench",
             "noise_level": b.noise_level,
             "seeds": b.seeds,

@@ -5,8 +5,8 @@ use serde::Serialize;
 use serde_json::json;
 
 use super::{BoundaryArgs, FrfArgs, InputError, ModesArgs, SideArg, TrackArgs};
-use crate::io::Provenance;
-use crate::linear::{self, outputs, Boundary, BoundaryOptions, Side};
+use pantoscope::io::Provenance;
+use pantoscope::linear::{self, outputs, Boundary, BoundaryOptions, Side};
 
 pub(super) fn modes(a: ModesArgs) -> Result<()> {
     let model = a.model.load()?;

@@ -82,5 +82,4 @@ pub fn run(cli: Cli) -> Result<()> {
     }
 }
 
-pub use crate::error::exit_code;
-pub use crate::error::InputError;
+pub use pantoscope::error::InputError;

@@ -3,7 +3,7 @@
 use anyhow::Result;
 
 use super::{InputError, RailArgs, RailBenchArgs};
-use crate::rail::{self, RailModel};
+use pantoscope::rail::{self, RailModel};
 
 /// Load a rail preset with `--speed` and `--set` applied.
 pub(super) fn load_rail(preset: &str, speed: Option<f64>, overrides: &[String]) -> Result<RailModel> {
@@ -19,7 +19,7 @@ pub(super) fn load_rail(preset: &str, speed: Option<f64>, overrides: &[String]) 
 pub(super) fn rail(a: RailArgs) -> Result<()> {
     let model = load_rail(&a.preset, a.speed, &a.overrides)?;
     let precision = a.precision;
-    let r = crate::rail::outputs::write_run(&model, a.dt, precision, &a.out)?;
+    let r = pantoscope::rail::outputs::write_run(&model, a.dt, precision, &a.out)?;
     let (setup, meta, wall) = (&r.setup, &r.meta, r.wall_s);
     let (x0, x1) = model.window_m();
     if a.json {
@@ -35,7 +35,7 @@ pub(super) fn rail(a: RailArgs) -> Result<()> {
             meta["highest_mode_hz"].as_f64().unwrap_or(0.0),
             setup.dt
         );
-        print!("{}", crate::rail::outputs::table(&r.stats));
+        print!("{}", pantoscope::rail::outputs::table(&r.stats));
         println!(
             "  computed {:.2} s simulated in {:.1} ms ({:.1} ms per simulated second, cpu {})",
             setup.t_end(),
@@ -53,7 +53,7 @@ pub(super) fn rail_bench(a: RailBenchArgs) -> Result<()> {
     if a.variants == 0 || a.repeats == 0 {
         return Err(InputError("--variants and --repeats must be > 0".into()).into());
     }
-    let rows = crate::bench::rail(&model, a.dt, a.variants, a.repeats, a.allow_software_gpu)
+    let rows = pantoscope::bench::rail(&model, a.dt, a.variants, a.repeats, a.allow_software_gpu)
         .map_err(|e| InputError(format!("{}: {e}", model.origin)))?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&rows)?);

@@ -3,17 +3,17 @@
 use anyhow::Result;
 
 use super::{BenchArgs, InputError, ScanArgs, SimulateArgs};
-use crate::sim::RunConfig;
+use pantoscope::sim::RunConfig;
 
 pub(super) fn simulate(a: SimulateArgs) -> Result<()> {
     let model = a.model.load()?;
-    crate::sim::check_run(a.t_end, a.dt).map_err(|e| InputError(format!("--t/--dt: {e}")))?;
+    pantoscope::sim::check_run(a.t_end, a.dt).map_err(|e| InputError(format!("--t/--dt: {e}")))?;
     if !(a.kick > 0.0 && a.kick < 1.0) {
         return Err(InputError(format!("--kick {}: expected a velocity in (0, 1) m/s", a.kick)).into());
     }
     let mut cfg = RunConfig::new(a.t_end, a.dt);
     cfg.kick_m_per_s = a.kick;
-    let (h, meta) = crate::sim::history::simulate(&model, &cfg, &a.out)?;
+    let (h, meta) = pantoscope::sim::history::simulate(&model, &cfg, &a.out)?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&meta)?);
         return Ok(());
@@ -33,11 +33,11 @@ pub(super) fn simulate(a: SimulateArgs) -> Result<()> {
 }
 
 pub(super) fn bench(a: BenchArgs) -> Result<()> {
-    let model = crate::model::preset::load(&a.preset)?;
+    let model = pantoscope::model::preset::load(&a.preset)?;
     if a.variants == 0 || a.steps < 100 {
         return Err(InputError("--variants must be > 0 and --steps >= 100".into()).into());
     }
-    let report = crate::bench::run(&model, a.variants, a.steps, a.allow_software_gpu)?;
+    let report = pantoscope::bench::run(&model, a.variants, a.steps, a.allow_software_gpu)?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
         return Ok(());
@@ -70,10 +70,10 @@ pub(super) fn scan(a: ScanArgs) -> Result<()> {
     if !(2..=1_000_000).contains(&a.count) {
         return Err(InputError(format!("--count {}: expected 2..=1000000", a.count)).into());
     }
-    crate::sim::check_run(a.t_end, a.dt).map_err(|e| InputError(format!("--t/--dt: {e}")))?;
+    pantoscope::sim::check_run(a.t_end, a.dt).map_err(|e| InputError(format!("--t/--dt: {e}")))?;
     let backend = a.backend.select()?;
     eprintln!("pantoscope: integrating {} variants on {}", a.count, backend.name());
-    let r = crate::atlas::scan::scan(
+    let r = pantoscope::atlas::scan::scan(
         &model,
         key,
         a.path.from,

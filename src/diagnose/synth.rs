@@ -184,7 +184,7 @@ pub fn write(model: &Model, preset_ref: &str, level: f64, seed: u64, dir: &Path)
 }
 
 /// `pantoscope synth`: `model` with catalogue effects switched on (`name=value` each), measured
-/// as [`write`] does into `dir`, and `synth.json` recording how. `preset` and `overrides` are
+/// as [`write()`] does into `dir`, and `synth.json` recording how. `preset` and `overrides` are
 /// how `model` was given; `compare_with` is the preset the dataset names (default: `preset`).
 #[allow(clippy::too_many_arguments)]
 pub fn write_with_effects(

@@ -277,6 +277,11 @@ impl Params {
         Ok(())
     }
 
+    /// The index of parameter `key` (aliases accepted), or the error naming the known keys.
+    pub fn require(&self, key: &str) -> Result<usize, ParamError> {
+        self.index(key).ok_or_else(|| self.unknown(key))
+    }
+
     fn unknown(&self, key: &str) -> ParamError {
         let keys: Vec<&str> = self.specs().map(|s| s.key).chain(self.effects.iter().map(|e| e.key)).collect();
         ParamError::Unknown { key: key.to_string(), expected: keys.join(", ") }

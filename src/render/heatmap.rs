@@ -30,7 +30,7 @@ pub struct Heatmap {
     pub y_log: bool,
     pub x_label: String,
     pub y_label: String,
-    /// values[iy][ix]; NaN = missing (failed / non-finite).
+    /// `values[iy][ix]`; NaN = missing (failed / non-finite).
     pub values: Vec<Vec<f64>>,
     /// Optional boundary field: an edge is drawn between neighbours of opposite sign.
     pub boundary: Option<Vec<Vec<f64>>>,

@@ -130,7 +130,7 @@ fn pad(v: &DVector<f64>) -> Vec8 {
     out
 }
 
-/// Matrices of a system; the probe is left empty (see [`choose_probe`]).
+/// Matrices of a system (the envelope probe is per variant, see `initial_state`).
 fn sys_data(s: &System) -> SysData {
     let n = s.ndof();
     let chol = s.mass.clone().cholesky().expect("assembled mass matrices are positive definite");

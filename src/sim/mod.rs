@@ -133,8 +133,8 @@ pub struct Accum {
     pub sum_fx: f64,
     pub sum_fz: f64,
     pub samples: u32,
-    /// Upward crossings of v_p (with hysteresis) and their first and last times: [0] in the
-    /// evaluation window, [1] over the whole run while the vibration is alive.
+    /// Upward crossings of v_p (with hysteresis) and their first and last times: `[0]` in the
+    /// evaluation window, `[1]` over the whole run while the vibration is alive.
     pub crossings: [u32; 2],
     pub t_first_cross: [f64; 2],
     pub t_last_cross: [f64; 2],

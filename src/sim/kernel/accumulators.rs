@@ -41,7 +41,7 @@ pub(super) struct Acc<T, const L: usize> {
     pub(super) d_prev: V<T, L>,
     /// Time of the latest upward zero crossing of the probe (interpolated).
     pub(super) t_zero: V<T, L>,
-    /// Upward crossings over the evaluation window [0] and over the whole live run [1].
+    /// Upward crossings over the evaluation window `[0]` and over the whole live run `[1]`.
     pub(super) crossings: [[u32; L]; 2],
     pub(super) t_first: [V<T, L>; 2],
     pub(super) t_last: [V<T, L>; 2],

@@ -17,8 +17,8 @@
 //! switches themselves (where the force jumps on impact) need locating.
 
 //!
-//! Rooms: [`lanes`] (a block's data, lane-interleaved), [`dynamics`] (forces, right-hand side,
-//! RK4), [`events`] (a step with its contact switches located), [`accumulators`] (the outcome
+//! Rooms: `lanes` (a block's data, lane-interleaved), `dynamics` (forces, right-hand side,
+//! RK4), `events` (a step with its contact switches located), `accumulators` (the outcome
 //! measures updated at every step's end). This file runs a block through a whole run.
 
 mod accumulators;
