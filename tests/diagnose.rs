@@ -26,36 +26,43 @@ fn named_with_large_gain(effect: &str, seed: u64) {
 }
 
 #[test]
+#[ignore = "slow hidden-effect trial (5-20 s): cargo test --release -- --include-ignored runs it, as .ci/run does"]
 fn shaft_compliance_is_found() {
     named_with_large_gain("shaft_compliance", 101);
 }
 
 #[test]
+#[ignore = "slow hidden-effect trial (5-20 s): cargo test --release -- --include-ignored runs it, as .ci/run does"]
 fn elastic_frame_is_found() {
     named_with_large_gain("elastic_frame", 102);
 }
 
 #[test]
+#[ignore = "slow hidden-effect trial (5-20 s): cargo test --release -- --include-ignored runs it, as .ci/run does"]
 fn stribeck_friction_is_found() {
     named_with_large_gain("stribeck", 103);
 }
 
 #[test]
+#[ignore = "slow hidden-effect trial (5-20 s): cargo test --release -- --include-ignored runs it, as .ci/run does"]
 fn contact_damping_is_found() {
     named_with_large_gain("contact_damping", 104);
 }
 
 #[test]
+#[ignore = "slow hidden-effect trial (5-20 s): cargo test --release -- --include-ignored runs it, as .ci/run does"]
 fn plate_stiffness_is_found() {
     named_with_large_gain("plate_stiffness", 105);
 }
 
 #[test]
+#[ignore = "slow hidden-effect trial (5-20 s): cargo test --release -- --include-ignored runs it, as .ci/run does"]
 fn joint_damping_is_found() {
     named_with_large_gain("joint_damping", 106);
 }
 
 #[test]
+#[ignore = "slow hidden-effect trial (5-20 s): cargo test --release -- --include-ignored runs it, as .ci/run does"]
 fn contact_offset_is_found() {
     // Only the response off the joint line (frf_pitch.csv) sees it: the seed too finds the
     // stability boundary insensitive to a.
@@ -76,6 +83,7 @@ fn double_mass_lacks_the_elastic_frame() {
 }
 
 #[test]
+#[ignore = "slow hidden-effect trial (5-20 s): cargo test --release -- --include-ignored runs it, as .ci/run does"]
 fn baseline_against_its_own_data_names_nothing() {
     for seed in [21, 22] {
         let (t, d) = trials::run("null", seed, 1.0).unwrap();
@@ -91,6 +99,7 @@ fn baseline_against_its_own_data_names_nothing() {
 }
 
 #[test]
+#[ignore = "slow hidden-effect trial (5-20 s): cargo test --release -- --include-ignored runs it, as .ci/run does"]
 fn a_mis_set_stiffness_is_calibrated_not_blamed() {
     let (t, d) = trials::run("mis-set", 31, 1.0).unwrap();
     assert_eq!(d.verdict, Verdict::NothingMissing, "{}", d.summary);
@@ -101,6 +110,7 @@ fn a_mis_set_stiffness_is_calibrated_not_blamed() {
 }
 
 #[test]
+#[ignore = "slow hidden-effect trial (5-20 s): cargo test --release -- --include-ignored runs it, as .ci/run does"]
 fn an_effect_outside_the_catalogue_gets_no_confident_cause() {
     let (t, d) = trials::run("outside", 41, 1.0).unwrap();
     assert!(t.correct && d.verdict != Verdict::Cause, "{}", d.summary);

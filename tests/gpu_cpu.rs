@@ -1,7 +1,7 @@
 //! The WGSL kernel against the CPU backend, on a real wgpu adapter (Mesa's lavapipe in CI).
 //!
-//! These tests never pass silently: without an adapter they fail, unless the visible switch
-//! PANTOSCOPE_SKIP_GPU_TESTS=1 is set, and then they print that they were skipped.
+//! These tests never pass silently: on a machine without a Vulkan driver they are ignored, with
+//! the reason (build.rs); with a driver, a missing adapter fails them.
 
 mod common;
 
@@ -16,8 +16,12 @@ fn classified(b: &dyn Backend, batch: &Batch, cfg: &RunConfig) -> Vec<Outcome> {
 }
 
 #[test]
+#[cfg_attr(
+    pantoscope_no_gpu_driver,
+    ignore = "no Vulkan driver on this machine: apt-get install mesa-vulkan-drivers libvulkan1 (bash .ci/run does), then cargo clean -p pantoscope"
+)]
 fn gpu_and_cpu_agree_across_the_boundary() {
-    let Some(g) = gpu() else { return };
+    let g = gpu();
     let cfg = RunConfig::default();
     let models = boundary_set(75, 1.6);
     let systems: Vec<_> = models.iter().map(|m| m.system().unwrap()).collect();
@@ -53,8 +57,12 @@ fn gpu_and_cpu_agree_across_the_boundary() {
 }
 
 #[test]
+#[cfg_attr(
+    pantoscope_no_gpu_driver,
+    ignore = "no Vulkan driver on this machine: apt-get install mesa-vulkan-drivers libvulkan1 (bash .ci/run does), then cargo clean -p pantoscope"
+)]
 fn reference_limit_cycle_on_the_gpu() {
-    let Some(g) = gpu() else { return };
+    let g = gpu();
     let cfg = RunConfig::default();
     let systems: Vec<_> = [-0.9, -0.3, 0.9].iter().map(|&mu| ff().with("mu", mu).unwrap().system().unwrap()).collect();
     let o = classified(&g, &Batch::from_systems(&systems, &cfg).unwrap(), &cfg);
@@ -66,8 +74,12 @@ fn reference_limit_cycle_on_the_gpu() {
 }
 
 #[test]
+#[cfg_attr(
+    pantoscope_no_gpu_driver,
+    ignore = "no Vulkan driver on this machine: apt-get install mesa-vulkan-drivers libvulkan1 (bash .ci/run does), then cargo clean -p pantoscope"
+)]
 fn chunked_batches_equal_one_chunk() {
-    let Some(mut g) = gpu() else { return };
+    let mut g = gpu();
     let cfg = RunConfig::new(1.0, 1e-4);
     let systems: Vec<_> = (0..23).map(|i| ff().with("mu", -1.2 + 0.1 * i as f64).unwrap().system().unwrap()).collect();
     let batch = Batch::from_systems(&systems, &cfg).unwrap();
@@ -84,8 +96,12 @@ fn chunked_batches_equal_one_chunk() {
 }
 
 #[test]
+#[cfg_attr(
+    pantoscope_no_gpu_driver,
+    ignore = "no Vulkan driver on this machine: apt-get install mesa-vulkan-drivers libvulkan1 (bash .ci/run does), then cargo clean -p pantoscope"
+)]
 fn blow_up_is_flagged_on_the_gpu() {
-    let Some(g) = gpu() else { return };
+    let g = gpu();
     let cfg = RunConfig::new(1.0, 1e-4);
     let batch = blow_up_batch(&cfg);
     let o = classified(&g, &batch, &cfg);

@@ -133,14 +133,10 @@ fn on_cpu<T: Real>(p: &Problem, cfg: &RunConfig, precision: Precision) -> Run {
     Run { backend: format!("cpu {}", precision.label()), acc, q_end }
 }
 
-fn runs(p: &Problem, cfg: &RunConfig) -> Vec<Run> {
-    let mut v = vec![on_cpu::<f64>(p, cfg, Precision::F64), on_cpu::<f32>(p, cfg, Precision::F32)];
-    if let Some(g) = common::gpu() {
-        let lane = g.run_lanes(&batch(p, cfg), cfg).unwrap()[0];
-        let acc = g.run(&batch(p, cfg), cfg).unwrap()[0];
-        v.push(Run { backend: "gpu f32".into(), acc, q_end: lane.q.map(|x| x as f64) });
-    }
-    v
+fn on_gpu(g: &pantoscope::backend::gpu::GpuBackend, p: &Problem, cfg: &RunConfig) -> Run {
+    let lane = g.run_lanes(&batch(p, cfg), cfg).unwrap()[0];
+    let acc = g.run(&batch(p, cfg), cfg).unwrap()[0];
+    Run { backend: "gpu f32".into(), acc, q_end: lane.q.map(|x| x as f64) }
 }
 
 fn check_expectation(p: &Problem, r: &Run, cfg: &RunConfig, b: &Batch) {
@@ -241,20 +237,33 @@ fn check_agreement(p: &Problem, reference: &Accum, r: &Run, cfg: &RunConfig) {
     }
 }
 
-#[test]
-fn every_backend_solves_the_problem_table() {
-    let mut backends_seen = 0;
+/// Every problem on the CPU f64 reference and on `other`.
+fn solve_table(other: impl Fn(&Problem, &RunConfig) -> Run) {
     for p in TABLE {
         let cfg = RunConfig::new(p.t_s, 1e-4);
         let b = batch(p, &cfg);
-        let rs = runs(p, &cfg);
-        backends_seen = backends_seen.max(rs.len());
-        for r in &rs {
+        let reference = on_cpu::<f64>(p, &cfg, Precision::F64);
+        let r = other(p, &cfg);
+        for r in [&reference, &r] {
             check_expectation(p, r, &cfg, &b);
-            check_agreement(p, &rs[0].acc, r, &cfg);
+            check_agreement(p, &reference.acc, r, &cfg);
         }
     }
-    assert!(backends_seen >= 2);
+}
+
+#[test]
+fn cpu_f32_solves_the_problem_table() {
+    solve_table(|p, cfg| on_cpu::<f32>(p, cfg, Precision::F32));
+}
+
+#[test]
+#[cfg_attr(
+    pantoscope_no_gpu_driver,
+    ignore = "no Vulkan driver on this machine: apt-get install mesa-vulkan-drivers libvulkan1 (bash .ci/run does), then cargo clean -p pantoscope"
+)]
+fn gpu_solves_the_problem_table() {
+    let g = common::gpu();
+    solve_table(|p, cfg| on_gpu(&g, p, cfg));
 }
 
 #[test]

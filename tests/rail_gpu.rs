@@ -1,23 +1,15 @@
 //! The rail shader (`shaders/rail.wgsl`) against the CPU kernel, on a real wgpu adapter
-//! (Mesa's lavapipe in CI). Like tests/gpu_cpu.rs, these fail without an adapter unless
-//! PANTOSCOPE_SKIP_GPU_TESTS=1 is set, and then say that they were skipped.
+//! (Mesa's lavapipe in CI). Like tests/gpu_cpu.rs, these are ignored (with the reason) on a
+//! machine without a Vulkan driver, and fail where a driver gives no adapter.
 
 use pantoscope::backend::gpu::GpuBackend;
 use pantoscope::backend::{cpu::CpuBackend, Backend, Precision};
 use pantoscope::rail::kernel::RailSetup;
 use pantoscope::rail::{self, RailModel};
 
-fn gpu() -> Option<GpuBackend> {
-    match GpuBackend::new(true) {
-        Ok(g) => Some(g),
-        Err(e) if std::env::var("PANTOSCOPE_SKIP_GPU_TESTS").as_deref() == Ok("1") => {
-            eprintln!("SKIPPED: no GPU adapter ({e}) and PANTOSCOPE_SKIP_GPU_TESTS=1");
-            None
-        }
-        Err(e) => panic!(
-            "no wgpu adapter: {e}. Install Mesa's lavapipe (mesa-vulkan-drivers) or set PANTOSCOPE_SKIP_GPU_TESTS=1"
-        ),
-    }
+fn gpu() -> GpuBackend {
+    GpuBackend::new(true)
+        .unwrap_or_else(|e| panic!("no wgpu adapter: {e}. Install Mesa's lavapipe (mesa-vulkan-drivers)"))
 }
 
 fn model(name: &str, sets: &[(&str, f64)]) -> RailModel {
@@ -31,8 +23,12 @@ fn model(name: &str, sets: &[(&str, f64)]) -> RailModel {
 }
 
 #[test]
+#[cfg_attr(
+    pantoscope_no_gpu_driver,
+    ignore = "no Vulkan driver on this machine: apt-get install mesa-vulkan-drivers libvulkan1 (bash .ci/run does), then cargo clean -p pantoscope"
+)]
 fn gpu_and_cpu_rail_statistics_agree() {
-    let Some(g) = gpu() else { return };
+    let g = gpu();
     // Short sections keep lavapipe fast; every kind of case: contact loss, held contact,
     // irregularity, contact damping, a 2-DOF and the 7-DOF frame with friction, two mode counts.
     let short = [("n_spans", 5.0), ("run_in_spans", 1.0), ("run_out_spans", 1.0)];
@@ -67,8 +63,12 @@ fn gpu_and_cpu_rail_statistics_agree() {
 }
 
 #[test]
+#[cfg_attr(
+    pantoscope_no_gpu_driver,
+    ignore = "no Vulkan driver on this machine: apt-get install mesa-vulkan-drivers libvulkan1 (bash .ci/run does), then cargo clean -p pantoscope"
+)]
 fn gpu_flags_a_diverging_rail_run() {
-    let Some(g) = gpu() else { return };
+    let g = gpu();
     let m = model(
         "rail-thesis-1dof",
         &[("n_spans", 3.0), ("run_in_spans", 1.0), ("run_out_spans", 1.0), ("n_modes", 24.0)],

@@ -3,7 +3,7 @@
 //!
 //! Needs Debian's slurmctld, slurmd and slurm-client and root (as CI has: `.ci/run` installs
 //! them and sets PANTOSCOPE_REQUIRE_SLURM=1, so there a missing Slurm fails the test). Elsewhere,
-//! without Slurm, the test says loudly that it did not run.
+//! without Slurm, the test is ignored with the reason (build.rs).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -92,14 +92,15 @@ fn have(program: &str) -> bool {
 }
 
 #[test]
+#[cfg_attr(
+    pantoscope_no_slurm,
+    ignore = "Slurm is not installed: apt-get install slurmctld slurmd slurm-client (bash .ci/run does), then cargo clean -p pantoscope"
+)]
 fn slurm_job_array_shards_merge_to_the_unsharded_atlas() {
-    if !(have("slurmctld") && have("slurmd") && have("sbatch")) {
-        if std::env::var("PANTOSCOPE_REQUIRE_SLURM").as_deref() == Ok("1") {
-            panic!("Slurm is not installed but PANTOSCOPE_REQUIRE_SLURM=1: install slurmctld slurmd slurm-client");
-        }
-        eprintln!("\n*** SKIPPED: the Slurm job-array test did not run: slurmctld/slurmd/sbatch not installed ***\n");
-        return;
-    }
+    assert!(
+        have("slurmctld") && have("slurmd") && have("sbatch"),
+        "Slurm is not installed (slurmctld, slurmd, sbatch): install slurmctld slurmd slurm-client"
+    );
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path();
     let spec = dir.join("s.toml");

@@ -322,18 +322,6 @@ pub fn summary(sweep: &Sweep, cells: &[CellResult]) -> Vec<String> {
     lines
 }
 
-impl Sweep {
-    /// Subtitle of the figures: the preset and the spec's fixed overrides.
-    fn subtitle(&self) -> String {
-        let fixed: Vec<String> = self.fixed.iter().map(|(k, v)| format!("{k} = {v}")).collect();
-        if fixed.is_empty() {
-            format!("preset {}", self.base.origin)
-        } else {
-            format!("preset {}, {}", self.base.origin, fixed.join(", "))
-        }
-    }
-}
-
 impl SweepKind for Sweep {
     type Cell = CellResult;
 
@@ -404,7 +392,7 @@ impl SweepKind for Sweep {
     }
 
     fn render(&self, cells: &[CellResult], measured: &[(f64, f64, bool)], out: &Path) -> Result<Vec<String>> {
-        plots::render(self, cells, &self.subtitle(), measured, out)
+        plots::render(self, cells, &super::subtitle(format!("preset {}", self.base.origin), &self.fixed), measured, out)
     }
 
     fn summary(&self, cells: &[CellResult]) -> Vec<String> {

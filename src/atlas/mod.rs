@@ -105,6 +105,16 @@ pub trait SweepKind: Clone + Sized {
     fn compare(&self, labels: &[String], results: &[(Self, Vec<Self::Cell>)], out: &Path) -> Result<Comparison>;
 }
 
+/// A figure subtitle: what the sweep is over and its `[fixed]` overrides.
+pub(crate) fn subtitle(over: String, fixed: &[(String, String)]) -> String {
+    let fixed: Vec<String> = fixed.iter().map(|(k, v)| format!("{k} = {v}")).collect();
+    if fixed.is_empty() {
+        over
+    } else {
+        format!("{over}, {}", fixed.join(", "))
+    }
+}
+
 /// What [`compare`] produced.
 #[derive(Debug, Clone)]
 pub struct Comparison {

@@ -218,17 +218,6 @@ pub fn render(sweep: &RailSweep, cells: &[RailCell], subtitle: &str, dir: &Path)
     Ok(files)
 }
 
-impl RailSweep {
-    fn subtitle(&self) -> String {
-        let fixed: Vec<String> = self.fixed.iter().map(|(k, v)| format!("{k} = {v}")).collect();
-        if fixed.is_empty() {
-            self.base.origin.clone()
-        } else {
-            format!("{}, {}", self.base.origin, fixed.join(", "))
-        }
-    }
-}
-
 impl SweepKind for RailSweep {
     type Cell = RailCell;
 
@@ -305,7 +294,7 @@ impl SweepKind for RailSweep {
         if !measured.is_empty() {
             bail!("internal: a rail atlas has no measured overlay");
         }
-        render(self, cells, &self.subtitle(), out)
+        render(self, cells, &super::subtitle(self.base.origin.clone(), &self.fixed), out)
     }
 
     fn summary(&self, cells: &[RailCell]) -> Vec<String> {

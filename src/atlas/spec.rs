@@ -383,10 +383,7 @@ pub fn parse_any(text: &str, origin: &str, dir: Option<&Path>) -> Result<AnySwee
         }
         let dt_s = r.dt_s.unwrap_or(2e-4);
         crate::rail::kernel::RailSetup::new(&base, dt_s).map_err(|e| spec_err(format!("[run] dt_s = {dt_s}: {e}")))?;
-        let cells = axes.iter().try_fold(1usize, |acc, a| acc.checked_mul(a.values.len()));
-        if cells.is_none_or(|c| c > MAX_CELLS) {
-            return Err(spec_err(format!("the grid has too many cells: at most {MAX_CELLS} fit in one atlas")));
-        }
+        check_cells(&axes).map_err(spec_err)?;
         return Ok(AnySweep::Rail(RailSweep {
             name: raw.atlas.name,
             origin: origin.to_string(),
@@ -410,14 +407,7 @@ pub fn parse_any(text: &str, origin: &str, dir: Option<&Path>) -> Result<AnySwee
     let run =
         RunSpec { nonlinear: r.nonlinear.unwrap_or(true), t_s: r.t_s.unwrap_or(6.0), dt_s: r.dt_s.unwrap_or(1e-4) };
     crate::sim::check_run(run.t_s, run.dt_s).map_err(|e| spec_err(format!("[run]: {e}")))?;
-    let cells = axes.iter().try_fold(1usize, |acc, a| acc.checked_mul(a.values.len()));
-    if cells.is_none_or(|c| c > MAX_CELLS) {
-        let dims: Vec<String> = axes.iter().map(|a| a.values.len().to_string()).collect();
-        return Err(spec_err(format!(
-            "the grid has {} cells: at most {MAX_CELLS} fit in one atlas (split the sweep)",
-            dims.join(" x ")
-        )));
-    }
+    check_cells(&axes).map_err(spec_err)?;
     Ok(AnySweep::Friction(Sweep {
         name: raw.atlas.name,
         origin: origin.to_string(),
@@ -427,6 +417,21 @@ pub fn parse_any(text: &str, origin: &str, dir: Option<&Path>) -> Result<AnySwee
         axes,
         run,
     }))
+}
+
+/// The grid's size, checked without overflow against [`MAX_CELLS`].
+fn check_cells(axes: &[Axis]) -> Result<usize, String> {
+    let cells = axes.iter().try_fold(1usize, |acc, a| acc.checked_mul(a.values.len()));
+    match cells {
+        Some(c) if c <= MAX_CELLS => Ok(c),
+        _ => {
+            let dims: Vec<String> = axes.iter().map(|a| a.values.len().to_string()).collect();
+            Err(format!(
+                "the grid has {} cells: at most {MAX_CELLS} fit in one atlas (split the sweep)",
+                dims.join(" x ")
+            ))
+        }
+    }
 }
 
 /// What axes can sweep: a pantograph model or a rail model.

@@ -36,6 +36,18 @@ use super::{RailError, RailModel, MAX_SPANS};
 /// [`DIVERGED_DISPLACEMENT_M`] from its static state, has blown up (the model describes
 /// millimetres): it is flagged `non_finite`, never reported. `shaders/rail.wgsl` uses the same.
 pub const DIVERGED_FORCE_N: f64 = 1e9;
+/// Start value of running extrema (min at +this, max at -this) on both backends; a maximum
+/// still below -this/10 at the end saw no sample (reported NaN).
+pub const EXTREMUM_SENTINEL: f64 = 1e30;
+
+/// A running maximum that saw a sample, else NaN.
+pub fn seen_max(v: f64) -> f64 {
+    if v > -0.1 * EXTREMUM_SENTINEL {
+        v
+    } else {
+        f64::NAN
+    }
+}
 pub const DIVERGED_DISPLACEMENT_M: f64 = 1.0;
 
 /// Most pantograph DOFs a rail run carries.
@@ -532,7 +544,7 @@ fn run_generic<T: Real>(setup: &RailSetup, mut record: Option<&mut dyn FnMut(Sam
     trig(&c, T::zero(), &mut s0, &mut c0);
     let (mut pat_q, mut pat_v) = ([T::zero(); 2 * MAX_SPANS], [T::zero(); 2 * MAX_SPANS]);
     let mut filt = Filter::new(&setup.filter);
-    let big = T::c(1e30);
+    let big = T::c(EXTREMUM_SENTINEL);
     let mut acc = Acc {
         n: 0,
         sum: Kahan::zero(),
@@ -624,8 +636,8 @@ fn run_generic<T: Real>(setup: &RailSetup, mut record: Option<&mut dyn FnMut(Sam
 
 fn finish<T: Real>(a: &Acc<T>, shift: f64, non_finite: bool) -> ContactStats {
     let n = a.n.max(1) as f64;
-    // A window that passes no support (or no sample) leaves the sentinel: report NaN, not -1e30.
-    let seen = |v: T| if v.f64() > -1e29 { v.f64() } else { f64::NAN };
+    // A window that passes no support (or no sample) leaves the sentinel: report NaN.
+    let seen = |v: T| seen_max(v.f64());
     ContactStats {
         raw: SignalStats::from_sums(n, shift, a.sum.s.f64(), a.sum2.s.f64(), a.min.f64(), a.max.f64()),
         filtered: SignalStats::from_sums(n, shift, a.fsum.s.f64(), a.fsum2.s.f64(), a.fmin.f64(), a.fmax.f64()),

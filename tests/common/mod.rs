@@ -35,21 +35,16 @@ pub fn blow_up_batch(cfg: &RunConfig) -> Batch {
     batch
 }
 
-/// The GPU backend on any adapter (lavapipe included). Never passes silently: without an
-/// adapter this fails, unless the visible switch PANTOSCOPE_SKIP_GPU_TESTS=1 is set.
-pub fn gpu() -> Option<pantoscope::backend::gpu::GpuBackend> {
+/// The GPU backend on any adapter (lavapipe included). Tests that call it are marked
+/// `#[cfg_attr(pantoscope_no_gpu_driver, ignore = ...)]` (see build.rs): where a driver is
+/// installed they run, and a missing adapter fails them.
+pub fn gpu() -> pantoscope::backend::gpu::GpuBackend {
     use pantoscope::backend::Backend;
     match pantoscope::backend::gpu::GpuBackend::new(true) {
         Ok(g) => {
             eprintln!("gpu tests on {}", g.name());
-            Some(g)
+            g
         }
-        Err(e) if std::env::var("PANTOSCOPE_SKIP_GPU_TESTS").as_deref() == Ok("1") => {
-            eprintln!("SKIPPED: no GPU adapter ({e}) and PANTOSCOPE_SKIP_GPU_TESTS=1");
-            None
-        }
-        Err(e) => panic!(
-            "no wgpu adapter: {e}. Install Mesa's lavapipe (mesa-vulkan-drivers) or set PANTOSCOPE_SKIP_GPU_TESTS=1"
-        ),
+        Err(e) => panic!("no wgpu adapter: {e}. Install Mesa's lavapipe (mesa-vulkan-drivers)"),
     }
 }

@@ -7,7 +7,7 @@ use anyhow::Result;
 use bytemuck::{Pod, Zeroable};
 
 use super::{failed, GpuBackend, GpuError, WORKGROUP};
-use crate::rail::kernel::{RailSetup, MAX_PANTO_DOF};
+use crate::rail::kernel::{seen_max, RailSetup, EXTREMUM_SENTINEL, MAX_PANTO_DOF};
 use crate::rail::stats::{ContactStats, SignalStats};
 
 /// `shaders/rail.wgsl` as compiled: `shaders/shared.wgsl` prepended.
@@ -152,8 +152,9 @@ impl From<&RailSetup> for RailVarGpu {
 
 fn initial_lane() -> RailLaneGpu {
     let mut l = RailLaneGpu::zeroed();
-    (l.min_f, l.fmin, l.upl_sup, l.upl_con) = (1e30, 1e30, -1e30, -1e30);
-    (l.max_f, l.fmax) = (-1e30, -1e30);
+    let big = EXTREMUM_SENTINEL as f32;
+    (l.min_f, l.fmin, l.upl_sup, l.upl_con) = (big, big, -big, -big);
+    (l.max_f, l.fmax) = (-big, -big);
     l
 }
 
@@ -170,7 +171,7 @@ pub fn loop_iterations_per_step(n_modes: usize, n_spans: usize, np: usize) -> u6
 
 fn stats_of(l: &RailLaneGpu, shift: f64) -> ContactStats {
     let n = l.n.max(1) as f64;
-    let seen = |v: f32| if v > -1e29 { v as f64 } else { f64::NAN };
+    let seen = |v: f32| seen_max(v as f64);
     ContactStats {
         raw: SignalStats::from_sums(n, shift, l.sum as f64, l.sum2 as f64, l.min_f as f64, l.max_f as f64),
         filtered: SignalStats::from_sums(n, shift, l.fsum as f64, l.fsum2 as f64, l.fmin as f64, l.fmax as f64),
