@@ -147,6 +147,11 @@ pub struct Sweep {
 }
 
 impl Sweep {
+    /// The spec this sweep was read from, as TOML in the grammar the parser reads.
+    pub fn to_toml(&self) -> String {
+        self.spec.to_toml()
+    }
+
     pub fn cells(&self) -> usize {
         self.axes.iter().map(|a| a.values.len()).product()
     }
