@@ -200,7 +200,7 @@ fn gpu_backend_without_a_hardware_adapter_fails_clearly() {
             "--count",
             "2",
             "--t",
-            "0.1",
+            "0.5",
             "--backend",
             "gpu",
             "--out",

@@ -53,7 +53,9 @@ pub fn csv_header(sweep: &Sweep) -> Vec<String> {
 }
 
 pub fn parse_class(s: &str) -> Option<Class> {
-    [Class::Decays, Class::Grows, Class::CollisionalLimitCycle, Class::NonFinite].into_iter().find(|c| c.key() == s)
+    [Class::Decays, Class::Grows, Class::CollisionalLimitCycle, Class::NonFinite, Class::Undecided]
+        .into_iter()
+        .find(|c| c.key() == s)
 }
 
 /// Undo the CSV quoting of a field.
@@ -143,6 +145,13 @@ pub fn run(
                 match crate::linear::modes(&sys) {
                     Ok(m) => {
                         let least = m.least_stable();
+                        // A cell the integrator cannot take at this step is not integrated:
+                        // failed, with its linear result kept.
+                        let inadmissible = sweep
+                            .run
+                            .nonlinear
+                            .then(|| crate::sim::admissible::check(&sys, &m, sweep.run.dt_s).err())
+                            .flatten();
                         (
                             CellResult {
                                 cell,
@@ -150,9 +159,9 @@ pub fn run(
                                 linear_freq: least.frequency_hz(),
                                 linear_zeta: least.damping_ratio(),
                                 outcome: None,
-                                error: None,
+                                error: inadmissible.as_ref().map(|e| format!("not integrated: {e}")),
                             },
-                            Some(sys),
+                            inadmissible.is_none().then_some(sys),
                         )
                     }
                     Err(e) => fail(e.to_string()),
@@ -266,11 +275,15 @@ pub struct StableFractions {
 
 pub fn stable_fractions(cells: &[CellResult]) -> StableFractions {
     let ok: Vec<_> = cells.iter().filter(|c| !c.failed()).collect();
-    let linear = ok.iter().filter(|c| c.linear_re <= 0.0).count() as f64 / ok.len().max(1) as f64;
+    // No cell that ran: no fraction (NaN), never a 0 % or 100 % that reads as a result.
+    let linear = if ok.is_empty() {
+        f64::NAN
+    } else {
+        ok.iter().filter(|c| c.linear_re <= 0.0).count() as f64 / ok.len() as f64
+    };
     let with: Vec<Outcome> = ok.iter().filter_map(|c| c.outcome).collect();
-    let nonlinear = (!with.is_empty()).then(|| {
-        with.iter().filter(|o| !o.class.is_unstable() && o.class != Class::NonFinite).count() as f64 / with.len() as f64
-    });
+    let nonlinear =
+        (!with.is_empty()).then(|| with.iter().filter(|o| o.class == Class::Decays).count() as f64 / with.len() as f64);
     StableFractions { cells_ok: ok.len(), linear, nonlinear }
 }
 
@@ -529,7 +542,13 @@ impl SweepKind for Sweep {
                 .map(|r| json!({"design": r.0, "linear_stable_fraction": r.1, "nonlinear_stable_fraction": r.2, "kb_boundary_mu_at_a0": r.3}))
                 .collect(),
             lines: std::iter::once(format!("{:<40} {:>14} {:>17} {:>14}", "design", "linear stable", "nonlinear stable", "KB mu at a=0"))
-                .chain(rows.iter().map(|(l, lin, nls, kb)| format!("{:<40} {:>13.1}% {:>16.1}% {:>14.4}", l, 100.0 * lin, 100.0 * nls, kb)))
+                .chain(rows.iter().map(|(l, lin, nls, kb)| {
+                    if lin.is_nan() {
+                        format!("{l:<40} no cell ran: no statistic")
+                    } else {
+                        format!("{:<40} {:>13.1}% {:>16.1}% {:>14.4}", l, 100.0 * lin, 100.0 * nls, kb)
+                    }
+                }))
                 .collect(),
             files: vec!["compare.csv".into(), "compare_linear.png".into(), "compare_difference.png".into()],
         })

@@ -22,6 +22,7 @@ fn class_code(c: &CellResult) -> f64 {
             Class::Decays => 0.0,
             Class::Grows => 1.0,
             Class::CollisionalLimitCycle => 2.0,
+            Class::Undecided => 3.0,
             Class::NonFinite => f64::NAN,
         },
         (None, _) => f64::NAN,
@@ -32,7 +33,7 @@ fn class_code(c: &CellResult) -> f64 {
 /// 3 linear unstable but the run decays (slow growth or saturation before the run ends).
 fn disagreement_code(c: &CellResult) -> f64 {
     let Some(o) = &c.outcome else { return f64::NAN };
-    if c.failed() || o.class == Class::NonFinite {
+    if c.failed() || matches!(o.class, Class::NonFinite | Class::Undecided) {
         return f64::NAN;
     }
     match (c.linear_re > 0.0, o.class.is_unstable()) {
@@ -160,11 +161,15 @@ pub fn render(
     files.push("linear.png".to_string());
 
     if cells.iter().any(|c| c.outcome.is_some()) {
-        let classes = Scale::Categories(vec![
+        let mut categories = vec![
             (RGBColor(116, 173, 209), "decays".into()),
             (RGBColor(253, 174, 97), "grows".into()),
             (RGBColor(215, 25, 28), "collisional limit cycle".into()),
-        ]);
+        ];
+        if cells.iter().any(|c| c.outcome.is_some_and(|o| o.class == Class::Undecided)) {
+            categories.push((RGBColor(190, 190, 190), "undecided (run too short)".into()));
+        }
+        let classes = Scale::Categories(categories);
         let png =
             render_heatmaps(&head("time integration: outcome class"), &panels(&class_code, true), cols, &classes, px)?;
         write_atomic(&dir.join("class.png"), &png)?;

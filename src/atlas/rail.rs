@@ -346,7 +346,8 @@ impl SweepKind for RailSweep {
         let mut table = Vec::new();
         for (l, (_, cells)) in labels.iter().zip(results) {
             let ok: Vec<_> = cells.iter().filter_map(|c| c.stats).filter(|s| !s.non_finite).collect();
-            let n = ok.len().max(1) as f64;
+            // A design none of whose cells ran has no statistic (NaN), not a perfect 0 % loss.
+            let n = if ok.is_empty() { f64::NAN } else { ok.len() as f64 };
             let lossy = ok.iter().filter(|s| s.contact_loss_pct > 0.0).count() as f64 / n;
             let loss = ok.iter().map(|s| s.contact_loss_pct).sum::<f64>() / n;
             let std = ok.iter().map(|s| s.filtered.std_n).sum::<f64>() / n;
@@ -354,10 +355,14 @@ impl SweepKind for RailSweep {
             csv.row(&[Cell::S(l.clone()), Cell::F(lossy), Cell::F(loss), Cell::F(std), Cell::F(max)]);
             table.push(json!({"design": l, "cells_with_contact_loss_fraction": lossy, "mean_contact_loss_pct": loss,
                 "mean_filtered_std_n": std, "max_filtered_max_n": max}));
-            lines.push(format!(
-                "{l:<50} contact lost in {:>5.1} % of cells, mean loss {loss:>5.1} %, mean std (20 Hz) {std:>6.1} N",
-                100.0 * lossy
-            ));
+            lines.push(if ok.is_empty() {
+                format!("{l:<50} no cell ran ({} failed or non-finite): no statistic", cells.len())
+            } else {
+                format!(
+                    "{l:<50} contact lost in {:>5.1} % of cells, mean loss {loss:>5.1} %, mean std (20 Hz) {std:>6.1} N",
+                    100.0 * lossy
+                )
+            });
         }
         csv.write(&out.join("compare.csv"))?;
         let std_col = FIGURES[0].1;

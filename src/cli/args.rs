@@ -9,6 +9,7 @@ use super::InputError;
 use pantoscope::model::{preset, Model, PresetError};
 
 #[derive(Debug, Args)]
+#[command(allow_negative_numbers = true)]
 pub struct DiagnoseArgs {
     /// The baseline model (default: the preset the dataset names).
     #[arg(long)]
@@ -29,12 +30,13 @@ pub struct DiagnoseArgs {
 }
 
 #[derive(Debug, Args)]
+#[command(allow_negative_numbers = true)]
 pub struct DiagnoseBenchArgs {
     /// Seeds per scenario (1..=N).
-    #[arg(long, default_value_t = 5)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 5)]
     pub seeds: u64,
     /// Noise level of the synthetic data (1 = typical rig noise).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 1.0)]
     pub noise: f64,
     /// Scenarios to run (default: all): catalogue effects, double-mass, null, mis-set, outside.
     #[arg(long = "scenario")]
@@ -44,6 +46,7 @@ pub struct DiagnoseBenchArgs {
 }
 
 #[derive(Debug, Args)]
+#[command(allow_negative_numbers = true)]
 pub struct ReplayArgs {
     /// Dataset folder (docs/data-format.md).
     #[arg(long)]
@@ -61,6 +64,7 @@ pub struct ReplayArgs {
 }
 
 #[derive(Debug, Args)]
+#[command(allow_negative_numbers = true)]
 pub struct SynthArgs {
     #[command(flatten)]
     pub model: ModelArgs,
@@ -69,9 +73,9 @@ pub struct SynthArgs {
     #[arg(long = "effect", value_name = "NAME=VALUE")]
     pub effects: Vec<String>,
     /// Noise level: 1 = typical rig noise (0.5 dB FRF, 0.03 in mu, 2 N on forces); 0 = none.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 1.0)]
     pub noise: f64,
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub seed: u64,
     /// The preset the dataset names for comparison (default: --preset).
     #[arg(long)]
@@ -93,6 +97,7 @@ pub struct MuSource {
 }
 
 #[derive(Debug, Args)]
+#[command(allow_negative_numbers = true)]
 pub struct MuEstimateArgs {
     #[command(flatten)]
     pub source: MuSource,
@@ -104,16 +109,17 @@ pub struct MuEstimateArgs {
 }
 
 #[derive(Debug, Args)]
+#[command(allow_negative_numbers = true)]
 pub struct RailBenchArgs {
     #[arg(long, default_value = "rail-thesis-1dof")]
     pub preset: String,
-    #[arg(long, default_value_t = 2e-4)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 2e-4)]
     pub dt: f64,
     /// Ensemble size (speeds from 0.5 to 1.5 times the preset's).
-    #[arg(long, default_value_t = 64)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 64)]
     pub variants: usize,
     /// Repeats of the single run (best and median are reported).
-    #[arg(long, default_value_t = 7)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 7)]
     pub repeats: usize,
     /// Also measure a software GPU adapter (lavapipe) when no hardware one exists.
     #[arg(long)]
@@ -123,18 +129,19 @@ pub struct RailBenchArgs {
 }
 
 #[derive(Debug, Args)]
+#[command(allow_negative_numbers = true)]
 pub struct RailArgs {
     /// Rail preset file, or a bundled one (rail-thesis-1dof, rail-thesis-2dof, rail-winkler-1dof, rail-frame-flutter).
     #[arg(long)]
     pub preset: String,
     /// Train speed (m/s); overrides the pantograph's speed_m_per_s.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub speed: Option<f64>,
     /// Override a rail or pantograph parameter: --set span_m=12 --set f0_n=100.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub overrides: Vec<String>,
     /// Time step (s); the statistics are converged at 2e-4 for the bundled presets (tests/rail.rs).
-    #[arg(long, default_value_t = 2e-4)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 2e-4)]
     pub dt: f64,
     #[arg(long, value_enum, default_value_t = pantoscope::precision::Precision::F64)]
     pub precision: pantoscope::precision::Precision,
@@ -146,6 +153,7 @@ pub struct RailArgs {
 }
 
 #[derive(Debug, Args)]
+#[command(allow_negative_numbers = true)]
 pub struct CompareArgs {
     /// The base design: a preset (file or bundled name), optionally with overrides,
     /// e.g. `frame-flutter` or `frame-flutter:ks=1e7,gamma=0.5`.
@@ -167,6 +175,7 @@ pub struct CompareArgs {
 }
 
 #[derive(Debug, Args)]
+#[command(allow_negative_numbers = true)]
 pub struct AtlasArgs {
     /// Sweep spec (TOML), e.g. presets/atlas-mu-a.toml.
     pub spec: PathBuf,
@@ -176,7 +185,7 @@ pub struct AtlasArgs {
     #[command(flatten)]
     pub backend: BackendArgs,
     /// Compute one slice of the grid: shard i of n (0-based), for cluster job arrays.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub shard: Option<String>,
     /// Linear analysis only (overrides the spec's [run] nonlinear).
     #[arg(long)]
@@ -190,6 +199,7 @@ pub struct AtlasArgs {
 }
 
 #[derive(Debug, Args)]
+#[command(allow_negative_numbers = true)]
 pub struct MergeArgs {
     /// The sweep spec the shards were computed from.
     pub spec: PathBuf,
@@ -201,18 +211,19 @@ pub struct MergeArgs {
 }
 
 #[derive(Debug, Args)]
+#[command(allow_negative_numbers = true)]
 pub struct ScanArgs {
     #[command(flatten)]
     pub model: ModelArgs,
     #[command(flatten)]
     pub path: PathArgs,
     /// Number of variants (evenly spaced, ends included).
-    #[arg(long, default_value_t = 49)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 49)]
     pub count: usize,
     /// Simulated time per variant (s).
-    #[arg(long = "t", default_value_t = 6.0)]
+    #[arg(long = "t", allow_hyphen_values = true, default_value_t = 6.0)]
     pub t_end: f64,
-    #[arg(long, default_value_t = 1e-4)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 1e-4)]
     pub dt: f64,
     #[command(flatten)]
     pub backend: BackendArgs,
@@ -247,17 +258,18 @@ impl BackendArgs {
 }
 
 #[derive(Debug, Args)]
+#[command(allow_negative_numbers = true)]
 pub struct SimulateArgs {
     #[command(flatten)]
     pub model: ModelArgs,
     /// Simulated time (s).
-    #[arg(long = "t", default_value_t = 6.0)]
+    #[arg(long = "t", allow_hyphen_values = true, default_value_t = 6.0)]
     pub t_end: f64,
     /// Time step (s).
-    #[arg(long, default_value_t = 1e-4)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 1e-4)]
     pub dt: f64,
     /// Largest DOF velocity of the initial least-stable-mode disturbance (m/s).
-    #[arg(long, default_value_t = 1e-3)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 1e-3)]
     pub kick: f64,
     /// Output directory (created): history.csv, history.png, outcome.json.
     #[arg(long)]
@@ -267,13 +279,14 @@ pub struct SimulateArgs {
 }
 
 #[derive(Debug, Args)]
+#[command(allow_negative_numbers = true)]
 pub struct BenchArgs {
     /// Preset whose variants (mu from -1.2 to 1.2) are integrated.
     #[arg(long, default_value = "frame-flutter")]
     pub preset: String,
-    #[arg(long, default_value_t = 4096)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 4096)]
     pub variants: usize,
-    #[arg(long, default_value_t = 20000)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 20000)]
     pub steps: u32,
     /// Also measure a software GPU adapter (lavapipe) when no hardware one exists.
     #[arg(long)]
@@ -326,6 +339,7 @@ impl ModelArgs {
 }
 
 #[derive(Debug, Args)]
+#[command(allow_negative_numbers = true)]
 pub struct ModesArgs {
     #[command(flatten)]
     pub model: ModelArgs,
@@ -342,50 +356,53 @@ pub enum SideArg {
 }
 
 #[derive(Debug, Args)]
+#[command(allow_negative_numbers = true)]
 pub struct BoundaryArgs {
     #[command(flatten)]
     pub model: ModelArgs,
     #[arg(long, value_enum, default_value = "both")]
     pub side: SideArg,
     /// Largest |mu| examined.
-    #[arg(long, default_value_t = 3.0)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 3.0)]
     pub mu_max: f64,
     /// Bisection tolerance on mu.
-    #[arg(long, default_value_t = 1e-4)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 1e-4)]
     pub tol: f64,
     #[arg(long)]
     pub json: bool,
 }
 
 #[derive(Debug, Args)]
+#[command(allow_negative_numbers = true)]
 pub struct FrfArgs {
     #[command(flatten)]
     pub model: ModelArgs,
     /// Output directory (created): frf.csv, frf.png, frf.json.
     #[arg(long)]
     pub out: PathBuf,
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 0.5)]
     pub fmin: f64,
-    #[arg(long, default_value_t = 200.0)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 200.0)]
     pub fmax: f64,
     /// Number of log-spaced frequencies.
-    #[arg(long, default_value_t = 4000)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 4000)]
     pub points: usize,
     #[arg(long)]
     pub json: bool,
 }
 
 #[derive(Debug, Args)]
+#[command(allow_negative_numbers = true)]
 pub struct TrackArgs {
     #[command(flatten)]
     pub model: ModelArgs,
     #[command(flatten)]
     pub path: PathArgs,
     /// Number of intervals along the path.
-    #[arg(long, default_value_t = 240)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 240)]
     pub steps: usize,
     /// Hide modes above this frequency in the plot (Hz); the CSV has them all.
-    #[arg(long, default_value_t = 60.0)]
+    #[arg(long, allow_hyphen_values = true, default_value_t = 60.0)]
     pub plot_fmax: f64,
     /// Output directory (created): track.csv, track.png, track.json.
     #[arg(long)]

@@ -47,8 +47,13 @@ pub(super) fn boundary(a: BoundaryArgs) -> Result<()> {
     if !(a.mu_max > 0.0 && a.mu_max <= 5.0) {
         return Err(InputError(format!("--mu-max {}: expected a number in (0, 5]", a.mu_max)).into());
     }
-    if !(a.tol > 0.0 && a.tol < a.mu_max) {
-        return Err(InputError(format!("--tol {}: expected a number in (0, mu-max)", a.tol)).into());
+    if !(a.tol >= linear::boundary::MIN_TOLERANCE && a.tol < a.mu_max) {
+        return Err(InputError(format!(
+            "--tol {}: expected a number in [{:e}, mu-max) (finer than that the bisection cannot resolve mu)",
+            pantoscope::io::num(a.tol),
+            linear::boundary::MIN_TOLERANCE
+        ))
+        .into());
     }
     let sides: &[Side] = match a.side {
         SideArg::Kb => &[Side::Kb],
@@ -71,7 +76,12 @@ pub(super) fn boundary(a: BoundaryArgs) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&out)?);
         return Ok(());
     }
-    println!("{} ({}), stability boundary along mu (tolerance {})", model.name, model.origin, a.tol);
+    println!(
+        "{} ({}), stability boundary along mu (tolerance {})",
+        model.name,
+        model.origin,
+        pantoscope::io::num(a.tol)
+    );
     for r in &rows {
         let text = match &r.result {
             Boundary::Boundary { mu, frequency_hz, .. } => {

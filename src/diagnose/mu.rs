@@ -82,6 +82,17 @@ pub fn estimate_from(
     let mut mag: Vec<f64> = fz[..end].iter().map(|v| v.abs()).collect();
     mag.sort_by(f64::total_cmp);
     let floor = 0.05 * mag[mag.len() / 2];
+    // Samples that carry a normal force: without a majority of them the ratio is noise (or,
+    // with f_z = 0 throughout, a silent 0).
+    let carried =
+        fz[..end].iter().zip(&fx[..end]).filter(|(z, x)| z.abs() > floor && z.is_finite() && x.is_finite()).count();
+    if floor.is_nan() || floor <= 0.0 || carried * 2 < end {
+        return Err(DiagnoseError::Estimate(format!(
+            "joint_fz_n carries no normal force before the onset ({carried} of {end} samples above 5 % of the median \
+             |f_z| = {:.3e} N): no friction coefficient can be formed from f_x / f_z",
+            mag[mag.len() / 2]
+        )));
+    }
     let mut mu: Vec<f64> = Vec::with_capacity(end);
     let mut last = 0.0;
     for k in 0..end {

@@ -73,6 +73,10 @@ const FRF_TESTS: &[FrfTest] = &[
     },
 ];
 
+/// Largest noise level `synth` writes: every sigma stays one a rig could report, and every
+/// value one the dataset loader admits.
+pub const MAX_NOISE_LEVEL: f64 = 10.0;
+
 /// Noise of a synthetic dataset at level `level`.
 pub fn noise_at(level: f64) -> super::dataset::Noise {
     super::dataset::Noise {
@@ -94,8 +98,15 @@ fn gauss(rng: &mut ChaCha8Rng, sd: f64) -> f64 {
 /// Write a dataset measured from `model` into `dir` (created); `preset_ref` is what its
 /// dataset.toml names as the model to compare with.
 pub fn write(model: &Model, preset_ref: &str, level: f64, seed: u64, dir: &Path) -> Result<()> {
-    if !(level.is_finite() && level >= 0.0) {
-        anyhow::bail!("--noise {level}: expected a level >= 0 (1 = typical rig noise)");
+    if !(0.0..=MAX_NOISE_LEVEL).contains(&level) {
+        return Err(crate::error::InputError(format!(
+            "--noise {}: expected a level in [0, {MAX_NOISE_LEVEL}] (1 = typical rig noise; beyond {MAX_NOISE_LEVEL} the \
+             FRF noise alone is {} dB and the campaign's mu scatter {}, which no rig reports)",
+            crate::io::num(level),
+            0.5 * MAX_NOISE_LEVEL,
+            0.03 * MAX_NOISE_LEVEL
+        ))
+        .into());
     }
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let noise = noise_at(level);

@@ -43,6 +43,10 @@ pub struct BoundaryOptions {
     pub tolerance: f64,
 }
 
+/// Finest bisection tolerance on mu: below it the bracket's ends are a few ulps apart at |mu|
+/// of order 1 and halving it would not shrink it (`boundary --tol 1e-17` never returned).
+pub const MIN_TOLERANCE: f64 = 1e-12;
+
 impl Default for BoundaryOptions {
     fn default() -> Self {
         BoundaryOptions { mu_max: 3.0, scan_step: 0.02, tolerance: 1e-4 }
@@ -91,7 +95,12 @@ pub fn boundary(model: &Model, side: Side, opts: BoundaryOptions) -> Result<Boun
         let g = growth_at(model, s * m)?;
         if g > 0.0 {
             let mut hi = m;
-            while hi - lo > opts.tolerance {
+            let tol = opts.tolerance.max(MIN_TOLERANCE);
+            // Bounded as well: 64 halvings take any bracket below an ulp.
+            for _ in 0..64 {
+                if hi - lo <= tol {
+                    break;
+                }
                 let mid = 0.5 * (lo + hi);
                 if growth_at(model, s * mid)? > 0.0 {
                     hi = mid;

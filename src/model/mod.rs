@@ -71,6 +71,9 @@ impl ModelKind {
             ModelKind::SingleMass => lumped::assemble_single_mass(p),
         };
         sys.check_mass()?;
+        if sys.friction.mu != 0.0 && (sys.friction.speed.is_nan() || sys.friction.speed <= 0.0) {
+            return Err(ModelError::NoSliding { mu: sys.friction.mu });
+        }
         Ok(sys)
     }
 }
@@ -85,6 +88,11 @@ pub enum ModelError {
     MassNotPositiveDefinite { min_eigenvalue: f64, dof: &'static str },
     #[error("degenerate frame geometry: {0}")]
     Geometry(String),
+    #[error(
+        "mu = {mu} with speed_m_per_s = 0: sliding friction needs a sliding speed > 0 (set speed_m_per_s, or mu = 0 \
+         for a pantograph at rest)"
+    )]
+    NoSliding { mu: f64 },
 }
 
 /// One linear spring: potential energy `k (b . q)^2 / 2`.

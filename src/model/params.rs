@@ -13,7 +13,7 @@ use std::fmt;
 pub enum ParamError {
     #[error("unknown parameter `{key}`: expected one of {expected}")]
     Unknown { key: String, expected: String },
-    #[error("{key} = {value} is out of range: expected {expected}")]
+    #[error("{key} = {} is out of range: expected {expected}", crate::io::num(*value))]
     OutOfRange { key: &'static str, value: f64, expected: String },
     /// Values each admissible that together give no valid model.
     #[error("{message}")]
@@ -35,16 +35,39 @@ pub enum Constraint {
     Count(f64, f64),
 }
 
+/// Magnitudes the models compute with: beyond, products of parameters over- or underflow
+/// (a 1e308 stiffness gives Re(lambda) of 1e296, a 1e-300 mass a mass matrix of zeros). Open
+/// constraints (`Positive`, `NonNegative`, `Finite`) admit values up to [`MAX_MAGNITUDE`] in
+/// size, and `Positive` ones down to [`MIN_POSITIVE`]; explicit ranges state their own bounds.
+pub const MAX_MAGNITUDE: f64 = 1e12;
+pub const MIN_POSITIVE: f64 = 1e-12;
+
 impl Constraint {
     pub fn admits(self, v: f64) -> bool {
-        v.is_finite()
+        self.refusal(v).is_none()
+    }
+
+    /// Why `v` is refused, as the expectation a message states; None if admitted.
+    pub fn refusal(self, v: f64) -> Option<String> {
+        let basic = v.is_finite()
             && match self {
                 Constraint::Positive => v > 0.0,
                 Constraint::NonNegative => v >= 0.0,
                 Constraint::Finite => true,
                 Constraint::Range(lo, hi) => (lo..=hi).contains(&v),
                 Constraint::Count(lo, hi) => (lo..=hi).contains(&v) && v.fract() == 0.0,
-            }
+            };
+        if !basic {
+            return Some(self.to_string());
+        }
+        let open = matches!(self, Constraint::Positive | Constraint::NonNegative | Constraint::Finite);
+        if open && v.abs() > MAX_MAGNITUDE {
+            return Some(format!("{self} of magnitude at most {MAX_MAGNITUDE:e}"));
+        }
+        if self == Constraint::Positive && v < MIN_POSITIVE {
+            return Some(format!("{self} of at least {MIN_POSITIVE:e}"));
+        }
+        None
     }
 }
 
@@ -260,11 +283,11 @@ impl Params {
     pub fn set(&mut self, key: &str, v: f64) -> Result<(), ParamError> {
         let i = self.index(key).ok_or_else(|| self.unknown(key))?;
         let spec = self.spec(i);
-        if !spec.constraint.admits(v) {
+        if let Some(expected) = spec.constraint.refusal(v) {
             return Err(ParamError::OutOfRange {
                 key: spec.key,
                 value: v,
-                expected: format!("{} ({})", spec.constraint, unit_text(spec.unit)),
+                expected: format!("{expected} ({})", unit_text(spec.unit)),
             });
         }
         self.values[i] = v;

@@ -194,14 +194,14 @@ impl Doc<'_> {
             let value = number(v.get_ref()).ok_or_else(|| {
                 self.wrong_type(table_name, spec.key, v, &format!("a number ({})", unit_text(spec.unit)))
             })?;
-            if !spec.constraint.admits(value) {
+            if let Some(expected) = spec.constraint.refusal(value) {
                 return Err(PresetError::Invalid {
                     origin: self.origin.to_string(),
                     line: self.line(v.span().start),
                     table: table_name.into(),
                     key: spec.key.into(),
                     value: self.snippet(v.span()),
-                    expected: format!("{} ({}; {})", spec.constraint, unit_text(spec.unit), spec.doc),
+                    expected: format!("{expected} ({}; {})", unit_text(spec.unit), spec.doc),
                 });
             }
             params.set_index(i, value);

@@ -36,6 +36,11 @@ use super::{RailError, RailModel, MAX_SPANS};
 /// [`DIVERGED_DISPLACEMENT_M`] from its static state, has blown up (the model describes
 /// millimetres): it is flagged `non_finite`, never reported. `shaders/rail.wgsl` uses the same.
 pub const DIVERGED_FORCE_N: f64 = 1e9;
+/// The statistics window must hold at least this many samples and last this long (five
+/// periods of the 20 Hz filter), or its mean and standard deviation say nothing.
+pub const MIN_WINDOW_SAMPLES: u64 = 100;
+pub const MIN_WINDOW_S: f64 = 5.0 / FILTER_HZ;
+
 /// Start value of running extrema (min at +this, max at -this) on both backends; a maximum
 /// still below -this/10 at the end saw no sample (reported NaN).
 pub const EXTREMUM_SENTINEL: f64 = 1e30;
@@ -150,6 +155,15 @@ impl RailSetup {
             return Err(RailError(format!(
                 "the statistics window {x_from} m to {x_to} m holds no sample at {speed} m/s and dt = {dt} s: expected \
                  a longer window or a smaller dt"
+            )));
+        }
+        let samples = window.1 - window.0 + 1;
+        if samples < MIN_WINDOW_SAMPLES || samples as f64 * dt < MIN_WINDOW_S {
+            return Err(RailError(format!(
+                "the statistics window {x_from} m to {x_to} m is crossed in {:.3e} s ({samples} samples at {speed} m/s and \
+                 dt = {dt} s): the {FILTER_HZ} Hz statistics need at least {MIN_WINDOW_S} s and {MIN_WINDOW_SAMPLES} \
+                 samples; expected a lower speed or a longer section",
+                samples as f64 * dt
             )));
         }
         let flat = |m: nalgebra::DMatrix<f64>| -> Vec<f64> {

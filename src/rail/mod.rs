@@ -194,7 +194,8 @@ impl RailModel {
 
     pub fn set(&mut self, key: &str, value: f64) -> Result<(), ParamError> {
         self.set_unchecked(key, value)?;
-        self.check().map_err(|e| ParamError::Inconsistent { message: format!("{key} = {value}: {}", e.0) })
+        self.check()
+            .map_err(|e| ParamError::Inconsistent { message: format!("{key} = {}: {}", crate::io::num(value), e.0) })
     }
 
     /// Set one value against its own constraint only; the cross-parameter [`Self::check`] is

@@ -13,7 +13,7 @@ use rayon::prelude::*;
 use thiserror::Error;
 
 use super::RunConfig;
-use crate::linear::{linearise, modes, LinearError};
+use crate::linear::{modes, LinearError};
 use crate::model::System;
 
 pub const MAX_DOF: usize = 8;
@@ -112,6 +112,17 @@ pub enum BatchError {
     Linear { index: usize, source: LinearError },
     #[error("variant {index}: {n} DOFs exceed the integrator's limit of {MAX_DOF}")]
     TooManyDofs { index: usize, n: usize },
+    #[error("variant {index}: {source}")]
+    Inadmissible { index: usize, source: super::admissible::Inadmissible },
+}
+
+/// Why one variant of a batch cannot start.
+#[derive(Debug, Clone, Error)]
+enum VariantError {
+    #[error(transparent)]
+    Linear(#[from] LinearError),
+    #[error(transparent)]
+    Inadmissible(#[from] super::admissible::Inadmissible),
 }
 
 impl BatchError {
@@ -119,7 +130,7 @@ impl BatchError {
     pub fn is_input(&self) -> bool {
         match self {
             BatchError::Linear { source, .. } => source.is_input(),
-            BatchError::TooManyDofs { .. } => true,
+            BatchError::TooManyDofs { .. } | BatchError::Inadmissible { .. } => true,
         }
     }
 }
@@ -169,8 +180,7 @@ fn sys_data(s: &System) -> SysData {
 /// `x(0) = Re(a psi)` with `psi = (phi, lambda phi)`, which in the linear regime is exactly the
 /// motion `Re(a psi e^(lambda t))`. Scaled so the mode's largest DOF velocity is `kick`.
 /// Returns (deviation q0 - q_s, qd0, probe).
-fn initial_state(s: &System, kick: f64) -> Result<(Vec8, Vec8, Vec8), LinearError> {
-    let modal = modes(s)?;
+fn initial_state(s: &System, modal: &crate::linear::ModalAnalysis, kick: f64) -> (Vec8, Vec8, Vec8) {
     let least = modal.least_stable();
     let lambda = least.lambda;
     let a = kick / lambda.norm().max(1e-12);
@@ -180,7 +190,7 @@ fn initial_state(s: &System, kick: f64) -> Result<(Vec8, Vec8, Vec8), LinearErro
     let dof = (0..s.ndof()).max_by(|&x, &y| e(x).total_cmp(&e(y))).unwrap_or(0);
     let mut probe = [0.0; MAX_DOF];
     probe[dof] = 1.0;
-    Ok((pad(&q0), pad(&qd0), probe))
+    (pad(&q0), pad(&qd0), probe)
 }
 
 fn key(d: &SysData) -> Vec<u64> {
@@ -210,11 +220,12 @@ impl Batch {
         let starts: Vec<_> = systems
             .par_iter()
             .map(|s| {
-                let lin = linearise(s)?;
-                let (q0, qd0, probe) = initial_state(s, cfg.kick_m_per_s)?;
-                Ok((lin, q0, qd0, probe))
+                let modal = modes(s)?;
+                super::admissible::check(s, &modal, cfg.dt)?;
+                let (q0, qd0, probe) = initial_state(s, &modal, cfg.kick_m_per_s);
+                Ok((modal.linearised, q0, qd0, probe))
             })
-            .collect::<Vec<Result<_, LinearError>>>();
+            .collect::<Vec<Result<_, VariantError>>>();
         for (i, s) in systems.iter().enumerate() {
             n_dof = n_dof.max(s.ndof());
             let d = sys_data(s);
@@ -223,7 +234,10 @@ impl Batch {
                 sys_out.push(d);
                 next
             });
-            let (lin, q0, qd0, probe) = starts[i].clone().map_err(|source| BatchError::Linear { index: i, source })?;
+            let (lin, q0, qd0, probe) = starts[i].clone().map_err(|e| match e {
+                VariantError::Linear(source) => BatchError::Linear { index: i, source },
+                VariantError::Inadmissible(source) => BatchError::Inadmissible { index: i, source },
+            })?;
             let c = &s.contact;
             let f = &s.friction;
             variants.push(VarData {

@@ -31,6 +31,7 @@
 //! A variant whose state turns non-finite or leaves any physical range (|y| > 1 m) is frozen
 //! and flagged [`Class::NonFinite`]; it never stops the batch and is never reported stable.
 
+pub mod admissible;
 pub mod batch;
 pub mod history;
 pub mod kernel;
@@ -62,18 +63,29 @@ pub struct RunConfig {
 /// Most steps in one run: beyond 2^24 an f32 step counter no longer counts every step.
 pub const MAX_STEPS: f64 = 16_777_216.0;
 
+/// Envelope windows the growth-rate fit needs after the skipped ones: fewer leave the class to
+/// a guess.
+pub const MIN_FIT_WINDOWS: u32 = 3;
+
+/// The shortest run the classifier can judge (s): the skipped windows and [`MIN_FIT_WINDOWS`]
+/// fitted ones, at the protocol's 0.1 s windows.
+pub const MIN_RUN_S: f64 = 0.5;
+
 /// Check a run length and step (s) before building a [`RunConfig`]; the message says what fits.
 pub fn check_run(t_end: f64, dt: f64) -> Result<(), RunError> {
-    if !(dt > 0.0 && dt <= 1e-3 && t_end >= 10.0 * dt && t_end <= 600.0 && t_end / dt <= MAX_STEPS) {
+    if !(dt > 0.0 && dt <= 1e-3 && (MIN_RUN_S..=600.0).contains(&t_end) && t_end / dt <= MAX_STEPS) {
         return Err(RunError { t_end, dt });
     }
     Ok(())
 }
 
-/// A run length or step the integrator cannot take.
+/// A run length or step the integrator cannot take, or a run too short to classify.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 #[error(
-    "run of {t_end} s at dt = {dt} s: expected 0 < dt <= 1e-3 s, 10 dt <= t <= 600 s and at most {MAX_STEPS} steps"
+    "run of {} s at dt = {} s: expected 0 < dt <= 1e-3 s, {MIN_RUN_S} s <= t <= 600 s (the classifier fits the \
+     envelope over 0.1 s windows after skipping 0.2 s, and needs {MIN_FIT_WINDOWS} of them) and at most {MAX_STEPS} steps",
+    crate::io::num(*t_end),
+    crate::io::num(*dt)
 )]
 pub struct RunError {
     pub t_end: f64,
@@ -152,6 +164,9 @@ pub enum Class {
     CollisionalLimitCycle,
     /// The state blew up or turned non-finite: a failed variant, never stable.
     NonFinite,
+    /// The run gave too little evidence to tell (too few envelope windows and no contact
+    /// loss): never reported stable.
+    Undecided,
 }
 
 impl Class {
@@ -162,6 +177,7 @@ impl Class {
             Class::Grows => "grows",
             Class::CollisionalLimitCycle => "collisional_limit_cycle",
             Class::NonFinite => "non_finite",
+            Class::Undecided => "undecided",
         }
     }
 
@@ -171,6 +187,7 @@ impl Class {
             Class::Grows => "grows",
             Class::CollisionalLimitCycle => "collisional limit cycle",
             Class::NonFinite => "non-finite (blow-up)",
+            Class::Undecided => "undecided (run too short to tell)",
         }
     }
 
@@ -242,10 +259,15 @@ pub fn classify(a: &Accum, cfg: &RunConfig) -> Outcome {
             .then(|| (a.crossings[c] - 1) as f64 / (a.t_last_cross[c] - a.t_first_cross[c]))
     };
     let freq = freq_of(0).or_else(|| freq_of(1)).unwrap_or(f64::NAN);
+    // A run shorter than the skipped plus MIN_FIT_WINDOWS envelope windows has no fit to judge
+    // by (check_run refuses such runs; the library may still be handed one).
+    let too_short = cfg.steps < (cfg.skip_windows + MIN_FIT_WINDOWS) * cfg.window_steps;
     let class = if a.status != 0 {
         Class::NonFinite
     } else if loss > LOSS_FRACTION_THRESHOLD {
         Class::CollisionalLimitCycle
+    } else if too_short {
+        Class::Undecided
     } else if growth.is_finite() {
         if growth > 0.0 {
             Class::Grows
