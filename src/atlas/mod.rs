@@ -23,7 +23,7 @@ use serde_json::json;
 
 use crate::backend::Backend;
 use crate::error::InputError;
-use crate::io::{write_atomic, write_json};
+use crate::io::{write_atomic, write_json, OutputSet};
 pub use friction::{
     csv_header, csv_rows, kb_boundaries, merge_csv, parse_class, parse_csv, run, CellResult, StableFractions, Timings,
     CHUNK,
@@ -147,7 +147,8 @@ pub fn write_atlas<K: SweepKind>(
     mut progress: impl FnMut(usize, usize),
 ) -> Result<AtlasRun> {
     let (cells, timings) = sweep.run_cells(backend, shard, &mut progress)?;
-    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let set = OutputSet::begin(out)?;
+    let out = set.dir();
     write_atomic(&out.join("atlas.csv"), sweep.csv(&cells).as_bytes())?;
     let whole = shard == Shard::WHOLE;
     let files = if whole { sweep.render(&cells, measured, out)? } else { Vec::new() };
@@ -162,6 +163,7 @@ pub fn write_atlas<K: SweepKind>(
     });
     extend(&mut meta, sweep.counts(&cells));
     write_json(&out.join("atlas.json"), &meta)?;
+    set.commit()?;
     Ok(AtlasRun {
         cells: cells.len(),
         summary: if whole { sweep.summary(&cells) } else { Vec::new() },
@@ -183,6 +185,15 @@ pub fn merge<K: SweepKind>(sweep: &K, shards: &[PathBuf], out: &Path) -> Result<
     let mut texts = Vec::new();
     let mut metas = Vec::new();
     let here = sweep.describe();
+    // Writing over an input would destroy it before it is read in full.
+    let out_abs = std::fs::canonicalize(out).ok();
+    if let Some(d) = shards.iter().find(|d| out_abs.is_some() && std::fs::canonicalize(d).ok() == out_abs) {
+        bail!(InputError(format!(
+            "--out {} is the shard {}: expected a folder of its own",
+            out.display(),
+            d.display()
+        )));
+    }
     for d in shards {
         texts.push(
             std::fs::read_to_string(d.join("atlas.csv"))
@@ -199,9 +210,10 @@ pub fn merge<K: SweepKind>(sweep: &K, shards: &[PathBuf], out: &Path) -> Result<
         metas.push(m);
     }
     let csv = merge_rows(&sweep.csv_header(), sweep.cells(), &texts)?;
-    std::fs::create_dir_all(out)?;
-    write_atomic(&out.join("atlas.csv"), csv.as_bytes())?;
     let cells = sweep.parse_csv(&csv)?;
+    let set = OutputSet::begin(out)?;
+    let out = set.dir();
+    write_atomic(&out.join("atlas.csv"), csv.as_bytes())?;
     let files = sweep.render(&cells, &[], out)?;
     // Timings: every shard's, key by key.
     let mut timings = serde_json::Map::new();
@@ -224,6 +236,7 @@ pub fn merge<K: SweepKind>(sweep: &K, shards: &[PathBuf], out: &Path) -> Result<
     });
     extend(&mut meta, sweep.counts(&cells));
     write_json(&out.join("atlas.json"), &meta)?;
+    set.commit()?;
     let timings = meta["timings_s"].clone();
     Ok(AtlasRun {
         cells: cells.len(),
@@ -252,7 +265,8 @@ pub fn compare<K: SweepKind>(
         let (cells, _) = sw.run_cells(backend, Shard::WHOLE, &mut |d, t| progress(l, d, t))?;
         results.push((sw, cells));
     }
-    std::fs::create_dir_all(out)?;
+    let set = OutputSet::begin(out)?;
+    let out = set.dir();
     let c = sweep.compare(designs, &results, out)?;
     let mut files = c.files.clone();
     files.push("compare.json".into());
@@ -267,6 +281,7 @@ pub fn compare<K: SweepKind>(
             "files": files,
         }),
     )?;
+    set.commit()?;
     Ok(Comparison { files, ..c })
 }
 

@@ -77,7 +77,8 @@ pub fn scan(
         nl_pts.push((*v, o.growth_rate_per_s));
         loss_pts.push((*v, o.contact_loss_fraction));
     }
-    std::fs::create_dir_all(out)?;
+    let set = crate::io::OutputSet::begin(out)?;
+    let out = set.dir();
     csv.write(&out.join("scan.csv"))?;
     let x_label = sweep.axes[0].label();
     let fig = Figure {
@@ -120,5 +121,6 @@ pub fn scan(
         "files": ["scan.csv", "scan.png"],
     });
     write_json(&out.join("scan.json"), &meta)?;
+    set.commit()?;
     Ok(ScanRun { key, values, cells, integration_seconds: timings.nonlinear_s, meta })
 }

@@ -228,7 +228,8 @@ pub fn write_estimates<'a>(histories: &'a [History], out: Option<&std::path::Pat
         "histories": report,
     });
     if let Some(out) = out {
-        std::fs::create_dir_all(out)?;
+        let set = crate::io::OutputSet::begin(out)?;
+        let out = set.dir();
         for (i, (h, m)) in results.iter().enumerate() {
             let trends: Vec<Series> = m
                 .trends
@@ -266,6 +267,7 @@ pub fn write_estimates<'a>(histories: &'a [History], out: Option<&std::path::Pat
             write_atomic(&out.join(format!("mu-{i}.png")), &render::render_png(&fig)?)?;
         }
         write_json(&out.join("mu.json"), &meta)?;
+        set.commit()?;
     }
     Ok(MuReport { results, skipped, meta })
 }

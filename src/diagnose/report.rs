@@ -49,7 +49,8 @@ pub fn replay_json(r: &Replays) -> serde_json::Value {
 /// `replay.json` and the figures in `out`. Returns the markdown and the JSON.
 pub fn write_replay_report(ds: &Dataset, model: &Model, out: &Path) -> Result<(String, serde_json::Value)> {
     let r = replay_all(ds, model)?;
-    std::fs::create_dir_all(out)?;
+    let set = crate::io::OutputSet::begin(out)?;
+    let out = set.dir();
     let mut md = format!(
         "# Replay of dataset `{}` with `{}` ({})\n\npantoscope {}\n\n",
         ds.name,
@@ -71,6 +72,7 @@ pub fn write_replay_report(ds: &Dataset, model: &Model, out: &Path) -> Result<(S
     }
     write_json(&out.join("replay.json"), &meta)?;
     write_atomic(&out.join("report.md"), md.as_bytes())?;
+    set.commit()?;
     Ok((md, meta))
 }
 
@@ -457,12 +459,8 @@ pub fn write_diagnosis(
     let d = diagnosis::diagnose(&obj, base, opts)?;
     let before = replay_all(ds, base)?;
     let after = replay_all(ds, &d.final_model)?;
-    std::fs::create_dir_all(out)?;
-    // A report.md from an earlier run must not sit beside this run's half-written outputs.
-    let report = out.join("report.md");
-    if report.exists() {
-        std::fs::remove_file(&report)?;
-    }
+    let set = crate::io::OutputSet::begin(out)?;
+    let out = set.dir();
     let ext = diagnosis::extended_preset(&d, base);
     let ext_path = out.join("extended.toml");
     write_atomic(&ext_path, preset::to_toml(&ext).as_bytes())?;
@@ -503,7 +501,7 @@ pub fn write_diagnosis(
         "replay_after": replay_json(&after),
     });
     write_json(&out.join("report.json"), &meta)?;
-    // report.md last: a folder with it is a finished diagnosis.
-    write_atomic(&report, md.as_bytes())?;
+    write_atomic(&out.join("report.md"), md.as_bytes())?;
+    set.commit()?;
     Ok(DiagnosisRun { diagnosis: d, gains: rows, meta })
 }

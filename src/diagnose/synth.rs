@@ -219,7 +219,9 @@ pub fn write_with_effects(
     }
     let compare_with = compare_with.unwrap_or(preset_name).to_string();
     preset::load(&compare_with)?;
-    write(&model, &compare_with, level, seed, dir).map_err(|e| InputError(e.to_string()))?;
+    let set = crate::io::OutputSet::begin(dir)?;
+    let dir = set.dir();
+    write(&model, &compare_with, level, seed, dir)?;
     crate::io::write_json(
         &dir.join("synth.json"),
         &json!({
@@ -234,5 +236,6 @@ pub fn write_with_effects(
             "compare_with": compare_with,
         }),
     )?;
+    set.commit()?;
     Ok(applied.len())
 }

@@ -9,6 +9,9 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 
+mod output_set;
+pub use output_set::{manifest_files, OutputSet, MANIFEST};
+
 /// A number as messages print it: plain where that reads well (1e-4 <= |v| < 1e6, and 0),
 /// else scientific, both in the shortest form that reads back to the same value.
 pub fn num(v: f64) -> String {

@@ -3,22 +3,18 @@
 
 use std::path::Path;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use serde_json::json;
 
 use super::frf::log_frequencies;
 use super::{find_peaks, frf, track, FrfConfig, Peak, Track, Tracking};
-use crate::io::{write_atomic, write_json, Cell, Csv, Provenance};
+use crate::io::{write_atomic, write_json, Cell, Csv, OutputSet, Provenance};
 use crate::model::Model;
 use crate::render::{self, frf_panel, Figure, Marker, Panel, Series, BLUE, GREY, RED};
 
 /// Default prominence for listing FRF peaks: small enough for the shoulder peak near 28 Hz
 /// of the reference model (0.09 dB), large enough to skip numerical ripple.
 pub const PEAK_PROMINENCE_DB: f64 = 0.05;
-
-fn out_dir(p: &Path) -> Result<()> {
-    std::fs::create_dir_all(p).with_context(|| format!("cannot create output directory {}", p.display()))
-}
 
 /// The FRFs written.
 pub struct FrfRun {
@@ -37,7 +33,8 @@ pub fn write_frf(model: &Model, fmin: f64, fmax: f64, points: usize, out: &Path)
     let free_peaks = find_peaks(&free, PEAK_PROMINENCE_DB);
     let contact_peaks = find_peaks(&contact, PEAK_PROMINENCE_DB);
 
-    out_dir(out)?;
+    let set = OutputSet::begin(out)?;
+    let out = set.dir();
     let mut csv = Csv::new(&[
         "frequency_hz",
         "free_accelerance_m_per_s2_per_n",
@@ -95,6 +92,7 @@ pub fn write_frf(model: &Model, fmin: f64, fmax: f64, points: usize, out: &Path)
         "files": ["frf.csv", "frf.png"],
     });
     write_json(&out.join("frf.json"), &meta)?;
+    set.commit()?;
     Ok(FrfRun { free_peaks, contact_peaks, meta })
 }
 
@@ -116,7 +114,8 @@ pub fn write_track(
     out: &Path,
 ) -> Result<TrackRun> {
     let tr = track(model, key, from, to, steps)?;
-    out_dir(out)?;
+    let set = OutputSet::begin(out)?;
+    let out = set.dir();
     let (pa, pb) = tr.coupling_pair.map_or((None, None), |(x, y)| (Some(x), Some(y)));
     let mut csv = Csv::new(&[key, "track", "re_per_s", "im_rad_per_s", "frequency_hz", "mac_to_previous", "coupling"]);
     let mut rows: Vec<(usize, usize, &super::TrackPoint)> =
@@ -207,6 +206,7 @@ pub fn write_track(
         "files": ["track.csv", "track.png"],
     });
     write_json(&out.join("track.json"), &meta)?;
+    set.commit()?;
     Ok(TrackRun { tracking: tr, meta })
 }
 

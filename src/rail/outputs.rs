@@ -56,7 +56,8 @@ pub fn write_run(model: &RailModel, dt: f64, precision: Precision, out: &Path) -
     let wall = t0.elapsed().as_secs_f64();
     let spectrum = run::spectrum(&samples, setup.window, setup.dt, 100.0);
 
-    std::fs::create_dir_all(out)?;
+    let set = crate::io::OutputSet::begin(out)?;
+    let out = set.dir();
     let mut csv = Csv::new(&[
         "t_s",
         "x_m",
@@ -158,5 +159,6 @@ pub fn write_run(model: &RailModel, dt: f64, precision: Precision, out: &Path) -
         "compute_ms_per_simulated_s": wall / setup.t_end() * 1e3,
     });
     write_json(&out.join("rail.json"), &meta)?;
+    set.commit()?;
     Ok(RailRun { stats, setup, wall_s: wall, meta })
 }

@@ -177,7 +177,8 @@ pub fn simulate(
 ) -> anyhow::Result<(History, serde_json::Value)> {
     let sys = model.system()?;
     let h = record(&sys, cfg, Recording::ALL)?;
-    std::fs::create_dir_all(out)?;
+    let set = crate::io::OutputSet::begin(out)?;
+    let out = set.dir();
     h.csv().write(&out.join("history.csv"))?;
     let o = &h.outcome;
     let title = format!(
@@ -198,5 +199,6 @@ pub fn simulate(
         "files": ["history.csv", "history.png"],
     });
     crate::io::write_json(&out.join("outcome.json"), &meta)?;
+    set.commit()?;
     Ok((h, meta))
 }
