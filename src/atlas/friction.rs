@@ -6,7 +6,9 @@
 use std::path::Path;
 use std::time::Instant;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
+
+use crate::error::InputError;
 use plotters::style::RGBColor;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -193,44 +195,73 @@ pub fn run(
 pub fn parse_csv(sweep: &Sweep, text: &str) -> Result<Vec<CellResult>> {
     let header = csv_header(sweep).join(",");
     let mut lines = text.lines();
-    let first = lines.next().context("empty atlas CSV")?;
+    let first = lines.next().ok_or_else(|| InputError("empty atlas CSV".into()))?;
     if first != header {
-        bail!("atlas CSV header does not match the sweep: expected `{header}`, found `{first}`");
+        bail!(InputError(format!("atlas CSV header does not match the sweep: expected `{header}`, found `{first}`")));
     }
     let na = sweep.axes.len();
-    let f = |s: &str| -> f64 {
-        if s.is_empty() {
-            f64::NAN
-        } else {
-            s.parse().unwrap_or(f64::NAN)
-        }
-    };
     lines
         .enumerate()
         .map(|(k, line)| {
+            let bad = |m: String| InputError(format!("atlas CSV line {}: {m}", k + 2));
             // The error column may hold quoted commas: split the fixed columns off the front.
             let cols: Vec<&str> = line.splitn(na + 13, ',').collect();
             if cols.len() != na + 13 {
-                bail!("atlas CSV line {}: expected {} columns", k + 2, na + 13);
+                bail!(bad(format!("expected {} columns", na + 13)));
             }
-            let cell: usize =
-                cols[0].parse().with_context(|| format!("atlas CSV line {}: bad cell `{}`", k + 2, cols[0]))?;
+            let cell: usize = cols[0].parse().map_err(|_| bad(format!("bad cell `{}`", cols[0])))?;
+            check_axes(&sweep.axes, cell, &cols[1..=na]).map_err(bad)?;
+            let header: Vec<&str> = header.split(',').collect();
             let c = &cols[na + 1..];
+            let f = |i: usize| number(c[i]).map_err(|v| bad(format!("{} = `{v}` is not a number", header[na + 1 + i])));
             let error = if c[11].is_empty() { None } else { Some(unquote(c[11])) };
-            let outcome = parse_class(c[4]).map(|class| Outcome {
-                class,
-                growth_rate_per_s: f(c[5]),
-                contact_loss_fraction: f(c[6]),
-                frequency_hz: f(c[7]),
-                peak_contact_force_n: f(c[8]),
-                largest_gap_m: f(c[9]),
-                mu_estimate: f(c[10]),
-                first_contact_loss_s: f64::NAN,
-                events: 0,
-            });
-            Ok(CellResult { cell, linear_re: f(c[0]), linear_freq: f(c[1]), linear_zeta: f(c[2]), outcome, error })
+            let outcome = match c[4] {
+                "" | "failed" => None,
+                key => {
+                    let class = parse_class(key).ok_or_else(|| bad(format!("class = `{key}` is not a class")))?;
+                    Some(Outcome {
+                        class,
+                        growth_rate_per_s: f(5)?,
+                        contact_loss_fraction: f(6)?,
+                        frequency_hz: f(7)?,
+                        peak_contact_force_n: f(8)?,
+                        largest_gap_m: f(9)?,
+                        mu_estimate: f(10)?,
+                        first_contact_loss_s: f64::NAN,
+                        events: 0,
+                    })
+                }
+            };
+            if !matches!(c[3], "" | "true" | "false") {
+                bail!(bad(format!("linear_stable = `{}`: expected true, false or empty", c[3])));
+            }
+            Ok(CellResult { cell, linear_re: f(0)?, linear_freq: f(1)?, linear_zeta: f(2)?, outcome, error })
         })
         .collect()
+}
+
+/// A CSV number: empty is NaN (no value), anything else must parse.
+pub(crate) fn number(s: &str) -> std::result::Result<f64, String> {
+    if s.is_empty() {
+        Ok(f64::NAN)
+    } else {
+        s.parse().map_err(|_| s.to_string())
+    }
+}
+
+/// A row's axis values must be the grid's at its cell, as the CSV writes them.
+pub(crate) fn check_axes(axes: &[super::Axis], cell: usize, values: &[&str]) -> std::result::Result<(), String> {
+    let cells: usize = axes.iter().map(|a| a.values.len()).product();
+    if cell >= cells {
+        return Err(format!("cell {cell} is outside the grid of {cells} cells"));
+    }
+    let idx = super::spec::cell_index(axes, cell);
+    for ((a, &i), v) in axes.iter().zip(&idx).zip(values) {
+        if *v != format!("{:?}", a.values[i]) {
+            return Err(format!("cell {cell}: {} = `{v}`, but the grid has {:?} there", a.param, a.values[i]));
+        }
+    }
+    Ok(())
 }
 
 /// Join shard CSV texts into the whole atlas CSV; every cell must appear exactly once.
@@ -393,7 +424,7 @@ impl SweepKind for Sweep {
     }
 
     fn fingerprint_keys(&self) -> &'static [&'static str] {
-        &["axes", "parameters", "run"]
+        &["name", "model", "kind", "fixed", "parameters", "effects", "axes", "cells", "run"]
     }
 
     fn counts(&self, cells: &[CellResult]) -> serde_json::Value {

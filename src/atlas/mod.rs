@@ -204,10 +204,41 @@ pub fn merge<K: SweepKind>(sweep: &K, shards: &[PathBuf], out: &Path) -> Result<
                 .with_context(|| format!("cannot read {}/atlas.json", d.display()))?,
         )
         .with_context(|| format!("{}/atlas.json is not valid JSON", d.display()))?;
-        if sweep.fingerprint_keys().iter().any(|k| m["sweep"][k] != here[k]) {
-            bail!(InputError(format!("{}: this shard was computed from a different sweep", d.display())));
+        if let Some(k) = sweep.fingerprint_keys().iter().find(|k| m["sweep"][**k] != here[**k]) {
+            bail!(InputError(format!(
+                "{}: this shard was computed from a different sweep (its `{k}` differs from the spec's)",
+                d.display()
+            )));
+        }
+        if m["pantoscope_version"] != json!(crate::VERSION) {
+            bail!(InputError(format!(
+                "{}: computed by pantoscope {}, this is {}: merge shards of one version",
+                d.display(),
+                m["pantoscope_version"],
+                crate::VERSION
+            )));
         }
         metas.push(m);
+    }
+    // Shards of one atlas ran on one kind of backend in one precision.
+    let class = |m: &serde_json::Value| {
+        (m["backend"].as_str().map(|b| b.split(' ').next().unwrap_or(b).to_string()), m["precision"].clone())
+    };
+    if let Some((d, m)) = shards.iter().zip(&metas).find(|(_, m)| class(m) != class(&metas[0])) {
+        bail!(InputError(format!(
+            "{}: computed on {} in {}, but {} on {} in {}: merge shards of one backend and precision",
+            d.display(),
+            m["backend"],
+            m["precision"],
+            shards[0].display(),
+            metas[0]["backend"],
+            metas[0]["precision"]
+        )));
+    }
+    // Every row of every shard checked (axis values against the grid, numbers, classes)
+    // before anything is written.
+    for (d, t) in shards.iter().zip(&texts) {
+        sweep.parse_csv(t).with_context(|| format!("{}/atlas.csv", d.display()))?;
     }
     let csv = merge_rows(&sweep.csv_header(), sweep.cells(), &texts)?;
     let cells = sweep.parse_csv(&csv)?;
@@ -315,25 +346,31 @@ pub fn merge_rows(header: &str, n: usize, shards: &[String]) -> Result<String> {
     for (k, text) in shards.iter().enumerate() {
         let mut lines = text.lines();
         if lines.next() != Some(header.as_str()) {
-            bail!("shard {k}: its CSV header does not match the sweep");
+            bail!(InputError(format!("shard {k}: its CSV header does not match the sweep")));
         }
         for line in lines {
             let cell: usize = line
                 .split(',')
                 .next()
                 .and_then(|c| c.parse().ok())
-                .with_context(|| format!("shard {k}: bad row `{line}`"))?;
+                .ok_or_else(|| InputError(format!("shard {k}: bad row `{line}`")))?;
             rows.push((cell, line));
         }
     }
     rows.sort_by_key(|r| r.0);
     for (i, (cell, _)) in rows.iter().enumerate() {
         if *cell != i {
-            bail!("the shards do not cover the grid exactly once: expected cell {i}, found {cell} ({} rows for {n} cells)", rows.len());
+            bail!(InputError(format!(
+                "the shards do not cover the grid exactly once: expected cell {i}, found {cell} ({} rows for {n} cells)",
+                rows.len()
+            )));
         }
     }
     if rows.len() != n {
-        bail!("the shards do not cover the grid exactly once: they hold {} of its {n} cells", rows.len());
+        bail!(InputError(format!(
+            "the shards do not cover the grid exactly once: they hold {} of its {n} cells",
+            rows.len()
+        )));
     }
     let mut out = header;
     out.push('\n');

@@ -72,27 +72,39 @@ pub fn csv_header(sweep: &RailSweep) -> String {
 /// Read a rail atlas CSV back (merged shards), for the figures.
 pub fn parse_csv(sweep: &RailSweep, text: &str) -> Result<Vec<RailCell>> {
     let mut lines = text.lines();
-    if lines.next() != Some(csv_header(sweep).as_str()) {
-        anyhow::bail!("the CSV header does not match the sweep");
+    let header = csv_header(sweep);
+    if lines.next() != Some(header.as_str()) {
+        bail!(crate::error::InputError("the rail atlas CSV header does not match the sweep".into()));
     }
+    let names: Vec<&str> = header.split(',').collect();
     let na = sweep.axes.len();
     let nv = ContactStats::COLUMNS.len();
     lines
-        .map(|line| {
+        .enumerate()
+        .map(|(k, line)| {
             let f: Vec<&str> = line.split(',').collect();
-            let bad = || anyhow::anyhow!("bad rail atlas row `{line}`");
+            let bad = |m: String| crate::error::InputError(format!("rail atlas CSV line {}: {m}", k + 2));
             if f.len() != 1 + na + nv + 2 {
-                return Err(bad());
+                bail!(bad(format!("expected {} columns", 1 + na + nv + 2)));
             }
-            let cell: usize = f[0].parse().map_err(|_| bad())?;
+            let cell: usize = f[0].parse().map_err(|_| bad(format!("bad cell `{}`", f[0])))?;
+            super::friction::check_axes(&sweep.axes, cell, &f[1..=na]).map_err(bad)?;
             let error = (!f[na + nv + 2].is_empty()).then(|| f[na + nv + 2].to_string());
             if error.is_some() || f[na + nv + 1].is_empty() {
                 return Ok(RailCell { cell, stats: None, error });
             }
-            let non_finite = f[na + nv + 1] == "true";
+            let non_finite = match f[na + nv + 1] {
+                "true" => true,
+                "false" => false,
+                v => bail!(bad(format!("non_finite = `{v}`: expected true or false"))),
+            };
             let v: Vec<f64> = f[1 + na..1 + na + nv]
                 .iter()
-                .map(|x| if x.is_empty() { Ok(f64::NAN) } else { x.parse().map_err(|_| bad()) })
+                .enumerate()
+                .map(|(i, x)| {
+                    super::friction::number(x)
+                        .map_err(|x| bad(format!("{} = `{x}` is not a number", names[1 + na + i])).into())
+                })
                 .collect::<Result<_>>()?;
             Ok(RailCell { cell, stats: Some(ContactStats::from_values(&v, non_finite)), error: None })
         })
@@ -206,7 +218,12 @@ pub fn render(sweep: &RailSweep, cells: &[RailCell], subtitle: &str, dir: &Path)
             ps.iter().flat_map(|p| p.values.iter().flatten().copied()).filter(|v| v.is_finite()).collect();
         let lo = vals.iter().cloned().fold(f64::INFINITY, f64::min);
         let hi = vals.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-        let (lo, hi) = if lo.is_finite() && hi > lo { (lo, hi) } else { (0.0, lo.abs().max(1.0)) };
+        let (lo, hi) = match (lo.is_finite(), hi > lo) {
+            (true, true) => (lo, hi),
+            (true, false) => (0.0, lo.abs().max(1.0)),
+            // No finite value: every cell failed or blew up; the map is all hatched.
+            (false, _) => (0.0, 1.0),
+        };
         let scale = Scale::Sequential { lo, hi, label: label.into() };
         let cols = if ps.len() == 1 { 1 } else { (ps.len() as f64).sqrt().ceil() as usize };
         let px = if ps.len() == 1 { (760, 560) } else { (380, 300) };
@@ -276,7 +293,7 @@ impl SweepKind for RailSweep {
     }
 
     fn fingerprint_keys(&self) -> &'static [&'static str] {
-        &["axes", "parameters", "dt_s"]
+        &["name", "model", "kind", "fixed", "parameters", "axes", "cells", "dt_s"]
     }
 
     fn counts(&self, cells: &[RailCell]) -> serde_json::Value {

@@ -124,7 +124,7 @@ impl SpecFile {
 }
 
 /// Axis indices of a cell of a grid over `axes` (row-major: the last axis varies fastest).
-fn cell_index(axes: &[Axis], mut cell: usize) -> Vec<usize> {
+pub(crate) fn cell_index(axes: &[Axis], mut cell: usize) -> Vec<usize> {
     let mut idx = vec![0; axes.len()];
     for (k, a) in axes.iter().enumerate().rev() {
         idx[k] = cell % a.values.len();

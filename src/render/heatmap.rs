@@ -275,6 +275,9 @@ fn draw_legend(area: &Area<'_>, scale: &Scale, measured: bool) -> Result<(), Box
 }
 
 fn colorbar(area: &Area<'_>, lo: f64, hi: f64, label: &str, scale: &Scale) -> Result<(), Box<dyn std::error::Error>> {
+    // A map with no finite value (every cell failed) has no scale of its own: draw 0..1 rather
+    // than ask the tick generator for infinitely many ticks.
+    let (lo, hi) = if lo.is_finite() && hi.is_finite() && hi > lo { (lo, hi) } else { (0.0, 1.0) };
     let (_, h) = area.dim_in_pixel();
     let bar = area.margin(50, 90, 10, 60);
     let mut chart = ChartBuilder::on(&bar).y_label_area_size(56).build_cartesian_2d(0.0..1.0, lo..hi)?;
