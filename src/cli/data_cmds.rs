@@ -61,10 +61,17 @@ pub(super) fn synth(a: SynthArgs) -> Result<()> {
 }
 
 pub(super) fn replay(a: ReplayArgs) -> Result<()> {
-    let ds = dataset::load(&a.data)?;
-    let mut model = match &a.preset {
-        Some(p) => pantoscope::model::preset::load(p)?,
-        None => ds.preset.clone(),
+    let (ds, mut model) = match &a.preset {
+        // The given preset replaces the dataset's, which is then not loaded.
+        Some(p) => {
+            let m = pantoscope::model::preset::load(p)?;
+            (dataset::load_with(&a.data, Some(&m))?, m)
+        }
+        None => {
+            let ds = dataset::load(&a.data)?;
+            let m = ds.preset.clone();
+            (ds, m)
+        }
     };
     pantoscope::model::preset::apply_overrides(&mut model, &a.overrides)?;
     let (md, meta) = report::write_replay_report(&ds, &model, &a.out)?;

@@ -10,10 +10,17 @@ use pantoscope::diagnose::{dataset, report, trials};
 use pantoscope::model::preset;
 
 pub(super) fn diagnose(a: DiagnoseArgs) -> Result<()> {
-    let ds = dataset::load(&a.data)?;
-    let mut base = match &a.preset {
-        Some(p) => preset::load(p)?,
-        None => ds.preset.clone(),
+    let (ds, mut base) = match &a.preset {
+        // The given preset replaces the dataset's, which is then not loaded.
+        Some(p) => {
+            let m = preset::load(p)?;
+            (dataset::load_with(&a.data, Some(&m))?, m)
+        }
+        None => {
+            let ds = dataset::load(&a.data)?;
+            let m = ds.preset.clone();
+            (ds, m)
+        }
     };
     preset::apply_overrides(&mut base, &a.overrides)?;
     let opts = Options { frame_template: a.frame_template.clone() };

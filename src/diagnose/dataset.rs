@@ -200,6 +200,12 @@ fn line_of(text: &str, offset: usize) -> usize {
 
 /// Load `DIR/dataset.toml` and every file it lists.
 pub fn load(dir: &Path) -> Result<Dataset, DataError> {
+    load_with(dir, None)
+}
+
+/// Load a dataset; with `model` given, that model stands for the dataset's preset, which is
+/// then not loaded (a `--preset` that replaces a preset the dataset names but cannot find).
+pub fn load_with(dir: &Path, model: Option<&Model>) -> Result<Dataset, DataError> {
     let toml_path = dir.join("dataset.toml");
     let origin = toml_path.display().to_string();
     let err = |line: usize, message: String| DataError { file: origin.clone(), line, column: None, message };
@@ -225,12 +231,37 @@ pub fn load(dir: &Path) -> Result<Dataset, DataError> {
     } else {
         dir.join(preset_spec).to_string_lossy().into_owned()
     };
-    let model = preset::load(&preset_path)
-        .map_err(|e| err(at(&raw.dataset.preset), format!("preset \"{preset_spec}\" does not load: {e}")))?;
+    let model = match model {
+        Some(m) => m.clone(),
+        None => preset::load(&preset_path)
+            .map_err(|e| err(at(&raw.dataset.preset), format!("preset \"{preset_spec}\" does not load: {e}")))?,
+    };
+    let root = std::fs::canonicalize(dir).map_err(|e| err(0, format!("cannot resolve the dataset folder: {e}")))?;
+    // Data files live in the dataset's folder: a path out of it (absolute, `..`, or a link
+    // that resolves outside) is refused before anything is read, so no foreign content is
+    // ever parsed or quoted in an error.
     let file = |s: &Spanned<String>| -> Result<(String, String), DataError> {
         let path = dir.join(s.get_ref());
         let name = path.display().to_string();
-        std::fs::read_to_string(&path)
+        let outside = || {
+            err(
+                at(s),
+                format!(
+                    "file = \"{}\" leaves the dataset folder: expected a file inside {}",
+                    s.get_ref(),
+                    dir.display()
+                ),
+            )
+        };
+        if Path::new(s.get_ref()).is_absolute() {
+            return Err(outside());
+        }
+        let real =
+            std::fs::canonicalize(&path).map_err(|e| err(at(s), format!("cannot read \"{}\": {e}", s.get_ref())))?;
+        if !real.starts_with(&root) {
+            return Err(outside());
+        }
+        std::fs::read_to_string(&real)
             .map(|t| (name, t))
             .map_err(|e| err(at(s), format!("cannot read \"{}\": {e}", s.get_ref())))
     };

@@ -219,9 +219,18 @@ pub fn write_with_effects(
     }
     let compare_with = compare_with.unwrap_or(preset_name).to_string();
     preset::load(&compare_with)?;
+    // The dataset names its preset as the loader resolves it: a bundled name, or a path
+    // relative to the dataset's own folder (not to wherever synth ran).
+    let preset_ref = if preset::BUNDLED.iter().any(|(n, _)| *n == compare_with) {
+        compare_with.clone()
+    } else {
+        let target = std::fs::canonicalize(&compare_with)?;
+        let base = std::path::absolute(dir)?;
+        relative_path(&base, &target).to_string_lossy().replace('\\', "/")
+    };
     let set = crate::io::OutputSet::begin(dir)?;
     let dir = set.dir();
-    write(&model, &compare_with, level, seed, dir)?;
+    write(&model, &preset_ref, level, seed, dir)?;
     crate::io::write_json(
         &dir.join("synth.json"),
         &json!({
@@ -238,4 +247,19 @@ pub fn write_with_effects(
     )?;
     set.commit()?;
     Ok(applied.len())
+}
+
+/// `target` as a path relative to the folder `base` (both absolute).
+fn relative_path(base: &Path, target: &Path) -> std::path::PathBuf {
+    let b: Vec<_> = base.components().filter(|c| !matches!(c, std::path::Component::CurDir)).collect();
+    let t: Vec<_> = target.components().collect();
+    let common = b.iter().zip(&t).take_while(|(x, y)| x == y).count();
+    let mut out = std::path::PathBuf::new();
+    for _ in common..b.len() {
+        out.push("..");
+    }
+    for c in &t[common..] {
+        out.push(c);
+    }
+    out
 }
