@@ -199,9 +199,19 @@ pub fn render(
 /// the axis parameter) and `observed` = `stable` or `unstable`. Errors name line and column.
 pub fn read_measured(sweep: &Sweep, path: &Path) -> Result<Vec<(f64, f64, bool)>> {
     let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("{}: cannot read: {e}", path.display()))?;
+    let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
     let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty() && !l.starts_with('#'));
     let (hline, header) = lines.next().ok_or_else(|| anyhow::anyhow!("{}: empty file", path.display()))?;
     let cols: Vec<&str> = header.split(',').map(|c| c.trim()).collect();
+    let keys: Vec<&str> = cols.iter().map(|c| crate::model::params::canonical_key(c)).collect();
+    if let Some((i, _)) = keys.iter().enumerate().find(|(i, k)| keys[..*i].contains(k)) {
+        anyhow::bail!(
+            "{}:{}: column `{}` appears twice (or under two names): expected each once",
+            path.display(),
+            hline + 1,
+            cols[i]
+        );
+    }
     let find = |name: &str| {
         cols.iter().position(|c| crate::model::params::canonical_key(c) == name).ok_or_else(|| {
             anyhow::anyhow!(
@@ -219,8 +229,13 @@ pub fn read_measured(sweep: &Sweep, path: &Path) -> Result<Vec<(f64, f64, bool)>
             let f: Vec<&str> = l.split(',').map(|c| c.trim()).collect();
             let num = |i: usize| -> Result<f64> {
                 let v = f.get(i).copied().unwrap_or("");
-                v.parse().map_err(|_| {
-                    anyhow::anyhow!("{}:{}: column `{}` = `{v}`: expected a number", path.display(), n + 1, cols[i])
+                v.parse::<f64>().ok().filter(|x| x.is_finite()).ok_or_else(|| {
+                    anyhow::anyhow!(
+                        "{}:{}: column `{}` = `{v}`: expected a finite number",
+                        path.display(),
+                        n + 1,
+                        cols[i]
+                    )
                 })
             };
             let unstable = match f.get(io).copied().unwrap_or("") {

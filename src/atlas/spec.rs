@@ -380,6 +380,9 @@ pub fn parse_any(text: &str, origin: &str, dir: Option<&Path>) -> Result<AnySwee
             return Err(spec_err("no [[axis]]: expected 1 to 4 axes".into()));
         }
         let axes = build_axes(&raw.axis, &base, &at)?;
+        let mu = base.pantograph.params.get("mu");
+        check_fixed_and_axes(&fixed, &axes, &|k| base.param_spec(k).map(|s| s.key.to_string()), mu)
+            .map_err(spec_err)?;
         let r = raw.run.unwrap_or(RawRun { nonlinear: None, t_s: None, dt_s: None });
         if r.t_s.is_some() || r.nonlinear.is_some() {
             return Err(spec_err(
@@ -408,6 +411,7 @@ pub fn parse_any(text: &str, origin: &str, dir: Option<&Path>) -> Result<AnySwee
         return Err(spec_err("no [[axis]]: expected 1 to 4 axes".into()));
     }
     let axes = build_axes(&raw.axis, &base, &at)?;
+    check_fixed_and_axes(&fixed, &axes, &|k| base.canonical(k), base.params.get("mu")).map_err(spec_err)?;
     let r = raw.run.unwrap_or(RawRun { nonlinear: None, t_s: None, dt_s: None });
     let run =
         RunSpec { nonlinear: r.nonlinear.unwrap_or(true), t_s: r.t_s.unwrap_or(6.0), dt_s: r.dt_s.unwrap_or(1e-4) };
@@ -422,6 +426,33 @@ pub fn parse_any(text: &str, origin: &str, dir: Option<&Path>) -> Result<AnySwee
         axes,
         run,
     }))
+}
+
+/// `[fixed]` and the axes must not name one parameter (the axis would silently win), and an
+/// axis over a friction-law parameter needs friction (mu not 0, or mu swept).
+fn check_fixed_and_axes(
+    fixed: &[(String, String)],
+    axes: &[Axis],
+    canonical: &dyn Fn(&str) -> Option<String>,
+    mu: f64,
+) -> Result<(), String> {
+    for (k, v) in fixed {
+        let key = canonical(k).unwrap_or_else(|| k.clone());
+        if axes.iter().any(|a| a.param == key) {
+            return Err(format!("[fixed] {k} = {v} and an [[axis]] both set `{key}`: expected one of them"));
+        }
+    }
+    let friction_law = ["stribeck_a", "stribeck_v_m_per_s", "v_eps_m_per_s"];
+    if mu == 0.0 && !axes.iter().any(|a| a.param == "mu") {
+        if let Some(a) = axes.iter().find(|a| friction_law.contains(&a.param.as_str())) {
+            return Err(format!(
+                "axis `{}` shapes the friction law, but the model has mu = 0 and mu is not swept: every cell would be \
+                 the same; expected mu != 0 in [fixed] or a mu axis",
+                a.param
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// The grid's size, checked without overflow against [`MAX_CELLS`].

@@ -132,6 +132,20 @@ impl History {
         }
         (self.t_s[self.t_s.len() - 1] - self.t_s[0]) / (self.t_s.len() - 1) as f64
     }
+
+    /// The median of f_x / f_z over the samples that carry a normal force (|f_z| above 5 % of
+    /// its median): the sign and rough size of the friction the joint forces show. None
+    /// without joint forces or normal force.
+    pub fn joint_force_ratio(&self) -> Option<f64> {
+        let (fx, fz) = self.joint_forces_n.as_ref()?;
+        let mut mag: Vec<f64> = fz.iter().map(|v| v.abs()).filter(|v| v.is_finite()).collect();
+        mag.sort_by(f64::total_cmp);
+        let floor = 0.05 * *mag.get(mag.len() / 2)?;
+        let mut r: Vec<f64> =
+            fx.iter().zip(fz).filter(|(x, z)| z.abs() > floor && x.is_finite()).map(|(x, z)| x / z).collect();
+        r.sort_by(f64::total_cmp);
+        (floor > 0.0).then(|| r.get(r.len() / 2).copied()).flatten()
+    }
 }
 
 /// A loaded, checked dataset.
@@ -198,13 +212,16 @@ fn line_of(text: &str, offset: usize) -> usize {
     text[..offset.min(text.len())].matches('\n').count() + 1
 }
 
+/// FRF frequencies beyond this multiple of the model's highest natural frequency are refused.
+pub const MAX_FRF_ABOVE_TOP_MODE: f64 = 10.0;
+
 /// Load `DIR/dataset.toml` and every file it lists.
 pub fn load(dir: &Path) -> Result<Dataset, DataError> {
     load_with(dir, None)
 }
 
-/// Load a dataset; with `model` given, that model stands for the dataset's preset, which is
-/// then not loaded (a `--preset` that replaces a preset the dataset names but cannot find).
+/// Load a dataset; with `model` given (a `--preset` replacing the dataset's), a preset the
+/// dataset names but that does not load is no error: `model` stands for it.
 pub fn load_with(dir: &Path, model: Option<&Model>) -> Result<Dataset, DataError> {
     let toml_path = dir.join("dataset.toml");
     let origin = toml_path.display().to_string();
@@ -231,10 +248,12 @@ pub fn load_with(dir: &Path, model: Option<&Model>) -> Result<Dataset, DataError
     } else {
         dir.join(preset_spec).to_string_lossy().into_owned()
     };
-    let model = match model {
-        Some(m) => m.clone(),
-        None => preset::load(&preset_path)
-            .map_err(|e| err(at(&raw.dataset.preset), format!("preset \"{preset_spec}\" does not load: {e}")))?,
+    let model = match (preset::load(&preset_path), model) {
+        (Ok(m), _) => m,
+        (Err(_), Some(m)) => m.clone(),
+        (Err(e), None) => {
+            return Err(err(at(&raw.dataset.preset), format!("preset \"{preset_spec}\" does not load: {e}")))
+        }
     };
     let root = std::fs::canonicalize(dir).map_err(|e| err(0, format!("cannot resolve the dataset folder: {e}")))?;
     // Data files live in the dataset's folder: a path out of it (absolute, `..`, or a link
@@ -265,10 +284,30 @@ pub fn load_with(dir: &Path, model: Option<&Model>) -> Result<Dataset, DataError
             .map(|t| (name, t))
             .map_err(|e| err(at(s), format!("cannot read \"{}\": {e}", s.get_ref())))
     };
+    // Far above the model's highest mode its response holds no dynamics to compare with.
+    let top_hz = model
+        .system()
+        .ok()
+        .and_then(|s| crate::linear::modes(&s).ok())
+        .map(|m| m.modes.iter().map(|x| x.natural_frequency_hz()).fold(0.0, f64::max));
     let mut frfs = Vec::new();
     for f in &raw.frf {
         let (name, t) = file(&f.file)?;
         let (freq, resp) = parse_frf(&name, &t)?;
+        let f_max = freq.last().copied().unwrap_or(0.0);
+        if let Some(top) = top_hz.filter(|top| f_max > MAX_FRF_ABOVE_TOP_MODE * top) {
+            return Err(err(
+                at(&f.file),
+                format!(
+                    "\"{}\" reaches {} Hz, {MAX_FRF_ABOVE_TOP_MODE} times above the model's highest mode ({} Hz): \
+                     expected frequencies up to {} Hz, or a model with the modes that range needs",
+                    f.file.get_ref(),
+                    crate::io::sig4(f_max),
+                    crate::io::sig4(top),
+                    crate::io::sig4(MAX_FRF_ABOVE_TOP_MODE * top)
+                ),
+            ));
+        }
         let location = |s: &Spanned<String>, what: &str| {
             Location::parse(s.get_ref()).ok_or_else(|| {
                 err(
@@ -305,6 +344,21 @@ pub fn load_with(dir: &Path, model: Option<&Model>) -> Result<Dataset, DataError
         let mut hist = parse_history(&name, &t)?;
         hist.speed_m_per_s = h.speed_m_per_s;
         hist.direction = h.direction;
+        if let (Some(d), Some(mu)) = (h.direction, hist.joint_force_ratio()) {
+            // The joint forces show the sign of the friction, which the direction states too.
+            if (d == Direction::KB && mu > 0.05) || (d == Direction::KF && mu < -0.05) {
+                return Err(err(
+                    at(&h.file),
+                    format!(
+                        "direction = \"{d:?}\", but the joint forces of \"{}\" give mu = f_x / f_z = {mu:.3}: expected \
+                         mu {} 0 for {} running",
+                        h.file.get_ref(),
+                        if d == Direction::KB { "<" } else { ">" },
+                        if d == Direction::KB { "knuckle-backward" } else { "knuckle-forward" }
+                    ),
+                ));
+            }
+        }
         histories.push(hist);
     }
     Ok(Dataset {
@@ -328,6 +382,8 @@ struct Table<'a> {
 
 impl<'a> Table<'a> {
     fn parse(file: &'a str, text: &'a str) -> Result<Table<'a>, DataError> {
+        // Spreadsheets write a UTF-8 byte-order mark first: it is not part of the header.
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
         let Some((_, head)) = lines.next() else {
             return Err(DataError {
@@ -338,6 +394,14 @@ impl<'a> Table<'a> {
             });
         };
         let header: Vec<String> = head.split(',').map(|h| h.trim().to_string()).collect();
+        if let Some((i, h)) = header.iter().enumerate().find(|(i, h)| header[..*i].contains(h)) {
+            return Err(DataError {
+                file: file.into(),
+                line: 1,
+                column: Some(i + 1),
+                message: format!("column `{h}` appears twice: expected each column once"),
+            });
+        }
         let mut rows = Vec::new();
         for (i, l) in lines {
             let fields: Vec<&str> = l.split(',').map(str::trim).collect();
@@ -449,6 +513,15 @@ pub fn parse_frf(file: &str, text: &str) -> Result<(Vec<f64>, Vec<num_complex::C
         let im = t.numbers(t.need("imag", "real and imag parts")?, "a number", |_| true)?;
         re.iter().zip(&im).map(|(r, i)| num_complex::Complex64::new(*r, *i)).collect()
     };
+    let resp: Vec<num_complex::Complex64> = resp;
+    if let Some(k) = resp.iter().position(|h| h.norm() == 0.0) {
+        return Err(DataError {
+            file: file.into(),
+            line: t.rows[k].0,
+            column: None,
+            message: "a zero response (real = imag = 0): expected a measured, non-zero response".into(),
+        });
+    }
     Ok((freq, resp))
 }
 
@@ -469,6 +542,20 @@ pub fn parse_campaign(file: &str, text: &str, model: &Model) -> Result<Vec<Campa
         .filter(|(_, h)| !fixed.contains(&h.as_str()))
         .map(|(i, h)| (i, model.params.spec(model.params.index(h).expect("checked above"))))
         .collect();
+    // Two names of one parameter (`a` and `a_mm`) would be two values for it.
+    if let Some((i, spec)) =
+        extra.iter().enumerate().find(|(k, (_, s))| extra[..*k].iter().any(|(_, o)| o.key == s.key))
+    {
+        return Err(DataError {
+            file: file.into(),
+            line: 1,
+            column: Some(extra[i].0 + 1),
+            message: format!(
+                "column `{}` names `{}` again: expected each parameter once",
+                t.header[extra[i].0], spec.1.key
+            ),
+        });
+    }
     let mut points = Vec::new();
     for (line, f) in &t.rows {
         let mu =
@@ -541,6 +628,16 @@ pub fn parse_history(file: &str, text: &str) -> Result<History, DataError> {
     let opt = |name: &str, expected: &str, ok: fn(f64) -> bool| -> Result<Option<Vec<f64>>, DataError> {
         t.col(name).map(|c| t.numbers(c, expected, ok)).transpose()
     };
+    for (a, b) in [("contact_loss", "in_contact"), ("accel_z_m_per_s2", "strip_accel_z_m_per_s2")] {
+        if let (Some(_), Some(c)) = (t.col(a), t.col(b)) {
+            return Err(DataError {
+                file: file.into(),
+                line: 1,
+                column: Some(c + 1),
+                message: format!("`{b}` beside `{a}`: they give the same signal; expected one of them"),
+            });
+        }
+    }
     let contact_force_n = opt("contact_force_n", "a force in N", |_| true)?;
     let mut contact_loss = opt("contact_loss", "0 or 1", |x| x == 0.0 || x == 1.0)?;
     if contact_loss.is_none() {

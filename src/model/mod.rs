@@ -285,6 +285,11 @@ impl Model {
         self.kind.assemble(&self.params)
     }
 
+    /// The canonical key of a parameter name or alias, if the model has it.
+    pub fn canonical(&self, key: &str) -> Option<String> {
+        self.params.index(key).map(|i| self.params.spec(i).key.to_string())
+    }
+
     /// A copy with one parameter changed (constraint-checked); for sweeps and tracks.
     pub fn with(&self, key: &str, value: f64) -> Result<Model, ParamError> {
         let mut m = self.clone();
