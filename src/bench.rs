@@ -7,7 +7,7 @@
 use std::process::Command;
 use std::time::Instant;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use serde::Serialize;
 
 use crate::backend::cpu::{run_blocks, CpuBackend};
@@ -137,8 +137,8 @@ fn numpy_rate(batch: &Batch, steps: u32) -> Result<(usize, u32, f64)> {
     let sub = Batch { n_dof: batch.n_dof, systems: batch.systems.clone(), variants: batch.variants[..count].to_vec() };
     let data = dir.path().join("batch.json");
     let script = dir.path().join("numpy_rk4.py");
-    std::fs::write(&data, serde_json::to_vec(&sub)?)?;
-    std::fs::write(&script, NUMPY_SCRIPT)?;
+    std::fs::write(&data, serde_json::to_vec(&sub)?).with_context(|| format!("cannot write {}", data.display()))?;
+    std::fs::write(&script, NUMPY_SCRIPT).with_context(|| format!("cannot write {}", script.display()))?;
     let numpy_steps = steps.min(2000);
     let out = Command::new("python3")
         .arg(&script)

@@ -208,6 +208,20 @@ struct RawHistory {
     direction: Option<Direction>,
 }
 
+/// The line of `key = ...` inside table `[table]` of a TOML text (0 when not found).
+fn key_line(text: &str, table: &str, key: &str) -> usize {
+    let mut inside = false;
+    for (i, l) in text.lines().enumerate() {
+        let t = l.trim();
+        if t.starts_with('[') {
+            inside = t.trim_start_matches('[').trim_end_matches(']').trim() == table;
+        } else if inside && t.split('=').next().is_some_and(|k| k.trim() == key) {
+            return i + 1;
+        }
+    }
+    0
+}
+
 fn line_of(text: &str, offset: usize) -> usize {
     text[..offset.min(text.len())].matches('\n').count() + 1
 }
@@ -239,7 +253,10 @@ pub fn load_with(dir: &Path, model: Option<&Model>) -> Result<Dataset, DataError
         ("frequency_hz", raw.noise.frequency_hz),
     ] {
         if let Some(v) = v.filter(|v| !(v.is_finite() && *v >= 0.0)) {
-            return Err(err(0, format!("[noise] {name} = {v}: expected a standard deviation >= 0")));
+            return Err(err(
+                key_line(&text, "noise", name),
+                format!("[noise] {name} = {v}: expected a standard deviation >= 0"),
+            ));
         }
     }
     let preset_spec = raw.dataset.preset.get_ref();

@@ -224,7 +224,7 @@ pub fn write_with_effects(
     let preset_ref = if preset::BUNDLED.iter().any(|(n, _)| *n == compare_with) {
         compare_with.clone()
     } else {
-        let target = std::fs::canonicalize(&compare_with)?;
+        let target = std::fs::canonicalize(&compare_with).with_context(|| format!("cannot resolve {compare_with}"))?;
         let base = std::path::absolute(dir)?;
         relative_path(&base, &target).to_string_lossy().replace('\\', "/")
     };

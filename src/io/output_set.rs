@@ -188,7 +188,8 @@ fn walk(dir: &Path) -> Result<Vec<String>> {
     let mut out = Vec::new();
     let mut stack = vec![PathBuf::new()];
     while let Some(rel) = stack.pop() {
-        for e in std::fs::read_dir(dir.join(&rel))? {
+        let here = dir.join(&rel);
+        for e in std::fs::read_dir(&here).with_context(|| format!("cannot read {}", here.display()))? {
             let e = e?;
             let r = rel.join(e.file_name());
             if e.file_type()?.is_dir() {
