@@ -34,7 +34,7 @@
 //! - [`atlas`]: sweep specs, the atlas pipeline over friction and rail sweeps, scans;
 //! - [`rail`]: the rigid conductor rail with a moving pantograph, contact-force statistics;
 //! - [`diagnose`]: measured datasets, replay, effect catalogue, fits, diagnosis reports;
-//! - [`precision`], [`error`], [`fit`], [`signal`], [`io`], [`render`]: shared tools;
+//! - [`precision`], [`error`], [`resources`], [`fit`], [`signal`], [`io`], [`render`]: shared tools;
 //! - [`mod@bench`]: the throughput benchmarks behind `pantoscope bench` and `rail-bench`.
 
 pub mod atlas;
@@ -49,6 +49,7 @@ pub mod model;
 pub mod precision;
 pub mod rail;
 pub mod render;
+pub mod resources;
 pub mod signal;
 pub mod sim;
 

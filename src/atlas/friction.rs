@@ -453,6 +453,17 @@ impl SweepKind for Sweep {
         )
     }
 
+    fn estimate(&self, shard: Shard) -> crate::resources::Estimate {
+        use crate::resources::{Estimate, ATLAS_CELL_BYTES, VARIANT_BYTES};
+        let cells = shard.range(self.cells()).len() as f64;
+        let steps = if self.run.nonlinear { (self.run.t_s / self.run.dt_s).round() } else { 0.0 };
+        Estimate {
+            what: format!("atlas {}, {} cells", self.name, cells),
+            bytes: cells * ATLAS_CELL_BYTES + cells.min(CHUNK as f64) * VARIANT_BYTES,
+            variant_steps: cells * steps,
+        }
+    }
+
     fn with_design(&self, design: &str) -> Result<Sweep> {
         let mut sw = self.clone();
         sw.base = crate::model::preset::load_design(design)?;

@@ -101,6 +101,8 @@ pub trait SweepKind: Clone + Sized {
     /// This sweep over another design, `preset` or `preset:key=value,...`, with the spec's
     /// `[fixed]` overrides applied to it.
     fn with_design(&self, design: &str) -> Result<Self>;
+    /// What computing the cells of `shard` will take (memory, variant-steps).
+    fn estimate(&self, shard: Shard) -> crate::resources::Estimate;
     /// The comparison of designs run on this sweep's axes: table, figures, in `out`.
     fn compare(&self, labels: &[String], results: &[(Self, Vec<Self::Cell>)], out: &Path) -> Result<Comparison>;
 }

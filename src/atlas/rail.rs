@@ -329,6 +329,18 @@ impl SweepKind for RailSweep {
         )
     }
 
+    fn estimate(&self, shard: Shard) -> crate::resources::Estimate {
+        let cells = shard.range(self.cells()).len() as f64;
+        // A run's state is 2 values per mode in 3 slots, per variant of a chunk.
+        let modes = self.base.geometry().n_modes as f64;
+        let steps = RailSetup::new(&self.base, self.dt_s).map_or(0.0, |s| s.steps as f64);
+        crate::resources::Estimate {
+            what: format!("rail atlas {}, {} cells", self.name, cells),
+            bytes: cells * 400.0 + cells.min(CHUNK as f64) * (3.0 * 2.0 * 8.0 * modes + 2048.0),
+            variant_steps: cells * steps,
+        }
+    }
+
     fn with_design(&self, design: &str) -> Result<RailSweep> {
         let (name, sets) = crate::model::preset::split_design(design);
         let mut base = crate::rail::load(name)?;

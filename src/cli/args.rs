@@ -150,6 +150,9 @@ pub struct RailArgs {
     pub out: PathBuf,
     #[arg(long)]
     pub json: bool,
+    /// Run even where the memory estimate exceeds what this machine can give.
+    #[arg(long)]
+    pub allow_large: bool,
 }
 
 #[derive(Debug, Args)]
@@ -172,6 +175,9 @@ pub struct CompareArgs {
     pub linear_only: bool,
     #[arg(long)]
     pub quiet: bool,
+    /// Run even where the memory estimate exceeds what this machine can give.
+    #[arg(long)]
+    pub allow_large: bool,
 }
 
 #[derive(Debug, Args)]
@@ -196,6 +202,9 @@ pub struct AtlasArgs {
     /// No progress output.
     #[arg(long)]
     pub quiet: bool,
+    /// Run even where the memory estimate exceeds what this machine can give.
+    #[arg(long)]
+    pub allow_large: bool,
 }
 
 #[derive(Debug, Args)]
@@ -232,6 +241,9 @@ pub struct ScanArgs {
     pub out: PathBuf,
     #[arg(long)]
     pub json: bool,
+    /// Run even where the memory estimate exceeds what this machine can give.
+    #[arg(long)]
+    pub allow_large: bool,
 }
 
 /// Which backend integrates, in which precision.
@@ -276,6 +288,9 @@ pub struct SimulateArgs {
     pub out: PathBuf,
     #[arg(long)]
     pub json: bool,
+    /// Run even where the memory estimate exceeds what this machine can give.
+    #[arg(long)]
+    pub allow_large: bool,
 }
 
 #[derive(Debug, Args)]
@@ -293,6 +308,9 @@ pub struct BenchArgs {
     pub allow_software_gpu: bool,
     #[arg(long)]
     pub json: bool,
+    /// Run even where the memory estimate exceeds what this machine can give.
+    #[arg(long)]
+    pub allow_large: bool,
 }
 
 /// Which preset, with which overrides.
@@ -389,6 +407,9 @@ pub struct FrfArgs {
     pub points: usize,
     #[arg(long)]
     pub json: bool,
+    /// Run even where the memory estimate exceeds what this machine can give.
+    #[arg(long)]
+    pub allow_large: bool,
 }
 
 #[derive(Debug, Args)]

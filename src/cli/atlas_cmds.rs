@@ -38,6 +38,11 @@ pub(super) fn atlas(a: AtlasArgs) -> Result<()> {
 }
 
 fn run_atlas<K: SweepKind>(sweep: &K, a: &AtlasArgs, shard: Shard, measured: &[(f64, f64, bool)]) -> Result<()> {
+    let estimate = sweep.estimate(shard);
+    estimate.check(a.allow_large)?;
+    if !a.quiet {
+        eprintln!("pantoscope: {}", estimate.describe(rayon::current_num_threads()));
+    }
     let backend = if sweep.needs_backend() { Some(a.backend.select()?) } else { None };
     if !a.quiet {
         eprintln!(
@@ -97,6 +102,11 @@ pub(super) fn compare(a: CompareArgs) -> Result<()> {
 }
 
 fn compare_on<K: SweepKind>(sweep: &K, designs: &[String], a: &CompareArgs) -> Result<atlas::Comparison> {
+    let mut estimate = sweep.estimate(Shard::WHOLE);
+    estimate.what = format!("compare, {} designs x {} cells", designs.len(), sweep.cells());
+    estimate.bytes *= designs.len() as f64;
+    estimate.variant_steps *= designs.len() as f64;
+    estimate.check(a.allow_large)?;
     let backend = if sweep.needs_backend() { Some(a.backend.select()?) } else { None };
     let quiet = a.quiet;
     let mut reporters = std::collections::HashMap::new();

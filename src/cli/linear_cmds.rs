@@ -107,6 +107,12 @@ pub(super) fn frf(a: FrfArgs) -> Result<()> {
     if a.points < 16 {
         return Err(InputError(format!("--points {}: expected at least 16", a.points)).into());
     }
+    pantoscope::resources::Estimate {
+        what: format!("frf, {} frequencies", a.points),
+        bytes: a.points as f64 * pantoscope::resources::FRF_POINT_BYTES,
+        variant_steps: 0.0,
+    }
+    .check(a.allow_large)?;
     let r = outputs::write_frf(&model, a.fmin, a.fmax, a.points, &a.out)?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&r.meta)?);

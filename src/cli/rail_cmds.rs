@@ -19,6 +19,15 @@ pub(super) fn load_rail(preset: &str, speed: Option<f64>, overrides: &[String]) 
 pub(super) fn rail(a: RailArgs) -> Result<()> {
     let model = load_rail(&a.preset, a.speed, &a.overrides)?;
     let precision = a.precision;
+    let steps = pantoscope::rail::kernel::RailSetup::new(&model, a.dt)
+        .map_err(|e| InputError(format!("{}: {e}", model.origin)))?
+        .steps as f64;
+    pantoscope::resources::Estimate {
+        what: format!("rail run, {steps} samples recorded"),
+        bytes: steps * pantoscope::resources::RAIL_SAMPLE_BYTES,
+        variant_steps: steps,
+    }
+    .check(a.allow_large)?;
     let r = pantoscope::rail::outputs::write_run(&model, a.dt, precision, &a.out)?;
     let (setup, meta, wall) = (&r.setup, &r.meta, r.wall_s);
     let (x0, x1) = model.window_m();

@@ -13,6 +13,12 @@ pub(super) fn simulate(a: SimulateArgs) -> Result<()> {
     }
     let mut cfg = RunConfig::new(a.t_end, a.dt);
     cfg.kick_m_per_s = a.kick;
+    pantoscope::resources::Estimate {
+        what: format!("simulate, {} steps recorded", cfg.steps),
+        bytes: cfg.steps as f64 * pantoscope::resources::HISTORY_SAMPLE_BYTES,
+        variant_steps: cfg.steps as f64,
+    }
+    .check(a.allow_large)?;
     let (h, meta) = pantoscope::sim::history::simulate(&model, &cfg, &a.out)?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&meta)?);
@@ -37,6 +43,14 @@ pub(super) fn bench(a: BenchArgs) -> Result<()> {
     if a.variants == 0 || a.steps < 100 {
         return Err(InputError("--variants must be > 0 and --steps >= 100".into()).into());
     }
+    use pantoscope::resources::{Estimate, VARIANT_BYTES};
+    // Every backend holds the batch once (the GPU a copy of it too).
+    Estimate {
+        what: format!("bench, {} variants", a.variants),
+        bytes: 2.0 * a.variants as f64 * VARIANT_BYTES,
+        variant_steps: 3.0 * a.variants as f64 * a.steps as f64,
+    }
+    .check(a.allow_large)?;
     let report = pantoscope::bench::run(&model, a.variants, a.steps, a.allow_software_gpu)?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
@@ -71,6 +85,14 @@ pub(super) fn scan(a: ScanArgs) -> Result<()> {
         return Err(InputError(format!("--count {}: expected 2..=1000000", a.count)).into());
     }
     pantoscope::sim::check_run(a.t_end, a.dt).map_err(|e| InputError(format!("--t/--dt: {e}")))?;
+    use pantoscope::resources::{Estimate, ATLAS_CELL_BYTES, VARIANT_BYTES};
+    let estimate = Estimate {
+        what: format!("scan, {} variants", a.count),
+        bytes: a.count as f64 * (ATLAS_CELL_BYTES + VARIANT_BYTES),
+        variant_steps: a.count as f64 * (a.t_end / a.dt).round(),
+    };
+    estimate.check(a.allow_large)?;
+    eprintln!("pantoscope: {}", estimate.describe(rayon::current_num_threads()));
     let backend = a.backend.select()?;
     eprintln!("pantoscope: integrating {} variants on {}", a.count, backend.name());
     let r = pantoscope::atlas::scan::scan(

@@ -79,23 +79,7 @@ impl Csv {
 
     pub fn row(&mut self, cells: &[Cell]) {
         assert_eq!(cells.len(), self.columns, "CSV row width must match the header");
-        for (i, c) in cells.iter().enumerate() {
-            if i > 0 {
-                self.text.push(',');
-            }
-            match c {
-                Cell::F(v) => write!(self.text, "{v:?}").expect("write to String"),
-                Cell::I(v) => write!(self.text, "{v}").expect("write to String"),
-                Cell::S(s) => {
-                    if s.contains([',', '"', '\n']) {
-                        write!(self.text, "\"{}\"", s.replace('"', "\"\"")).expect("write to String")
-                    } else {
-                        self.text.push_str(s)
-                    }
-                }
-            }
-        }
-        self.text.push('\n');
+        format_row(cells, &mut self.text);
     }
 
     pub fn as_str(&self) -> &str {
@@ -104,6 +88,72 @@ impl Csv {
 
     pub fn write(&self, path: &Path) -> Result<()> {
         write_atomic(path, self.text.as_bytes())
+    }
+}
+
+/// Append one CSV row (with its newline): floats in shortest round-trip form, strings
+/// quoted where they hold a comma, quote or newline.
+fn format_row(cells: &[Cell], out: &mut String) {
+    for (i, c) in cells.iter().enumerate() {
+        if i > 0 {
+            out.push(',');
+        }
+        match c {
+            Cell::F(v) => write!(out, "{v:?}").expect("write to String"),
+            Cell::I(v) => write!(out, "{v}").expect("write to String"),
+            Cell::S(s) => {
+                if s.contains([',', '"', '\n']) {
+                    write!(out, "\"{}\"", s.replace('"', "\"\"")).expect("write to String")
+                } else {
+                    out.push_str(s)
+                }
+            }
+        }
+    }
+    out.push('\n');
+}
+
+/// A CSV written row by row to disk (temporary sibling, renamed by [`CsvFile::finish`]), for
+/// tables too long to hold as text: long histories. The same bytes as [`Csv`].
+pub struct CsvFile {
+    path: PathBuf,
+    tmp: PathBuf,
+    out: std::io::BufWriter<std::fs::File>,
+    columns: usize,
+    line: String,
+}
+
+impl CsvFile {
+    pub fn create(path: &Path, header: &[&str]) -> Result<CsvFile> {
+        let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+        let name = path.file_name().with_context(|| format!("{} is not a file path", path.display()))?;
+        let tmp = dir.join(format!(".{}.tmp-{}", name.to_string_lossy(), std::process::id()));
+        let f = std::fs::File::create(&tmp).with_context(|| format!("cannot write {}", path.display()))?;
+        let mut w = CsvFile {
+            path: path.to_path_buf(),
+            tmp,
+            out: std::io::BufWriter::new(f),
+            columns: header.len(),
+            line: String::new(),
+        };
+        w.out
+            .write_all((header.join(",") + "\n").as_bytes())
+            .with_context(|| format!("cannot write {}", path.display()))?;
+        Ok(w)
+    }
+
+    pub fn row(&mut self, cells: &[Cell]) -> Result<()> {
+        assert_eq!(cells.len(), self.columns, "CSV row width must match the header");
+        self.line.clear();
+        format_row(cells, &mut self.line);
+        self.out.write_all(self.line.as_bytes()).with_context(|| format!("cannot write {}", self.path.display()))
+    }
+
+    pub fn finish(self) -> Result<()> {
+        let CsvFile { path, tmp, out, .. } = self;
+        let f = out.into_inner().map_err(|e| anyhow::anyhow!("cannot write {}: {}", path.display(), e.error()))?;
+        f.sync_all().with_context(|| format!("cannot write {}", path.display()))?;
+        std::fs::rename(&tmp, &path).with_context(|| format!("cannot write {}", path.display()))
     }
 }
 

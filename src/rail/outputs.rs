@@ -58,15 +58,19 @@ pub fn write_run(model: &RailModel, dt: f64, precision: Precision, out: &Path) -
 
     let set = crate::io::OutputSet::begin(out)?;
     let out = set.dir();
-    let mut csv = Csv::new(&[
-        "t_s",
-        "x_m",
-        "contact_force_n",
-        "contact_force_20hz_n",
-        "pantograph_displacement_mm",
-        "rail_displacement_mm",
-        "in_window",
-    ]);
+    // Row by row to disk: a slow run over a long section has millions of samples.
+    let mut csv = crate::io::CsvFile::create(
+        &out.join("rail.csv"),
+        &[
+            "t_s",
+            "x_m",
+            "contact_force_n",
+            "contact_force_20hz_n",
+            "pantograph_displacement_mm",
+            "rail_displacement_mm",
+            "in_window",
+        ],
+    )?;
     for (k, s) in samples.iter().enumerate() {
         let inside = (setup.window.0..=setup.window.1).contains(&(k as u64));
         csv.row(&[
@@ -77,9 +81,9 @@ pub fn write_run(model: &RailModel, dt: f64, precision: Precision, out: &Path) -
             Cell::F(s.z_panto * 1e3),
             Cell::F(s.w_rail * 1e3),
             Cell::I(inside as i64),
-        ]);
+        ])?;
     }
-    csv.write(&out.join("rail.csv"))?;
+    csv.finish()?;
     let mut spec_csv = Csv::new(&["frequency_hz", "amplitude_n"]);
     for (f, v) in &spectrum {
         spec_csv.row(&[Cell::F(*f), Cell::F(*v)]);

@@ -157,6 +157,23 @@ fn tx(v: f64, log: bool) -> f64 {
 
 /// Render a figure to PNG bytes.
 pub fn render_png(fig: &Figure) -> Result<Vec<u8>> {
+    let thinned;
+    let fig = if fig.panels.iter().any(|p| p.series.iter().any(|s| s.points.len() > MAX_SERIES_POINTS)) {
+        thinned = Figure {
+            panels: fig
+                .panels
+                .iter()
+                .map(|p| Panel {
+                    series: p.series.iter().map(|s| Series { points: min_max_thin(&s.points), ..s.clone() }).collect(),
+                    ..p.clone()
+                })
+                .collect(),
+            ..fig.clone()
+        };
+        &thinned
+    } else {
+        fig
+    };
     ensure_font();
     let (w, h) = (fig.width, fig.height);
     let mut buf = vec![255u8; (w * h * 3) as usize];
@@ -173,6 +190,28 @@ pub fn render_png(fig: &Figure) -> Result<Vec<u8>> {
         root.present().map_err(|e| anyhow!("drawing failed: {e}"))?;
     }
     encode_png(buf, w, h)
+}
+
+/// Lines longer than this are thinned before drawing (a 600 s history has 6 million samples,
+/// a figure a thousand pixels).
+pub const MAX_SERIES_POINTS: usize = 200_000;
+
+/// Keep, per bucket of consecutive points, the first and the points of least and greatest y:
+/// the drawn envelope (every peak and trough) is the full series'.
+fn min_max_thin(pts: &[(f64, f64)]) -> Vec<(f64, f64)> {
+    if pts.len() <= MAX_SERIES_POINTS {
+        return pts.to_vec();
+    }
+    let bucket = pts.len().div_ceil(MAX_SERIES_POINTS / 3);
+    let mut out = Vec::with_capacity(MAX_SERIES_POINTS);
+    for b in pts.chunks(bucket) {
+        let lo = b.iter().min_by(|x, y| x.1.total_cmp(&y.1)).expect("non-empty bucket");
+        let hi = b.iter().max_by(|x, y| x.1.total_cmp(&y.1)).expect("non-empty bucket");
+        let mut keep = [b[0], *lo, *hi];
+        keep.sort_by(|x, y| x.0.total_cmp(&y.0));
+        out.extend(keep);
+    }
+    out
 }
 
 pub(crate) fn encode_png(buf: Vec<u8>, w: u32, h: u32) -> Result<Vec<u8>> {

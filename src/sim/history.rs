@@ -2,7 +2,7 @@
 //! `every`-th), as `simulate` writes it, `synth` measures it and the diagnosis replays it. The
 //! recorder is [`record`]; [`History::csv`] and [`History::figure`] are its outputs.
 
-use crate::io::{Cell, Csv};
+use crate::io::Cell;
 use crate::model::System;
 use crate::render::{Figure, Panel, Series, BLUE, RED};
 use crate::sim::batch::BatchError;
@@ -92,9 +92,10 @@ pub const HISTORY_COLUMNS: [&str; 9] = [
 ];
 
 impl History {
-    /// The samples as a CSV (the format `mu-estimate --history` and the dataset loader read).
-    pub fn csv(&self) -> Csv {
-        let mut csv = Csv::new(&HISTORY_COLUMNS);
+    /// Write the samples as a CSV, row by row (the format `mu-estimate --history` and the
+    /// dataset loader read).
+    pub fn write_csv(&self, path: &std::path::Path) -> anyhow::Result<()> {
+        let mut csv = crate::io::CsvFile::create(path, &HISTORY_COLUMNS)?;
         for s in &self.samples {
             csv.row(&[
                 Cell::F(s.t_s),
@@ -106,9 +107,9 @@ impl History {
                 Cell::F(s.accel_x_m_per_s2),
                 Cell::F(s.joint_fx_n),
                 Cell::F(s.joint_fz_n),
-            ]);
+            ])?;
         }
-        csv
+        csv.finish()
     }
 
     /// Contact force with the contact-loss band, strip accelerations and joint forces, like the
@@ -179,7 +180,7 @@ pub fn simulate(
     let h = record(&sys, cfg, Recording::ALL)?;
     let set = crate::io::OutputSet::begin(out)?;
     let out = set.dir();
-    h.csv().write(&out.join("history.csv"))?;
+    h.write_csv(&out.join("history.csv"))?;
     let o = &h.outcome;
     let title = format!(
         "{}: mu = {}, V = {} m/s — {} ({:.2} Hz, contact loss {:.1} %)",
