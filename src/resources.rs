@@ -53,7 +53,7 @@ impl Estimate {
     /// estimate, the budget and the flag.
     pub fn check(&self, allow_large: bool) -> Result<(), InputError> {
         let budget = memory_budget();
-        if !allow_large && !(self.bytes <= budget) {
+        if !allow_large && (self.bytes.is_nan() || self.bytes > budget) {
             return Err(InputError(format!(
                 "{}: needs about {} of memory, more than this machine can give ({} of it available to one run): \
                  make it smaller (an atlas can also be split with --shard i/n), or pass --allow-large to try anyway",
