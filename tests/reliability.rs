@@ -1,0 +1,555 @@
+//! Every bad, edge or load input the outside check of issue 12 found accepted silently, wrong,
+//! hanging, panicking or leaving partial outputs, as a test of the binary (or the library):
+//! each must now end with a clear error (exit 2, the input named), or give the right result,
+//! and leave no output set behind when it fails.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::{Duration, Instant};
+
+fn bin() -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_pantoscope"));
+    c.env("XDG_RUNTIME_DIR", std::env::temp_dir());
+    c
+}
+
+fn run(cwd: &Path, args: &[&str]) -> Output {
+    bin().args(args).current_dir(cwd).output().unwrap()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Exit 2 with a message containing every `needle`, and no `out` folder left behind.
+#[track_caller]
+fn refused(cwd: &Path, args: &[&str], needles: &[&str]) -> String {
+    let o = run(cwd, args);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{args:?}: expected exit 2, got {:?}: {e}", o.status.code());
+    for n in needles {
+        assert!(e.contains(n), "{args:?}: message lacks `{n}`: {e}");
+    }
+    assert!(!e.contains("panicked"), "{e}");
+    if let Some(i) = args.iter().position(|a| *a == "--out") {
+        assert!(!cwd.join(args[i + 1]).exists(), "{args:?}: a failed run left {}", args[i + 1]);
+    }
+    assert!(no_partials(cwd), "a failed run left a partial folder in {}", cwd.display());
+    e
+}
+
+#[track_caller]
+fn ok(cwd: &Path, args: &[&str]) -> String {
+    let o = run(cwd, args);
+    assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn no_partials(dir: &Path) -> bool {
+    std::fs::read_dir(dir).unwrap().flatten().all(|e| !e.file_name().to_string_lossy().contains(".partial-"))
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    if let Some(parent) = p.parent() {
+        std::fs::create_dir_all(parent).unwrap();
+    }
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn spec(axes: &str, run: &str) -> String {
+    format!("[atlas]\nname = \"t\"\npreset = \"frame-flutter\"\n{axes}\n{run}\n")
+}
+
+const MU_A: &str = "[[axis]]\nparam = \"mu\"\nfrom = -1.0\nto = 0.2\ncount = 4\n[[axis]]\nparam = \"a_mm\"\nfrom = -10\nto = 10\ncount = 2\n";
+
+// 1. A class only with evidence.
+
+#[test]
+fn runs_too_short_to_classify_are_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    refused(
+        p,
+        &["simulate", "--preset", "frame-flutter", "--set", "mu=-1.2", "--t", "0.3", "--out", "o"],
+        &["0.5 s <= t"],
+    );
+    refused(
+        p,
+        &[
+            "scan",
+            "--preset",
+            "frame-flutter",
+            "--from",
+            "-1",
+            "--to",
+            "0",
+            "--count",
+            "3",
+            "--t",
+            "0.2",
+            "--backend",
+            "cpu",
+            "--out",
+            "o",
+        ],
+        &["--t/--dt"],
+    );
+    write(p, "short.toml", &spec(MU_A, "[run]\nt_s = 0.3\ndt_s = 2e-4\n"));
+    refused(p, &["atlas", "short.toml", "--backend", "cpu", "--out", "o"], &["short.toml", "[run]", "0.5 s"]);
+    // The shortest admitted run classifies the KB flutter (Re 9.2 1/s) as unstable.
+    let s = ok(p, &["simulate", "--preset", "frame-flutter", "--set", "mu=-1.2", "--t", "0.5", "--out", "o"]);
+    assert!(s.contains("class:                 grows") || s.contains("collisional"), "{s}");
+}
+
+#[test]
+fn a_run_too_short_to_judge_is_undecided_never_stable() {
+    use pantoscope::sim::{classify, Batch, Class, RunConfig};
+    let sys = pantoscope::load_preset("frame-flutter").unwrap().with("mu", -1.2).unwrap().system().unwrap();
+    let cfg = RunConfig::new(0.3, 1e-4);
+    let batch = Batch::from_systems(&[sys], &cfg).unwrap();
+    use pantoscope::Backend;
+    let acc = pantoscope::backend::cpu::CpuBackend::new(pantoscope::Precision::F64).run(&batch, &cfg).unwrap();
+    assert_eq!(classify(&acc[0], &cfg).class, Class::Undecided);
+}
+
+#[test]
+fn statistics_need_their_evidence() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    refused(p, &["rail", "--preset", "rail-thesis-1dof", "--speed", "400000", "--out", "o"], &["samples", "20 Hz"]);
+    // mu-estimate with no normal force.
+    ok(p, &["simulate", "--preset", "frame-flutter", "--set", "mu=-0.9", "--t", "1", "--out", "h"]);
+    let text = std::fs::read_to_string(p.join("h/history.csv")).unwrap();
+    let cols: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let fz = cols.iter().position(|c| *c == "joint_fz_n").unwrap();
+    let zeroed: String = text
+        .lines()
+        .enumerate()
+        .map(|(i, l)| {
+            let mut f: Vec<String> = l.split(',').map(String::from).collect();
+            if i > 0 {
+                f[fz] = "0".into();
+            }
+            f.join(",") + "\n"
+        })
+        .collect();
+    write(p, "zero.csv", &zeroed);
+    refused(p, &["mu-estimate", "--history", "zero.csv"], &["zero.csv", "no normal force"]);
+}
+
+#[test]
+fn a_design_none_of_whose_cells_ran_has_no_statistic() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    let s = ok(
+        p,
+        &[
+            "compare",
+            "rail-thesis-1dof",
+            "rail-thesis-1dof:alpha_n_per_m=1e12",
+            "--sweep",
+            &format!("{}/presets/atlas-rail-speed-span.toml", env!("CARGO_MANIFEST_DIR")),
+            "--backend",
+            "cpu",
+            "--out",
+            "c",
+            "--quiet",
+        ],
+    );
+    assert!(s.contains("alpha_n_per_m=1e12") && s.contains("no cell ran"), "{s}");
+}
+
+// 2. Admissibility before computing.
+
+#[test]
+fn steps_too_long_for_the_model_are_refused_before_computing() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    refused(
+        p,
+        &["simulate", "--preset", "frame-flutter", "--set", "rayleigh_a1_s=1e6", "--out", "o"],
+        &["too long for the stiffest mode", "expected dt <="],
+    );
+    refused(
+        p,
+        &["simulate", "--preset", "frame-flutter", "--set", "alpha=1e11", "--out", "o"],
+        &["too long for the stiffest mode"],
+    );
+    refused(
+        p,
+        &[
+            "simulate",
+            "--preset",
+            "single-mass-thesis",
+            "--set",
+            "wire_amplitude_mm=1",
+            "--set",
+            "wire_wavelength_m=0.004",
+            "--out",
+            "o",
+        ],
+        &["wire profile", "steps a period"],
+    );
+    // An atlas cell the integrator cannot take fails with its reason; the others run.
+    write(
+        p,
+        "stiff.toml",
+        &spec(
+            "[[axis]]\nparam = \"alpha_n_per_m\"\nfrom = 1e7\nto = 1e11\ncount = 2\nspacing = \"log\"\n",
+            "[run]\nt_s = 0.5\ndt_s = 1e-4\n",
+        ),
+    );
+    ok(p, &["atlas", "stiff.toml", "--backend", "cpu", "--out", "a", "--quiet"]);
+    let csv = std::fs::read_to_string(p.join("a/atlas.csv")).unwrap();
+    assert!(csv.lines().nth(1).unwrap().contains("decays"), "{csv}");
+    assert!(csv.lines().nth(2).unwrap().contains("not integrated: dt = 0.0001 s is too long"), "{csv}");
+}
+
+#[test]
+fn non_physical_values_are_refused_with_their_name() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    let e = refused(
+        p,
+        &["modes", "--preset", "frame-flutter", "--set", "kh_n_per_m=1e308"],
+        &["kh_n_per_m = 1e308", "magnitude"],
+    );
+    assert!(e.len() < 400, "no 300-digit numbers: {e}");
+    refused(p, &["modes", "--preset", "frame-flutter", "--set", "mh_kg=1e-300"], &["mh_kg = 1e-300"]);
+    refused(p, &["modes", "--preset", "frame-flutter", "--set", "mh_kg=1e308"], &["mh_kg = 1e308"]);
+    refused(p, &["modes", "--preset", "frame-flutter", "--set", "alpha=1e15"], &["alpha_n_per_m = 1e15"]);
+    refused(p, &["modes", "--preset", "frame-flutter", "--set", "speed=0", "--set", "mu=-0.5"], &["sliding speed > 0"]);
+    write(
+        p,
+        "bad.toml",
+        &std::fs::read_to_string(format!("{}/presets/frame-flutter.toml", env!("CARGO_MANIFEST_DIR")))
+            .unwrap()
+            .replace("ks_n_per_m = 5.0e5", "ks_n_per_m = 1e308"),
+    );
+    refused(p, &["modes", "--preset", "bad.toml"], &["bad.toml:", "ks_n_per_m = 1e308", "magnitude"]);
+}
+
+#[test]
+fn boundary_with_a_tolerance_below_resolution_returns() {
+    let d = tempfile::tempdir().unwrap();
+    let t = Instant::now();
+    refused(d.path(), &["boundary", "--preset", "frame-flutter", "--tol", "1e-17"], &["--tol 1e-17"]);
+    assert!(t.elapsed() < Duration::from_secs(30));
+    // The library never loops either.
+    let opts = pantoscope::linear::BoundaryOptions { tolerance: 1e-300, ..Default::default() };
+    let b =
+        pantoscope::boundary(&pantoscope::load_preset("frame-flutter").unwrap(), pantoscope::Side::Kb, opts).unwrap();
+    assert!((b.mu().unwrap() + 0.698).abs() < 1e-3);
+}
+
+#[test]
+fn synth_noise_is_bounded_to_what_its_loader_reads() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    for n in ["1e308", "1000", "-1", "nan"] {
+        refused(p, &["synth", "--preset", "frame-flutter", "--noise", n, "--seed", "1", "--out", "s"], &["--noise"]);
+    }
+    ok(p, &["synth", "--preset", "frame-flutter", "--noise", "10", "--seed", "1", "--out", "s"]);
+    ok(p, &["replay", "--data", "s", "--out", "r"]);
+}
+
+// 3. Resource estimates.
+
+#[test]
+fn runs_beyond_the_machine_are_refused_with_the_estimate() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    let big = spec(
+        "[[axis]]\nparam = \"mu\"\nfrom = -1\nto = 1\ncount = 1000\n[[axis]]\nparam = \"a_mm\"\nfrom = -10\nto = 10\ncount = 1000\n[[axis]]\nparam = \"gamma\"\nfrom = 0.5\nto = 1.5\ncount = 50\n",
+        "",
+    );
+    write(p, "big.toml", &big);
+    refused(p, &["atlas", "big.toml", "--out", "o"], &["50000000 cells", "GiB", "--allow-large", "--shard"]);
+    refused(p, &["frf", "--preset", "frame-flutter", "--points", "100000000", "--out", "o"], &["GiB", "--allow-large"]);
+    refused(p, &["bench", "--variants", "100000000"], &["GiB", "--allow-large"]);
+    // An atlas that fits says what it will take before it starts.
+    write(p, "small.toml", &spec(MU_A, "[run]\nt_s = 0.5\ndt_s = 2e-4\n"));
+    let o = run(p, &["atlas", "small.toml", "--backend", "cpu", "--out", "a"]);
+    assert!(o.status.success());
+    assert!(stderr(&o).contains("variant-steps"), "{}", stderr(&o));
+}
+
+#[test]
+fn streamed_csv_has_the_bytes_of_the_in_memory_one() {
+    use pantoscope::io::{Cell, Csv, CsvFile};
+    let d = tempfile::tempdir().unwrap();
+    let rows = [[Cell::F(0.1), Cell::I(3), Cell::S("a,b".into())], [Cell::F(1e-300), Cell::I(-1), Cell::S("x".into())]];
+    let mut mem = Csv::new(&["x", "n", "s"]);
+    let mut file = CsvFile::create(&d.path().join("f.csv"), &["x", "n", "s"]).unwrap();
+    for r in &rows {
+        mem.row(r);
+        file.row(r).unwrap();
+    }
+    file.finish().unwrap();
+    assert_eq!(std::fs::read_to_string(d.path().join("f.csv")).unwrap(), mem.as_str());
+}
+
+// 4. Output sets atomic per run.
+
+#[test]
+fn a_new_run_replaces_the_whole_output_set() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    write(p, "s.toml", &spec(MU_A, "[run]\nt_s = 0.5\ndt_s = 2e-4\n"));
+    ok(p, &["atlas", "s.toml", "--backend", "cpu", "--out", "o", "--quiet"]);
+    assert!(p.join("o/class.png").exists());
+    write(p, "o/notes.txt", "mine");
+    write(p, "o/.atlas.csv.tmp-999999999", "left by a dead run");
+    write(p, ".o.partial-999999999/atlas.csv", "left by a killed run");
+    ok(p, &["atlas", "s.toml", "--linear-only", "--out", "o", "--quiet"]);
+    assert!(!p.join("o/class.png").exists(), "the old class.png went with the old set");
+    assert!(p.join("o/linear.png").exists() && p.join("o/atlas.json").exists());
+    assert_eq!(std::fs::read_to_string(p.join("o/notes.txt")).unwrap(), "mine", "files of the user's are kept");
+    assert!(!p.join("o/.atlas.csv.tmp-999999999").exists(), "stale temp files are cleaned");
+    assert!(!p.join(".o.partial-999999999").exists(), "stale partial folders are cleaned");
+    let manifest = std::fs::read_to_string(p.join("o/.pantoscope-manifest.json")).unwrap();
+    assert!(manifest.contains("atlas.csv") && !manifest.contains("notes.txt"), "{manifest}");
+}
+
+#[test]
+fn a_smaller_replay_leaves_no_old_figure() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    ok(p, &["synth", "--preset", "frame-flutter", "--seed", "1", "--out", "s"]);
+    ok(p, &["replay", "--data", "s", "--out", "r"]);
+    assert!(p.join("r/frf-2.png").exists());
+    // The same dataset with one FRF only.
+    let toml = std::fs::read_to_string(p.join("s/dataset.toml")).unwrap();
+    let one: String = toml
+        .split("[[frf]]")
+        .enumerate()
+        .filter(|(i, _)| *i != 2 && *i != 3)
+        .map(|(_, s)| s)
+        .collect::<Vec<_>>()
+        .join("[[frf]]");
+    write(p, "s/dataset.toml", &one);
+    ok(p, &["replay", "--data", "s", "--out", "r"]);
+    assert!(!p.join("r/frf-2.png").exists() && !p.join("r/frf-1.png").exists());
+    assert!(p.join("r/frf-0.png").exists());
+}
+
+#[test]
+fn a_failed_run_leaves_the_previous_set_whole() {
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("o");
+    std::fs::create_dir(&out).unwrap();
+    std::fs::write(out.join("a.txt"), "old").unwrap();
+    {
+        let set = pantoscope::io::OutputSet::begin(&out).unwrap();
+        std::fs::write(set.dir().join("a.txt"), "half").unwrap();
+        // dropped without commit: the run failed
+    }
+    assert_eq!(std::fs::read_to_string(out.join("a.txt")).unwrap(), "old");
+    assert!(no_partials(d.path()));
+}
+
+#[test]
+fn merge_into_an_input_shard_is_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    write(p, "s.toml", &spec(MU_A, "[run]\nnonlinear = false\n"));
+    ok(p, &["atlas", "s.toml", "--shard", "0/2", "--out", "s0", "--quiet"]);
+    ok(p, &["atlas", "s.toml", "--shard", "1/2", "--out", "s1", "--quiet"]);
+    let before = std::fs::read_to_string(p.join("s0/atlas.csv")).unwrap();
+    let o = run(p, &["merge", "s.toml", "s0", "s1", "--out", "s0"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("is the shard"));
+    assert_eq!(std::fs::read_to_string(p.join("s0/atlas.csv")).unwrap(), before, "the shard is intact");
+}
+
+// 5. merge checks provenance and content.
+
+#[test]
+fn merge_refuses_foreign_or_tampered_shards() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    let nl = "[run]\nt_s = 0.5\ndt_s = 2e-4\n";
+    write(p, "s.toml", &spec(MU_A, nl));
+    write(p, "rigid.toml", &spec(&format!("[fixed]\nframe_elastic = false\n{MU_A}"), nl));
+    ok(p, &["atlas", "s.toml", "--shard", "0/2", "--backend", "cpu", "--out", "s0", "--quiet"]);
+    ok(p, &["atlas", "s.toml", "--shard", "1/2", "--backend", "cpu", "--out", "s1", "--quiet"]);
+    ok(p, &["atlas", "rigid.toml", "--shard", "1/2", "--backend", "cpu", "--out", "r1", "--quiet"]);
+    ok(p, &["atlas", "s.toml", "--shard", "1/2", "--backend", "cpu", "--precision", "f64", "--out", "d1", "--quiet"]);
+    refused(p, &["merge", "s.toml", "s0", "r1", "--out", "m"], &["r1", "different sweep", "fixed"]);
+    refused(p, &["merge", "s.toml", "s0", "d1", "--out", "m"], &["d1", "precision"]);
+    let csv = std::fs::read_to_string(p.join("s1/atlas.csv")).unwrap();
+    let row = |f: &dyn Fn(&mut Vec<String>)| -> String {
+        let mut lines: Vec<String> = csv.lines().map(String::from).collect();
+        let mut cols: Vec<String> = lines[1].split(',').map(String::from).collect();
+        f(&mut cols);
+        lines[1] = cols.join(",");
+        lines.join("\n") + "\n"
+    };
+    for (name, text, needle) in [
+        ("t1", row(&|c| c[1] = "99.0".into()), "mu = `99.0`"),
+        ("t2", row(&|c| c[3] = "abc".into()), "linear_re_max_per_s = `abc`"),
+        ("t3", row(&|c| c[7] = "wobbles".into()), "class = `wobbles`"),
+    ] {
+        std::fs::create_dir_all(p.join(name)).unwrap();
+        std::fs::copy(p.join("s1/atlas.json"), p.join(name).join("atlas.json")).unwrap();
+        write(p, &format!("{name}/atlas.csv"), &text);
+        refused(p, &["merge", "s.toml", "s0", name, "--out", "m"], &[&format!("{name}/atlas.csv"), "line 2", needle]);
+    }
+    ok(p, &["merge", "s.toml", "s0", "s1", "--out", "m"]);
+}
+
+// 6. Datasets stay in their folder.
+
+#[test]
+fn datasets_stay_in_their_folder() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    ok(p, &["synth", "--preset", "frame-flutter", "--seed", "1", "--out", "s"]);
+    let toml = std::fs::read_to_string(p.join("s/dataset.toml")).unwrap();
+    std::os::unix::fs::symlink("/etc/passwd", p.join("s/link.csv")).unwrap();
+    for target in ["/etc/passwd", "../../../../etc/passwd", "link.csv"] {
+        write(p, "s/dataset.toml", &toml.replace("file = \"campaign.csv\"", &format!("file = \"{target}\"")));
+        let e = refused(p, &["replay", "--data", "s", "--out", "r"], &["leaves the dataset folder"]);
+        assert!(!e.contains("root:"), "foreign content echoed: {e}");
+    }
+}
+
+#[test]
+fn a_dataset_from_a_preset_file_loads_back_and_preset_overrides_it() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    std::fs::copy(format!("{}/presets/frame-flutter.toml", env!("CARGO_MANIFEST_DIR")), p.join("x.toml")).unwrap();
+    ok(p, &["synth", "--preset", "./x.toml", "--seed", "1", "--out", "data/s"]);
+    ok(p, &["replay", "--data", "data/s", "--out", "r"]);
+    // The named preset gone: --preset stands in for it.
+    std::fs::remove_file(p.join("x.toml")).unwrap();
+    refused(p, &["replay", "--data", "data/s", "--out", "r2"], &["does not load"]);
+    ok(p, &["replay", "--data", "data/s", "--preset", "frame-flutter", "--out", "r2"]);
+}
+
+// 7. Inputs that contradict each other.
+
+fn dataset_with(p: &Path, section: &str, file: &str, csv: &str, extra: &str) {
+    write(
+        p,
+        "d/dataset.toml",
+        &format!("[dataset]\nname = \"x\"\npreset = \"frame-flutter\"\n\n[[{section}]]\nfile = \"{file}\"\n{extra}"),
+    );
+    write(p, &format!("d/{file}"), csv);
+}
+
+#[test]
+fn contradicting_data_are_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    let cases: [(&str, &str, &str, &str, &str); 7] = [
+        ("campaign", "c.csv", "mu,mu,observed\n-0.9,-0.9,unstable\n", "", "appears twice"),
+        ("campaign", "c.csv", "mu,a,a_mm,observed\n-0.9,1,1,unstable\n", "", "names `a_mm` again"),
+        ("history", "h.csv", "t_s,contact_loss,in_contact\n0,0,1\n0.001,0,1\n", "", "the same signal"),
+        (
+            "frf",
+            "f.csv",
+            "frequency_hz,real,imag\n1,0.1,0\n2,0,0\n",
+            "input = \"strip\"\noutput = \"strip\"\nquantity = \"accelerance\"\ncondition = \"free\"\n",
+            "zero response",
+        ),
+        (
+            "frf",
+            "f.csv",
+            "frequency_hz,magnitude,phase_deg\n1,0.1,0\n50000,0.1,0\n",
+            "input = \"strip\"\noutput = \"strip\"\nquantity = \"accelerance\"\ncondition = \"free\"\n",
+            "above the model's highest mode",
+        ),
+        (
+            "history",
+            "h.csv",
+            "t_s,joint_fx_n,joint_fz_n\n0,50,100\n0.001,50,100\n0.002,50,100\n",
+            "direction = \"KB\"\n",
+            "knuckle-backward",
+        ),
+        ("campaign", "c.csv", "\u{feff}mu,observed\n-0.9,unstable\n", "", ""),
+    ];
+    for (section, file, csv, extra, needle) in cases {
+        dataset_with(p, section, file, csv, extra);
+        if needle.is_empty() {
+            // A byte-order mark is no column.
+            ok(p, &["replay", "--data", "d", "--out", "r"]);
+        } else {
+            refused(p, &["replay", "--data", "d", "--out", "r"], &[needle]);
+        }
+    }
+}
+
+#[test]
+fn contradicting_specs_and_overlays_are_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    write(p, "f.toml", &spec(&format!("[fixed]\na_mm = 5\n{MU_A}"), ""));
+    refused(p, &["atlas", "f.toml", "--out", "o"], &["[fixed] a_mm", "both set"]);
+    write(p, "s.toml", &spec("[[axis]]\nparam = \"stribeck_a\"\nfrom = 0\nto = 3\ncount = 3\n", ""));
+    refused(p, &["atlas", "s.toml", "--out", "o"], &["stribeck_a", "mu = 0"]);
+    write(p, "m.toml", &spec(MU_A, "[run]\nnonlinear = false\n"));
+    write(p, "pts.csv", "mu,a_mm,observed\nNaN,0,stable\n");
+    refused(p, &["atlas", "m.toml", "--measured", "pts.csv", "--out", "o"], &["pts.csv:2", "finite"]);
+    write(p, "pts.csv", "mu,a,a_mm,observed\n-0.5,0,0,stable\n");
+    refused(p, &["atlas", "m.toml", "--measured", "pts.csv", "--out", "o"], &["appears twice"]);
+}
+
+// 8. Messages.
+
+#[test]
+fn messages_name_what_is_wrong() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    refused(
+        p,
+        &["simulate", "--preset", "frame-flutter", "--dt", "-1e-4", "--out", "o"],
+        &["dt = -0.0001 s", "0 < dt"],
+    );
+    refused(p, &["rail", "--preset", "rail-thesis-1dof", "--speed", "-10", "--out", "o"], &["speed_m_per_s = -10"]);
+    refused(
+        p,
+        &["atlas", &format!("{}/presets/atlas-mu-a.toml", env!("CARGO_MANIFEST_DIR")), "--shard", "-1/2", "--out", "o"],
+        &["--shard -1/2"],
+    );
+    write(p, "file", "not a folder");
+    let o = run(p, &["frf", "--preset", "frame-flutter", "--out", "file"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--out file"), "{}", stderr(&o));
+    write(
+        p,
+        "d/dataset.toml",
+        "[dataset]\nname = \"x\"\npreset = \"frame-flutter\"\n\n[noise]\nfrf_db = 0.5\nmu = -1\n",
+    );
+    refused(p, &["replay", "--data", "d", "--out", "r"], &["dataset.toml:7", "[noise] mu = -1"]);
+}
+
+// 9. No hang on a map without a finite value.
+
+#[test]
+fn a_rail_atlas_with_no_finite_statistic_renders_and_finishes() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    write(
+        p,
+        "r.toml",
+        "[atlas]\nname = \"rf\"\npreset = \"rail-thesis-1dof\"\n[[axis]]\nparam = \"speed_m_per_s\"\nfrom = 10\nto = 20\ncount = 3\n[[axis]]\nparam = \"k_support_n_per_m\"\nfrom = 1e11\nto = 2e11\ncount = 2\n",
+    );
+    let mut child = bin()
+        .args(["atlas", "r.toml", "--backend", "cpu", "--out", "o", "--quiet"])
+        .current_dir(p)
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let t = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if t.elapsed() > Duration::from_secs(60) {
+            child.kill().unwrap();
+            panic!("the rail atlas hung");
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    }
+    assert!(p.join("o/filtered_std.png").exists());
+}
