@@ -42,8 +42,9 @@ pub fn exit_code(err: &anyhow::Error) -> i32 {
         if let Some(b) = e.downcast_ref::<crate::sim::batch::BatchError>() {
             return if b.is_input() { EXIT_INPUT } else { EXIT_FAILURE };
         }
-        if e.is::<crate::backend::gpu::GpuError>() {
-            return EXIT_FAILURE;
+        if let Some(g) = e.downcast_ref::<crate::backend::gpu::GpuError>() {
+            // Asking the GPU for f64 is an option to fix; the rest is the machine or driver.
+            return if matches!(g, crate::backend::gpu::GpuError::F64Unsupported) { EXIT_INPUT } else { EXIT_FAILURE };
         }
     }
     EXIT_FAILURE

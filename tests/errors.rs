@@ -41,7 +41,9 @@ fn gpu_refusals_are_typed() {
     use pantoscope::backend::{gpu::GpuError, select, BackendChoice, Precision};
     let e = select(BackendChoice::Gpu, Precision::F64, true).err().expect("f64 on the GPU is refused");
     assert!(matches!(e.downcast_ref::<GpuError>(), Some(GpuError::F64Unsupported)), "{e}");
-    assert_eq!(exit_code(&e), EXIT_FAILURE, "a device limitation is not an input error");
+    assert_eq!(exit_code(&e), EXIT_INPUT, "an option combination the backend cannot run is an input to fix");
+    let none = anyhow::Error::from(GpuError::NoAdapter);
+    assert_eq!(exit_code(&none), EXIT_FAILURE, "a machine without an adapter is not an input error");
 }
 
 #[test]

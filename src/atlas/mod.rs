@@ -197,15 +197,15 @@ pub fn merge<K: SweepKind>(sweep: &K, shards: &[PathBuf], out: &Path) -> Result<
         )));
     }
     for d in shards {
-        texts.push(
-            std::fs::read_to_string(d.join("atlas.csv"))
-                .with_context(|| format!("cannot read {}/atlas.csv", d.display()))?,
-        );
-        let m: serde_json::Value = serde_json::from_str(
-            &std::fs::read_to_string(d.join("atlas.json"))
-                .with_context(|| format!("cannot read {}/atlas.json", d.display()))?,
-        )
-        .with_context(|| format!("{}/atlas.json is not valid JSON", d.display()))?;
+        // A shard that is not there, or not readable, is an input to fix.
+        let read = |f: &str| {
+            std::fs::read_to_string(d.join(f)).map_err(|e| {
+                InputError(format!("cannot read {}/{f}: {e} (expected a shard folder from atlas --shard)", d.display()))
+            })
+        };
+        texts.push(read("atlas.csv")?);
+        let m: serde_json::Value = serde_json::from_str(&read("atlas.json")?)
+            .map_err(|e| InputError(format!("{}/atlas.json is not valid JSON: {e}", d.display())))?;
         if let Some(k) = sweep.fingerprint_keys().iter().find(|k| m["sweep"][**k] != here[**k]) {
             bail!(InputError(format!(
                 "{}: this shard was computed from a different sweep (its `{k}` differs from the spec's)",
