@@ -1,6 +1,6 @@
 //! One variant's time history: the CPU kernel in f64 with every step's end recorded (or every
 //! `every`-th), as `simulate` writes it, `synth` measures it and the diagnosis replays it. The
-//! recorder is [`record`]; [`History::csv`] and [`History::figure`] are its outputs.
+//! recorder is [`record`]; [`History::write_csv`] and [`History::figure`] are its outputs.
 
 use crate::io::Cell;
 use crate::model::System;
@@ -78,7 +78,7 @@ pub fn record(sys: &System, cfg: &RunConfig, rec: Recording) -> Result<History, 
     Ok(History { samples, outcome: classify(&acc[0], cfg), run: *cfg })
 }
 
-/// CSV columns of [`History::csv`].
+/// CSV columns of [`History::write_csv`].
 pub const HISTORY_COLUMNS: [&str; 9] = [
     "t_s",
     "contact_force_n",
