@@ -235,3 +235,56 @@ pub fn rail(
     }
     Ok(rows)
 }
+
+/// The adaptive-refinement benchmark: the seed's mu x a atlas (`presets/atlas-mu-a.toml`) at
+/// `size` x `size` cells, integrated in every cell and refined, on one backend, in one run.
+#[derive(Debug, Clone, Serialize)]
+pub struct AtlasBench {
+    pub cells: usize,
+    pub backend: String,
+    pub levels: u32,
+    pub full_s: f64,
+    pub refined_s: f64,
+    pub integrated_refined: usize,
+    /// Cells whose class differs between the two, and of those, the ones within the
+    /// undecided band in the full atlas.
+    pub differing_cells: usize,
+    pub differing_in_band: usize,
+    pub cell_ratio: f64,
+    pub time_ratio: f64,
+}
+
+pub fn atlas_refinement(size: usize, levels: u32, backend: &dyn Backend) -> Result<AtlasBench> {
+    use crate::atlas::{self, spec, Shard};
+    let text = include_str!("../presets/atlas-mu-a.toml")
+        .replace("count = 97", &format!("count = {size}"))
+        .replace("count = 21", &format!("count = {size}"));
+    let mut sweep = spec::parse(&text, "atlas-mu-a (bench)", None)?;
+    let t = Instant::now();
+    let (full, _) = atlas::run(&sweep, Some(backend), Shard::WHOLE, |_, _| {})?;
+    let full_s = t.elapsed().as_secs_f64();
+    sweep.run.refine = Some(levels);
+    let t = Instant::now();
+    let (refined, _) = atlas::run(&sweep, Some(backend), Shard::WHOLE, |_, _| {})?;
+    let refined_s = t.elapsed().as_secs_f64();
+    let integrated_refined = refined.iter().filter(|c| c.resolution.is_some_and(|r| !r.inferred())).count();
+    let class = |c: &atlas::CellResult| c.outcome.map(|o| o.class);
+    let differing: Vec<(&atlas::CellResult, &atlas::CellResult)> =
+        full.iter().zip(&refined).filter(|(a, b)| class(a) != class(b)).collect();
+    let in_band = differing
+        .iter()
+        .filter(|(a, _)| a.outcome.is_some_and(|o| o.growth_rate_per_s.abs() < atlas::refine::UNDECIDED_BAND_PER_S))
+        .count();
+    Ok(AtlasBench {
+        cells: full.len(),
+        backend: backend.name(),
+        levels,
+        full_s,
+        refined_s,
+        integrated_refined,
+        differing_cells: differing.len(),
+        differing_in_band: in_band,
+        cell_ratio: full.len() as f64 / integrated_refined.max(1) as f64,
+        time_ratio: full_s / refined_s,
+    })
+}

@@ -36,6 +36,8 @@ pub struct CellResult {
     pub outcome: Option<Outcome>,
     /// Why the cell could not be analysed (never shown as stable).
     pub error: Option<String>,
+    /// In a refined atlas: integrated, or inferred, and at which level.
+    pub resolution: Option<super::refine::Resolution>,
 }
 
 impl CellResult {
@@ -50,6 +52,10 @@ pub fn csv_header(sweep: &Sweep) -> Vec<String> {
     h.extend(sweep.axes.iter().map(|a| a.param.clone()));
     let linear = ["linear_re_max_per_s", "linear_frequency_hz", "linear_damping_ratio", "linear_stable", "class"];
     h.extend(linear.iter().chain(OUTCOME_COLUMNS.iter()).map(|c| c.to_string()));
+    if sweep.run.refine.is_some() {
+        h.push("inferred".to_string());
+        h.push("level".to_string());
+    }
     h.push("error".to_string());
     h
 }
@@ -91,6 +97,15 @@ pub fn csv_rows(sweep: &Sweep, cells: &[CellResult]) -> String {
                 row.extend(OUTCOME_COLUMNS.map(|_| Cell::S(String::new())));
             }
         }
+        if sweep.run.refine.is_some() {
+            match c.resolution {
+                Some(r) => {
+                    row.push(Cell::S(r.inferred().to_string()));
+                    row.push(Cell::I(r.level() as i64));
+                }
+                None => row.extend([Cell::S(String::new()), Cell::S(String::new())]),
+            }
+        }
         row.push(Cell::S(c.error.clone().unwrap_or_default()));
         csv.row(&row);
     }
@@ -105,6 +120,55 @@ pub struct Timings {
     pub nonlinear_s: f64,
 }
 
+/// One cell's linear analysis, and its system where it can be integrated (a cell whose model
+/// fails, or that the integrator cannot take at this step, carries its error).
+fn linear_cell(sweep: &Sweep, cell: usize) -> (CellResult, Option<crate::model::System>) {
+    let fail = |e: String| {
+        (
+            CellResult {
+                cell,
+                linear_re: f64::NAN,
+                linear_freq: f64::NAN,
+                linear_zeta: f64::NAN,
+                outcome: None,
+                error: Some(e),
+                resolution: None,
+            },
+            None,
+        )
+    };
+    let model = match sweep.model(cell) {
+        Ok(m) => m,
+        Err(e) => return fail(e.to_string()),
+    };
+    let sys = match model.system() {
+        Ok(s) => s,
+        Err(e) => return fail(e.to_string()),
+    };
+    match crate::linear::modes(&sys) {
+        Ok(m) => {
+            let least = m.least_stable();
+            // A cell the integrator cannot take at this step is not integrated:
+            // failed, with its linear result kept.
+            let inadmissible =
+                sweep.run.nonlinear.then(|| crate::sim::admissible::check(&sys, &m, sweep.run.dt_s).err()).flatten();
+            (
+                CellResult {
+                    cell,
+                    linear_re: least.lambda.re,
+                    linear_freq: least.frequency_hz(),
+                    linear_zeta: least.damping_ratio(),
+                    outcome: None,
+                    error: inadmissible.as_ref().map(|e| format!("not integrated: {e}")),
+                    resolution: None,
+                },
+                inadmissible.is_none().then_some(sys),
+            )
+        }
+        Err(e) => fail(e.to_string()),
+    }
+}
+
 /// Analyse the cells of `shard`. `progress(done, total)` is called after every chunk.
 pub fn run(
     sweep: &Sweep,
@@ -112,6 +176,9 @@ pub fn run(
     shard: Shard,
     mut progress: impl FnMut(usize, usize),
 ) -> Result<(Vec<CellResult>, Timings)> {
+    if let (Some(levels), Some(b), true) = (sweep.run.refine, backend, sweep.run.nonlinear) {
+        return run_refined(sweep, b, shard, levels, &mut progress);
+    }
     let range = shard.range(sweep.cells());
     let total = range.len();
     let cfg = RunConfig::new(sweep.run.t_s, sweep.run.dt_s);
@@ -120,56 +187,8 @@ pub fn run(
     let cells: Vec<usize> = range.collect();
     for chunk in cells.chunks(CHUNK) {
         let t = Instant::now();
-        let analysed: Vec<(CellResult, Option<crate::model::System>)> = chunk
-            .par_iter()
-            .map(|&cell| {
-                let fail = |e: String| {
-                    (
-                        CellResult {
-                            cell,
-                            linear_re: f64::NAN,
-                            linear_freq: f64::NAN,
-                            linear_zeta: f64::NAN,
-                            outcome: None,
-                            error: Some(e),
-                        },
-                        None,
-                    )
-                };
-                let model = match sweep.model(cell) {
-                    Ok(m) => m,
-                    Err(e) => return fail(e.to_string()),
-                };
-                let sys = match model.system() {
-                    Ok(s) => s,
-                    Err(e) => return fail(e.to_string()),
-                };
-                match crate::linear::modes(&sys) {
-                    Ok(m) => {
-                        let least = m.least_stable();
-                        // A cell the integrator cannot take at this step is not integrated:
-                        // failed, with its linear result kept.
-                        let inadmissible = sweep
-                            .run
-                            .nonlinear
-                            .then(|| crate::sim::admissible::check(&sys, &m, sweep.run.dt_s).err())
-                            .flatten();
-                        (
-                            CellResult {
-                                cell,
-                                linear_re: least.lambda.re,
-                                linear_freq: least.frequency_hz(),
-                                linear_zeta: least.damping_ratio(),
-                                outcome: None,
-                                error: inadmissible.as_ref().map(|e| format!("not integrated: {e}")),
-                            },
-                            inadmissible.is_none().then_some(sys),
-                        )
-                    }
-                    Err(e) => fail(e.to_string()),
-                }
-            })
-            .collect();
+        let analysed: Vec<(CellResult, Option<crate::model::System>)> =
+            chunk.par_iter().map(|&cell| linear_cell(sweep, cell)).collect();
         timings.linear_s += t.elapsed().as_secs_f64();
         let (mut results, systems): (Vec<CellResult>, Vec<Option<crate::model::System>>) = analysed.into_iter().unzip();
         if let (Some(b), true) = (backend, sweep.run.nonlinear) {
@@ -191,6 +210,97 @@ pub fn run(
     Ok((out, timings))
 }
 
+/// The refinement's key of an integrated (or failed) cell.
+fn nl_key(o: Option<&Outcome>) -> super::refine::NlKey {
+    use super::refine::{NlKey, UNDECIDED_BAND_PER_S};
+    match o {
+        // Nothing to infer from: a box with such a corner is always refined.
+        None => NlKey { key: u8::MAX, undecided: true },
+        Some(o) => NlKey {
+            key: o.class as u8,
+            undecided: o.class == Class::Undecided || o.growth_rate_per_s.abs() < UNDECIDED_BAND_PER_S,
+        },
+    }
+}
+
+struct LinearSigns<'a>(&'a std::collections::HashMap<usize, CellResult>);
+
+impl super::refine::CellKeys for LinearSigns<'_> {
+    fn linear_sign(&self, cell: usize) -> Option<bool> {
+        self.0.get(&cell).filter(|c| c.linear_re.is_finite()).map(|c| c.linear_re > 0.0)
+    }
+}
+
+/// The atlas with its integration refined adaptively ([`super::refine`]): the linear analysis
+/// in every cell the shard's cells depend on, the integration level by level where the
+/// coarser level cannot tell, every other cell inferred.
+fn run_refined(
+    sweep: &Sweep,
+    backend: &dyn Backend,
+    shard: Shard,
+    levels: u32,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<(Vec<CellResult>, Timings)> {
+    use super::refine;
+    let dims: Vec<usize> = sweep.axes.iter().map(|a| a.values.len()).collect();
+    let levels = refine::levels_for(&dims, levels);
+    let range = shard.range(sweep.cells());
+    let need = if shard == Shard::WHOLE {
+        (0..sweep.cells()).collect()
+    } else {
+        refine::closure(&dims, levels, range.clone())
+    };
+    let cfg = RunConfig::new(sweep.run.t_s, sweep.run.dt_s);
+    let mut timings = Timings::default();
+    let t = Instant::now();
+    let linear: std::collections::HashMap<usize, CellResult> = need
+        .par_chunks(CHUNK)
+        .flat_map_iter(|chunk| chunk.iter().map(|&c| (c, linear_cell(sweep, c).0)).collect::<Vec<_>>())
+        .collect();
+    timings.linear_s += t.elapsed().as_secs_f64();
+    let mut outcomes: std::collections::HashMap<usize, Outcome> = std::collections::HashMap::new();
+    let total = need.len();
+    let mut resolved = 0usize;
+    let done = refine::refine(&dims, levels, &need, &LinearSigns(&linear), |_, cells| {
+        // Integrate the cells that can be; the others keep their error, never a class.
+        let runnable: Vec<usize> = cells.iter().copied().filter(|c| linear[c].error.is_none()).collect();
+        let t = Instant::now();
+        for chunk in runnable.chunks(CHUNK) {
+            let systems: Vec<crate::model::System> = chunk
+                .par_iter()
+                .map(|&c| linear_cell(sweep, c).1.expect("a cell without error has its system"))
+                .collect();
+            let batch = Batch::from_systems(&systems, &cfg)?;
+            for (&c, a) in chunk.iter().zip(backend.run(&batch, &cfg)?) {
+                outcomes.insert(c, classify(&a, &cfg));
+            }
+        }
+        timings.nonlinear_s += t.elapsed().as_secs_f64();
+        resolved += cells.len();
+        progress(resolved.min(total), total);
+        Ok(cells.iter().map(|c| nl_key(outcomes.get(c))).collect())
+    })?;
+    let out = range
+        .map(|c| {
+            let (res, _) = done[&c];
+            let mut r = linear[&c].clone();
+            let source = match res {
+                refine::Resolution::Integrated(_) => c,
+                refine::Resolution::Inferred { source, .. } => source,
+            };
+            // An inferred cell takes its source's outcome; a cell that cannot be integrated
+            // keeps its error (and none).
+            if r.error.is_none() {
+                r.outcome = outcomes.get(&source).copied();
+                r.resolution = Some(res);
+            }
+            r
+        })
+        .collect();
+    progress(total, total);
+    Ok((out, timings))
+}
+
 /// Parse atlas CSV rows back into cell results (for merge and rendering).
 pub fn parse_csv(sweep: &Sweep, text: &str) -> Result<Vec<CellResult>> {
     let header = csv_header(sweep).join(",");
@@ -200,21 +310,35 @@ pub fn parse_csv(sweep: &Sweep, text: &str) -> Result<Vec<CellResult>> {
         bail!(InputError(format!("atlas CSV header does not match the sweep: expected `{header}`, found `{first}`")));
     }
     let na = sweep.axes.len();
+    let refined = sweep.run.refine.is_some();
+    let nc = na + 13 + if refined { 2 } else { 0 };
     lines
         .enumerate()
         .map(|(k, line)| {
             let bad = |m: String| InputError(format!("atlas CSV line {}: {m}", k + 2));
             // The error column may hold quoted commas: split the fixed columns off the front.
-            let cols: Vec<&str> = line.splitn(na + 13, ',').collect();
-            if cols.len() != na + 13 {
-                bail!(bad(format!("expected {} columns", na + 13)));
+            let cols: Vec<&str> = line.splitn(nc, ',').collect();
+            if cols.len() != nc {
+                bail!(bad(format!("expected {nc} columns")));
             }
             let cell: usize = cols[0].parse().map_err(|_| bad(format!("bad cell `{}`", cols[0])))?;
             check_axes(&sweep.axes, cell, &cols[1..=na]).map_err(bad)?;
             let header: Vec<&str> = header.split(',').collect();
             let c = &cols[na + 1..];
             let f = |i: usize| number(c[i]).map_err(|v| bad(format!("{} = `{v}` is not a number", header[na + 1 + i])));
-            let error = if c[11].is_empty() { None } else { Some(unquote(c[11])) };
+            let e = if refined { 13 } else { 11 };
+            let error = if c[e].is_empty() { None } else { Some(unquote(c[e])) };
+            let resolution = if refined && !c[11].is_empty() {
+                let level: u8 = c[12].parse().map_err(|_| bad(format!("level = `{}` is not a level", c[12])))?;
+                Some(match c[11] {
+                    "false" => super::refine::Resolution::Integrated(level),
+                    // The source cell is not in the CSV; the figures need only the flag.
+                    "true" => super::refine::Resolution::Inferred { level, source: cell },
+                    v => bail!(bad(format!("inferred = `{v}`: expected true or false"))),
+                })
+            } else {
+                None
+            };
             let outcome = match c[4] {
                 "" | "failed" => None,
                 key => {
@@ -235,7 +359,15 @@ pub fn parse_csv(sweep: &Sweep, text: &str) -> Result<Vec<CellResult>> {
             if !matches!(c[3], "" | "true" | "false") {
                 bail!(bad(format!("linear_stable = `{}`: expected true, false or empty", c[3])));
             }
-            Ok(CellResult { cell, linear_re: f(0)?, linear_freq: f(1)?, linear_zeta: f(2)?, outcome, error })
+            Ok(CellResult {
+                cell,
+                linear_re: f(0)?,
+                linear_freq: f(1)?,
+                linear_zeta: f(2)?,
+                outcome,
+                error,
+                resolution,
+            })
         })
         .collect()
 }
@@ -428,7 +560,25 @@ impl SweepKind for Sweep {
     }
 
     fn counts(&self, cells: &[CellResult]) -> serde_json::Value {
-        json!({ "failed_cells": cells.iter().filter(|c| c.failed()).count() })
+        let mut v = json!({ "failed_cells": cells.iter().filter(|c| c.failed()).count() });
+        if let Some(levels) = self.run.refine {
+            let res: Vec<_> = cells.iter().filter_map(|c| c.resolution).collect();
+            let per_level = |inferred: bool| {
+                let top = res.iter().map(|r| r.level()).max().unwrap_or(0);
+                (0..=top)
+                    .map(|l| res.iter().filter(|r| r.level() == l && r.inferred() == inferred).count())
+                    .collect::<Vec<_>>()
+            };
+            v["refinement"] = json!({
+                "levels": levels,
+                "integrated_cells": res.iter().filter(|r| !r.inferred()).count(),
+                "inferred_cells": res.iter().filter(|r| r.inferred()).count(),
+                "integrated_per_level": per_level(false),
+                "inferred_per_level": per_level(true),
+                "undecided_band_per_s": super::refine::UNDECIDED_BAND_PER_S,
+            });
+        }
+        v
     }
 
     fn precision_label(&self, backend: Option<&dyn Backend>) -> &'static str {

@@ -9,6 +9,7 @@
 pub mod friction;
 pub mod plots;
 pub mod rail;
+pub mod refine;
 pub mod scan;
 pub mod spec;
 

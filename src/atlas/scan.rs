@@ -45,7 +45,7 @@ pub fn scan(
         atlas: SpecHeader { name: format!("scan-{key}"), preset: model.origin.clone(), description: String::new() },
         axis: vec![AxisSpec { param: key.to_string(), from, to, count: count as i64, spacing: None }],
         fixed: Default::default(),
-        run: Some(RunFile { nonlinear: Some(true), t_s: Some(t_s), dt_s: Some(dt_s) }),
+        run: Some(RunFile { nonlinear: Some(true), t_s: Some(t_s), dt_s: Some(dt_s), refine: None }),
     };
     let sweep = Sweep {
         name: format!("scan-{key}"),
@@ -54,7 +54,7 @@ pub fn scan(
         base: model.clone(),
         fixed: Vec::new(),
         axes: vec![Axis { param: key.to_string(), unit: spec.unit.to_string(), spacing: Spacing::Linear, values }],
-        run: RunSpec { nonlinear: true, t_s, dt_s },
+        run: RunSpec { nonlinear: true, t_s, dt_s, refine: None },
     };
     let (cells, timings) = friction::run(&sweep, Some(backend), Shard::WHOLE, |_, _| {})?;
     let values = sweep.axes[0].values.clone();

@@ -62,12 +62,18 @@ impl Axis {
     }
 }
 
+/// Most refinement levels (a level-0 spacing of 2^10 points).
+pub const MAX_REFINE_LEVELS: u32 = 10;
+
 /// Run settings of an atlas.
 #[derive(Debug, Clone, Copy, serde::Serialize)]
 pub struct RunSpec {
     pub nonlinear: bool,
     pub t_s: f64,
     pub dt_s: f64,
+    /// Adaptive refinement of the integration: the levels (level-0 spacing 2^levels).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub refine: Option<u32>,
 }
 
 /// A sweep spec as its file states it, before validation: what [`SpecFile::to_toml`] writes
@@ -105,7 +111,7 @@ pub struct AxisSpec {
     pub spacing: Option<Spacing>,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RunFile {
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -114,6 +120,9 @@ pub struct RunFile {
     pub t_s: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dt_s: Option<f64>,
+    /// `true` (default levels) or a number of levels: adaptive refinement of the integration.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub refine: Option<toml::Value>,
 }
 
 impl SpecFile {
@@ -221,6 +230,7 @@ struct RawRun {
     nonlinear: Option<bool>,
     t_s: Option<f64>,
     dt_s: Option<f64>,
+    refine: Option<toml::Value>,
 }
 
 fn line_of(text: &str, offset: usize) -> usize {
@@ -339,7 +349,12 @@ pub fn parse_any(text: &str, origin: &str, dir: Option<&Path>) -> Result<AnySwee
             })
             .collect(),
         fixed: raw.fixed.clone(),
-        run: raw.run.as_ref().map(|r| RunFile { nonlinear: r.nonlinear, t_s: r.t_s, dt_s: r.dt_s }),
+        run: raw.run.as_ref().map(|r| RunFile {
+            nonlinear: r.nonlinear,
+            t_s: r.t_s,
+            dt_s: r.dt_s,
+            refine: r.refine.clone(),
+        }),
     };
     let spec_err = |message: String| SpecError::Spec { origin: origin.to_string(), message };
     let at = |offset: usize, message: String| SpecError::Invalid {
@@ -383,8 +398,8 @@ pub fn parse_any(text: &str, origin: &str, dir: Option<&Path>) -> Result<AnySwee
         let mu = base.pantograph.params.get("mu");
         check_fixed_and_axes(&fixed, &axes, &|k| base.param_spec(k).map(|s| s.key.to_string()), mu)
             .map_err(spec_err)?;
-        let r = raw.run.unwrap_or(RawRun { nonlinear: None, t_s: None, dt_s: None });
-        if r.t_s.is_some() || r.nonlinear.is_some() {
+        let r = raw.run.unwrap_or(RawRun { nonlinear: None, t_s: None, dt_s: None, refine: None });
+        if r.t_s.is_some() || r.nonlinear.is_some() || r.refine.is_some() {
             return Err(spec_err(
                 "[run]: a rail atlas takes only dt_s (a run lasts until the pantograph has crossed the section)".into(),
             ));
@@ -412,9 +427,26 @@ pub fn parse_any(text: &str, origin: &str, dir: Option<&Path>) -> Result<AnySwee
     }
     let axes = build_axes(&raw.axis, &base, &at)?;
     check_fixed_and_axes(&fixed, &axes, &|k| base.canonical(k), base.params.get("mu")).map_err(spec_err)?;
-    let r = raw.run.unwrap_or(RawRun { nonlinear: None, t_s: None, dt_s: None });
-    let run =
-        RunSpec { nonlinear: r.nonlinear.unwrap_or(true), t_s: r.t_s.unwrap_or(6.0), dt_s: r.dt_s.unwrap_or(1e-4) };
+    let r = raw.run.unwrap_or(RawRun { nonlinear: None, t_s: None, dt_s: None, refine: None });
+    let refine = match &r.refine {
+        None | Some(toml::Value::Boolean(false)) => None,
+        Some(toml::Value::Boolean(true)) => Some(super::refine::DEFAULT_LEVELS),
+        Some(toml::Value::Integer(n)) if (1..=MAX_REFINE_LEVELS as i64).contains(n) => Some(*n as u32),
+        Some(v) => {
+            return Err(spec_err(format!(
+                "[run] refine = {v}: expected true, false or a number of levels in 1..={MAX_REFINE_LEVELS}"
+            )))
+        }
+    };
+    let run = RunSpec {
+        nonlinear: r.nonlinear.unwrap_or(true),
+        t_s: r.t_s.unwrap_or(6.0),
+        dt_s: r.dt_s.unwrap_or(1e-4),
+        refine,
+    };
+    if run.refine.is_some() && !run.nonlinear {
+        return Err(spec_err("[run] refine: refinement is of the time integration, and nonlinear = false".into()));
+    }
     crate::sim::check_run(run.t_s, run.dt_s).map_err(|e| spec_err(format!("[run]: {e}")))?;
     check_cells(&axes).map_err(spec_err)?;
     Ok(AnySweep::Friction(Sweep {

@@ -178,6 +178,11 @@ pub struct CompareArgs {
     /// Run even where the memory estimate exceeds what this machine can give.
     #[arg(long)]
     pub allow_large: bool,
+    /// Refine the time integration adaptively with this many levels (overrides the spec's
+    /// `[run] refine`): level 0 integrates every 2^LEVELS-th point, finer levels only where
+    /// neighbours disagree; the other cells are inferred (marked in the CSV).
+    #[arg(long, value_name = "LEVELS")]
+    pub refine: Option<u32>,
 }
 
 #[derive(Debug, Args)]
@@ -205,6 +210,11 @@ pub struct AtlasArgs {
     /// Run even where the memory estimate exceeds what this machine can give.
     #[arg(long)]
     pub allow_large: bool,
+    /// Refine the time integration adaptively with this many levels (overrides the spec's
+    /// `[run] refine`): level 0 integrates every 2^LEVELS-th point, finer levels only where
+    /// neighbours disagree; the other cells are inferred (marked in the CSV).
+    #[arg(long, value_name = "LEVELS")]
+    pub refine: Option<u32>,
 }
 
 #[derive(Debug, Args)]
@@ -311,6 +321,14 @@ pub struct BenchArgs {
     /// Run even where the memory estimate exceeds what this machine can give.
     #[arg(long)]
     pub allow_large: bool,
+    /// Instead: the mu x a atlas at --size x --size cells, integrated in full and refined
+    /// (--refine levels), on the CPU in f32; cells integrated, wall times and their ratios.
+    #[arg(long)]
+    pub atlas: bool,
+    #[arg(long, allow_hyphen_values = true, default_value_t = 256)]
+    pub size: usize,
+    #[arg(long, allow_hyphen_values = true, default_value_t = 4)]
+    pub refine: u32,
 }
 
 /// Which preset, with which overrides.

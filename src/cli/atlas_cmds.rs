@@ -15,6 +15,7 @@ pub(super) fn atlas(a: AtlasArgs) -> Result<()> {
             if a.linear_only {
                 sweep.run.nonlinear = false;
             }
+            refine_option(&mut sweep, a.refine)?;
             // Read the overlay before computing, so a bad file fails in seconds, not after the run.
             let measured = match &a.measured {
                 Some(p) if sweep.axes.len() >= 2 => {
@@ -26,15 +27,31 @@ pub(super) fn atlas(a: AtlasArgs) -> Result<()> {
             run_atlas(&sweep, &a, shard, &measured)
         }
         spec::AnySweep::Rail(sweep) => {
-            if a.linear_only || a.measured.is_some() {
+            if a.linear_only || a.measured.is_some() || a.refine.is_some() {
                 return Err(InputError(
-                    "a rail atlas takes no --linear-only or --measured (those are for friction atlases)".into(),
+                    "a rail atlas takes no --linear-only, --measured or --refine (those are for friction atlases)"
+                        .into(),
                 )
                 .into());
             }
             run_atlas(&sweep, &a, shard, &[])
         }
     }
+}
+
+/// `--refine LEVELS` over the spec's `[run] refine`.
+fn refine_option(sweep: &mut pantoscope::atlas::Sweep, levels: Option<u32>) -> Result<()> {
+    let max = pantoscope::atlas::spec::MAX_REFINE_LEVELS;
+    match levels {
+        None => {}
+        Some(0) => sweep.run.refine = None,
+        Some(n) if n > max => return Err(InputError(format!("--refine {n}: expected 0 (off) to {max} levels")).into()),
+        Some(_) if !sweep.run.nonlinear => {
+            return Err(InputError("--refine refines the time integration: not with --linear-only".into()).into())
+        }
+        Some(n) => sweep.run.refine = Some(n),
+    }
+    Ok(())
 }
 
 fn run_atlas<K: SweepKind>(sweep: &K, a: &AtlasArgs, shard: Shard, measured: &[(f64, f64, bool)]) -> Result<()> {
@@ -90,6 +107,7 @@ pub(super) fn compare(a: CompareArgs) -> Result<()> {
             if a.linear_only {
                 s.run.nonlinear = false;
             }
+            refine_option(&mut s, a.refine)?;
             compare_on(&s, &designs, &a)?
         }
         spec::AnySweep::Rail(s) => compare_on(&s, &designs, &a)?,

@@ -39,6 +39,9 @@ pub(super) fn simulate(a: SimulateArgs) -> Result<()> {
 }
 
 pub(super) fn bench(a: BenchArgs) -> Result<()> {
+    if a.atlas {
+        return atlas_bench(&a);
+    }
     let model = pantoscope::model::preset::load(&a.preset)?;
     if a.variants == 0 || a.steps < 100 {
         return Err(InputError("--variants must be > 0 and --steps >= 100".into()).into());
@@ -128,6 +131,35 @@ pub(super) fn scan(a: ScanArgs) -> Result<()> {
         r.integration_seconds,
         backend.name(),
         a.out.display()
+    );
+    Ok(())
+}
+
+fn atlas_bench(a: &BenchArgs) -> Result<()> {
+    if !(8..=2048).contains(&a.size) || !(1..=pantoscope::atlas::spec::MAX_REFINE_LEVELS).contains(&a.refine) {
+        return Err(InputError(format!(
+            "--size {} --refine {}: expected a size in 8..=2048 and 1..={} levels",
+            a.size,
+            a.refine,
+            pantoscope::atlas::spec::MAX_REFINE_LEVELS
+        ))
+        .into());
+    }
+    let backend = pantoscope::backend::cpu::CpuBackend::new(pantoscope::Precision::F32);
+    let r = pantoscope::bench::atlas_refinement(a.size, a.refine, &backend)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+        return Ok(());
+    }
+    println!("atlas bench: mu x a, {} cells, 6 s at 2e-4 s per cell, on {}", r.cells, r.backend);
+    println!("  full:    {:>8} cells integrated in {:>8.1} s", r.cells, r.full_s);
+    println!("  refined: {:>8} cells integrated in {:>8.1} s ({} levels)", r.integrated_refined, r.refined_s, r.levels);
+    println!("  ratio:   {:>8.1}x fewer cells, {:.1}x less wall time", r.cell_ratio, r.time_ratio);
+    println!(
+        "  classes differing: {} cells ({} of them within the undecided band of {} 1/s)",
+        r.differing_cells,
+        r.differing_in_band,
+        pantoscope::atlas::refine::UNDECIDED_BAND_PER_S
     );
     Ok(())
 }

@@ -428,7 +428,7 @@ fn atlas_spec(ext: &Model, d: &Diagnosis) -> String {
         },
         axis,
         fixed: Default::default(),
-        run: Some(RunFile { nonlinear: Some(false), t_s: None, dt_s: None }),
+        run: Some(RunFile { nonlinear: Some(false), t_s: None, dt_s: None, refine: None }),
     };
     format!(
         "# Atlas of the extended model written by pantoscope diagnose: run `pantoscope atlas atlas-extended.toml --out DIR`.\n{}",
