@@ -126,3 +126,44 @@ fn refined_shards_merge_to_the_unsharded_refined_atlas() {
     let opt = std::fs::read_to_string(p.join("opt/atlas.csv")).unwrap();
     assert_eq!(opt, csv);
 }
+
+#[test]
+fn boundary_curves_are_exact_crossings_not_cell_edges() {
+    use pantoscope::linear::boundary::{refined_abs_mu, BoundaryOptions};
+    let text = "[atlas]\nname = \"b\"\npreset = \"frame-flutter\"\n[[axis]]\nparam = \"mu\"\nfrom = -1.2\nto = 1.2\ncount = 25\n[[axis]]\nparam = \"gamma\"\nfrom = 0.5\nto = 1.5\ncount = 5\n[run]\nnonlinear = false\n";
+    let sweep = spec::parse(text, "b.toml", None).unwrap();
+    let (cells, _) = atlas::run(&sweep, None, Shard::WHOLE, |_, _| {}).unwrap();
+    let curves = pantoscope::atlas::boundary::curves(&sweep, &cells);
+    let kb: Vec<_> = curves.iter().filter(|c| c.kind == "linear" && c.branch == "KB").collect();
+    assert_eq!(kb.len(), 1, "one KB polyline: {curves:?}");
+    let on_rows: Vec<_> = kb[0]
+        .points
+        .iter()
+        .zip(&kb[0].frequency_hz)
+        .filter(|(p, _)| [0.5, 0.75, 1.0, 1.25, 1.5].contains(&p.1))
+        .collect();
+    assert_eq!(on_rows.len(), 5, "one crossing along mu per gamma row: {:?}", kb[0].points);
+    for (&(mu, gamma), &f) in on_rows {
+        let m = pantoscope::load_preset("frame-flutter").unwrap().with("gamma", gamma).unwrap();
+        let exact = refined_abs_mu(&m, pantoscope::Side::Kb, BoundaryOptions::default()).unwrap().unwrap();
+        assert!((mu + exact).abs() < 1e-6, "gamma {gamma}: curve {mu}, boundary {}", -exact);
+        assert!((5.0..15.0).contains(&f), "flutter frequency {f}");
+        // Not a cell edge: the grid steps by 0.1 in mu.
+        assert!(((mu + 1.2) / 0.1 - ((mu + 1.2) / 0.1).round()).abs() > 1e-3, "{mu}");
+    }
+    // Every point of the polyline, along mu or along gamma, lies on the boundary itself.
+    for &(mu, gamma) in &kb[0].points {
+        let sys = pantoscope::load_preset("frame-flutter")
+            .unwrap()
+            .with("gamma", gamma)
+            .unwrap()
+            .with("mu", mu)
+            .unwrap()
+            .system()
+            .unwrap();
+        let g = pantoscope::linear::max_growth_rate(&sys).unwrap();
+        assert!(g.abs() < 1e-6, "growth {g} at mu {mu}, gamma {gamma}");
+    }
+    let csv = pantoscope::atlas::boundary::csv(&sweep, &curves);
+    assert!(csv.starts_with("kind,branch,polyline,point,mu,gamma,frequency_hz\nlinear,KB,0,0,"), "{csv}");
+}

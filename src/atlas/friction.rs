@@ -670,6 +670,7 @@ impl SweepKind for Sweep {
             labels: Vec::new(),
             vlines: if ax.param == "mu" { vec![0.0] } else { Vec::new() },
             points: Vec::new(),
+            curves: Vec::new(),
         };
         let limit = results
             .iter()

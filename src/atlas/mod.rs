@@ -6,6 +6,7 @@
 //! [`SweepKind`] trait: [`friction`] (over a pantograph preset) and [`rail`] (over a rail
 //! preset) say only what a cell is, how it is computed, written, read back and drawn.
 
+pub mod boundary;
 pub mod friction;
 pub mod plots;
 pub mod rail;

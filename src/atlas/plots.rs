@@ -126,6 +126,14 @@ pub fn render(
             parts.join(", ")
         }
     };
+    // The exact linear boundary and the nonlinear one, per slice of the extra axes.
+    let curves = super::boundary::curves(sweep, cells);
+    let dims: Vec<usize> = sweep.axes.iter().map(|a| a.values.len()).collect();
+    let slice_of = |e: &[usize]| e.iter().enumerate().fold(0, |s, (k, &i)| s * dims[2 + k] + i);
+    let slice_curves = |e: &[usize]| -> Vec<(Vec<(f64, f64)>, bool)> {
+        let s = slice_of(e);
+        curves.iter().filter(|c| c.slice == s).map(|c| (c.points.clone(), c.kind == "nonlinear")).collect()
+    };
     let panels = |f: &dyn Fn(&CellResult) -> f64, with_boundary: bool| -> Vec<Heatmap> {
         per.iter()
             .map(|e| Heatmap {
@@ -137,10 +145,11 @@ pub fn render(
                 x_label: ax.label(),
                 y_label: ay.label(),
                 values: field(e, f),
-                boundary: with_boundary.then(|| field(e, &|c| c.linear_re)),
+                boundary: None,
                 labels: labels.clone(),
                 vlines: vlines.clone(),
                 points: measured.to_vec(),
+                curves: if with_boundary { slice_curves(e) } else { Vec::new() },
             })
             .collect()
     };
@@ -148,6 +157,8 @@ pub fn render(
     let mut files = Vec::new();
     let head = |what: &str| format!("{} — {what} — {subtitle}", sweep.base.name);
 
+    write_atomic(&dir.join("boundary.csv"), super::boundary::csv(sweep, &curves).as_bytes())?;
+    files.push("boundary.csv".to_string());
     let lin = panels(&|c| c.linear_re, true);
     let limit = cells.iter().map(|c| c.linear_re.abs()).filter(|v| v.is_finite()).fold(0.0, f64::max).clamp(1e-3, 20.0);
     let png = render_heatmaps(

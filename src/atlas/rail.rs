@@ -193,6 +193,7 @@ pub fn panels(sweep: &RailSweep, value: &dyn Fn(usize) -> f64) -> Vec<Heatmap> {
                 labels: Vec::new(),
                 vlines: Vec::new(),
                 points: Vec::new(),
+                curves: Vec::new(),
             }
         })
         .collect()

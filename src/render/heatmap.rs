@@ -40,6 +40,9 @@ pub struct Heatmap {
     pub vlines: Vec<f64>,
     /// Measured points (x, y, observed unstable): filled black for unstable, hollow for stable.
     pub points: Vec<(f64, f64, bool)>,
+    /// Boundary polylines in data coordinates: solid black (the exact linear boundary) or
+    /// dashed (`true`: the nonlinear boundary at the grid's resolution).
+    pub curves: Vec<(Vec<(f64, f64)>, bool)>,
 }
 
 pub const MISSING: RGBColor = RGBColor(60, 60, 60);
@@ -124,7 +127,9 @@ pub fn render_heatmaps(
             draw_heatmap(p, area, scale).map_err(|e| err(&e))?;
         }
         let measured = panels.iter().any(|p| !p.points.is_empty());
-        draw_legend(&legend, scale, measured).map_err(|e| err(&e))?;
+        let curves =
+            (panels.iter().any(|p| p.curves.iter().any(|c| !c.1)), panels.iter().any(|p| p.curves.iter().any(|c| c.1)));
+        draw_legend(&legend, scale, measured, curves).map_err(|e| err(&e))?;
         root.present().map_err(|e| err(&e))?;
     }
     encode_png(buf, w, h)
@@ -219,6 +224,23 @@ fn draw_heatmap(p: &Heatmap, area: &Area<'_>, scale: &Scale) -> Result<(), Box<d
         }
         chart.draw_series(segs)?;
     }
+    for (pts, dashed) in &p.curves {
+        let line: Vec<(f64, f64)> = pts.iter().map(|&(x, y)| (tx(x, xl), tx(y, yl))).collect();
+        if line.len() == 1 {
+            chart.draw_series(std::iter::once(Circle::new(line[0], 4, BLACK.filled())))?;
+        } else if *dashed {
+            // White under black dashes: readable on any colour of the scale.
+            chart.draw_series(std::iter::once(PathElement::new(line.clone(), WHITE.stroke_width(3))))?;
+            chart.draw_series(dashes(
+                &line,
+                chart.backend_coord(&(x0, y0)),
+                chart.backend_coord(&(x1, y1)),
+                (x1 - x0, y1 - y0),
+            ))?;
+        } else {
+            chart.draw_series(std::iter::once(PathElement::new(line, BLACK.stroke_width(3))))?;
+        }
+    }
     for &v in &p.vlines {
         let x = tx(v, xl);
         chart.draw_series(std::iter::once(PathElement::new(vec![(x, y0), (x, y1)], BLACK.mix(0.5).stroke_width(1))))?;
@@ -246,7 +268,39 @@ fn draw_heatmap(p: &Heatmap, area: &Area<'_>, scale: &Scale) -> Result<(), Box<d
     Ok(())
 }
 
-fn draw_legend(area: &Area<'_>, scale: &Scale, measured: bool) -> Result<(), Box<dyn std::error::Error>> {
+/// Dashes along a polyline, about 8 pixels on and 6 off: the pixel box of the plot and its data
+/// extent give the scale.
+fn dashes(line: &[(f64, f64)], p0: (i32, i32), p1: (i32, i32), extent: (f64, f64)) -> Vec<PathElement<(f64, f64)>> {
+    let sx = (p1.0 - p0.0).abs().max(1) as f64 / extent.0.abs().max(f64::MIN_POSITIVE);
+    let sy = (p1.1 - p0.1).abs().max(1) as f64 / extent.1.abs().max(f64::MIN_POSITIVE);
+    let mut out = Vec::new();
+    let (on, period) = (8.0, 14.0);
+    let mut phase = 0.0;
+    for w in line.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        let len = (((b.0 - a.0) * sx).powi(2) + ((b.1 - a.1) * sy).powi(2)).sqrt();
+        let mut s = 0.0;
+        while s < len {
+            let in_period = (phase + s) % period;
+            let step = if in_period < on { on - in_period } else { period - in_period };
+            let e = (s + step).min(len);
+            if in_period < on && len > 0.0 {
+                let p = |u: f64| (a.0 + (b.0 - a.0) * u / len, a.1 + (b.1 - a.1) * u / len);
+                out.push(PathElement::new(vec![p(s), p(e)], BLACK.stroke_width(2)));
+            }
+            s = e + 1e-9;
+        }
+        phase = (phase + len) % period;
+    }
+    out
+}
+
+fn draw_legend(
+    area: &Area<'_>,
+    scale: &Scale,
+    measured: bool,
+    curves: (bool, bool),
+) -> Result<(), Box<dyn std::error::Error>> {
     let font = ("sans-serif", 13).into_font().color(&BLACK);
     match scale {
         Scale::Categories(c) => {
@@ -262,6 +316,17 @@ fn draw_legend(area: &Area<'_>, scale: &Scale, measured: bool) -> Result<(), Box
     }
     let (_, h) = area.dim_in_pixel();
     let y = h as i32 - 60;
+    let mut yc = y - if measured { 70 } else { 22 };
+    if curves.1 {
+        area.draw(&PathElement::new(vec![(10, yc + 8), (18, yc + 8)], BLACK.stroke_width(2)))?;
+        area.draw(&PathElement::new(vec![(22, yc + 8), (30, yc + 8)], BLACK.stroke_width(2)))?;
+        area.draw(&Text::new("nonlinear boundary", (36, yc + 2), font.clone()))?;
+        yc -= 22;
+    }
+    if curves.0 {
+        area.draw(&PathElement::new(vec![(10, yc + 8), (30, yc + 8)], BLACK.stroke_width(3)))?;
+        area.draw(&Text::new("linear boundary (exact)", (36, yc + 2), font.clone()))?;
+    }
     if measured {
         area.draw(&Circle::new((20, y - 40), 5, BLACK.filled()))?;
         area.draw(&Text::new("measured: unstable", (36, y - 47), font.clone()))?;
