@@ -1,5 +1,6 @@
 //! Friction atlases: every cell of a sweep over a pantograph preset analysed linearly
-//! (least-stable mode) and, optionally, integrated in time on a backend; streamed in chunks;
+//! (least-stable mode) and, optionally, integrated in time on a backend; streamed in chunks of
+//! the backend's size, the host preparing the next while the backend integrates one;
 //! the tidy CSV, its parser, the summary (stable fractions, KB boundary) and the comparison of
 //! designs (countermeasures) on one scale.
 
@@ -16,13 +17,15 @@ use serde_json::json;
 
 use super::spec::{Spacing, Sweep};
 use super::{merge_rows, plots, Shard, SweepKind};
-use crate::backend::Backend;
+use crate::backend::pipeline::{pipelined, ChunkTiming};
+use crate::backend::{Backend, CPU_CHUNK};
 use crate::io::{write_atomic, Cell, Csv};
 use crate::render::heatmap::{render_heatmaps, Heatmap, Scale};
-use crate::sim::{classify, Batch, Class, Outcome, RunConfig, OUTCOME_COLUMNS};
+use crate::sim::{classify, Batch, BatchBuilder, Class, Outcome, RunConfig, OUTCOME_COLUMNS};
 
-/// Cells analysed per chunk: bounds the working set (models, systems, batches); the per-cell
-/// results themselves (about 150 bytes a cell) are kept for the CSV and the figures.
+/// Cells analysed per chunk without a backend (linear only): bounds the working set (models,
+/// systems); the per-cell results themselves (about 150 bytes a cell) are kept for the CSV and
+/// the figures. With a backend a chunk is the backend's [`Backend::chunk_hint`].
 pub const CHUNK: usize = 8192;
 
 /// What an atlas cell holds.
@@ -113,11 +116,35 @@ pub fn csv_rows(sweep: &Sweep, cells: &[CellResult]) -> String {
     text[text.find('\n').map_or(0, |i| i + 1)..].to_string()
 }
 
-/// Timings of an atlas run (s).
-#[derive(Debug, Clone, Copy, Default, Serialize)]
+/// Timings of an atlas run (s). With a backend the host's preparation of a chunk overlaps the
+/// integration of the one before ([`crate::backend::pipeline`]), so the parts add up to more
+/// than the wall time.
+#[derive(Debug, Clone, Default, Serialize)]
 pub struct Timings {
+    /// Host: the linear analysis of every cell and the assembly of the batches.
     pub linear_s: f64,
+    /// The backend's integration (wall), summed over chunks.
     pub nonlinear_s: f64,
+    /// Time the backend waited for the host to prepare its next chunk.
+    pub stall_s: f64,
+    /// The device's own integration time, where it measures it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub device_s: Option<f64>,
+    pub wall_s: f64,
+    /// Every integrated chunk's timings, in order.
+    pub chunks: Vec<ChunkTiming>,
+}
+
+impl Timings {
+    fn record(&mut self, c: ChunkTiming) {
+        self.linear_s += c.prepare_s;
+        self.nonlinear_s += c.integrate_s;
+        self.stall_s += c.stall_s;
+        if let Some(d) = c.device_s {
+            *self.device_s.get_or_insert(0.0) += d;
+        }
+        self.chunks.push(c);
+    }
 }
 
 /// One cell's linear analysis, and its system where it can be integrated (a cell whose model
@@ -169,15 +196,81 @@ fn linear_cell(sweep: &Sweep, cell: usize) -> (CellResult, Option<crate::model::
     }
 }
 
-/// Analyse the cells of `shard`. `progress(done, total)` is called after every chunk.
+/// A chunk ready for the backend: its cells' linear results, the batch of the cells that can
+/// be integrated and their positions in the chunk.
+struct Prepared {
+    results: Vec<CellResult>,
+    batch: Batch,
+    runnable: Vec<usize>,
+}
+
+/// Analyse `cells` linearly and, with `integrate`, assemble the batch of those that can be
+/// integrated, in pieces of [`CPU_CHUNK`] so that only one piece's systems are alive at a time.
+fn prepare(sweep: &Sweep, cells: &[usize], integrate: bool, cfg: &RunConfig) -> Result<Prepared> {
+    let mut results = Vec::with_capacity(cells.len());
+    let mut runnable = Vec::new();
+    let mut batch = BatchBuilder::default();
+    for piece in cells.chunks(CPU_CHUNK) {
+        let analysed: Vec<_> = piece.par_iter().map(|&c| linear_cell(sweep, c)).collect();
+        let (mut systems, mut at) = (Vec::new(), Vec::new());
+        for (r, s) in analysed {
+            if let (true, Some(s)) = (integrate, s) {
+                runnable.push(results.len());
+                systems.push(s);
+                at.push(r.cell);
+            }
+            results.push(r);
+        }
+        batch.append(batch_of(&systems, &at, cfg)?);
+    }
+    Ok(Prepared { results, batch: batch.finish(), runnable })
+}
+
+/// The batch of `systems`, the systems of the atlas cells `at`; an error names the cell.
+fn batch_of(systems: &[crate::model::System], at: &[usize], cfg: &RunConfig) -> Result<Batch> {
+    Batch::from_systems(systems, cfg).map_err(|e| {
+        let cell = at[e.index()];
+        anyhow::Error::from(e).context(format!("atlas cell {cell}"))
+    })
+}
+
+/// Integrate a prepared batch, with the chunk's timings.
+fn integrate(
+    backend: &dyn Backend,
+    batch: &Batch,
+    cfg: &RunConfig,
+    cells: usize,
+    prepare_s: f64,
+    stall_s: f64,
+) -> Result<(Vec<crate::sim::Accum>, ChunkTiming)> {
+    let t = Instant::now();
+    let (acc, device_s) = if batch.is_empty() { (Vec::new(), None) } else { backend.run_timed(batch, cfg)? };
+    let timing = ChunkTiming {
+        cells,
+        variants: batch.len(),
+        prepare_s,
+        stall_s,
+        integrate_s: t.elapsed().as_secs_f64(),
+        device_s,
+    };
+    Ok((acc, timing))
+}
+
+/// Analyse the cells of `shard`. `progress(done, total)` is called after every chunk. With a
+/// backend, chunks are the backend's size ([`Backend::chunk_hint`]) and the host prepares the
+/// next while the backend integrates this one.
 pub fn run(
     sweep: &Sweep,
     backend: Option<&dyn Backend>,
     shard: Shard,
     mut progress: impl FnMut(usize, usize),
 ) -> Result<(Vec<CellResult>, Timings)> {
-    if let (Some(levels), Some(b), true) = (sweep.run.refine, backend, sweep.run.nonlinear) {
-        return run_refined(sweep, b, shard, levels, &mut progress);
+    let wall = Instant::now();
+    let backend = backend.filter(|_| sweep.run.nonlinear);
+    if let (Some(levels), Some(b)) = (sweep.run.refine, backend) {
+        let (cells, mut timings) = run_refined(sweep, b, shard, levels, &mut progress)?;
+        timings.wall_s = wall.elapsed().as_secs_f64();
+        return Ok((cells, timings));
     }
     let range = shard.range(sweep.cells());
     let total = range.len();
@@ -185,28 +278,33 @@ pub fn run(
     let mut out = Vec::with_capacity(total);
     let mut timings = Timings::default();
     let cells: Vec<usize> = range.collect();
-    for chunk in cells.chunks(CHUNK) {
-        let t = Instant::now();
-        let analysed: Vec<(CellResult, Option<crate::model::System>)> =
-            chunk.par_iter().map(|&cell| linear_cell(sweep, cell)).collect();
-        timings.linear_s += t.elapsed().as_secs_f64();
-        let (mut results, systems): (Vec<CellResult>, Vec<Option<crate::model::System>>) = analysed.into_iter().unzip();
-        if let (Some(b), true) = (backend, sweep.run.nonlinear) {
-            let t = Instant::now();
-            let ok: Vec<usize> = (0..results.len()).filter(|&i| systems[i].is_some()).collect();
-            let sys: Vec<crate::model::System> = ok.iter().map(|&i| systems[i].clone().expect("filtered")).collect();
-            if !sys.is_empty() {
-                let batch = Batch::from_systems(&sys, &cfg)?;
-                let acc = b.run(&batch, &cfg)?;
-                for (&i, a) in ok.iter().zip(&acc) {
-                    results[i].outcome = Some(classify(a, &cfg));
+    let chunk = backend.map_or(CHUNK, |b| b.chunk_hint().max(1));
+    let chunks: Vec<&[usize]> = cells.chunks(chunk).collect();
+    let integrating = backend.is_some();
+    pipelined(
+        chunks,
+        |c| prepare(sweep, c, integrating, &cfg),
+        |p, prepare_s, stall_s| {
+            match backend {
+                Some(b) => {
+                    let (acc, timing) = integrate(b, &p.batch, &cfg, p.results.len(), prepare_s, stall_s)?;
+                    timings.record(timing);
+                    let mut results = p.results;
+                    for (&i, a) in p.runnable.iter().zip(&acc) {
+                        results[i].outcome = Some(classify(a, &cfg));
+                    }
+                    out.extend(results);
+                }
+                None => {
+                    timings.linear_s += prepare_s;
+                    out.extend(p.results);
                 }
             }
-            timings.nonlinear_s += t.elapsed().as_secs_f64();
-        }
-        out.extend(results);
-        progress(out.len(), total);
-    }
+            progress(out.len(), total);
+            Ok(())
+        },
+    )?;
+    timings.wall_s = wall.elapsed().as_secs_f64();
     Ok((out, timings))
 }
 
@@ -264,18 +362,30 @@ fn run_refined(
     let done = refine::refine(&dims, levels, &need, &LinearSigns(&linear), |_, cells| {
         // Integrate the cells that can be; the others keep their error, never a class.
         let runnable: Vec<usize> = cells.iter().copied().filter(|c| linear[c].error.is_none()).collect();
-        let t = Instant::now();
-        for chunk in runnable.chunks(CHUNK) {
-            let systems: Vec<crate::model::System> = chunk
-                .par_iter()
-                .map(|&c| linear_cell(sweep, c).1.expect("a cell without error has its system"))
-                .collect();
-            let batch = Batch::from_systems(&systems, &cfg)?;
-            for (&c, a) in chunk.iter().zip(backend.run(&batch, &cfg)?) {
-                outcomes.insert(c, classify(&a, &cfg));
-            }
-        }
-        timings.nonlinear_s += t.elapsed().as_secs_f64();
+        let chunks: Vec<&[usize]> = runnable.chunks(backend.chunk_hint().max(1)).collect();
+        pipelined(
+            chunks,
+            |chunk| {
+                // The systems again (the linear pass kept only its results), piece by piece.
+                let mut batch = BatchBuilder::default();
+                for piece in chunk.chunks(CPU_CHUNK) {
+                    let systems = piece
+                        .par_iter()
+                        .map(|&c| Ok(sweep.model(c)?.system()?))
+                        .collect::<Result<Vec<crate::model::System>>>()?;
+                    batch.append(batch_of(&systems, piece, &cfg)?);
+                }
+                Ok((chunk, batch.finish()))
+            },
+            |(chunk, batch), prepare_s, stall_s| {
+                let (acc, timing) = integrate(backend, &batch, &cfg, chunk.len(), prepare_s, stall_s)?;
+                timings.record(timing);
+                for (&c, a) in chunk.iter().zip(&acc) {
+                    outcomes.insert(c, classify(a, &cfg));
+                }
+                Ok(())
+            },
+        )?;
         resolved += cells.len();
         progress(resolved.min(total), total);
         Ok(cells.iter().map(|c| nl_key(outcomes.get(c))).collect())
@@ -594,12 +704,19 @@ impl SweepKind for Sweep {
     }
 
     fn timing_line(&self, cells: &[CellResult], timings: &serde_json::Value) -> String {
-        let (l, n) = (timings["linear_s"].as_f64().unwrap_or(0.0), timings["nonlinear_s"].as_f64().unwrap_or(0.0));
+        let t = |k: &str| timings[k].as_f64();
+        let (l, n) = (t("linear_s").unwrap_or(0.0), t("nonlinear_s").unwrap_or(0.0));
+        let failed = cells.iter().filter(|c| c.failed()).count();
+        let wall = t("wall_s").unwrap_or(l + n);
+        if n == 0.0 {
+            return format!("{} cells in {wall:.1} s (linear {l:.1} s); {failed} failed", cells.len());
+        }
+        let device = t("device_s").map(|d| format!(", device {d:.1} s")).unwrap_or_default();
         format!(
-            "{} cells in {:.1} s (linear {l:.1} s, nonlinear {n:.1} s); {} failed",
+            "{} cells in {wall:.1} s (host linear and batches {l:.1} s, integration {n:.1} s{device}, \
+             overlapped; integration waited {:.1} s for the host); {failed} failed",
             cells.len(),
-            l + n,
-            cells.iter().filter(|c| c.failed()).count()
+            t("stall_s").unwrap_or(0.0)
         )
     }
 
@@ -609,7 +726,8 @@ impl SweepKind for Sweep {
         let steps = if self.run.nonlinear { (self.run.t_s / self.run.dt_s).round() } else { 0.0 };
         Estimate {
             what: format!("atlas {}, {} cells", self.name, cells),
-            bytes: cells * ATLAS_CELL_BYTES + cells.min(CHUNK as f64) * VARIANT_BYTES,
+            // Two chunks in flight (one prepared, one integrated), of a GPU's size at most.
+            bytes: cells * ATLAS_CELL_BYTES + cells.min(2.0 * crate::backend::GPU_CHUNK as f64) * VARIANT_BYTES,
             variant_steps: cells * steps,
         }
     }

@@ -250,12 +250,13 @@ pub fn merge<K: SweepKind>(sweep: &K, shards: &[PathBuf], out: &Path) -> Result<
     let out = set.dir();
     write_atomic(&out.join("atlas.csv"), csv.as_bytes())?;
     let files = sweep.render(&cells, &[], out)?;
-    // Timings: every shard's, key by key.
+    // Timings: every shard's summed, key by key.
     let mut timings = serde_json::Map::new();
     for m in &metas {
         if let Some(t) = m["timings_s"].as_object() {
-            for (k, v) in t {
-                let sum = timings.get(k).and_then(|x| x.as_f64()).unwrap_or(0.0) + v.as_f64().unwrap_or(0.0);
+            // The numbers; a shard's per-chunk list stays in its own atlas.json.
+            for (k, v) in t.iter().filter_map(|(k, v)| Some((k, v.as_f64()?))) {
+                let sum = timings.get(k).and_then(|x| x.as_f64()).unwrap_or(0.0) + v;
                 timings.insert(k.clone(), json!(sum));
             }
         }

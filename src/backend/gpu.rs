@@ -297,6 +297,8 @@ pub struct GpuBackend {
     limits: wgpu::Limits,
     /// Largest lane count per chunk (set from the limits; lowered in tests to force chunking).
     pub max_lanes_per_chunk: usize,
+    /// Nanoseconds per timestamp tick, where the device takes timestamp queries.
+    timestamp_period_ns: Option<f64>,
 }
 
 fn is_software(info: &wgpu::AdapterInfo) -> bool {
@@ -339,10 +341,13 @@ impl GpuBackend {
         };
         let info = adapter.get_info();
         let limits = adapter.limits();
+        // Device time is measured with timestamp queries where the adapter has them.
+        let timestamps = adapter.features().contains(wgpu::Features::TIMESTAMP_QUERY);
         let (device, queue) = adapter
             .request_device(&wgpu::DeviceDescriptor {
                 label: Some("pantoscope"),
                 required_limits: limits.clone(),
+                required_features: if timestamps { wgpu::Features::TIMESTAMP_QUERY } else { wgpu::Features::empty() },
                 ..Default::default()
             })
             .await
@@ -379,7 +384,17 @@ impl GpuBackend {
         let var_size = std::mem::size_of::<GpuVar>() as u64;
         let binding = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
         let max_lanes = (binding / lane_size.max(var_size)).min(1 << 22) as usize;
-        Ok(GpuBackend { device, queue, pipeline, rail_pipeline, info, limits, max_lanes_per_chunk: max_lanes })
+        let timestamp_period_ns = if timestamps { Some(queue.get_timestamp_period() as f64) } else { None };
+        Ok(GpuBackend {
+            device,
+            queue,
+            pipeline,
+            rail_pipeline,
+            info,
+            limits,
+            max_lanes_per_chunk: max_lanes,
+            timestamp_period_ns,
+        })
     }
 
     pub fn adapter_info(&self) -> &wgpu::AdapterInfo {
@@ -413,13 +428,43 @@ impl GpuBackend {
 
     /// Integrate and return the raw lanes (final state and accumulators), for tests and diagnostics.
     pub fn run_lanes(&self, batch: &Batch, cfg: &RunConfig) -> Result<Vec<GpuLane>> {
-        pollster::block_on(self.run_async(batch, cfg))
+        Ok(pollster::block_on(self.run_async(batch, cfg))?.0)
     }
 
-    async fn run_async(&self, batch: &Batch, cfg: &RunConfig) -> Result<Vec<GpuLane>> {
+    /// Whether this device measures its own time (timestamp queries).
+    pub fn has_timestamps(&self) -> bool {
+        self.timestamp_period_ns.is_some()
+    }
+
+    /// The lanes, and the device's integration time (s) where it takes timestamp queries.
+    async fn run_async(&self, batch: &Batch, cfg: &RunConfig) -> Result<(Vec<GpuLane>, Option<f64>)> {
         if batch.is_empty() {
-            return Ok(Vec::new());
+            return Ok((Vec::new(), self.timestamp_period_ns.map(|_| 0.0)));
         }
+        // Two timestamps a dispatch, resolved and read back every TIMESTAMP_SLOTS dispatches.
+        const TIMESTAMP_SLOTS: u32 = 256;
+        let stamps = self.timestamp_period_ns.map(|period| {
+            let qs = self.device.create_query_set(&wgpu::QuerySetDescriptor {
+                label: Some("integrate timestamps"),
+                ty: wgpu::QueryType::Timestamp,
+                count: 2 * TIMESTAMP_SLOTS,
+            });
+            let size = (2 * TIMESTAMP_SLOTS * wgpu::QUERY_SIZE) as u64;
+            let resolve = self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("timestamps"),
+                size,
+                usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+                mapped_at_creation: false,
+            });
+            let read = self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("timestamps readback"),
+                size,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            (qs, resolve, read, period)
+        });
+        let mut device_ns = 0.0;
         let sys: Vec<GpuSys> = batch.systems.iter().map(GpuSys::from).collect();
         let sys_bytes = bytemuck::cast_slice(&sys);
         if sys_bytes.len() as u64 > self.limits.max_storage_buffer_binding_size {
@@ -490,6 +535,7 @@ impl GpuBackend {
             let (gx, gy) = if groups <= max_x { (groups, 1) } else { (max_x, groups.div_ceil(max_x)) };
             let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
             let mut step = 0;
+            let mut slot = 0u32;
             while step < cfg.steps {
                 let count = STEPS_PER_DISPATCH.min(cfg.steps - step);
                 let p = GpuParams {
@@ -512,19 +558,35 @@ impl GpuBackend {
                 {
                     let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                         label: Some("integrate"),
-                        timestamp_writes: None,
+                        timestamp_writes: stamps.as_ref().map(|(qs, ..)| wgpu::ComputePassTimestampWrites {
+                            query_set: qs,
+                            beginning_of_pass_write_index: Some(2 * slot),
+                            end_of_pass_write_index: Some(2 * slot + 1),
+                        }),
                     });
                     pass.set_pipeline(&self.pipeline);
                     pass.set_bind_group(0, &bind, &[]);
                     pass.dispatch_workgroups(gx, gy, 1);
                 }
-                if step + count >= cfg.steps {
+                let last = step + count >= cfg.steps;
+                if last {
                     enc.copy_buffer_to_buffer(&lane_buf, 0, &readback, 0, (n * std::mem::size_of::<GpuLane>()) as u64);
+                }
+                slot += 1;
+                let flush = stamps.is_some() && (last || slot == TIMESTAMP_SLOTS);
+                if let (true, Some((qs, resolve, read, _))) = (flush, &stamps) {
+                    enc.resolve_query_set(qs, 0..2 * slot, resolve, 0);
+                    enc.copy_buffer_to_buffer(resolve, 0, read, 0, (2 * slot * wgpu::QUERY_SIZE) as u64);
                 }
                 self.queue.submit([enc.finish()]);
                 // Wait per dispatch so the uniform written next cannot race this one's reads
                 // and a hung device is noticed here.
                 self.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| failed("poll", e))?;
+                if let (true, Some((_, _, read, period))) = (flush, &stamps) {
+                    let t: Vec<u64> = self.read_back(read, 2 * slot as usize).await?;
+                    device_ns += t.chunks(2).map(|p| p[1].saturating_sub(p[0]) as f64).sum::<f64>() * period;
+                    slot = 0;
+                }
                 step += count;
             }
             if let Some(e) = scope.pop().await {
@@ -547,7 +609,7 @@ impl GpuBackend {
             }
             out.extend_from_slice(&lanes);
         }
-        Ok(out)
+        Ok((out, stamps.map(|_| device_ns * 1e-9)))
     }
 }
 
@@ -568,6 +630,15 @@ impl Backend for GpuBackend {
 
     fn run(&self, batch: &Batch, cfg: &RunConfig) -> Result<Vec<Accum>> {
         Ok(self.run_lanes(batch, cfg)?.iter().map(accum).collect())
+    }
+
+    fn run_timed(&self, batch: &Batch, cfg: &RunConfig) -> Result<(Vec<Accum>, Option<f64>)> {
+        let (lanes, device_s) = pollster::block_on(self.run_async(batch, cfg))?;
+        Ok((lanes.iter().map(accum).collect(), device_s))
+    }
+
+    fn chunk_hint(&self) -> usize {
+        self.max_lanes_per_chunk.min(super::GPU_CHUNK)
     }
 
     fn run_rail(&self, setups: &[crate::rail::kernel::RailSetup]) -> Result<Vec<crate::rail::stats::ContactStats>> {

@@ -4,6 +4,7 @@
 
 pub mod cpu;
 pub mod gpu;
+pub mod pipeline;
 
 pub use crate::precision::Precision;
 use anyhow::Result;
@@ -12,6 +13,13 @@ use crate::rail::kernel::RailSetup;
 use crate::rail::stats::ContactStats;
 use crate::sim::{Accum, Batch, RunConfig};
 
+/// Variants per batch on the CPU: bounds the working set (models, systems, batches).
+pub const CPU_CHUNK: usize = 8192;
+
+/// Variants per batch a GPU is given at most: 2^18, about what a modern device keeps resident
+/// (an H100 holds ~270,000 threads), within the device's binding limits.
+pub const GPU_CHUNK: usize = 1 << 18;
+
 /// Something that integrates a batch.
 pub trait Backend {
     /// Human-readable name, with the device where there is one.
@@ -19,6 +27,16 @@ pub trait Backend {
     fn precision(&self) -> Precision;
     /// Integrate every variant of `batch`; one accumulator per variant, in order.
     fn run(&self, batch: &Batch, cfg: &RunConfig) -> Result<Vec<Accum>>;
+    /// As [`Backend::run`], with the time the device spent integrating (s), where the backend
+    /// can measure it apart from the host (GPU timestamp queries).
+    fn run_timed(&self, batch: &Batch, cfg: &RunConfig) -> Result<(Vec<Accum>, Option<f64>)> {
+        Ok((self.run(batch, cfg)?, None))
+    }
+    /// Variants per batch that keep this backend busy: the CPU's working set stays small, a GPU
+    /// wants as many invocations in flight as its limits allow.
+    fn chunk_hint(&self) -> usize {
+        CPU_CHUNK
+    }
     /// Integrate rail runs (pantograph on a rigid conductor rail); statistics per run, in order.
     fn run_rail(&self, setups: &[RailSetup]) -> Result<Vec<ContactStats>>;
 }

@@ -126,6 +126,15 @@ enum VariantError {
 }
 
 impl BatchError {
+    /// The variant at fault (its index in the systems given).
+    pub fn index(&self) -> usize {
+        match self {
+            BatchError::Linear { index, .. }
+            | BatchError::TooManyDofs { index, .. }
+            | BatchError::Inadmissible { index, .. } => *index,
+        }
+    }
+
     /// Whether the variant's model itself is at fault (no sliding state, too many DOFs).
     pub fn is_input(&self) -> bool {
         match self {
@@ -270,5 +279,55 @@ impl Batch {
 
     pub fn is_empty(&self) -> bool {
         self.variants.is_empty()
+    }
+}
+
+/// A batch assembled from pieces, each a [`Batch::from_systems`] over some of the variants,
+/// with the systems they share deduplicated across pieces: the same batch as one
+/// `from_systems` over all of them, with only one piece's [`System`]s alive at a time.
+#[derive(Debug)]
+pub struct BatchBuilder {
+    batch: Batch,
+    index: HashMap<Vec<u64>, u32>,
+}
+
+impl Default for BatchBuilder {
+    fn default() -> Self {
+        BatchBuilder { batch: Batch { n_dof: 1, systems: Vec::new(), variants: Vec::new() }, index: HashMap::new() }
+    }
+}
+
+impl BatchBuilder {
+    /// Append a piece's variants (after those appended before).
+    pub fn append(&mut self, piece: Batch) {
+        let out = &mut self.batch;
+        out.n_dof = out.n_dof.max(piece.n_dof);
+        let remap: Vec<u32> = piece
+            .systems
+            .into_iter()
+            .map(|d| {
+                let next = out.systems.len() as u32;
+                *self.index.entry(key(&d)).or_insert_with(|| {
+                    out.systems.push(d);
+                    next
+                })
+            })
+            .collect();
+        out.variants.extend(piece.variants.into_iter().map(|mut v| {
+            v.sys = remap[v.sys as usize];
+            v
+        }));
+    }
+
+    pub fn len(&self) -> usize {
+        self.batch.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.batch.is_empty()
+    }
+
+    pub fn finish(self) -> Batch {
+        self.batch
     }
 }

@@ -39,7 +39,7 @@ pub mod limits;
 
 use serde::Serialize;
 
-pub use batch::{Batch, SysData, VarData, MAX_DOF};
+pub use batch::{Batch, BatchBuilder, SysData, VarData, MAX_DOF};
 
 /// How long and how finely to integrate, and where to measure.
 #[derive(Debug, Clone, Copy, Serialize)]
