@@ -1,5 +1,5 @@
-//! CPU backend: blocks of variants (8 lanes in f32, 4 in f64, the SIMD width of AVX2) spread
-//! over all cores with rayon. Each block integrates its whole run with its data in L1; every
+//! CPU backend: blocks of variants, one SIMD vector wide (16 f32 / 8 f64 lanes with AVX-512,
+//! 8 / 4 with AVX2), spread over all cores with rayon. Each block integrates its whole run with its data in L1; every
 //! lane's arithmetic is sequential and independent of the others, so results do not depend on
 //! the thread count.
 
@@ -9,21 +9,17 @@ use rayon::prelude::*;
 use super::{Backend, Precision};
 use crate::rail::kernel::{self as rail_kernel, RailSetup};
 use crate::rail::stats::ContactStats;
-use crate::sim::kernel::{run_block, Real};
+use crate::sim::kernel::{run_block, Real, SimdLevel};
 use crate::sim::{Accum, Batch, RunConfig, SysData, VarData};
 
 /// Vector width the kernel is compiled for at run time (see `sim::kernel::run_block`).
 pub fn simd_bits() -> u32 {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
-            return 256;
-        }
-    }
-    128
+    SimdLevel::detect().bits()
 }
 
-/// Lanes per block: one 256-bit vector of f32 or f64.
+/// Lanes per block: one 512-bit vector of f32 or f64 with AVX-512, else one 256-bit vector.
+pub const F32_LANES_AVX512: usize = 16;
+pub const F64_LANES_AVX512: usize = 8;
 pub const F32_LANES: usize = 8;
 pub const F64_LANES: usize = 4;
 
@@ -62,11 +58,15 @@ impl Backend for CpuBackend {
     }
 
     fn run(&self, batch: &Batch, cfg: &RunConfig) -> Result<Vec<Accum>> {
-        // Blocks of one 256-bit vector. Measured slower here: AVX-512 blocks of 16 f32 (the
-        // wide units clock down) and two 256-bit vectors per block (register spills).
-        Ok(match self.precision {
-            Precision::F32 => run_blocks::<f32, F32_LANES>(batch, cfg, true),
-            Precision::F64 => run_blocks::<f64, F64_LANES>(batch, cfg, true),
+        // Blocks of one vector. Measured on Zen 5 (bench, 8192 variants x 20000 steps): 512-bit
+        // blocks give f64 +50 % and f32 +10 % over 256-bit ones. Two vectors per block spill
+        // registers (measured slower with AVX2).
+        let wide = SimdLevel::detect() == SimdLevel::Avx512;
+        Ok(match (self.precision, wide) {
+            (Precision::F32, true) => run_blocks::<f32, F32_LANES_AVX512>(batch, cfg, true),
+            (Precision::F64, true) => run_blocks::<f64, F64_LANES_AVX512>(batch, cfg, true),
+            (Precision::F32, false) => run_blocks::<f32, F32_LANES>(batch, cfg, true),
+            (Precision::F64, false) => run_blocks::<f64, F64_LANES>(batch, cfg, true),
         })
     }
 

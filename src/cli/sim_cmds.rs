@@ -67,13 +67,36 @@ pub(super) fn bench(a: BenchArgs) -> Result<()> {
         a.steps,
         report.flops_per_step
     );
-    println!("{:<58} {:>12} {:>16} {:>9} {:>12}", "backend", "seconds", "variant-steps/s", "GFLOP/s", "vs scalar");
+    let pk = &report.peak;
+    let gf = |g: Option<f64>| g.map_or("not available".to_string(), |g| format!("{g:.1} GFLOP/s"));
+    println!(
+        "measured FMA peak, f32, {} threads: 256-bit {}, 512-bit {}",
+        pk.threads,
+        gf(pk.avx2_f32_gflops),
+        gf(pk.avx512_f32_gflops)
+    );
+    println!(
+        "{:<58} {:>9} {:>15} {:>8} {:>9} {:>8} {:>8} {:>8}",
+        "backend", "seconds", "variant-steps/s", "GFLOP/s", "vs scalar", "vs cpu32", "of peak", "device"
+    );
+    let pct = |x: Option<f64>| x.map_or("-".to_string(), |x| format!("{:.0} %", 100.0 * x));
     for r in &report.rows {
         println!(
-            "{:<58} {:>12.3} {:>16.3e} {:>9.2} {:>11.1}x",
-            r.backend, r.seconds, r.variant_steps_per_s, r.gflops, r.ratio_to_scalar_f64
+            "{:<58} {:>9.3} {:>15.3e} {:>8.2} {:>8.1}x {:>7.2}x {:>8} {:>8}",
+            r.backend,
+            r.seconds,
+            r.variant_steps_per_s,
+            r.gflops,
+            r.ratio_to_scalar_f64,
+            r.ratio_to_cpu_f32,
+            pct(r.fraction_of_peak),
+            pct(r.device_share())
         );
     }
+    println!(
+        "(of peak: useful FLOP over the measured peak at the kernel's vector width, f64 against half the f32 peak; device: share of the \
+         GPU row's wall time the device spent integrating, from timestamp queries)"
+    );
     for n in &report.notes {
         println!("note: {n}");
     }

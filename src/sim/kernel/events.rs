@@ -19,6 +19,7 @@ pub struct StepReport<T> {
 
 /// Root in [0, 1] of the cubic Hermite interpolant of the penetration y over a step of length
 /// `h` from `a` to `b`, whose ends have opposite contact states (a guess for the switch).
+#[inline(always)]
 fn hermite_root<T: Real>(s: &BlockSys<T, 1>, v: &BlockVar<T, 1>, t: T, h: T, a: &State<T, 1>, b: &State<T, 1>) -> T {
     let fa = forces(s, v, t, a, &[T::zero()]);
     let fb = forces(s, v, t + h, b, &[T::zero()]);
@@ -46,6 +47,10 @@ fn hermite_root<T: Real>(s: &BlockSys<T, 1>, v: &BlockVar<T, 1>, t: T, h: T, a: 
 }
 
 /// One lane, one step of `dt` from `t0`, locating contact switches to `dt / 2^bisect_iters`.
+/// Inlined into each SIMD-level entry of the kernel (`run_block`): compiled on its own it
+/// would miss the entry's FMA and call `fma()` from the library for every multiply-add
+/// (measured: a quarter of the CPU backend's time on the bench batch).
+#[inline(always)]
 pub fn step_events<T: Real>(
     s: &BlockSys<T, 1>,
     v: &BlockVar<T, 1>,

@@ -51,10 +51,49 @@ pub struct Sample<T> {
     pub mode: u8,
 }
 
-/// Integrate one block of lanes through the whole run, with the widest SIMD the CPU offers
-/// (AVX2 + FMA where detected at run time, else the baseline, where `mul_add` is a library
-/// call: correct, several times slower). `observe` sees every step's end
-/// (lane 0) — used to record histories; pass a no-op for batches.
+/// The widest vector instruction set the kernel is compiled for on this CPU, detected at run
+/// time (one binary runs everywhere).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SimdLevel {
+    /// No AVX2 + FMA: `mul_add` is a library call (correct, several times slower).
+    Baseline,
+    /// AVX2 + FMA: 256-bit vectors.
+    Avx2,
+    /// AVX-512F (+VL): 512-bit vectors.
+    Avx512,
+}
+
+impl SimdLevel {
+    pub fn detect() -> SimdLevel {
+        #[cfg(target_arch = "x86_64")]
+        {
+            let avx2 = std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma");
+            if avx2 && std::arch::is_x86_feature_detected!("avx512f") && std::arch::is_x86_feature_detected!("avx512vl")
+            {
+                return SimdLevel::Avx512;
+            }
+            if avx2 {
+                return SimdLevel::Avx2;
+            }
+        }
+        SimdLevel::Baseline
+    }
+
+    pub fn bits(self) -> u32 {
+        match self {
+            SimdLevel::Baseline => 128,
+            SimdLevel::Avx2 => 256,
+            SimdLevel::Avx512 => 512,
+        }
+    }
+}
+
+/// Integrate one block of lanes through the whole run, compiled for the widest SIMD the CPU
+/// offers (`SimdLevel::detect`); a block of `L` lanes that fills a 512-bit vector takes the
+/// AVX-512 entry, narrower blocks the AVX2 one. Every lane's arithmetic is the same in each
+/// entry (explicit `mul_add`, no reassociation), so results do not depend on the entry taken.
+/// `observe` sees every step's end (lane 0) — used to record histories; pass a no-op for
+/// batches.
 pub fn run_block<T: Real, const L: usize>(
     systems: &[&SysData; L],
     vars: &[&VarData; L],
@@ -63,8 +102,13 @@ pub fn run_block<T: Real, const L: usize>(
 ) -> [Accum; L] {
     #[cfg(target_arch = "x86_64")]
     {
-        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
-            // SAFETY: the CPU supports AVX2 and FMA, checked just above.
+        let level = SimdLevel::detect();
+        if level == SimdLevel::Avx512 && L * std::mem::size_of::<T>() >= 64 {
+            // SAFETY: the CPU supports AVX-512F/VL, AVX2 and FMA (SimdLevel::detect).
+            return unsafe { run_block_avx512(systems, vars, cfg, observe) };
+        }
+        if level != SimdLevel::Baseline {
+            // SAFETY: the CPU supports AVX2 and FMA (SimdLevel::detect).
             return unsafe { run_block_avx2(systems, vars, cfg, observe) };
         }
     }
@@ -74,6 +118,17 @@ pub fn run_block<T: Real, const L: usize>(
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn run_block_avx2<T: Real, const L: usize>(
+    systems: &[&SysData; L],
+    vars: &[&VarData; L],
+    cfg: &RunConfig,
+    observe: impl FnMut(u32, &BlockSys<T, L>, &BlockVar<T, L>, &State<T, L>, &Sample<T>),
+) -> [Accum; L] {
+    run_block_generic(systems, vars, cfg, observe)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx2,fma")]
+unsafe fn run_block_avx512<T: Real, const L: usize>(
     systems: &[&SysData; L],
     vars: &[&VarData; L],
     cfg: &RunConfig,

@@ -4,6 +4,8 @@
 //! The batch is the frame-flutter preset over mu in [-1.2, 1.2] (stable, flutter and collisional
 //! variants, so contact events are paid for as in real sweeps).
 
+pub mod peak;
+
 use std::process::Command;
 use std::time::Instant;
 
@@ -15,6 +17,7 @@ use crate::backend::gpu::GpuBackend;
 use crate::backend::{Backend, Precision};
 use crate::model::Model;
 use crate::sim::{Batch, RunConfig};
+use rayon::prelude::*;
 
 /// Floating-point operations of one RK4 step of an n-DOF variant without events: four
 /// right-hand sides (2 n^2 multiply-adds for A_k q + A_c q', 2n for the load terms, ~30 for
@@ -35,23 +38,46 @@ pub struct BenchRow {
     pub variant_steps_per_s: f64,
     pub gflops: f64,
     pub ratio_to_scalar_f64: f64,
+    /// Rate over the CPU backend's in f32 on the same batch, same run.
+    pub ratio_to_cpu_f32: f64,
+    /// Useful GFLOP/s over the measured FMA peak at the kernel's width and precision (CPU).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fraction_of_peak: Option<f64>,
+    /// The device's own time (GPU timestamp queries), and its share of `seconds`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub device_seconds: Option<f64>,
+}
+
+impl BenchRow {
+    pub fn device_share(&self) -> Option<f64> {
+        self.device_seconds.map(|d| d / self.seconds)
+    }
 }
 
 #[derive(Debug, Clone, Serialize)]
 pub struct BenchReport {
     pub rows: Vec<BenchRow>,
     pub flops_per_step: f64,
+    /// This machine's FMA peak, measured in the same run.
+    pub peak: peak::Peak,
     pub notes: Vec<String>,
 }
 
 fn batch_for(model: &Model, variants: usize, cfg: &RunConfig) -> Result<Batch> {
-    let systems = (0..variants)
-        .map(|i| {
-            let mu = -1.2 + 2.4 * i as f64 / (variants.max(2) - 1) as f64;
-            Ok(model.with("mu", mu).map_err(anyhow::Error::msg)?.system()?)
-        })
-        .collect::<Result<Vec<_>>>()?;
-    Ok(Batch::from_systems(&systems, cfg)?)
+    // In pieces: a million assembled systems would take gigabytes at once.
+    let mut batch = crate::sim::BatchBuilder::default();
+    let piece = crate::backend::CPU_CHUNK;
+    for start in (0..variants).step_by(piece) {
+        let systems = (start..(start + piece).min(variants))
+            .into_par_iter()
+            .map(|i| {
+                let mu = -1.2 + 2.4 * i as f64 / (variants.max(2) - 1) as f64;
+                Ok(model.with("mu", mu).map_err(anyhow::Error::msg)?.system()?)
+            })
+            .collect::<Result<Vec<_>>>()?;
+        batch.append(Batch::from_systems(&systems, cfg)?);
+    }
+    Ok(batch.finish())
 }
 
 /// Run the benchmark. `scalar_variants` bounds the scalar baseline (it is slow); its rate is
@@ -65,7 +91,8 @@ pub fn run(model: &Model, variants: usize, steps: u32, include_software_gpu: boo
     let fps = flops_per_step(n);
     let mut rows: Vec<BenchRow> = Vec::new();
     let mut notes = Vec::new();
-    let mut record = |name: String, count: usize, secs: f64| {
+    let peak = peak::measure_peak();
+    let mut record = |name: String, count: usize, secs: f64, peak_gflops: Option<f64>, device: Option<f64>| {
         let rate = count as f64 * steps as f64 / secs;
         rows.push(BenchRow {
             backend: name,
@@ -75,6 +102,9 @@ pub fn run(model: &Model, variants: usize, steps: u32, include_software_gpu: boo
             variant_steps_per_s: rate,
             gflops: rate * fps / 1e9,
             ratio_to_scalar_f64: f64::NAN,
+            ratio_to_cpu_f32: f64::NAN,
+            fraction_of_peak: peak_gflops.map(|p| rate * fps / 1e9 / p),
+            device_seconds: device,
         });
     };
 
@@ -84,13 +114,14 @@ pub fn run(model: &Model, variants: usize, steps: u32, include_software_gpu: boo
         Batch { n_dof: batch.n_dof, systems: batch.systems.clone(), variants: batch.variants[..scalar_n].to_vec() };
     let t = Instant::now();
     let _ = run_blocks::<f64, 1>(&sub, &cfg, false);
-    record("scalar f64 loop (1 thread)".into(), scalar_n, t.elapsed().as_secs_f64());
+    record("scalar f64 loop (1 thread)".into(), scalar_n, t.elapsed().as_secs_f64(), None, None);
 
     for p in [Precision::F32, Precision::F64] {
         let b = CpuBackend::new(p);
         let t = Instant::now();
         b.run(&batch, &cfg)?;
-        record(b.name(), variants, t.elapsed().as_secs_f64());
+        let at_width = peak.kernel_gflops(crate::backend::cpu::simd_bits(), p == Precision::F64);
+        record(b.name(), variants, t.elapsed().as_secs_f64(), at_width, None);
     }
     match GpuBackend::new(include_software_gpu) {
         Ok(g) => {
@@ -102,8 +133,8 @@ pub fn run(model: &Model, variants: usize, steps: u32, include_software_gpu: boo
             c.eval_begin_step = 5;
             g.run(&warm, &c)?;
             let t = Instant::now();
-            g.run(&batch, &cfg)?;
-            record(g.name(), variants, t.elapsed().as_secs_f64());
+            let (_, device) = g.run_timed(&batch, &cfg)?;
+            record(g.name(), variants, t.elapsed().as_secs_f64(), None, device);
         }
         Err(e) => notes.push(format!("gpu backend not measured: {e}")),
     }
@@ -117,18 +148,23 @@ pub fn run(model: &Model, variants: usize, steps: u32, include_software_gpu: boo
                 variant_steps_per_s: rate,
                 gflops: rate * fps / 1e9,
                 ratio_to_scalar_f64: f64::NAN,
+                ratio_to_cpu_f32: f64::NAN,
+                fraction_of_peak: None,
+                device_seconds: None,
             });
         }
         Err(e) => notes.push(format!("numpy baseline not measured: {e}")),
     }
     let base = rows[0].variant_steps_per_s;
+    let cpu_f32 = rows[1].variant_steps_per_s;
     for r in &mut rows {
         r.ratio_to_scalar_f64 = r.variant_steps_per_s / base;
+        r.ratio_to_cpu_f32 = r.variant_steps_per_s / cpu_f32;
     }
-    Ok(BenchReport { rows, flops_per_step: fps, notes })
+    Ok(BenchReport { rows, flops_per_step: fps, peak, notes })
 }
 
-const NUMPY_SCRIPT: &str = include_str!("../bench/numpy_rk4.py");
+const NUMPY_SCRIPT: &str = include_str!("../../bench/numpy_rk4.py");
 
 /// The numpy reference on (a subset of) the same batch, if python3 with numpy is installed.
 fn numpy_rate(batch: &Batch, steps: u32) -> Result<(usize, u32, f64)> {
@@ -256,7 +292,7 @@ pub struct AtlasBench {
 
 pub fn atlas_refinement(size: usize, levels: u32, backend: &dyn Backend) -> Result<AtlasBench> {
     use crate::atlas::{self, spec, Shard};
-    let text = include_str!("../presets/atlas-mu-a.toml")
+    let text = include_str!("../../presets/atlas-mu-a.toml")
         .replace("count = 97", &format!("count = {size}"))
         .replace("count = 21", &format!("count = {size}"));
     let mut sweep = spec::parse(&text, "atlas-mu-a (bench)", None)?;
