@@ -30,6 +30,7 @@ pub fn exit_code(err: &anyhow::Error) -> i32 {
             || e.is::<ModelError>()
             || e.is::<crate::sim::RunError>()
             || e.is::<crate::rail::RailError>()
+            || e.is::<crate::tolerance::spec::ToleranceError>()
         {
             return EXIT_INPUT;
         }

@@ -52,6 +52,7 @@ pub mod render;
 pub mod resources;
 pub mod signal;
 pub mod sim;
+pub mod tolerance;
 
 pub use atlas::spec::{load_any as load_sweep, AnySweep};
 pub use atlas::{write_atlas, AtlasRun, Shard, SweepKind};

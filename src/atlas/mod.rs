@@ -285,10 +285,13 @@ pub fn merge<K: SweepKind>(sweep: &K, shards: &[PathBuf], out: &Path) -> Result<
 
 /// Countermeasures side by side: `designs[0]` is the base, every design runs on the axes of
 /// the 2-axis `sweep` and the same scale; `compare.csv`, figures and `compare.json` in `out`.
+/// `extra` columns (name, one value per design; e.g. P(unstable) under a tolerance) are
+/// appended to the table.
 pub fn compare<K: SweepKind>(
     sweep: &K,
     designs: &[String],
     backend: Option<&dyn Backend>,
+    extra: &[(String, Vec<f64>)],
     out: &Path,
     mut progress: impl FnMut(&str, usize, usize),
 ) -> Result<Comparison> {
@@ -303,7 +306,19 @@ pub fn compare<K: SweepKind>(
     }
     let set = OutputSet::begin(out)?;
     let out = set.dir();
-    let c = sweep.compare(designs, &results, out)?;
+    let mut c = sweep.compare(designs, &results, out)?;
+    if !extra.is_empty() {
+        append_columns(&out.join("compare.csv"), extra)?;
+        for (i, row) in c.table.iter_mut().enumerate() {
+            for (name, values) in extra {
+                row[name.as_str()] = json!(values[i]);
+            }
+        }
+        for (name, values) in extra {
+            let cells: Vec<String> = designs.iter().zip(values).map(|(d, v)| format!("{d} {v:.4}")).collect();
+            c.lines.push(format!("{name}: {}", cells.join(", ")));
+        }
+    }
     let mut files = c.files.clone();
     files.push("compare.json".into());
     write_json(
@@ -319,6 +334,24 @@ pub fn compare<K: SweepKind>(
     )?;
     set.commit()?;
     Ok(Comparison { files, ..c })
+}
+
+/// Append per-row columns to a CSV already in the output set (header, then one row a design).
+fn append_columns(path: &Path, extra: &[(String, Vec<f64>)]) -> Result<()> {
+    let text = std::fs::read_to_string(path)?;
+    let mut out = String::new();
+    for (i, line) in text.lines().enumerate() {
+        out.push_str(line);
+        for (name, values) in extra {
+            if i == 0 {
+                out.push_str(&format!(",{name}"));
+            } else {
+                out.push_str(&format!(",{:?}", values[i - 1]));
+            }
+        }
+        out.push('\n');
+    }
+    write_atomic(path, out.as_bytes())
 }
 
 /// A progress reporter: a bar on a terminal, plain lines otherwise, nothing when quiet.

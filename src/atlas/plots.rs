@@ -52,6 +52,34 @@ fn sample(n: usize, k: usize) -> Vec<usize> {
     }
 }
 
+/// The panels of a figure over axes 0 and 1: one per combination of sampled indices of the
+/// extra axes (up to 16), and the columns of their grid.
+pub(crate) fn panel_slices(sweep: &Sweep) -> (Vec<Vec<usize>>, usize) {
+    let extra = sweep.axes.len().saturating_sub(2);
+    let per = match extra {
+        0 => vec![vec![]],
+        1 => sample(sweep.axes[2].values.len(), MAX_PANELS).into_iter().map(|i| vec![i]).collect(),
+        _ => {
+            let a = sample(sweep.axes[2].values.len(), 4);
+            let b = sample(sweep.axes[3].values.len(), 4);
+            a.iter().flat_map(|&i| b.iter().map(move |&j| vec![i, j])).collect()
+        }
+    };
+    let cols = if per.len() == 1 { 1 } else { (per.len() as f64).sqrt().ceil() as usize };
+    (per, cols)
+}
+
+/// The cell at indices (ix, iy) of axes 0 and 1 and `e` of the extra axes.
+pub(crate) fn cell_at(sweep: &Sweep, ix: usize, iy: usize, e: &[usize]) -> usize {
+    let strides: Vec<usize> =
+        (0..sweep.axes.len()).map(|k| sweep.axes[k + 1..].iter().map(|a| a.values.len()).product()).collect();
+    let mut c = ix * strides[0] + iy * strides[1];
+    for (k, &i) in e.iter().enumerate() {
+        c += i * strides[2 + k];
+    }
+    c
+}
+
 /// Write the atlas PNGs into `dir`; returns the file names.
 pub fn render(
     sweep: &Sweep,
@@ -64,27 +92,8 @@ pub fn render(
         return Ok(Vec::new());
     }
     let (ax, ay) = (&sweep.axes[0], &sweep.axes[1]);
-    let extra: Vec<usize> = (2..sweep.axes.len()).collect();
-    // Panels: combinations of sampled extra-axis indices.
-    let per = match extra.len() {
-        0 => vec![vec![]],
-        1 => sample(sweep.axes[2].values.len(), MAX_PANELS).into_iter().map(|i| vec![i]).collect(),
-        _ => {
-            let a = sample(sweep.axes[2].values.len(), 4);
-            let b = sample(sweep.axes[3].values.len(), 4);
-            a.iter().flat_map(|&i| b.iter().map(move |&j| vec![i, j])).collect()
-        }
-    };
-    let cols = if per.len() == 1 { 1 } else { (per.len() as f64).sqrt().ceil() as usize };
-    let strides: Vec<usize> =
-        (0..sweep.axes.len()).map(|k| sweep.axes[k + 1..].iter().map(|a| a.values.len()).product()).collect();
-    let cell_at = |ix: usize, iy: usize, e: &[usize]| -> usize {
-        let mut c = ix * strides[0] + iy * strides[1];
-        for (k, &i) in e.iter().enumerate() {
-            c += i * strides[2 + k];
-        }
-        c
-    };
+    let (per, cols) = panel_slices(sweep);
+    let cell_at = |ix: usize, iy: usize, e: &[usize]| cell_at(sweep, ix, iy, e);
     let by_cell = |c: usize| cells.iter().find(|r| r.cell == c);
     // Cells arrive sorted by index for whole or merged atlases: index directly when possible.
     let lookup = |c: usize| if cells.get(c).is_some_and(|r| r.cell == c) { cells.get(c) } else { by_cell(c) };

@@ -167,6 +167,10 @@ pub struct CompareArgs {
     /// Sweep spec giving the axes and run settings (its preset is replaced by each design).
     #[arg(long)]
     pub sweep: PathBuf,
+    /// Tolerance spec naming one `design`: each design gets P(unstable) (linear, with its 95 %
+    /// interval) at that design's overrides (the operating point, e.g. mu) under its tolerances.
+    #[arg(long)]
+    pub tolerance: Option<PathBuf>,
     #[arg(long)]
     pub out: PathBuf,
     #[command(flatten)]
@@ -446,6 +450,43 @@ pub struct TrackArgs {
     /// Output directory (created): track.csv, track.png, track.json.
     #[arg(long)]
     pub out: PathBuf,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+#[command(allow_negative_numbers = true)]
+pub struct ToleranceArgs {
+    /// Tolerance spec (TOML), e.g. presets/tolerance-mu-gamma.toml.
+    pub spec: PathBuf,
+    /// Output directory (created): probability.csv or units.csv, tolerance.json, probability.png.
+    #[arg(long)]
+    pub out: PathBuf,
+    #[command(flatten)]
+    pub backend: BackendArgs,
+    /// Compute one slice of the sweep's cells: shard i of n (0-based); rows carry their cell.
+    #[arg(long, allow_hyphen_values = true)]
+    pub shard: Option<String>,
+    /// Units per design or cell (overrides the spec's `samples`).
+    #[arg(long, allow_hyphen_values = true)]
+    pub samples: Option<i64>,
+    #[arg(long)]
+    pub quiet: bool,
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Args)]
+#[command(allow_negative_numbers = true)]
+pub struct SensitivityArgs {
+    /// Tolerance spec (TOML) naming one `design`; its `samples` are the Saltelli base points.
+    pub spec: PathBuf,
+    /// Output directory (created): sensitivity.csv, sensitivity.png, sensitivity.json.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Bootstrap resamples for the intervals.
+    #[arg(long, allow_hyphen_values = true, default_value_t = 500)]
+    pub bootstrap: i64,
     #[arg(long)]
     pub json: bool,
 }

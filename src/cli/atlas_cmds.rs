@@ -128,7 +128,11 @@ fn compare_on<K: SweepKind>(sweep: &K, designs: &[String], a: &CompareArgs) -> R
     let backend = if sweep.needs_backend() { Some(a.backend.select()?) } else { None };
     let quiet = a.quiet;
     let mut reporters = std::collections::HashMap::new();
-    atlas::compare(sweep, designs, backend.as_deref(), &a.out, |design, done, total| {
+    let extra = match &a.tolerance {
+        Some(p) => tolerance_columns(p, designs)?,
+        None => Vec::new(),
+    };
+    atlas::compare(sweep, designs, backend.as_deref(), &extra, &a.out, |design, done, total| {
         reporters
             .entry(design.to_string())
             .or_insert_with(|| atlas::progress_reporter(quiet, format!("compare {design}")))(done, total)
@@ -137,4 +141,35 @@ fn compare_on<K: SweepKind>(sweep: &K, designs: &[String], a: &CompareArgs) -> R
         Some(_) => e.context(format!("{}", a.sweep.display())),
         None => e,
     })
+}
+
+/// P(unstable) of every design under a tolerance spec's scatter, at its operating point.
+fn tolerance_columns(path: &std::path::Path, designs: &[String]) -> Result<Vec<(String, Vec<f64>)>> {
+    use pantoscope::tolerance::{self, spec::Nominal};
+    let tol = tolerance::load(path)?;
+    let Nominal::Design { text, .. } = &tol.nominal else {
+        return Err(InputError(format!(
+            "--tolerance {}: compare needs a spec with `design = \"preset:key=value\"` (its overrides are the operating point), not `sweep`",
+            path.display()
+        ))
+        .into());
+    };
+    let (_, point) = pantoscope::model::preset::split_design(text);
+    eprintln!(
+        "pantoscope: P(unstable) per design under tolerance {} ({} units, at {}), linear, 95 % Wilson interval",
+        tol.name,
+        tol.samples,
+        if point.is_empty() { "each design's own parameters".to_string() } else { point.join(", ") }
+    );
+    let mut cols: Vec<(String, Vec<f64>)> =
+        ["p_unstable", "p_unstable_lo", "p_unstable_hi"].iter().map(|n| (n.to_string(), Vec::new())).collect();
+    for d in designs {
+        let mut m = pantoscope::load_design(d)?;
+        pantoscope::model::preset::apply_overrides(&mut m, &point)?;
+        let (_, e) = tolerance::run::design(&m, &tol, None)?;
+        cols[0].1.push(e.linear.p);
+        cols[1].1.push(e.linear.p_lo);
+        cols[2].1.push(e.linear.p_hi);
+    }
+    Ok(cols)
 }

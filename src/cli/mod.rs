@@ -8,6 +8,7 @@ mod diagnose_cmds;
 mod linear_cmds;
 mod rail_cmds;
 mod sim_cmds;
+mod tolerance_cmds;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -57,6 +58,10 @@ pub enum Command {
     Diagnose(DiagnoseArgs),
     /// Hidden-effect trials over many seeds: the diagnosis' confusion matrix.
     DiagnoseBench(DiagnoseBenchArgs),
+    /// Probability of instability under manufacturing tolerances: P(unstable) with its interval, per design or sweep cell.
+    Tolerance(ToleranceArgs),
+    /// Which tolerance matters: first-order and total Sobol indices of the growth rate, ranked, with bootstrap intervals.
+    Sensitivity(SensitivityArgs),
 }
 
 /// Run a parsed command line.
@@ -79,6 +84,8 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Replay(a) => data_cmds::replay(a),
         Command::Diagnose(a) => diagnose_cmds::diagnose(a),
         Command::DiagnoseBench(a) => diagnose_cmds::bench(a),
+        Command::Tolerance(a) => tolerance_cmds::tolerance(a),
+        Command::Sensitivity(a) => tolerance_cmds::sensitivity(a),
     }
 }
 

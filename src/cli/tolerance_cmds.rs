@@ -1,0 +1,71 @@
+//! `tolerance` and `sensitivity`: manufacturing tolerances of a design or over a sweep.
+
+use anyhow::Result;
+use pantoscope::atlas::Shard;
+use pantoscope::tolerance::{self, spec::Nominal};
+
+use super::{InputError, SensitivityArgs, ToleranceArgs};
+
+pub(super) fn tolerance(a: ToleranceArgs) -> Result<()> {
+    let shard = match &a.shard {
+        Some(s) => Shard::parse(s)?,
+        None => Shard::WHOLE,
+    };
+    let mut tol = tolerance::load(&a.spec)?;
+    if let Some(n) = a.samples {
+        if !(1..=tolerance::spec::MAX_SAMPLES as i64).contains(&n) {
+            return Err(InputError(format!("--samples {n}: expected 1..={}", tolerance::spec::MAX_SAMPLES)).into());
+        }
+        tol.samples = n as u32;
+    }
+    let cells = match &tol.nominal {
+        Nominal::Design { .. } => {
+            if shard != Shard::WHOLE {
+                return Err(InputError("--shard splits a sweep's cells; this spec names one design".into()).into());
+            }
+            1
+        }
+        Nominal::Sweep(s) => shard.range(s.cells()).len(),
+    };
+    let units = cells as u64 * tol.samples as u64;
+    if !a.quiet {
+        let steps = tolerance::run::run_config(&tol).steps as u64;
+        let integrated = if tol.nonlinear {
+            format!(" and {units} integrations of {steps} steps ({:.2e} variant-steps)", (units * steps) as f64)
+        } else {
+            String::new()
+        };
+        eprintln!(
+            "pantoscope: tolerance {}: {cells} design(s) x {} units = {units} linear analyses{integrated}",
+            tol.name, tol.samples
+        );
+    }
+    let backend = if tol.nonlinear { Some(a.backend.select()?) } else { None };
+    let run = tolerance::write_tolerance(&tol, backend.as_deref(), shard, &a.out)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&run.meta)?);
+    } else {
+        for l in &run.summary {
+            println!("{l}");
+        }
+        println!("wrote {} in {}", run.files.join(", "), a.out.display());
+    }
+    Ok(())
+}
+
+pub(super) fn sensitivity(a: SensitivityArgs) -> Result<()> {
+    if !(0..=100_000).contains(&a.bootstrap) {
+        return Err(InputError(format!("--bootstrap {}: expected 0..=100000 resamples", a.bootstrap)).into());
+    }
+    let tol = tolerance::load(&a.spec)?;
+    let run = tolerance::write_sensitivity(&tol, a.bootstrap as usize, &a.out)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&run.meta)?);
+    } else {
+        for l in &run.table {
+            println!("{l}");
+        }
+        println!("wrote {} in {}", run.files.join(", "), a.out.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,234 @@
+//! `probability.png`: P(unstable) over the sweep's first two axes (small multiples over the
+//! others), with the nominal design's exact linear boundary drawn over it, so the band where
+//! nominally stable designs flutter once built is seen beside the line; one-axis sweeps get a
+//! line with its interval. `sensitivity.png`: Sobol indices as bars with their intervals.
+
+use std::path::Path;
+
+use anyhow::Result;
+
+use super::run::CellEstimate;
+use super::sensitivity::Indices;
+use super::spec::Tolerance;
+use crate::atlas::friction::CellResult;
+use crate::atlas::plots::{cell_at, panel_slices};
+use crate::atlas::spec::{Spacing, Sweep};
+use crate::io::write_atomic;
+use crate::render::heatmap::{render_heatmaps, Heatmap, Scale};
+use crate::render::{render_png, Figure, Panel, Series, BLUE, GREY, RED};
+
+fn spread_text(tol: &Tolerance) -> String {
+    let parts: Vec<String> = tol
+        .params
+        .iter()
+        .map(|p| match p.dist {
+            super::spec::Dist::Normal { sigma, relative: true } => format!("{} ±{}% (1σ)", p.param, sigma * 100.0),
+            super::spec::Dist::Normal { sigma, relative: false } => format!("{} σ {sigma}", p.param),
+            super::spec::Dist::Uniform { half_width, relative: true } => {
+                format!("{} ±{}% uniform", p.param, half_width * 100.0)
+            }
+            super::spec::Dist::Uniform { half_width, relative: false } => format!("{} ±{half_width} uniform", p.param),
+            super::spec::Dist::Lognormal { sigma_ln } => format!("{} lognormal σln {sigma_ln}", p.param),
+        })
+        .collect();
+    parts.join(", ")
+}
+
+/// Write the figures of a whole tolerance map; returns the file names.
+pub fn render(
+    sweep: &Sweep,
+    cells: &[CellEstimate],
+    tol: &Tolerance,
+    nonlinear: bool,
+    dir: &Path,
+) -> Result<Vec<String>> {
+    let title = |what: &str| format!("{} — {what} — {}, {} units", sweep.base.name, tol.name, tol.samples);
+    let mut files = Vec::new();
+    if sweep.axes.len() == 1 {
+        let a = &sweep.axes[0];
+        let pts = |f: &dyn Fn(&CellEstimate) -> f64| -> Vec<(f64, f64)> {
+            cells.iter().map(|c| (a.values[sweep.index(c.cell)[0]], f(c))).filter(|p| p.1.is_finite()).collect()
+        };
+        let mut series = vec![
+            Series {
+                label: Some("P(unstable), linear".into()),
+                points: pts(&|c| c.estimate.linear.p),
+                color: RED,
+                width: 2,
+            },
+            Series {
+                label: Some("95 % interval".into()),
+                points: pts(&|c| c.estimate.linear.p_lo),
+                color: GREY,
+                width: 1,
+            },
+            Series { label: None, points: pts(&|c| c.estimate.linear.p_hi), color: GREY, width: 1 },
+        ];
+        if nonlinear {
+            series.push(Series {
+                label: Some("P(unstable), integrated".into()),
+                points: pts(&|c| c.estimate.nonlinear.map_or(f64::NAN, |n| n.p)),
+                color: BLUE,
+                width: 2,
+            });
+        }
+        let fig = Figure {
+            title: title("P(unstable)"),
+            width: 900,
+            height: 520,
+            panels: vec![Panel {
+                title: spread_text(tol),
+                x_label: a.label(),
+                y_label: "P(unstable)".into(),
+                x_log: a.spacing == Spacing::Log,
+                series,
+                y_range: Some((0.0, 1.0)),
+                ..Default::default()
+            }],
+        };
+        write_atomic(&dir.join("probability.png"), &render_png(&fig)?)?;
+        files.push("probability.png".into());
+        return Ok(files);
+    }
+    let (ax, ay) = (&sweep.axes[0], &sweep.axes[1]);
+    let (per, cols) = panel_slices(sweep);
+    // The nominal designs' exact linear boundary (the atlas' Illinois crossings).
+    let nominal: Vec<CellResult> = cells
+        .iter()
+        .map(|c| CellResult {
+            cell: c.cell,
+            linear_re: c.estimate.nominal_re_max,
+            linear_freq: f64::NAN,
+            linear_zeta: f64::NAN,
+            outcome: None,
+            error: c.error.clone(),
+            resolution: None,
+        })
+        .collect();
+    let curves = crate::atlas::boundary::curves(sweep, &nominal);
+    let dims: Vec<usize> = sweep.axes.iter().map(|a| a.values.len()).collect();
+    let slice_of = |e: &[usize]| e.iter().enumerate().fold(0, |s, (k, &i)| s * dims[2 + k] + i);
+    let lookup = |c: usize| cells.get(c).filter(|r| r.cell == c).or_else(|| cells.iter().find(|r| r.cell == c));
+    let panels = |f: &dyn Fn(&CellEstimate) -> f64| -> Vec<Heatmap> {
+        per.iter()
+            .map(|e| Heatmap {
+                title: if e.is_empty() {
+                    spread_text(tol)
+                } else {
+                    e.iter()
+                        .enumerate()
+                        .map(|(k, &i)| format!("{} = {}", sweep.axes[2 + k].param, sweep.axes[2 + k].values[i]))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                },
+                x: ax.values.clone(),
+                y: ay.values.clone(),
+                x_log: ax.spacing == Spacing::Log,
+                y_log: ay.spacing == Spacing::Log,
+                x_label: ax.label(),
+                y_label: ay.label(),
+                values: (0..ay.values.len())
+                    .map(|iy| {
+                        (0..ax.values.len()).map(|ix| lookup(cell_at(sweep, ix, iy, e)).map_or(f64::NAN, f)).collect()
+                    })
+                    .collect(),
+                boundary: None,
+                labels: Vec::new(),
+                vlines: Vec::new(),
+                points: Vec::new(),
+                curves: curves
+                    .iter()
+                    .filter(|c| c.slice == slice_of(e) && c.kind == "linear")
+                    .map(|c| (c.points.clone(), false))
+                    .collect(),
+            })
+            .collect()
+    };
+    let px = if per.len() == 1 { (820, 640) } else { (420, 340) };
+    let scale = Scale::Sequential { lo: 0.0, hi: 1.0, label: "P(unstable)".into() };
+    let png = render_heatmaps(
+        &title("P(unstable), linear; nominal boundary black"),
+        &panels(&|c| c.estimate.linear.p),
+        cols,
+        &scale,
+        px,
+    )?;
+    write_atomic(&dir.join("probability.png"), &png)?;
+    files.push("probability.png".into());
+    if nonlinear {
+        let png = render_heatmaps(
+            &title("P(unstable), integrated; nominal linear boundary black"),
+            &panels(&|c| c.estimate.nonlinear.map_or(f64::NAN, |n| n.p)),
+            cols,
+            &scale,
+            px,
+        )?;
+        write_atomic(&dir.join("probability_nonlinear.png"), &png)?;
+        files.push("probability_nonlinear.png".into());
+    }
+    Ok(files)
+}
+
+/// Bars of first-order and total indices per input (ranked by total), whiskers at the
+/// bootstrap interval, as two line series per bar.
+pub fn sensitivity_png(title: &str, names: &[String], idx: &Indices, order: &[usize]) -> Result<Vec<u8>> {
+    let mut series = Vec::new();
+    for (rank, &i) in order.iter().enumerate() {
+        let x = rank as f64;
+        let x_first = x - 0.15;
+        let x_total = x + 0.15;
+        let r = &idx.inputs[i];
+        let bar = |xc: f64, v: f64| vec![(xc - 0.12, 0.0), (xc - 0.12, v), (xc + 0.12, v), (xc + 0.12, 0.0)];
+        series.push(Series {
+            label: (rank == 0).then(|| "first order S_i".into()),
+            points: bar(x_first, r.first.max(0.0)),
+            color: BLUE,
+            width: 3,
+        });
+        series.push(Series {
+            label: (rank == 0).then(|| "total S_Ti".into()),
+            points: bar(x_total, r.total.max(0.0)),
+            color: RED,
+            width: 3,
+        });
+        series.push(Series {
+            label: (rank == 0).then(|| "95 % bootstrap".into()),
+            points: vec![(x_first, r.first_lo), (x_first, r.first_hi)],
+            color: GREY,
+            width: 2,
+        });
+        series.push(Series {
+            label: None,
+            points: vec![(x_total, r.total_lo), (x_total, r.total_hi)],
+            color: GREY,
+            width: 2,
+        });
+    }
+    // Headroom above the tallest whisker keeps the legend (upper left) clear of the bars.
+    let hi = |r: &super::sensitivity::Index| r.total_hi.max(r.first_hi).max(r.total).max(r.first);
+    let top = idx.inputs.iter().map(hi).fold(0.1, f64::max).min(1.5) * 1.5;
+    let fig = Figure {
+        title: title.to_string(),
+        width: 900,
+        height: 520,
+        panels: vec![Panel {
+            title: String::new(),
+            x_label: "toleranced parameter (ranked by total index; names above the bars)".into(),
+            markers: order
+                .iter()
+                .enumerate()
+                .map(|(rank, &i)| crate::render::Marker {
+                    x: rank as f64,
+                    y: hi(&idx.inputs[i]) + 0.04 * top,
+                    text: names[i].clone(),
+                })
+                .collect(),
+            y_label: "Sobol index".into(),
+            series,
+            x_range: Some((-0.6, order.len() as f64 - 0.4)),
+            y_range: Some((-0.05, top)),
+            ..Default::default()
+        }],
+    };
+    render_png(&fig)
+}
