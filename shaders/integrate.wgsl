@@ -77,8 +77,12 @@ struct Var {
     wire_amp: f32,
     wire_w: f32,
     y_static: f32,
+    dip_depth: f32,
+    dip_t0: f32,
+    dip_w: f32,
     _pad0: f32,
     _pad1: f32,
+    _pad2: f32,
     probe: V8,
 }
 
@@ -162,6 +166,11 @@ fn forces(si: u32, vi: u32, t: f32, x: St, on: f32) -> Fo {
     let hv = v.v_base + dot8(systems[si].h, x.qd);
     if (v.wire_amp != 0.0) {
         let z = wire_profile(v.wire_amp, v.wire_w, v.wire_w * t);
+        dev = dev - z.x;
+        yd = yd - z.y;
+    }
+    if (v.dip_depth != 0.0) {
+        let z = wire_dip(v.dip_depth, v.dip_w, t - v.dip_t0);
         dev = dev - z.x;
         yd = yd - z.y;
     }

@@ -24,6 +24,8 @@ const RAIL_DIVERGED_DISPLACEMENT_M: f32 = 1.0;
 const RAIL_PATTERN_SLOTS: u32 = 128u;
 // Pantograph DOFs of the rail kernel (rail::kernel::MAX_PANTO_DOF).
 const RAIL_MAX_PANTO_DOF: u32 = 8u;
+// One full turn (rad): the end of a wire dip's phase (laws::wire_dip).
+const TAU: f32 = 6.283185307179586;
 
 // Penalty contact force of penetration y and its rate yd: zero when separated (laws::contact_force).
 fn contact_force(alpha: f32, beta: f32, y: f32, yd: f32) -> f32 {
@@ -56,6 +58,16 @@ fn friction_factor(mu_abs: f32, v: f32, eps2: f32, a: f32, inv_vs: f32, e_v: f32
         return s * stribeck_factor(a, abs(v), inv_vs, e_v);
     }
     return s;
+}
+
+// A wire dip of depth d, duration 2 pi / w, tau after its start: height and rate (laws::wire_dip).
+fn wire_dip(depth: f32, w: f32, tau: f32) -> vec2<f32> {
+    let phase = w * tau;
+    let half = 0.5 * depth;
+    if (phase >= 0.0 && phase <= TAU) {
+        return vec2<f32>(-half * (1.0 - cos(phase)), -half * w * sin(phase));
+    }
+    return vec2<f32>(0.0, 0.0);
 }
 
 // Height A sin(phase) of a sinusoidal wire profile and its rate A w cos(phase) (laws::wire_profile).

@@ -53,6 +53,7 @@ pub mod resources;
 pub mod signal;
 pub mod sim;
 pub mod tolerance;
+pub mod trigger;
 
 pub use atlas::spec::{load_any as load_sweep, AnySweep};
 pub use atlas::{write_atlas, AtlasRun, Shard, SweepKind};

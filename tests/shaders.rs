@@ -128,8 +128,8 @@ fn batch_structs_match_the_shader() {
         "Var",
         GpuVar,
         [
-            sys, alpha, beta, f_cs, s0, v_base, mu_abs, eps2, str_a, inv_vs, e_v, wire_amp, wire_w, y_static, _pad0,
-            _pad1, probe
+            sys, alpha, beta, f_cs, s0, v_base, mu_abs, eps2, str_a, inv_vs, e_v, wire_amp, wire_w, y_static,
+            dip_depth, dip_t0, dip_w, _pad0, _pad1, _pad2, probe
         ]
     );
     check_struct!(

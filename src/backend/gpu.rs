@@ -43,6 +43,7 @@ pub const SHARED_CONSTANTS: &[(&str, f64)] = {
         ("RAIL_DIVERGED_DISPLACEMENT_M", rk::DIVERGED_DISPLACEMENT_M),
         ("RAIL_PATTERN_SLOTS", (2 * crate::rail::MAX_SPANS) as f64),
         ("RAIL_MAX_PANTO_DOF", rk::MAX_PANTO_DOF as f64),
+        ("TAU", std::f64::consts::TAU),
     ]
 };
 
@@ -146,8 +147,12 @@ pub struct GpuVar {
     pub wire_amp: f32,
     pub wire_w: f32,
     pub y_static: f32,
+    pub dip_depth: f32,
+    pub dip_t0: f32,
+    pub dip_w: f32,
     pub _pad0: f32,
     pub _pad1: f32,
+    pub _pad2: f32,
     pub probe: [f32; 8],
 }
 
@@ -243,8 +248,12 @@ impl From<&VarData> for GpuVar {
             wire_amp: v.wire_amp as f32,
             wire_w: v.wire_w() as f32,
             y_static: v.y_static as f32,
+            dip_depth: v.dip_depth as f32,
+            dip_t0: v.dip_t0 as f32,
+            dip_w: v.dip_w as f32,
             _pad0: 0.0,
             _pad1: 0.0,
+            _pad2: 0.0,
             probe: f32s(&v.probe),
         }
     }

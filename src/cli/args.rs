@@ -490,3 +490,40 @@ pub struct SensitivityArgs {
     #[arg(long)]
     pub json: bool,
 }
+
+#[derive(Debug, Args)]
+#[command(allow_negative_numbers = true)]
+pub struct TriggerArgs {
+    /// Sweep spec (TOML) whose cells are mapped, e.g. presets/atlas-trigger-mu-ks.toml.
+    pub spec: PathBuf,
+    /// Output directory (created): trigger.csv, trigger.json, trigger.png.
+    #[arg(long)]
+    pub out: PathBuf,
+    #[command(flatten)]
+    pub backend: BackendArgs,
+    /// Compute one slice of the grid: shard i of n (0-based).
+    #[arg(long, allow_hyphen_values = true)]
+    pub shard: Option<String>,
+    /// Smallest dip depth on the ladder (mm).
+    #[arg(long, allow_hyphen_values = true, default_value_t = 0.05)]
+    pub from_mm: f64,
+    /// Largest dip depth on the ladder (mm).
+    #[arg(long, allow_hyphen_values = true, default_value_t = 10.0)]
+    pub to_mm: f64,
+    /// Log-spaced rungs from --from-mm to --to-mm (after the undisturbed rung).
+    #[arg(long, allow_hyphen_values = true, default_value_t = 8)]
+    pub rungs: usize,
+    /// Geometric bisection passes below the first triggering rung.
+    #[arg(long, allow_hyphen_values = true, default_value_t = 3)]
+    pub bisect: usize,
+    /// Dip duration (s): a raised cosine, -d (1 - cos(2 pi t / T)) / 2.
+    #[arg(long, allow_hyphen_values = true, default_value_t = 0.1)]
+    pub dip_s: f64,
+    /// Time the dip starts (s).
+    #[arg(long, allow_hyphen_values = true, default_value_t = 0.5)]
+    pub dip_at_s: f64,
+    #[arg(long)]
+    pub quiet: bool,
+    #[arg(long)]
+    pub json: bool,
+}

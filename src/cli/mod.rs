@@ -60,6 +60,8 @@ pub enum Command {
     DiagnoseBench(DiagnoseBenchArgs),
     /// Probability of instability under manufacturing tolerances: P(unstable) with its interval, per design or sweep cell.
     Tolerance(ToleranceArgs),
+    /// Trigger-amplitude map: the smallest wire dip that starts the collisional limit cycle, per sweep cell.
+    Trigger(TriggerArgs),
     /// Which tolerance matters: first-order and total Sobol indices of the growth rate, ranked, with bootstrap intervals.
     Sensitivity(SensitivityArgs),
 }
@@ -86,6 +88,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::DiagnoseBench(a) => diagnose_cmds::bench(a),
         Command::Tolerance(a) => tolerance_cmds::tolerance(a),
         Command::Sensitivity(a) => tolerance_cmds::sensitivity(a),
+        Command::Trigger(a) => tolerance_cmds::trigger(a),
     }
 }
 

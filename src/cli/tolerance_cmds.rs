@@ -1,10 +1,11 @@
-//! `tolerance` and `sensitivity`: manufacturing tolerances of a design or over a sweep.
+//! Beyond the linear boundary: `trigger` (how large a dip starts flutter), `tolerance` and
+//! `sensitivity` (manufacturing tolerances of a design or over a sweep).
 
 use anyhow::Result;
 use pantoscope::atlas::Shard;
 use pantoscope::tolerance::{self, spec::Nominal};
 
-use super::{InputError, SensitivityArgs, ToleranceArgs};
+use super::{InputError, SensitivityArgs, ToleranceArgs, TriggerArgs};
 
 pub(super) fn tolerance(a: ToleranceArgs) -> Result<()> {
     let shard = match &a.shard {
@@ -63,6 +64,54 @@ pub(super) fn sensitivity(a: SensitivityArgs) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&run.meta)?);
     } else {
         for l in &run.table {
+            println!("{l}");
+        }
+        println!("wrote {} in {}", run.files.join(", "), a.out.display());
+    }
+    Ok(())
+}
+
+pub(super) fn trigger(a: TriggerArgs) -> Result<()> {
+    let shard = match &a.shard {
+        Some(s) => Shard::parse(s)?,
+        None => Shard::WHOLE,
+    };
+    let sweep = match pantoscope::atlas::spec::load_any(&a.spec)? {
+        pantoscope::atlas::spec::AnySweep::Friction(s) => s,
+        pantoscope::atlas::spec::AnySweep::Rail(_) => {
+            return Err(
+                InputError(format!("{}: a rail sweep; trigger maps are of friction sweeps", a.spec.display())).into()
+            )
+        }
+    };
+    let opts = pantoscope::trigger::TriggerOptions {
+        from_mm: a.from_mm,
+        to_mm: a.to_mm,
+        rungs: a.rungs,
+        bisect: a.bisect,
+        dip_s: a.dip_s,
+        dip_at_s: a.dip_at_s,
+    };
+    opts.check(sweep.run.t_s).map_err(InputError)?;
+    let cells = shard.range(sweep.cells()).len();
+    let cfg = pantoscope::RunConfig::new(sweep.run.t_s, sweep.run.dt_s);
+    if !a.quiet {
+        let v = cells * (opts.rungs + 1);
+        eprintln!(
+            "pantoscope: trigger {}: {cells} cells x {} rungs = {v} variants of {} steps ({:.2e} variant-steps), then up to {} bisection passes",
+            sweep.name,
+            opts.rungs + 1,
+            cfg.steps,
+            v as f64 * cfg.steps as f64,
+            opts.bisect
+        );
+    }
+    let backend = a.backend.select()?;
+    let run = pantoscope::trigger::write_trigger(&sweep, backend.as_ref(), &opts, shard, &a.out)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&run.meta)?);
+    } else {
+        for l in &run.summary {
             println!("{l}");
         }
         println!("wrote {} in {}", run.files.join(", "), a.out.display());

@@ -75,6 +75,21 @@ pub fn friction_factor<T: Real>(mu_abs: T, v: T, eps2: T, a: T, inv_vs: T, e_v: 
     }
 }
 
+/// A wire dip (a local sag of the contact wire passing the strip): height
+/// `-d (1 - cos(w tau)) / 2` and its rate for `0 <= w tau <= 2 pi`, zero outside, where `tau` is
+/// the time since the dip began and `w = 2 pi / duration`. Smooth in height and rate, so the
+/// integrator needs no event at its ends.
+#[inline(always)]
+pub fn wire_dip<T: Real>(depth: T, w: T, tau: T) -> (T, T) {
+    let phase = w * tau;
+    let half = T::c(0.5) * depth;
+    if phase >= T::zero() && phase <= T::c(std::f64::consts::TAU) {
+        (-half * (T::one() - phase.cos()), -half * w * phase.sin())
+    } else {
+        (T::zero(), T::zero())
+    }
+}
+
 /// Height of a sinusoidal wire profile `A sin(phase)` and its rate `A w cos(phase)` for the
 /// phase rate `w` (rad/s).
 #[inline(always)]

@@ -61,6 +61,11 @@ pub struct VarData {
     /// Wire profile amplitude (m) and wavenumber 2 pi / lambda (1/m).
     pub wire_amp: f64,
     pub wire_k: f64,
+    /// A wire dip (an excitation; 0 = none): depth (m), start time (s) and angular rate
+    /// 2 pi / duration (rad/s), see [`crate::model::laws::wire_dip`].
+    pub dip_depth: f64,
+    pub dip_t0: f64,
+    pub dip_w: f64,
     /// Static penetration at the sliding equilibrium (m).
     pub y_static: f64,
     /// The static sliding state q_s the integrated deviations are measured from.
@@ -263,6 +268,9 @@ impl Batch {
                 speed: f.speed,
                 wire_amp: s.wire.amplitude_m,
                 wire_k: std::f64::consts::TAU / s.wire.wavelength_m,
+                dip_depth: 0.0,
+                dip_t0: 0.0,
+                dip_w: 0.0,
                 y_static: lin.contact_force_n / c.alpha,
                 q_static: pad(&lin.q_static),
                 q0,

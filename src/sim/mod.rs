@@ -4,7 +4,7 @@
 //! ## The model integrated
 //! ```text
 //! M q'' + C_s q' + K_s q = F0 G^T - f_c G^T + f_X H^T
-//! y   = F0/alpha + G q - z_w(t)                      penetration (z_w: wire height profile)
+//! y   = F0/alpha + G q - z_w(t)                      penetration (z_w: wire height: sinusoidal profile + dip)
 //! f_c = alpha y + beta y' [y' > 0]   if y > 0,   0 otherwise          (seed 000 Eq. 4)
 //! v   = sign(mu) V + H q'                            sliding velocity of the strip on the wire
 //! f_X = -mu_k(|v|) f_c v / sqrt(v^2 + eps^2)        Coulomb (optionally Stribeck) friction

@@ -67,6 +67,13 @@ pub fn forces<T: Real, const L: usize>(
             yd[l] = yd[l] - zd;
         }
     }
+    if v.any_dip {
+        for l in 0..L {
+            let (z, zd) = laws::wire_dip(v.dip_depth[l], v.dip_w[l], t - v.dip_t0[l]);
+            dev[l] = dev[l] - z;
+            yd[l] = yd[l] - zd;
+        }
+    }
     let mut f = Forces { y: zero(), yd, fc: zero(), fx: zero(), dfc: zero(), dfx: zero() };
     for l in 0..L {
         f.y[l] = v.y_s[l] + dev[l];
@@ -202,6 +209,11 @@ pub fn modes_of<T: Real, const L: usize>(s: &BlockSys<T, L>, v: &BlockVar<T, L>,
     if v.any_wire {
         for l in 0..L {
             dev[l] = dev[l] - laws::wire_profile(v.wire_amp[l], v.wire_w[l], v.wire_w[l] * t).0;
+        }
+    }
+    if v.any_dip {
+        for l in 0..L {
+            dev[l] = dev[l] - laws::wire_dip(v.dip_depth[l], v.dip_w[l], t - v.dip_t0[l]).0;
         }
     }
     let mut m = [SEPARATED; L];

@@ -55,6 +55,11 @@ pub struct BlockVar<T, const L: usize> {
     /// Any lane with Stribeck friction / a wire profile: skips exp and sin where none has.
     pub(super) any_stribeck: bool,
     pub(super) any_wire: bool,
+    /// Wire dip: depth, start, angular rate; `any_dip` skips it where no lane has one.
+    pub(super) dip_depth: V<T, L>,
+    pub(super) dip_t0: V<T, L>,
+    pub(super) dip_w: V<T, L>,
+    pub(super) any_dip: bool,
 }
 
 /// Positions and velocities of a block.
@@ -149,6 +154,10 @@ impl<T: Real, const L: usize> BlockVar<T, L> {
             },
             any_stribeck: vars.iter().any(|v| v.stribeck_a != 0.0),
             any_wire: vars.iter().any(|v| v.wire_amp != 0.0),
+            dip_depth: f(&|v| v.dip_depth),
+            dip_t0: f(&|v| v.dip_t0),
+            dip_w: f(&|v| v.dip_w),
+            any_dip: vars.iter().any(|v| v.dip_depth != 0.0),
         }
     }
 }

@@ -1,0 +1,474 @@
+//! Trigger-amplitude maps: how large a wire dip starts flutter where the sliding state is
+//! linearly stable.
+//!
+//! Every cell of a sweep is run from the atlas protocol's start (the static sliding state plus
+//! its least-stable mode at 1 mm/s, so rung 0 *is* the atlas run) with a raised-cosine wire dip
+//! ([`crate::model::laws::wire_dip`]) of each amplitude on a ladder (rung 0: none; then
+//! log-spaced from `from_mm` to `to_mm`). A rung *triggers* when the run ends in a persistent
+//! collisional limit cycle: contact loss over the last third of the run (the classifier's
+//! `collisional_limit_cycle`). The trigger amplitude is the smallest triggering rung, refined
+//! by geometric bisection against the rung below; 0 where the undisturbed run already ends in
+//! the cycle, infinite ("none up to `to_mm`") where no rung does. Every amplitude of every cell
+//! is one variant of a batch, so each ladder and each bisection pass is one ensemble run on the
+//! backend.
+//!
+//! The run length bounds what a map can show near the boundary, on both sides: where
+//! 3 / |Re(lambda)| exceeds the time left after the dip ("slow transient"), a decaying
+//! transient may still lose contact in the last third (a trigger that is not persistent), and a
+//! slowly growing mode may not reach contact loss from a small dip (a linearly unstable cell
+//! with a finite trigger). Such cells are flagged in the CSV and counted apart.
+
+use std::path::Path;
+
+use anyhow::Result;
+use rayon::prelude::*;
+use serde::Serialize;
+use serde_json::json;
+
+use crate::atlas::friction::CellResult;
+use crate::atlas::spec::{Spacing, Sweep};
+use crate::atlas::Shard;
+use crate::backend::Backend;
+use crate::io::{write_atomic, write_json, Cell, Csv, OutputSet};
+use crate::render::heatmap::{render_heatmaps, Heatmap, Scale};
+use crate::sim::{classify, Batch, Class, Outcome, RunConfig, VarData};
+
+/// The excitation ladder.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct TriggerOptions {
+    /// Smallest and largest dip depth (mm).
+    pub from_mm: f64,
+    pub to_mm: f64,
+    /// Log-spaced rungs between them (ends included), after the undisturbed rung 0.
+    pub rungs: usize,
+    /// Geometric bisection passes between the first triggering rung and the one below.
+    pub bisect: usize,
+    /// Dip duration (s) and start (s).
+    pub dip_s: f64,
+    pub dip_at_s: f64,
+}
+
+impl Default for TriggerOptions {
+    fn default() -> Self {
+        TriggerOptions { from_mm: 0.05, to_mm: 10.0, rungs: 8, bisect: 3, dip_s: 0.1, dip_at_s: 0.5 }
+    }
+}
+
+impl TriggerOptions {
+    /// Check against a run of `t_s` seconds; the message says what fits.
+    pub fn check(&self, t_s: f64) -> Result<(), String> {
+        if !(self.from_mm > 0.0 && self.to_mm > self.from_mm && self.to_mm <= 1000.0) {
+            return Err(format!(
+                "dip amplitudes {} to {} mm: expected 0 < from < to <= 1000 mm",
+                self.from_mm, self.to_mm
+            ));
+        }
+        if !(2..=64).contains(&self.rungs) || self.bisect > 20 {
+            return Err(format!(
+                "{} rungs, {} bisections: expected 2..=64 rungs and <= 20 bisections",
+                self.rungs, self.bisect
+            ));
+        }
+        let end = self.dip_at_s + self.dip_s;
+        if !(self.dip_s > 0.0 && self.dip_at_s >= 0.0 && end <= t_s * 2.0 / 3.0) {
+            return Err(format!(
+                "dip at {} s for {} s: expected a positive duration that ends before the evaluation window (the last third of the {t_s} s run)",
+                self.dip_at_s, self.dip_s
+            ));
+        }
+        Ok(())
+    }
+
+    /// Dip depths (mm) of rungs 1..=rungs.
+    pub fn ladder_mm(&self) -> Vec<f64> {
+        let r = (self.to_mm / self.from_mm).ln();
+        (0..self.rungs).map(|i| self.from_mm * (r * i as f64 / (self.rungs - 1) as f64).exp()).collect()
+    }
+}
+
+/// One cell's result.
+#[derive(Debug, Clone, Serialize)]
+pub struct TriggerCell {
+    pub cell: usize,
+    pub linear_re: f64,
+    pub linear_freq: f64,
+    /// The undisturbed run (rung 0): the atlas' own outcome.
+    pub outcome: Option<Outcome>,
+    /// Smallest dip (mm) found to start the cycle: 0 = no dip needed, inf = none up to `to_mm`,
+    /// NaN = failed.
+    pub trigger_mm: f64,
+    /// Largest amplitude known not to trigger below it (mm); 0 where rung 1 already triggers.
+    pub trigger_lo_mm: f64,
+    /// The transient outlasts what the run can show (see the module doc).
+    pub slow_transient: bool,
+    pub error: Option<String>,
+}
+
+/// A variant of `v` with a dip of `depth_mm`.
+fn with_dip(v: &VarData, depth_mm: f64, o: &TriggerOptions) -> VarData {
+    let mut d = v.clone();
+    d.dip_depth = depth_mm * 1e-3;
+    d.dip_t0 = o.dip_at_s;
+    d.dip_w = std::f64::consts::TAU / o.dip_s;
+    d
+}
+
+/// Run `variants` (over `systems`) on the backend in its chunks; classes in order.
+fn classes(backend: &dyn Backend, base: &Batch, variants: Vec<VarData>, cfg: &RunConfig) -> Result<Vec<Outcome>> {
+    let mut out = Vec::with_capacity(variants.len());
+    for chunk in variants.chunks(backend.chunk_hint().max(1)) {
+        let b = Batch { n_dof: base.n_dof, systems: base.systems.clone(), variants: chunk.to_vec() };
+        out.extend(backend.run(&b, cfg)?.iter().map(|a| classify(a, cfg)));
+    }
+    Ok(out)
+}
+
+fn triggers(o: &Outcome) -> Option<bool> {
+    match o.class {
+        Class::NonFinite => None,
+        c => Some(c == Class::CollisionalLimitCycle),
+    }
+}
+
+/// The trigger map of the cells of `shard`.
+pub fn run(sweep: &Sweep, backend: &dyn Backend, opts: &TriggerOptions, shard: Shard) -> Result<Vec<TriggerCell>> {
+    opts.check(sweep.run.t_s).map_err(crate::InputError)?;
+    let cfg = RunConfig::new(sweep.run.t_s, sweep.run.dt_s);
+    let cells: Vec<usize> = shard.range(sweep.cells()).collect();
+    // Linear analysis of every cell, in parallel (as the atlas does).
+    let analysed: Vec<(TriggerCell, Option<crate::model::System>)> = cells
+        .par_iter()
+        .map(|&c| {
+            let mut t = TriggerCell {
+                cell: c,
+                linear_re: f64::NAN,
+                linear_freq: f64::NAN,
+                outcome: None,
+                trigger_mm: f64::NAN,
+                trigger_lo_mm: f64::NAN,
+                slow_transient: false,
+                error: None,
+            };
+            let sys = sweep.model(c).map_err(|e| e.to_string()).and_then(|m| m.system().map_err(|e| e.to_string()));
+            let sys = match sys {
+                Ok(s) => s,
+                Err(e) => {
+                    t.error = Some(e);
+                    return (t, None);
+                }
+            };
+            match crate::linear::modes(&sys) {
+                Ok(m) => {
+                    let least = m.least_stable();
+                    t.linear_re = least.lambda.re;
+                    t.linear_freq = least.frequency_hz();
+                    let left = cfg.t_end() - opts.dip_at_s - opts.dip_s;
+                    t.slow_transient = 3.0 / t.linear_re.abs() > left;
+                    match crate::sim::admissible::check(&sys, &m, cfg.dt) {
+                        Ok(()) => (t, Some(sys)),
+                        Err(e) => {
+                            t.error = Some(format!("not integrated: {e}"));
+                            (t, None)
+                        }
+                    }
+                }
+                Err(e) => {
+                    t.error = Some(e.to_string());
+                    (t, None)
+                }
+            }
+        })
+        .collect();
+    let mut out: Vec<TriggerCell> = Vec::with_capacity(analysed.len());
+    let mut systems = Vec::new();
+    let mut runnable = Vec::new();
+    for (t, s) in analysed {
+        if let Some(s) = s {
+            runnable.push(out.len());
+            systems.push(s);
+        }
+        out.push(t);
+    }
+    if systems.is_empty() {
+        return Ok(out);
+    }
+    let base = Batch::from_systems(&systems, &cfg).map_err(anyhow::Error::from)?;
+    let ladder = opts.ladder_mm();
+    // Pass 1: rung 0 (no dip) and the ladder, every cell.
+    let per = 1 + ladder.len();
+    let mut variants = Vec::with_capacity(base.variants.len() * per);
+    for v in &base.variants {
+        variants.push(v.clone());
+        variants.extend(ladder.iter().map(|&a| with_dip(v, a, opts)));
+    }
+    let res = classes(backend, &base, variants, &cfg)?;
+    // Per runnable cell: bracket (lo, hi) of the trigger, or a final value.
+    let mut brackets: Vec<Option<(f64, f64)>> = vec![None; runnable.len()];
+    for (k, &i) in runnable.iter().enumerate() {
+        let r = &res[k * per..(k + 1) * per];
+        let t = &mut out[i];
+        t.outcome = Some(r[0]);
+        if r.iter().any(|o| triggers(o).is_none()) {
+            t.error = Some("a rung blew up or turned non-finite".into());
+            continue;
+        }
+        match r.iter().position(|o| triggers(o) == Some(true)) {
+            Some(0) => (t.trigger_mm, t.trigger_lo_mm) = (0.0, 0.0),
+            Some(1) => (t.trigger_mm, t.trigger_lo_mm) = (ladder[0], 0.0),
+            Some(j) => {
+                (t.trigger_mm, t.trigger_lo_mm) = (ladder[j - 1], ladder[j - 2]);
+                brackets[k] = Some((ladder[j - 2], ladder[j - 1]));
+            }
+            None => (t.trigger_mm, t.trigger_lo_mm) = (f64::INFINITY, opts.to_mm),
+        }
+    }
+    // Bisection passes: all open brackets in one batch each.
+    for _ in 0..opts.bisect {
+        let open: Vec<usize> = (0..runnable.len()).filter(|&k| brackets[k].is_some()).collect();
+        if open.is_empty() {
+            break;
+        }
+        let mids: Vec<f64> = open.iter().map(|&k| brackets[k].map(|(lo, hi)| (lo * hi).sqrt()).unwrap()).collect();
+        let variants: Vec<VarData> =
+            open.iter().zip(&mids).map(|(&k, &m)| with_dip(&base.variants[k], m, opts)).collect();
+        let res = classes(backend, &base, variants, &cfg)?;
+        for ((&k, &m), o) in open.iter().zip(&mids).zip(&res) {
+            let (lo, hi) = brackets[k].unwrap();
+            let t = &mut out[runnable[k]];
+            match triggers(o) {
+                None => {
+                    t.error = Some("a bisection run blew up or turned non-finite".into());
+                    brackets[k] = None;
+                    continue;
+                }
+                Some(true) => brackets[k] = Some((lo, m)),
+                Some(false) => brackets[k] = Some((m, hi)),
+            }
+            let (lo, hi) = brackets[k].unwrap();
+            (t.trigger_mm, t.trigger_lo_mm) = (hi, lo);
+        }
+    }
+    for t in &mut out {
+        if t.error.is_some() {
+            t.trigger_mm = f64::NAN;
+        }
+    }
+    Ok(out)
+}
+
+/// `trigger.csv`.
+pub fn csv(sweep: &Sweep, cells: &[TriggerCell]) -> Csv {
+    let mut header: Vec<String> = vec!["cell".into()];
+    header.extend(sweep.axes.iter().map(|a| a.param.clone()));
+    header.extend(
+        [
+            "linear_re_max_per_s",
+            "linear_frequency_hz",
+            "linear_stable",
+            "class_no_dip",
+            "trigger_mm",
+            "trigger_lo_mm",
+            "slow_transient",
+            "error",
+        ]
+        .map(String::from),
+    );
+    let mut t = Csv::new(&header.iter().map(String::as_str).collect::<Vec<_>>());
+    for c in cells {
+        let mut row = vec![Cell::I(c.cell as i64)];
+        for (a, i) in sweep.axes.iter().zip(sweep.index(c.cell)) {
+            row.push(Cell::F(a.values[i]));
+        }
+        row.extend([
+            Cell::F(c.linear_re),
+            Cell::F(c.linear_freq),
+            Cell::S(if c.linear_re.is_finite() { (c.linear_re <= 0.0).to_string() } else { String::new() }),
+            Cell::S(c.outcome.map(|o| o.class.key().to_string()).unwrap_or_default()),
+            Cell::F(c.trigger_mm),
+            Cell::F(c.trigger_lo_mm),
+            Cell::S(c.slow_transient.to_string()),
+            Cell::S(c.error.clone().unwrap_or_default()),
+        ]);
+        t.row(&row);
+    }
+    t
+}
+
+/// Colour code of a cell for `trigger.png`: 0 self-excited, 1..=rungs the rung interval the
+/// trigger falls in (log scale), rungs + 1 none up to the top rung; NaN failed.
+fn code(c: &TriggerCell, ladder: &[f64]) -> f64 {
+    let t = c.trigger_mm;
+    if t.is_nan() {
+        f64::NAN
+    } else if t == 0.0 {
+        0.0
+    } else if t.is_infinite() {
+        ladder.len() as f64 + 1.0
+    } else {
+        (ladder.iter().position(|&a| t <= a * (1.0 + 1e-12)).unwrap_or(ladder.len() - 1) + 1) as f64
+    }
+}
+
+/// Three significant digits, for legend labels.
+fn short(v: f64) -> String {
+    if v == 0.0 {
+        "0".into()
+    } else if v >= 100.0 {
+        format!("{v:.0}")
+    } else {
+        let digits = (2 - v.abs().log10().floor() as i32).max(0) as usize;
+        let s = format!("{v:.digits$}");
+        if s.contains('.') {
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            s
+        }
+    }
+}
+
+fn render(sweep: &Sweep, cells: &[TriggerCell], opts: &TriggerOptions, dir: &Path) -> Result<Vec<String>> {
+    if sweep.axes.len() < 2 {
+        return Ok(Vec::new());
+    }
+    let ladder = opts.ladder_mm();
+    let (ax, ay) = (&sweep.axes[0], &sweep.axes[1]);
+    let (per, cols) = crate::atlas::plots::panel_slices(sweep);
+    let as_atlas: Vec<CellResult> = cells
+        .iter()
+        .map(|c| CellResult {
+            cell: c.cell,
+            linear_re: c.linear_re,
+            linear_freq: c.linear_freq,
+            linear_zeta: f64::NAN,
+            outcome: c.outcome,
+            error: c.error.clone(),
+            resolution: None,
+        })
+        .collect();
+    let curves = crate::atlas::boundary::curves(sweep, &as_atlas);
+    let dims: Vec<usize> = sweep.axes.iter().map(|a| a.values.len()).collect();
+    let slice_of = |e: &[usize]| e.iter().enumerate().fold(0, |s, (k, &i)| s * dims[2 + k] + i);
+    let lookup = |c: usize| cells.get(c).filter(|r| r.cell == c).or_else(|| cells.iter().find(|r| r.cell == c));
+    let panels: Vec<Heatmap> = per
+        .iter()
+        .map(|e| Heatmap {
+            title: e
+                .iter()
+                .enumerate()
+                .map(|(k, &i)| format!("{} = {}", sweep.axes[2 + k].param, sweep.axes[2 + k].values[i]))
+                .collect::<Vec<_>>()
+                .join(", "),
+            x: ax.values.clone(),
+            y: ay.values.clone(),
+            x_log: ax.spacing == Spacing::Log,
+            y_log: ay.spacing == Spacing::Log,
+            x_label: ax.label(),
+            y_label: ay.label(),
+            values: (0..ay.values.len())
+                .map(|iy| {
+                    (0..ax.values.len())
+                        .map(|ix| {
+                            lookup(crate::atlas::plots::cell_at(sweep, ix, iy, e))
+                                .map_or(f64::NAN, |c| code(c, &ladder))
+                        })
+                        .collect()
+                })
+                .collect(),
+            boundary: None,
+            labels: Vec::new(),
+            vlines: Vec::new(),
+            points: Vec::new(),
+            curves: curves
+                .iter()
+                .filter(|c| c.slice == slice_of(e))
+                .map(|c| (c.points.clone(), c.kind == "nonlinear"))
+                .collect(),
+        })
+        .collect();
+    // Dark red (no dip needed) through orange to pale yellow (large dips), blue-grey for none.
+    let mut cats = vec![(plotters::style::RGBColor(103, 0, 13), "0: unstable without a dip".to_string())];
+    let n = ladder.len();
+    for (i, a) in ladder.iter().enumerate() {
+        let u = i as f64 / (n - 1).max(1) as f64;
+        let lerp = |x: f64, y: f64| (x + (y - x) * u).round() as u8;
+        let color = plotters::style::RGBColor(lerp(203.0, 255.0), lerp(24.0, 245.0), lerp(29.0, 200.0));
+        let lo = if i == 0 { 0.0 } else { ladder[i - 1] };
+        cats.push((color, format!("{} < dip <= {} mm", short(lo), short(*a))));
+    }
+    cats.push((plotters::style::RGBColor(158, 188, 218), format!("none up to {} mm", short(opts.to_mm))));
+    let px = if per.len() == 1 { (820, 640) } else { (420, 340) };
+    let png = render_heatmaps(
+        &format!(
+            "{} — smallest wire dip that starts flutter ({} s dip at {} s)",
+            sweep.base.name, opts.dip_s, opts.dip_at_s
+        ),
+        &panels,
+        cols,
+        &Scale::Categories(cats),
+        px,
+    )?;
+    write_atomic(&dir.join("trigger.png"), &png)?;
+    Ok(vec!["trigger.png".into()])
+}
+
+/// What a trigger run wrote and found.
+#[derive(Debug)]
+pub struct TriggerRun {
+    pub files: Vec<String>,
+    pub summary: Vec<String>,
+    pub meta: serde_json::Value,
+}
+
+/// Run the trigger map of `sweep` and write `trigger.csv`, `trigger.json`, `trigger.png`.
+pub fn write_trigger(
+    sweep: &Sweep,
+    backend: &dyn Backend,
+    opts: &TriggerOptions,
+    shard: Shard,
+    out: &Path,
+) -> Result<TriggerRun> {
+    let t0 = std::time::Instant::now();
+    let cells = run(sweep, backend, opts, shard)?;
+    let set = OutputSet::begin(out)?;
+    let dir = set.dir();
+    csv(sweep, &cells).write(&dir.join("trigger.csv"))?;
+    let mut files = vec!["trigger.csv".to_string()];
+    if shard == Shard::WHOLE {
+        files.extend(render(sweep, &cells, opts, dir)?);
+    }
+    files.push("trigger.json".into());
+    let stable: Vec<&TriggerCell> = cells.iter().filter(|c| c.linear_re < 0.0 && c.error.is_none()).collect();
+    let subcritical = stable.iter().filter(|c| c.trigger_mm.is_finite() && !c.slow_transient).count();
+    let slow = stable.iter().filter(|c| c.trigger_mm.is_finite() && c.slow_transient).count();
+    let failed = cells.iter().filter(|c| c.error.is_some()).count();
+    let variants = (opts.rungs + 1) * cells.len();
+    let meta = json!({
+        "pantoscope_version": crate::VERSION,
+        "sweep": { "name": sweep.name, "origin": sweep.origin, "spec": sweep.to_toml() },
+        "provenance": crate::io::Provenance::new("trigger", &sweep.base),
+        "excitation": opts,
+        "ladder_mm": opts.ladder_mm(),
+        "definition": "smallest raised-cosine wire dip after which the run ends in a collisional limit cycle (contact loss in its last third); 0: the undisturbed atlas run already does; inf: no rung up to to_mm",
+        "shard": shard,
+        "backend": backend.name(),
+        "cells": cells.len(),
+        "ladder_variants": variants,
+        "linearly_stable_cells_triggered": subcritical,
+        "linearly_stable_cells_triggered_slow_transient": slow,
+        "failed_cells": failed,
+        "seconds": t0.elapsed().as_secs_f64(),
+        "files": files,
+    });
+    write_json(&dir.join("trigger.json"), &meta)?;
+    set.commit()?;
+    let summary = vec![format!(
+        "{} cells, {} linearly stable: {} started by a dip up to {} mm ({} more where the transient may outlast the run), {} failed",
+        cells.len(),
+        stable.len(),
+        subcritical,
+        opts.to_mm,
+        slow,
+        failed
+    )];
+    Ok(TriggerRun { files, summary, meta })
+}

@@ -1,0 +1,170 @@
+//! Trigger-amplitude maps: properties that hold whatever the physics turns out to be (rung 0
+//! is the atlas run; linearly unstable cells need no dip; along mu the trigger does not grow
+//! toward the boundary; determinism across runs and shards), the wire dip itself, and the dip
+//! on the GPU against the CPU.
+
+mod common;
+
+use pantoscope::atlas::spec::AnySweep;
+use pantoscope::atlas::Shard;
+use pantoscope::backend::cpu::CpuBackend;
+use pantoscope::backend::{Backend, Precision};
+use pantoscope::model::laws::wire_dip;
+use pantoscope::sim::{classify, Batch, Class, RunConfig};
+use pantoscope::trigger::{run, TriggerOptions};
+
+const SWEEP: &str = r#"
+[atlas]
+name = "t"
+preset = "frame-flutter"
+[[axis]]
+param = "mu"
+from = -1.1
+to = -0.3
+count = 9
+[[axis]]
+param = "ks_n_per_m"
+from = 5e5
+to = 2e6
+count = 2
+[run]
+t_s = 4.0
+dt_s = 2e-4
+"#;
+
+fn sweep() -> pantoscope::atlas::Sweep {
+    let AnySweep::Friction(s) = pantoscope::atlas::spec::parse_any(SWEEP, "t.toml", None).unwrap() else { panic!() };
+    s
+}
+
+fn opts() -> TriggerOptions {
+    TriggerOptions { from_mm: 0.05, to_mm: 10.0, rungs: 6, bisect: 2, dip_s: 0.1, dip_at_s: 0.5 }
+}
+
+#[test]
+fn the_dip_is_a_smooth_raised_cosine() {
+    let (d, w) = (2e-3, std::f64::consts::TAU / 0.1);
+    assert_eq!(wire_dip(d, w, -1e-9), (0.0, 0.0));
+    assert_eq!(wire_dip(d, w, 0.1 + 1e-9), (0.0, 0.0));
+    let (z, _) = wire_dip(d, w, 0.05);
+    assert!((z + d).abs() < 1e-15, "deepest at mid-dip: {z}");
+    // The rate is the derivative of the height.
+    for tau in [0.01, 0.03, 0.07, 0.095] {
+        let h = 1e-7;
+        let num = (wire_dip(d, w, tau + h).0 - wire_dip(d, w, tau - h).0) / (2.0 * h);
+        assert!((num - wire_dip(d, w, tau).1).abs() < 1e-7, "{tau}");
+    }
+    // Zero depth is exactly no dip (so rung 0 is the atlas run, bit for bit).
+    assert_eq!(wire_dip(0.0, w, 0.05), (0.0, 0.0));
+}
+
+#[test]
+fn trigger_maps_hold_their_invariants() {
+    let s = sweep();
+    let cpu = CpuBackend::new(Precision::F32);
+    let o = opts();
+    let cells = run(&s, &cpu, &o, Shard::WHOLE).unwrap();
+    // Rung 0 is the atlas' own run: the same class in every cell.
+    let (atlas, _) = pantoscope::atlas::friction::run(&s, Some(&cpu as &dyn Backend), Shard::WHOLE, |_, _| {}).unwrap();
+    for (t, a) in cells.iter().zip(&atlas) {
+        assert_eq!(t.outcome.map(|x| x.class), a.outcome.map(|x| x.class), "cell {}", t.cell);
+        assert_eq!(t.linear_re, a.linear_re);
+    }
+    let ladder = o.ladder_mm();
+    let mut unstable = 0;
+    for t in &cells {
+        assert!(t.error.is_none(), "{t:?}");
+        assert!(t.trigger_lo_mm <= t.trigger_mm, "{t:?}");
+        // Linearly unstable and fast enough for the run to show it: no dip needed, or the
+        // smallest rung (a dip may shift the phase of the modal start).
+        if t.linear_re > 0.0 && !t.slow_transient {
+            assert!(
+                t.trigger_mm <= ladder[1],
+                "unstable cell {} (Re {}) needs {} mm",
+                t.cell,
+                t.linear_re,
+                t.trigger_mm
+            );
+            unstable += 1;
+        }
+        if t.outcome.unwrap().class == Class::CollisionalLimitCycle {
+            assert_eq!(t.trigger_mm, 0.0);
+        }
+    }
+    assert!(unstable >= 4, "the sweep reaches into the unstable region");
+    // Along mu on the stable side, toward the boundary (mu increasing in |mu|), the trigger
+    // does not increase.
+    for ks in 0..2 {
+        let line: Vec<&pantoscope::trigger::TriggerCell> =
+            cells.iter().filter(|t| s.index(t.cell)[1] == ks && t.linear_re < 0.0 && !t.slow_transient).collect();
+        // Cells ordered from mu = -1.1 upward: toward the boundary is toward lower index.
+        for w in line.windows(2) {
+            assert!(
+                w[0].trigger_mm <= w[1].trigger_mm,
+                "{} mm at {} vs {} mm farther out",
+                w[0].trigger_mm,
+                w[0].cell,
+                w[1].trigger_mm
+            );
+        }
+    }
+    // Deterministic, and independent of the split.
+    let again = run(&s, &cpu, &o, Shard::WHOLE).unwrap();
+    let csv = |c: &[pantoscope::trigger::TriggerCell]| pantoscope::trigger::csv(&s, c).as_str().to_string();
+    assert_eq!(csv(&cells), csv(&again));
+    let mut joined = run(&s, &cpu, &o, Shard { index: 0, count: 2 }).unwrap();
+    joined.extend(run(&s, &cpu, &o, Shard { index: 1, count: 2 }).unwrap());
+    assert_eq!(csv(&cells), csv(&joined));
+}
+
+#[test]
+fn bad_ladders_are_refused_with_what_fits() {
+    let s = sweep();
+    let cpu = CpuBackend::new(Precision::F32);
+    for (o, what) in [
+        (TriggerOptions { from_mm: 0.0, ..opts() }, "0 < from < to"),
+        (TriggerOptions { rungs: 1, ..opts() }, "2..=64 rungs"),
+        (TriggerOptions { dip_at_s: 3.5, ..opts() }, "before the evaluation window"),
+    ] {
+        let e = run(&s, &cpu, &o, Shard::WHOLE).unwrap_err();
+        assert!(e.to_string().contains(what), "{e}");
+        assert_eq!(pantoscope::exit_code(&e), 2);
+    }
+}
+
+#[test]
+#[cfg_attr(
+    pantoscope_no_gpu_driver,
+    ignore = "no Vulkan driver on this machine: apt-get install mesa-vulkan-drivers libvulkan1 (bash .ci/run does), then cargo clean -p pantoscope"
+)]
+fn the_dip_runs_the_same_on_the_gpu() {
+    let g = common::gpu();
+    let cfg = RunConfig::new(3.0, 2e-4);
+    let model = pantoscope::load_preset("frame-flutter").unwrap();
+    let systems: Vec<_> =
+        [-0.5, -0.6, -0.9].iter().map(|&mu| model.with("mu", mu).unwrap().system().unwrap()).collect();
+    let base = Batch::from_systems(&systems, &cfg).unwrap();
+    let mut variants = Vec::new();
+    for v in &base.variants {
+        for depth_mm in [0.0, 0.5, 3.0] {
+            let mut d = v.clone();
+            d.dip_depth = depth_mm * 1e-3;
+            d.dip_t0 = 0.5;
+            d.dip_w = std::f64::consts::TAU / 0.1;
+            variants.push(d);
+        }
+    }
+    let batch = Batch { n_dof: base.n_dof, systems: base.systems.clone(), variants };
+    let on = |b: &dyn Backend| b.run(&batch, &cfg).unwrap().iter().map(|a| classify(a, &cfg)).collect::<Vec<_>>();
+    let (gpu, cpu) = (on(&g), on(&CpuBackend::new(Precision::F32)));
+    for (i, (a, b)) in gpu.iter().zip(&cpu).enumerate() {
+        assert_eq!(a.class, b.class, "variant {i}");
+        // The dip moves the run: a contact loss during the dip is seen on both backends alike.
+        assert_eq!(a.first_contact_loss_s.is_nan(), b.first_contact_loss_s.is_nan(), "variant {i}");
+        if a.first_contact_loss_s.is_finite() {
+            assert!((a.first_contact_loss_s - b.first_contact_loss_s).abs() < 1e-3, "variant {i}: {a:?} vs {b:?}");
+        }
+    }
+    // A 3 mm dip makes the stable design lose contact; no dip does not.
+    assert!(cpu[0].first_contact_loss_s.is_nan() && cpu[2].first_contact_loss_s.is_finite(), "{cpu:?}");
+}
