@@ -168,3 +168,71 @@ fn the_dip_runs_the_same_on_the_gpu() {
     // A 3 mm dip makes the stable design lose contact; no dip does not.
     assert!(cpu[0].first_contact_loss_s.is_nan() && cpu[2].first_contact_loss_s.is_finite(), "{cpu:?}");
 }
+
+#[test]
+fn the_reference_onset_is_soft_and_a_soft_plate_has_a_subcritical_band() {
+    use pantoscope::trigger::criticality::{ramp, Onset, RampOptions};
+    let opts = RampOptions { width: 0.06, steps: 25, segment_s: 6.0, dt_s: 2e-4, verify_s: 20.0 };
+    let step = |mu_b: f64| (2.0 * opts.width * mu_b / (opts.steps - 1) as f64).abs();
+    let mu_b_of = |m: &pantoscope::Model| {
+        pantoscope::boundary(
+            m,
+            pantoscope::Side::Kb,
+            pantoscope::BoundaryOptions { tolerance: 1e-8, ..Default::default() },
+        )
+        .unwrap()
+        .mu()
+        .unwrap()
+    };
+    // The reference pantograph: on the way down the cycle shrinks to nothing at the boundary.
+    let m = pantoscope::load_preset("frame-flutter").unwrap();
+    let mu_b = mu_b_of(&m);
+    let c = ramp(&m, mu_b, &opts).unwrap();
+    assert_eq!(c.onset, Onset::Soft, "{c:?}");
+    assert!((c.extinction_mu.unwrap() - mu_b).abs() <= step(mu_b) * 1.01, "{c:?}");
+    assert!(c.gap_at_extinction_m < 0.1 * c.largest_gap_m);
+    // The way up lags the boundary (slow growth), never leads it.
+    assert!(c.onset_mu.unwrap() <= mu_b + 1e-12);
+    // Deterministic.
+    let again = ramp(&m, mu_b, &opts).unwrap();
+    assert_eq!(again.extinction_mu, c.extinction_mu);
+    assert_eq!(again.holds.len(), c.holds.len());
+    // A very soft flexible plate (gamma = 0.2, boundary near mu = -2.6): the cycle persists on
+    // the linearly stable side, checked by a 20 s hold.
+    let soft = m.with("gamma", 0.2).unwrap();
+    let mu_b = mu_b_of(&soft);
+    let c = ramp(&soft, mu_b, &RampOptions { width: 0.15, steps: 31, segment_s: 3.0, ..opts }).unwrap();
+    assert_eq!(c.onset, Onset::Subcritical, "{c:?}");
+    assert!(c.extinction_verified && c.growth_at_extinction < -0.15, "{c:?}");
+    assert!(c.extinction_mu.unwrap() > mu_b, "extinction {} on the stable side of {mu_b}", c.extinction_mu.unwrap());
+}
+
+#[test]
+fn the_trigger_map_finds_the_soft_plates_subcritical_band() {
+    // The ramp above finds a persistent cycle on the stable side at gamma = 0.2; a finite dip
+    // must start it there too (and nowhere on the stable side at gamma = 1, the soft onset).
+    let spec = r#"
+[atlas]
+name = "band"
+preset = "frame-flutter"
+[[axis]]
+param = "mu"
+from = -2.6
+to = -2.4
+count = 5
+[[axis]]
+param = "gamma"
+from = 0.2
+to = 0.2
+count = 1
+[run]
+t_s = 6.0
+dt_s = 2e-4
+"#;
+    let AnySweep::Friction(s) = pantoscope::atlas::spec::parse_any(spec, "band.toml", None).unwrap() else { panic!() };
+    let cells = run(&s, &CpuBackend::new(Precision::F32), &TriggerOptions::default(), Shard::WHOLE).unwrap();
+    let started: Vec<_> =
+        cells.iter().filter(|c| c.linear_re < 0.0 && !c.slow_transient && c.trigger_mm.is_finite()).collect();
+    assert!(!started.is_empty(), "{cells:?}");
+    assert!(started.iter().all(|c| c.trigger_mm > 0.05), "a finite disturbance, not any: {started:?}");
+}

@@ -527,3 +527,40 @@ pub struct TriggerArgs {
     #[arg(long)]
     pub json: bool,
 }
+
+#[derive(Debug, Args)]
+#[command(allow_negative_numbers = true)]
+pub struct CriticalityArgs {
+    /// One design (`preset` or `preset:key=value,...`): ramp mu across its boundary on --side.
+    #[arg(long, conflicts_with = "sweep")]
+    pub design: Option<String>,
+    /// Or a 2-axis sweep spec with mu first: ramp at --points points of each boundary polyline.
+    #[arg(long)]
+    pub sweep: Option<PathBuf>,
+    /// Points ramped per boundary polyline (sweep form).
+    #[arg(long, allow_hyphen_values = true, default_value_t = 6)]
+    pub points: usize,
+    /// Running direction whose boundary is ramped (design form).
+    #[arg(long, value_enum, default_value = "kb")]
+    pub side: SideArg,
+    /// Ramp half-width, a fraction of |mu_b|.
+    #[arg(long, allow_hyphen_values = true, default_value_t = 0.15)]
+    pub width: f64,
+    /// Holds on the way up (and down).
+    #[arg(long, allow_hyphen_values = true, default_value_t = 31)]
+    pub steps: usize,
+    /// Length of each hold (s).
+    #[arg(long, allow_hyphen_values = true, default_value_t = 3.0)]
+    pub hold_s: f64,
+    /// Step (s).
+    #[arg(long, allow_hyphen_values = true, default_value_t = 2e-4)]
+    pub dt: f64,
+    /// Length of the check that a cycle on the stable side persists (s).
+    #[arg(long, allow_hyphen_values = true, default_value_t = 20.0)]
+    pub verify_s: f64,
+    /// Output directory (created): ramp.csv, criticality.png, criticality.json (+ boundary.csv for a sweep).
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long)]
+    pub json: bool,
+}

@@ -62,6 +62,8 @@ pub enum Command {
     Tolerance(ToleranceArgs),
     /// Trigger-amplitude map: the smallest wire dip that starts the collisional limit cycle, per sweep cell.
     Trigger(TriggerArgs),
+    /// Criticality of the flutter onset: a slow mu ramp through the boundary and back (subcritical, hard or soft onset).
+    Criticality(CriticalityArgs),
     /// Which tolerance matters: first-order and total Sobol indices of the growth rate, ranked, with bootstrap intervals.
     Sensitivity(SensitivityArgs),
 }
@@ -89,6 +91,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Tolerance(a) => tolerance_cmds::tolerance(a),
         Command::Sensitivity(a) => tolerance_cmds::sensitivity(a),
         Command::Trigger(a) => tolerance_cmds::trigger(a),
+        Command::Criticality(a) => tolerance_cmds::criticality(a),
     }
 }
 

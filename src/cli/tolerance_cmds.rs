@@ -5,7 +5,7 @@ use anyhow::Result;
 use pantoscope::atlas::Shard;
 use pantoscope::tolerance::{self, spec::Nominal};
 
-use super::{InputError, SensitivityArgs, ToleranceArgs, TriggerArgs};
+use super::{CriticalityArgs, InputError, SensitivityArgs, SideArg, ToleranceArgs, TriggerArgs};
 
 pub(super) fn tolerance(a: ToleranceArgs) -> Result<()> {
     let shard = match &a.shard {
@@ -108,6 +108,39 @@ pub(super) fn trigger(a: TriggerArgs) -> Result<()> {
     }
     let backend = a.backend.select()?;
     let run = pantoscope::trigger::write_trigger(&sweep, backend.as_ref(), &opts, shard, &a.out)?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&run.meta)?);
+    } else {
+        for l in &run.summary {
+            println!("{l}");
+        }
+        println!("wrote {} in {}", run.files.join(", "), a.out.display());
+    }
+    Ok(())
+}
+
+pub(super) fn criticality(a: CriticalityArgs) -> Result<()> {
+    use pantoscope::trigger::criticality::{self, RampOptions};
+    let opts = RampOptions { width: a.width, steps: a.steps, segment_s: a.hold_s, dt_s: a.dt, verify_s: a.verify_s };
+    opts.check().map_err(InputError)?;
+    let run = match (&a.design, &a.sweep) {
+        (Some(d), None) => {
+            let side = match a.side {
+                SideArg::Kb => pantoscope::Side::Kb,
+                SideArg::Kf => pantoscope::Side::Kf,
+                SideArg::Both => return Err(InputError("--side: ramp one side, kb or kf".into()).into()),
+            };
+            let model = pantoscope::load_design(d)?;
+            criticality::write_design(&model, d, side, &opts, &a.out)?
+        }
+        (None, Some(p)) => match pantoscope::atlas::spec::load_any(p)? {
+            pantoscope::atlas::spec::AnySweep::Friction(s) => criticality::write_sweep(&s, a.points, &opts, &a.out)?,
+            pantoscope::atlas::spec::AnySweep::Rail(_) => {
+                return Err(InputError(format!("{}: a rail sweep; criticality ramps friction", p.display())).into())
+            }
+        },
+        _ => return Err(InputError("give --design DESIGN or --sweep SPEC".into()).into()),
+    };
     if a.json {
         println!("{}", serde_json::to_string_pretty(&run.meta)?);
     } else {

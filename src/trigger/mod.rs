@@ -12,11 +12,16 @@
 //! is one variant of a batch, so each ladder and each bisection pass is one ensemble run on the
 //! backend.
 //!
+//! [`criticality`]: ramps of mu through the boundary and back, for the onset kind (subcritical,
+//! hard, soft) per boundary point.
+//!
 //! The run length bounds what a map can show near the boundary, on both sides: where
 //! 3 / |Re(lambda)| exceeds the time left after the dip ("slow transient"), a decaying
 //! transient may still lose contact in the last third (a trigger that is not persistent), and a
 //! slowly growing mode may not reach contact loss from a small dip (a linearly unstable cell
 //! with a finite trigger). Such cells are flagged in the CSV and counted apart.
+
+pub mod criticality;
 
 use std::path::Path;
 

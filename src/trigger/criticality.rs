@@ -1,0 +1,542 @@
+//! Criticality of the flutter onset at a boundary point: is there a band inside the linearly
+//! stable side where a finite disturbance keeps a persistent cycle (subcritical onset,
+//! hysteresis), and does the limit cycle grow from zero past the boundary (soft) or jump to a
+//! finite collisional cycle (hard)?
+//!
+//! Evidence is a staircase ramp of mu through the boundary and back: `steps` values from
+//! `mu_b (1 - width)` to `mu_b (1 + width)` and down again, each held for `segment_s`, the state
+//! carried from one hold to the next (re-expressed about the new sliding state). Each hold
+//! re-adds the protocol's 1 mm/s least-stable-mode disturbance (a rig's ever-present small
+//! disturbances), so the way up is not delayed by a state decayed to rounding level; on a cycle
+//! it is negligible. A hold is *in the cycle* when its last third has contact loss (the
+//! classifier's collisional limit cycle). Onset: the first hold in the cycle on the way up;
+//! extinction: the last one on the way down. A hold in the cycle on the linearly stable side is
+//! checked by holding it `verify_s` longer: only a cycle that persists there counts as
+//! subcritical, not a slowly decaying transient, and only where the linear decay over that check
+//! would be at least e^-3 (growth <= -3 / verify_s); closer to mu_b no run can tell the two.
+//!
+//! The ramp lags: near the boundary the growth (and decay) is slow, so the onset is seen later
+//! than mu_b by about the mu at which the growth over one hold reaches contact loss; the report
+//! gives the linear growth rate at onset and extinction so the lag can be judged.
+
+use anyhow::Result;
+use serde::Serialize;
+
+use crate::model::Model;
+use crate::sim::kernel::run_block;
+use crate::sim::{classify, Batch, Class, Outcome, RunConfig, MAX_DOF};
+
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct RampOptions {
+    /// Half-width of the ramp as a fraction of |mu_b|.
+    pub width: f64,
+    /// Holds on the way up (the same on the way down).
+    pub steps: usize,
+    /// Length of each hold (s) and the step (s).
+    pub segment_s: f64,
+    pub dt_s: f64,
+    /// Length of the check of a hold in the cycle on the stable side (s).
+    pub verify_s: f64,
+}
+
+impl Default for RampOptions {
+    fn default() -> Self {
+        RampOptions { width: 0.15, steps: 31, segment_s: 3.0, dt_s: 2e-4, verify_s: 20.0 }
+    }
+}
+
+impl RampOptions {
+    pub fn check(&self) -> Result<(), String> {
+        if !(self.width > 0.0 && self.width < 1.0 && (3..=400).contains(&self.steps)) {
+            return Err(format!(
+                "ramp width {} and {} steps: expected 0 < width < 1 and 3..=400 steps",
+                self.width, self.steps
+            ));
+        }
+        crate::sim::check_run(self.segment_s, self.dt_s).map_err(|e| format!("ramp hold: {e}"))?;
+        crate::sim::check_run(self.verify_s, self.dt_s).map_err(|e| format!("ramp check: {e}"))?;
+        Ok(())
+    }
+}
+
+/// One hold of the ramp.
+#[derive(Debug, Clone, Serialize)]
+pub struct Hold {
+    pub up: bool,
+    pub mu: f64,
+    /// Linear growth rate at this mu (1/s).
+    pub linear_re: f64,
+    pub class: Class,
+    pub contact_loss_fraction: f64,
+    pub largest_gap_m: f64,
+    pub peak_contact_force_n: f64,
+}
+
+/// What the ramp shows at one boundary point. The kind is read from the way down, where the
+/// state follows the attracting cycle (the way up lags: growth near mu_b is too slow to reach
+/// contact loss within a hold).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Onset {
+    /// A persistent cycle on the linearly stable side: subcritical, with hysteresis.
+    Subcritical,
+    /// The cycle keeps a finite size down to the boundary and vanishes there at once.
+    Hard,
+    /// The cycle shrinks to zero size (largest gap and contact loss) at the boundary.
+    Soft,
+    /// No cycle within the ramp.
+    NoCycle,
+}
+
+impl Onset {
+    pub fn key(self) -> &'static str {
+        match self {
+            Onset::Subcritical => "subcritical",
+            Onset::Hard => "hard",
+            Onset::Soft => "soft",
+            Onset::NoCycle => "no_cycle",
+        }
+    }
+}
+
+/// A cycle whose largest gap at extinction is below this share of the ramp's largest gap has
+/// shrunk to zero at the boundary (soft).
+pub const SOFT_GAP_SHARE: f64 = 0.1;
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Criticality {
+    pub mu_b: f64,
+    pub onset: Onset,
+    pub onset_mu: Option<f64>,
+    pub extinction_mu: Option<f64>,
+    /// Extinction verified by a long hold (the cycle persists there).
+    pub extinction_verified: bool,
+    pub loss_at_onset: f64,
+    /// The cycle at extinction (way down): contact-loss fraction and largest gap (m), and the
+    /// largest gap of the whole ramp.
+    pub loss_at_extinction: f64,
+    pub gap_at_extinction_m: f64,
+    pub largest_gap_m: f64,
+    pub growth_at_onset: f64,
+    pub growth_at_extinction: f64,
+    pub holds: Vec<Hold>,
+}
+
+type Vec8 = [f64; MAX_DOF];
+
+/// One hold at `mu` from an absolute state (or the protocol start); the outcome and the final
+/// absolute state.
+fn hold(model: &Model, mu: f64, from: Option<(Vec8, Vec8)>, cfg: &RunConfig) -> Result<(Outcome, f64, (Vec8, Vec8))> {
+    let m = model.with("mu", mu)?;
+    let sys = m.system()?;
+    let linear_re = crate::linear::modes::max_growth_rate(&sys)?;
+    let batch = Batch::from_systems(std::slice::from_ref(&sys), cfg)?;
+    let mut v = batch.variants[0].clone();
+    if let Some((q_abs, qd)) = from {
+        for i in 0..MAX_DOF {
+            v.q0[i] += q_abs[i] - v.q_static[i];
+            v.qd0[i] += qd[i];
+        }
+    }
+    let mut last = ([0.0; MAX_DOF], [0.0; MAX_DOF]);
+    let acc = run_block::<f64, 1>(&[&batch.systems[0]], &[&v], cfg, |_, _, _, x, _| {
+        for i in 0..MAX_DOF {
+            last.0[i] = x.q[i][0];
+            last.1[i] = x.qd[i][0];
+        }
+    });
+    for i in 0..MAX_DOF {
+        last.0[i] += v.q_static[i];
+    }
+    Ok((classify(&acc[0], cfg), linear_re, last))
+}
+
+/// Ramp mu through the boundary `mu_b` of `model` and back.
+pub fn ramp(model: &Model, mu_b: f64, opts: &RampOptions) -> Result<Criticality> {
+    opts.check().map_err(crate::InputError)?;
+    let cfg = RunConfig::new(opts.segment_s, opts.dt_s);
+    let n = opts.steps;
+    let up: Vec<f64> =
+        (0..n).map(|i| mu_b * (1.0 - opts.width + 2.0 * opts.width * i as f64 / (n - 1) as f64)).collect();
+    let path: Vec<(bool, f64)> =
+        up.iter().map(|&m| (true, m)).chain(up.iter().rev().skip(1).map(|&m| (false, m))).collect();
+    let mut state = None;
+    let mut holds = Vec::with_capacity(path.len());
+    let mut starts = Vec::with_capacity(path.len());
+    for &(is_up, mu) in &path {
+        starts.push(state);
+        let (o, linear_re, end) = hold(model, mu, state, &cfg)?;
+        if o.class == Class::NonFinite {
+            anyhow::bail!("the ramp blew up at mu = {mu}");
+        }
+        holds.push(Hold {
+            up: is_up,
+            mu,
+            linear_re,
+            class: o.class,
+            contact_loss_fraction: o.contact_loss_fraction,
+            largest_gap_m: o.largest_gap_m,
+            peak_contact_force_n: o.peak_contact_force_n,
+        });
+        state = Some(end);
+    }
+    let in_cycle = |h: &Hold| h.class == Class::CollisionalLimitCycle;
+    let onset = holds.iter().position(|h| h.up && in_cycle(h));
+    // Extinction: the last hold in the cycle on the way down, before the first one out of it.
+    let down_from = n - 1;
+    let mut extinction = None;
+    for (k, h) in holds.iter().enumerate().skip(down_from) {
+        if in_cycle(h) {
+            extinction = Some(k);
+        } else if extinction.is_some() {
+            break;
+        }
+    }
+    // On the stable side, keep only an extinction whose cycle persists through a long hold. A
+    // hold counts as stable only where a linear transient would decay by e^-3 over the check:
+    // nearer mu_b no run can tell a persistent cycle from a slowly decaying one.
+    let stable_re = -3.0 / opts.verify_s;
+    let mut verified = false;
+    let long = RunConfig::new(opts.verify_s, opts.dt_s);
+    while let Some(k) = extinction {
+        if holds[k].linear_re > stable_re {
+            break;
+        }
+        let (o, _, _) = hold(model, holds[k].mu, starts[k], &long)?;
+        if o.class == Class::CollisionalLimitCycle {
+            verified = true;
+            break;
+        }
+        // A decaying transient: step back toward the boundary.
+        extinction = if k > down_from && in_cycle(&holds[k - 1]) { Some(k - 1) } else { None };
+    }
+    let loss_at_onset = onset.map_or(f64::NAN, |k| holds[k].contact_loss_fraction);
+    let largest_gap_m = holds.iter().map(|h| h.largest_gap_m).fold(0.0, f64::max);
+    let gap_at_extinction_m = extinction.map_or(f64::NAN, |k| holds[k].largest_gap_m);
+    let kind = match (onset, extinction) {
+        (None, _) | (_, None) => Onset::NoCycle,
+        (Some(_), Some(k)) if holds[k].linear_re <= stable_re && verified => Onset::Subcritical,
+        (Some(_), Some(_)) if gap_at_extinction_m < SOFT_GAP_SHARE * largest_gap_m => Onset::Soft,
+        _ => Onset::Hard,
+    };
+    Ok(Criticality {
+        mu_b,
+        onset: kind,
+        onset_mu: onset.map(|k| holds[k].mu),
+        extinction_mu: extinction.map(|k| holds[k].mu),
+        extinction_verified: verified,
+        loss_at_onset,
+        loss_at_extinction: extinction.map_or(f64::NAN, |k| holds[k].contact_loss_fraction),
+        gap_at_extinction_m,
+        largest_gap_m,
+        growth_at_onset: onset.map_or(f64::NAN, |k| holds[k].linear_re),
+        growth_at_extinction: extinction.map_or(f64::NAN, |k| holds[k].linear_re),
+        holds,
+    })
+}
+
+/// What a criticality run wrote and found.
+#[derive(Debug)]
+pub struct CriticalityRun {
+    pub files: Vec<String>,
+    pub summary: Vec<String>,
+    pub meta: serde_json::Value,
+}
+
+fn ramp_rows(t: &mut crate::io::Csv, point: usize, c: &Criticality) {
+    use crate::io::Cell;
+    for h in &c.holds {
+        t.row(&[
+            Cell::I(point as i64),
+            Cell::S(if h.up { "up" } else { "down" }.into()),
+            Cell::F(h.mu),
+            Cell::F(h.linear_re),
+            Cell::S(h.class.key().into()),
+            Cell::F(h.contact_loss_fraction),
+            Cell::F(h.largest_gap_m * 1e3),
+            Cell::F(h.peak_contact_force_n),
+        ]);
+    }
+}
+
+const RAMP_HEADER: [&str; 8] = [
+    "point",
+    "direction",
+    "mu",
+    "linear_re_max_per_s",
+    "class",
+    "contact_loss_fraction",
+    "largest_gap_mm",
+    "peak_contact_force_n",
+];
+
+fn describe(c: &Criticality) -> String {
+    let f = |v: Option<f64>| v.map_or("-".to_string(), |m| format!("{m:.4}"));
+    format!(
+        "mu_b {:.4}: {} onset; up: cycle from mu {} (loss {:.2}, growth {:.2} 1/s); down: to mu {} (growth {:.2} 1/s, loss {:.3}, largest gap {:.4} of {:.4} mm{})",
+        c.mu_b,
+        c.onset.key(),
+        f(c.onset_mu),
+        c.loss_at_onset,
+        c.growth_at_onset,
+        f(c.extinction_mu),
+        c.growth_at_extinction,
+        c.loss_at_extinction,
+        c.gap_at_extinction_m * 1e3,
+        c.largest_gap_m * 1e3,
+        if c.extinction_verified { ", persists in a long hold" } else { "" }
+    )
+}
+
+/// The ramp of one design across its boundary on `side`; `criticality.csv`, `ramp.csv`,
+/// `criticality.png`, `criticality.json` in `out`.
+pub fn write_design(
+    model: &Model,
+    label: &str,
+    side: crate::linear::Side,
+    opts: &RampOptions,
+    out: &std::path::Path,
+) -> Result<CriticalityRun> {
+    use crate::io::{write_atomic, write_json, Csv, OutputSet};
+    use crate::render::{render_png, Figure, Panel, Series, BLUE, GREY, RED};
+    opts.check().map_err(crate::InputError)?;
+    let t0 = std::time::Instant::now();
+    let b =
+        crate::linear::boundary(model, side, crate::linear::BoundaryOptions { tolerance: 1e-8, ..Default::default() })?;
+    let Some(mu_b) = b.mu() else {
+        return Err(crate::InputError(format!(
+            "{label}: no {} boundary to ramp across (within |mu| <= 3)",
+            side.label()
+        ))
+        .into());
+    };
+    let c = ramp(model, mu_b, opts)?;
+    let set = OutputSet::begin(out)?;
+    let dir = set.dir();
+    let mut t = Csv::new(&RAMP_HEADER);
+    ramp_rows(&mut t, 0, &c);
+    t.write(&dir.join("ramp.csv"))?;
+    let pts = |up: bool| -> Vec<(f64, f64)> {
+        c.holds.iter().filter(|h| h.up == up).map(|h| (h.mu, h.contact_loss_fraction)).collect()
+    };
+    let top = c.holds.iter().map(|h| h.contact_loss_fraction).fold(0.1, f64::max) * 1.15;
+    let fig = Figure {
+        title: format!("{label} — contact loss through a slow mu ramp ({} s holds)", opts.segment_s),
+        width: 900,
+        height: 520,
+        panels: vec![Panel {
+            title: describe(&c),
+            x_label: "mu".into(),
+            y_label: "contact-loss fraction (last third of each hold)".into(),
+            series: vec![
+                Series { label: Some("ramp up".into()), points: pts(true), color: RED, width: 2 },
+                Series { label: Some("ramp down".into()), points: pts(false), color: BLUE, width: 2 },
+                Series {
+                    label: Some("linear boundary mu_b".into()),
+                    points: vec![(mu_b, 0.0), (mu_b, top)],
+                    color: GREY,
+                    width: 2,
+                },
+            ],
+            y_range: Some((0.0, top)),
+            ..Default::default()
+        }],
+    };
+    write_atomic(&dir.join("criticality.png"), &render_png(&fig)?)?;
+    let files = vec!["ramp.csv".to_string(), "criticality.png".into(), "criticality.json".into()];
+    let meta = serde_json::json!({
+        "pantoscope_version": crate::VERSION,
+        "design": label,
+        "provenance": crate::io::Provenance::new("criticality", model),
+        "side": side.label(),
+        "ramp": opts,
+        "result": { "mu_b": c.mu_b, "onset": c.onset, "onset_mu": c.onset_mu, "extinction_mu": c.extinction_mu,
+                    "extinction_verified": c.extinction_verified, "loss_at_onset": c.loss_at_onset,
+                    "loss_at_extinction": c.loss_at_extinction, "gap_at_extinction_mm": c.gap_at_extinction_m * 1e3,
+                    "largest_gap_mm": c.largest_gap_m * 1e3,
+                    "growth_at_onset_per_s": c.growth_at_onset, "growth_at_extinction_per_s": c.growth_at_extinction },
+        "seconds": t0.elapsed().as_secs_f64(),
+        "files": files,
+    });
+    write_json(&dir.join("criticality.json"), &meta)?;
+    set.commit()?;
+    Ok(CriticalityRun { files, summary: vec![format!("{label}: {}", describe(&c))], meta })
+}
+
+/// Ramps at up to `points` points of every linear boundary polyline of a 2-axis sweep whose
+/// first axis is mu; `boundary.csv` (the atlas' columns plus the onset at ramped points),
+/// `ramp.csv`, `criticality.png`, `criticality.json`.
+pub fn write_sweep(
+    sweep: &crate::atlas::Sweep,
+    points: usize,
+    opts: &RampOptions,
+    out: &std::path::Path,
+) -> Result<CriticalityRun> {
+    use crate::io::{write_atomic, write_json, Cell, Csv, OutputSet};
+    use crate::render::{render_png, Figure, Panel, Series, BLUE, PALETTE, RED};
+    use rayon::prelude::*;
+    opts.check().map_err(crate::InputError)?;
+    if sweep.axes.len() != 2 || sweep.axes[0].param != "mu" || points == 0 {
+        return Err(crate::InputError(format!(
+            "{}: criticality ramps mu: a 2-axis sweep with mu as its first axis, and --points >= 1",
+            sweep.origin
+        ))
+        .into());
+    }
+    let t0 = std::time::Instant::now();
+    let mut lin = sweep.clone();
+    lin.run.nonlinear = false;
+    lin.run.refine = None;
+    let (cells, _) = crate::atlas::friction::run(&lin, None, crate::atlas::Shard::WHOLE, |_, _| {})?;
+    let curves: Vec<_> =
+        crate::atlas::boundary::curves(&lin, &cells).into_iter().filter(|c| c.kind == "linear").collect();
+    // Evenly spread points of each polyline.
+    let mut jobs = Vec::new();
+    for (ci, c) in curves.iter().enumerate() {
+        let n = c.points.len();
+        let pick: Vec<usize> = if n <= points {
+            (0..n).collect()
+        } else {
+            (0..points).map(|i| i * (n - 1) / (points - 1).max(1)).collect()
+        };
+        for j in pick {
+            jobs.push((ci, j));
+        }
+    }
+    let y_key = sweep.axes[1].param.clone();
+    let results: Vec<Result<Criticality>> = jobs
+        .par_iter()
+        .map(|&(ci, j)| {
+            let (mu_b, y) = curves[ci].points[j];
+            let m = sweep.base.with(&y_key, y)?;
+            ramp(&m, mu_b, opts)
+        })
+        .collect();
+    let mut found = std::collections::HashMap::new();
+    for (job, r) in jobs.iter().zip(results) {
+        found.insert(*job, r?);
+    }
+    let set = OutputSet::begin(out)?;
+    let dir = set.dir();
+    let mut header: Vec<String> = ["kind", "branch", "polyline", "point"].map(String::from).to_vec();
+    header.extend(sweep.axes.iter().map(|a| a.param.clone()));
+    header.extend(
+        [
+            "frequency_hz",
+            "onset",
+            "onset_mu",
+            "extinction_mu",
+            "extinction_verified",
+            "loss_at_extinction",
+            "gap_at_extinction_mm",
+        ]
+        .map(String::from),
+    );
+    let mut b = Csv::new(&header.iter().map(String::as_str).collect::<Vec<_>>());
+    let mut ramps = Csv::new(&RAMP_HEADER);
+    let mut k = 0usize;
+    let opt = |v: Option<f64>| Cell::F(v.unwrap_or(f64::NAN));
+    for (ci, c) in curves.iter().enumerate() {
+        for (j, (p, f)) in c.points.iter().zip(&c.frequency_hz).enumerate() {
+            let mut row = vec![Cell::S(c.kind.into()), Cell::S(c.branch.into()), Cell::I(ci as i64), Cell::I(j as i64)];
+            row.extend([Cell::F(p.0), Cell::F(p.1), Cell::F(*f)]);
+            match found.get(&(ci, j)) {
+                Some(r) => {
+                    row.extend([
+                        Cell::S(r.onset.key().into()),
+                        opt(r.onset_mu),
+                        opt(r.extinction_mu),
+                        Cell::S(r.extinction_verified.to_string()),
+                        Cell::F(r.loss_at_extinction),
+                        Cell::F(r.gap_at_extinction_m * 1e3),
+                    ]);
+                    ramp_rows(&mut ramps, k, r);
+                    k += 1;
+                }
+                None => row.extend([
+                    Cell::S(String::new()),
+                    Cell::F(f64::NAN),
+                    Cell::F(f64::NAN),
+                    Cell::S(String::new()),
+                    Cell::F(f64::NAN),
+                    Cell::F(f64::NAN),
+                ]),
+            }
+            b.row(&row);
+        }
+    }
+    b.write(&dir.join("boundary.csv"))?;
+    ramps.write(&dir.join("ramp.csv"))?;
+    // mu against the second axis: the linear boundary, the onset and the extinction.
+    let mut series = Vec::new();
+    for (ci, c) in curves.iter().enumerate() {
+        let first = ci == 0;
+        series.push(Series {
+            label: first.then(|| "linear boundary".into()),
+            points: c.points.iter().map(|p| (p.1, p.0)).collect(),
+            color: PALETTE[7],
+            width: 2,
+        });
+        let ramped: Vec<&Criticality> = (0..c.points.len()).filter_map(|j| found.get(&(ci, j))).collect();
+        let at = |f: &dyn Fn(&Criticality) -> Option<f64>| -> Vec<(f64, f64)> {
+            (0..c.points.len())
+                .filter_map(|j| found.get(&(ci, j)).and_then(|r| f(r).map(|m| (c.points[j].1, m))))
+                .collect()
+        };
+        if !ramped.is_empty() {
+            series.push(Series {
+                label: first.then(|| "onset (ramp up)".into()),
+                points: at(&|r| r.onset_mu),
+                color: RED,
+                width: 2,
+            });
+            series.push(Series {
+                label: first.then(|| "extinction (ramp down)".into()),
+                points: at(&|r| r.extinction_mu),
+                color: BLUE,
+                width: 2,
+            });
+        }
+    }
+    let counts = |o: Onset| found.values().filter(|r| r.onset == o).count();
+    let tally = format!(
+        "{} points ramped: {} subcritical, {} hard, {} soft, {} without a cycle",
+        found.len(),
+        counts(Onset::Subcritical),
+        counts(Onset::Hard),
+        counts(Onset::Soft),
+        counts(Onset::NoCycle)
+    );
+    let fig = Figure {
+        title: format!(
+            "{} — onset and extinction of flutter along the boundary ({} s holds)",
+            sweep.base.name, opts.segment_s
+        ),
+        width: 900,
+        height: 560,
+        panels: vec![Panel {
+            title: tally.clone(),
+            x_label: sweep.axes[1].label(),
+            y_label: "mu".into(),
+            x_log: sweep.axes[1].spacing == crate::atlas::spec::Spacing::Log,
+            series,
+            ..Default::default()
+        }],
+    };
+    write_atomic(&dir.join("criticality.png"), &render_png(&fig)?)?;
+    let files =
+        vec!["boundary.csv".to_string(), "ramp.csv".into(), "criticality.png".into(), "criticality.json".into()];
+    let meta = serde_json::json!({
+        "pantoscope_version": crate::VERSION,
+        "sweep": { "name": sweep.name, "origin": sweep.origin, "spec": sweep.to_toml() },
+        "provenance": crate::io::Provenance::new("criticality", &sweep.base),
+        "ramp": opts,
+        "points_ramped": found.len(),
+        "onsets": { "subcritical": counts(Onset::Subcritical), "hard": counts(Onset::Hard), "soft": counts(Onset::Soft), "no_cycle": counts(Onset::NoCycle) },
+        "seconds": t0.elapsed().as_secs_f64(),
+        "files": files,
+    });
+    write_json(&dir.join("criticality.json"), &meta)?;
+    set.commit()?;
+    Ok(CriticalityRun { files, summary: vec![tally], meta })
+}
