@@ -102,6 +102,9 @@ fn tx(v: f64, log: bool) -> f64 {
     }
 }
 
+/// Legend names of the solid and the dashed curves of an atlas figure.
+pub const BOUNDARY_LABELS: (&str, &str) = ("linear boundary (exact)", "nonlinear boundary");
+
 /// Render panels in a grid (`cols` wide) sharing one colour scale, with a colorbar or legend.
 pub fn render_heatmaps(
     title: &str,
@@ -109,6 +112,18 @@ pub fn render_heatmaps(
     cols: usize,
     scale: &Scale,
     panel_px: (u32, u32),
+) -> Result<Vec<u8>> {
+    render_heatmaps_with(title, panels, cols, scale, panel_px, BOUNDARY_LABELS)
+}
+
+/// [`render_heatmaps`] with the legend names of the solid and the dashed curves.
+pub fn render_heatmaps_with(
+    title: &str,
+    panels: &[Heatmap],
+    cols: usize,
+    scale: &Scale,
+    panel_px: (u32, u32),
+    curve_labels: (&str, &str),
 ) -> Result<Vec<u8>> {
     ensure_font();
     let cols = cols.max(1);
@@ -129,7 +144,7 @@ pub fn render_heatmaps(
         let measured = panels.iter().any(|p| !p.points.is_empty());
         let curves =
             (panels.iter().any(|p| p.curves.iter().any(|c| !c.1)), panels.iter().any(|p| p.curves.iter().any(|c| c.1)));
-        draw_legend(&legend, scale, measured, curves).map_err(|e| err(&e))?;
+        draw_legend(&legend, scale, measured, curves, curve_labels).map_err(|e| err(&e))?;
         root.present().map_err(|e| err(&e))?;
     }
     encode_png(buf, w, h)
@@ -300,6 +315,7 @@ fn draw_legend(
     scale: &Scale,
     measured: bool,
     curves: (bool, bool),
+    labels: (&str, &str),
 ) -> Result<(), Box<dyn std::error::Error>> {
     let font = ("sans-serif", 13).into_font().color(&BLACK);
     match scale {
@@ -320,12 +336,12 @@ fn draw_legend(
     if curves.1 {
         area.draw(&PathElement::new(vec![(10, yc + 8), (18, yc + 8)], BLACK.stroke_width(2)))?;
         area.draw(&PathElement::new(vec![(22, yc + 8), (30, yc + 8)], BLACK.stroke_width(2)))?;
-        area.draw(&Text::new("nonlinear boundary", (36, yc + 2), font.clone()))?;
+        area.draw(&Text::new(labels.1.to_string(), (36, yc + 2), font.clone()))?;
         yc -= 22;
     }
     if curves.0 {
         area.draw(&PathElement::new(vec![(10, yc + 8), (30, yc + 8)], BLACK.stroke_width(3)))?;
-        area.draw(&Text::new("linear boundary (exact)", (36, yc + 2), font.clone()))?;
+        area.draw(&Text::new(labels.0.to_string(), (36, yc + 2), font.clone()))?;
     }
     if measured {
         area.draw(&Circle::new((20, y - 40), 5, BLACK.filled()))?;

@@ -524,8 +524,63 @@ pub fn write_sweep(
         }],
     };
     write_atomic(&dir.join("criticality.png"), &render_png(&fig)?)?;
-    let files =
-        vec!["boundary.csv".to_string(), "ramp.csv".into(), "criticality.png".into(), "criticality.json".into()];
+    // The linear heatmap with the boundary drawn by onset kind: each polyline point takes the
+    // kind of the nearest ramped point along its polyline; dashed where subcritical.
+    let mut styled = Vec::new();
+    for (ci, c) in curves.iter().enumerate() {
+        let ramped: Vec<usize> = (0..c.points.len()).filter(|j| found.contains_key(&(ci, *j))).collect();
+        if ramped.is_empty() || c.points.len() < 2 {
+            continue;
+        }
+        let subcritical = |j: usize| {
+            let r = ramped.iter().min_by_key(|&&k| k.abs_diff(j)).expect("non-empty");
+            found[&(ci, *r)].onset == Onset::Subcritical
+        };
+        let mut seg = vec![c.points[0]];
+        let mut dashed = subcritical(0);
+        for j in 1..c.points.len() {
+            seg.push(c.points[j]);
+            let d = subcritical(j);
+            if d != dashed || j + 1 == c.points.len() {
+                styled.push((std::mem::replace(&mut seg, vec![c.points[j]]), dashed));
+                dashed = d;
+            }
+        }
+    }
+    let (ax, ay) = (&sweep.axes[0], &sweep.axes[1]);
+    let ny = ay.values.len();
+    let panel = crate::render::heatmap::Heatmap {
+        title: tally.clone(),
+        x: ax.values.clone(),
+        y: ay.values.clone(),
+        x_log: ax.spacing == crate::atlas::spec::Spacing::Log,
+        y_log: ay.spacing == crate::atlas::spec::Spacing::Log,
+        x_label: ax.label(),
+        y_label: ay.label(),
+        values: (0..ny).map(|iy| (0..ax.values.len()).map(|ix| cells[ix * ny + iy].linear_re).collect()).collect(),
+        boundary: None,
+        labels: Vec::new(),
+        vlines: Vec::new(),
+        points: Vec::new(),
+        curves: styled,
+    };
+    let limit = cells.iter().map(|c| c.linear_re.abs()).filter(|v| v.is_finite()).fold(0.0, f64::max).clamp(1e-3, 20.0);
+    let png = crate::render::heatmap::render_heatmaps_with(
+        &format!("{} — linear Re(λ)max, boundary by onset kind", sweep.base.name),
+        &[panel],
+        1,
+        &crate::render::heatmap::Scale::Diverging { limit, label: "Re(λ)max [1/s]".into() },
+        (820, 640),
+        ("onset soft or hard", "onset subcritical"),
+    )?;
+    write_atomic(&dir.join("onset.png"), &png)?;
+    let files = vec![
+        "boundary.csv".to_string(),
+        "ramp.csv".into(),
+        "criticality.png".into(),
+        "onset.png".into(),
+        "criticality.json".into(),
+    ];
     let meta = serde_json::json!({
         "pantoscope_version": crate::VERSION,
         "sweep": { "name": sweep.name, "origin": sweep.origin, "spec": sweep.to_toml() },
