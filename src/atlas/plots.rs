@@ -80,6 +80,57 @@ pub(crate) fn cell_at(sweep: &Sweep, ix: usize, iy: usize, e: &[usize]) -> usize
     c
 }
 
+/// Title of the panel of one slice: the extra axes' values, or `single` without extra axes.
+pub(crate) fn slice_title(sweep: &Sweep, e: &[usize], single: &str) -> String {
+    if e.is_empty() {
+        return single.to_string();
+    }
+    e.iter()
+        .enumerate()
+        .map(|(k, &i)| format!("{} = {}", sweep.axes[2 + k].param, sweep.axes[2 + k].values[i]))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// One heatmap panel per slice `per` (see [`panel_slices`]) over axes 0 and 1: `value(cell)`
+/// is a cell's value (NaN: missing), and each boundary curve of the slice is drawn solid
+/// (`style` Some(false)), dashed (Some(true)) or not at all (None).
+pub(crate) fn slice_panels(
+    sweep: &Sweep,
+    per: &[Vec<usize>],
+    value: &dyn Fn(usize) -> f64,
+    curves: &[super::boundary::Curve],
+    style: &dyn Fn(&super::boundary::Curve) -> Option<bool>,
+    single_title: &str,
+) -> Vec<Heatmap> {
+    let (ax, ay) = (&sweep.axes[0], &sweep.axes[1]);
+    let dims: Vec<usize> = sweep.axes.iter().map(|a| a.values.len()).collect();
+    let slice_of = |e: &[usize]| e.iter().enumerate().fold(0, |s, (k, &i)| s * dims[2 + k] + i);
+    per.iter()
+        .map(|e| Heatmap {
+            title: slice_title(sweep, e, single_title),
+            x: ax.values.clone(),
+            y: ay.values.clone(),
+            x_log: ax.spacing == super::Spacing::Log,
+            y_log: ay.spacing == super::Spacing::Log,
+            x_label: ax.label(),
+            y_label: ay.label(),
+            values: (0..ay.values.len())
+                .map(|iy| (0..ax.values.len()).map(|ix| value(cell_at(sweep, ix, iy, e))).collect())
+                .collect(),
+            boundary: None,
+            labels: Vec::new(),
+            vlines: Vec::new(),
+            points: Vec::new(),
+            curves: curves
+                .iter()
+                .filter(|c| c.slice == slice_of(e))
+                .filter_map(|c| style(c).map(|d| (c.points.clone(), d)))
+                .collect(),
+        })
+        .collect()
+}
+
 /// Write the atlas PNGs into `dir`; returns the file names.
 pub fn render(
     sweep: &Sweep,

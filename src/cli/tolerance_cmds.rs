@@ -43,15 +43,7 @@ pub(super) fn tolerance(a: ToleranceArgs) -> Result<()> {
     }
     let backend = if tol.nonlinear { Some(a.backend.select()?) } else { None };
     let run = tolerance::write_tolerance(&tol, backend.as_deref(), shard, &a.out)?;
-    if a.json {
-        println!("{}", serde_json::to_string_pretty(&run.meta)?);
-    } else {
-        for l in &run.summary {
-            println!("{l}");
-        }
-        println!("wrote {} in {}", run.files.join(", "), a.out.display());
-    }
-    Ok(())
+    report(a.json, &run.meta, &run.summary, &run.files, &a.out)
 }
 
 pub(super) fn sensitivity(a: SensitivityArgs) -> Result<()> {
@@ -60,15 +52,7 @@ pub(super) fn sensitivity(a: SensitivityArgs) -> Result<()> {
     }
     let tol = tolerance::load(&a.spec)?;
     let run = tolerance::write_sensitivity(&tol, a.bootstrap as usize, &a.out)?;
-    if a.json {
-        println!("{}", serde_json::to_string_pretty(&run.meta)?);
-    } else {
-        for l in &run.table {
-            println!("{l}");
-        }
-        println!("wrote {} in {}", run.files.join(", "), a.out.display());
-    }
-    Ok(())
+    report(a.json, &run.meta, &run.table, &run.files, &a.out)
 }
 
 pub(super) fn trigger(a: TriggerArgs) -> Result<()> {
@@ -108,15 +92,7 @@ pub(super) fn trigger(a: TriggerArgs) -> Result<()> {
     }
     let backend = a.backend.select()?;
     let run = pantoscope::trigger::write_trigger(&sweep, backend.as_ref(), &opts, shard, &a.out)?;
-    if a.json {
-        println!("{}", serde_json::to_string_pretty(&run.meta)?);
-    } else {
-        for l in &run.summary {
-            println!("{l}");
-        }
-        println!("wrote {} in {}", run.files.join(", "), a.out.display());
-    }
-    Ok(())
+    report(a.json, &run.meta, &run.summary, &run.files, &a.out)
 }
 
 pub(super) fn criticality(a: CriticalityArgs) -> Result<()> {
@@ -141,13 +117,24 @@ pub(super) fn criticality(a: CriticalityArgs) -> Result<()> {
         },
         _ => return Err(InputError("give --design DESIGN or --sweep SPEC".into()).into()),
     };
-    if a.json {
-        println!("{}", serde_json::to_string_pretty(&run.meta)?);
+    report(a.json, &run.meta, &run.summary, &run.files, &a.out)
+}
+
+/// Print a run: its metadata as JSON, or its summary lines and the files written.
+fn report(
+    json: bool,
+    meta: &serde_json::Value,
+    lines: &[String],
+    files: &[String],
+    out: &std::path::Path,
+) -> Result<()> {
+    if json {
+        println!("{}", serde_json::to_string_pretty(meta)?);
     } else {
-        for l in &run.summary {
+        for l in lines {
             println!("{l}");
         }
-        println!("wrote {} in {}", run.files.join(", "), a.out.display());
+        println!("wrote {} in {}", files.join(", "), out.display());
     }
     Ok(())
 }

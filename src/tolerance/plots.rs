@@ -11,7 +11,7 @@ use super::run::CellEstimate;
 use super::sensitivity::Indices;
 use super::spec::Tolerance;
 use crate::atlas::friction::CellResult;
-use crate::atlas::plots::{cell_at, panel_slices};
+use crate::atlas::plots::{panel_slices, slice_panels};
 use crate::atlas::spec::{Spacing, Sweep};
 use crate::io::write_atomic;
 use crate::render::heatmap::{render_heatmaps, Heatmap, Scale};
@@ -90,7 +90,6 @@ pub fn render(
         files.push("probability.png".into());
         return Ok(files);
     }
-    let (ax, ay) = (&sweep.axes[0], &sweep.axes[1]);
     let (per, cols) = panel_slices(sweep);
     // The nominal designs' exact linear boundary (the atlas' Illinois crossings).
     let nominal: Vec<CellResult> = cells
@@ -106,43 +105,17 @@ pub fn render(
         })
         .collect();
     let curves = crate::atlas::boundary::curves(sweep, &nominal);
-    let dims: Vec<usize> = sweep.axes.iter().map(|a| a.values.len()).collect();
-    let slice_of = |e: &[usize]| e.iter().enumerate().fold(0, |s, (k, &i)| s * dims[2 + k] + i);
     let lookup = |c: usize| cells.get(c).filter(|r| r.cell == c).or_else(|| cells.iter().find(|r| r.cell == c));
+    let spreads = spread_text(tol);
     let panels = |f: &dyn Fn(&CellEstimate) -> f64| -> Vec<Heatmap> {
-        per.iter()
-            .map(|e| Heatmap {
-                title: if e.is_empty() {
-                    spread_text(tol)
-                } else {
-                    e.iter()
-                        .enumerate()
-                        .map(|(k, &i)| format!("{} = {}", sweep.axes[2 + k].param, sweep.axes[2 + k].values[i]))
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                },
-                x: ax.values.clone(),
-                y: ay.values.clone(),
-                x_log: ax.spacing == Spacing::Log,
-                y_log: ay.spacing == Spacing::Log,
-                x_label: ax.label(),
-                y_label: ay.label(),
-                values: (0..ay.values.len())
-                    .map(|iy| {
-                        (0..ax.values.len()).map(|ix| lookup(cell_at(sweep, ix, iy, e)).map_or(f64::NAN, f)).collect()
-                    })
-                    .collect(),
-                boundary: None,
-                labels: Vec::new(),
-                vlines: Vec::new(),
-                points: Vec::new(),
-                curves: curves
-                    .iter()
-                    .filter(|c| c.slice == slice_of(e) && c.kind == "linear")
-                    .map(|c| (c.points.clone(), false))
-                    .collect(),
-            })
-            .collect()
+        slice_panels(
+            sweep,
+            &per,
+            &|c| lookup(c).map_or(f64::NAN, f),
+            &curves,
+            &|c| (c.kind == "linear").then_some(false),
+            &spreads,
+        )
     };
     let px = if per.len() == 1 { (820, 640) } else { (420, 340) };
     let scale = Scale::Sequential { lo: 0.0, hi: 1.0, label: "P(unstable)".into() };

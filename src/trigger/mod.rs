@@ -31,11 +31,11 @@ use serde::Serialize;
 use serde_json::json;
 
 use crate::atlas::friction::CellResult;
-use crate::atlas::spec::{Spacing, Sweep};
+use crate::atlas::spec::Sweep;
 use crate::atlas::Shard;
 use crate::backend::Backend;
 use crate::io::{write_atomic, write_json, Cell, Csv, OutputSet};
-use crate::render::heatmap::{render_heatmaps, Heatmap, Scale};
+use crate::render::heatmap::{render_heatmaps, Scale};
 use crate::sim::{classify, Batch, Class, Outcome, RunConfig, VarData};
 
 /// The excitation ladder.
@@ -336,7 +336,6 @@ fn render(sweep: &Sweep, cells: &[TriggerCell], opts: &TriggerOptions, dir: &Pat
         return Ok(Vec::new());
     }
     let ladder = opts.ladder_mm();
-    let (ax, ay) = (&sweep.axes[0], &sweep.axes[1]);
     let (per, cols) = crate::atlas::plots::panel_slices(sweep);
     let as_atlas: Vec<CellResult> = cells
         .iter()
@@ -351,45 +350,15 @@ fn render(sweep: &Sweep, cells: &[TriggerCell], opts: &TriggerOptions, dir: &Pat
         })
         .collect();
     let curves = crate::atlas::boundary::curves(sweep, &as_atlas);
-    let dims: Vec<usize> = sweep.axes.iter().map(|a| a.values.len()).collect();
-    let slice_of = |e: &[usize]| e.iter().enumerate().fold(0, |s, (k, &i)| s * dims[2 + k] + i);
     let lookup = |c: usize| cells.get(c).filter(|r| r.cell == c).or_else(|| cells.iter().find(|r| r.cell == c));
-    let panels: Vec<Heatmap> = per
-        .iter()
-        .map(|e| Heatmap {
-            title: e
-                .iter()
-                .enumerate()
-                .map(|(k, &i)| format!("{} = {}", sweep.axes[2 + k].param, sweep.axes[2 + k].values[i]))
-                .collect::<Vec<_>>()
-                .join(", "),
-            x: ax.values.clone(),
-            y: ay.values.clone(),
-            x_log: ax.spacing == Spacing::Log,
-            y_log: ay.spacing == Spacing::Log,
-            x_label: ax.label(),
-            y_label: ay.label(),
-            values: (0..ay.values.len())
-                .map(|iy| {
-                    (0..ax.values.len())
-                        .map(|ix| {
-                            lookup(crate::atlas::plots::cell_at(sweep, ix, iy, e))
-                                .map_or(f64::NAN, |c| code(c, &ladder))
-                        })
-                        .collect()
-                })
-                .collect(),
-            boundary: None,
-            labels: Vec::new(),
-            vlines: Vec::new(),
-            points: Vec::new(),
-            curves: curves
-                .iter()
-                .filter(|c| c.slice == slice_of(e))
-                .map(|c| (c.points.clone(), c.kind == "nonlinear"))
-                .collect(),
-        })
-        .collect();
+    let panels = crate::atlas::plots::slice_panels(
+        sweep,
+        &per,
+        &|c| lookup(c).map_or(f64::NAN, |c| code(c, &ladder)),
+        &curves,
+        &|c| Some(c.kind == "nonlinear"),
+        "",
+    );
     // Dark red (no dip needed) through orange to pale yellow (large dips), blue-grey for none.
     let mut cats = vec![(plotters::style::RGBColor(103, 0, 13), "0: unstable without a dip".to_string())];
     let n = ladder.len();
