@@ -144,15 +144,9 @@ pub fn render(
     }
     let (ax, ay) = (&sweep.axes[0], &sweep.axes[1]);
     let (per, cols) = panel_slices(sweep);
-    let cell_at = |ix: usize, iy: usize, e: &[usize]| cell_at(sweep, ix, iy, e);
     let by_cell = |c: usize| cells.iter().find(|r| r.cell == c);
     // Cells arrive sorted by index for whole or merged atlases: index directly when possible.
     let lookup = |c: usize| if cells.get(c).is_some_and(|r| r.cell == c) { cells.get(c) } else { by_cell(c) };
-    let field = |e: &[usize], f: &dyn Fn(&CellResult) -> f64| -> Vec<Vec<f64>> {
-        (0..ay.values.len())
-            .map(|iy| (0..ax.values.len()).map(|ix| lookup(cell_at(ix, iy, e)).map_or(f64::NAN, f)).collect())
-            .collect()
-    };
     let mu_axis = ax.param == "mu";
     let (mn, mx) = (
         ax.values.iter().cloned().fold(f64::INFINITY, f64::min),
@@ -174,44 +168,18 @@ pub fn render(
             vlines.push(0.0);
         }
     }
-    let panel_title = |e: &[usize]| -> String {
-        let parts: Vec<String> = e
-            .iter()
-            .enumerate()
-            .map(|(k, &i)| format!("{} = {}", sweep.axes[2 + k].param, sweep.axes[2 + k].values[i]))
-            .collect();
-        if parts.is_empty() {
-            String::new()
-        } else {
-            parts.join(", ")
-        }
-    };
     // The exact linear boundary and the nonlinear one, per slice of the extra axes.
     let curves = super::boundary::curves(sweep, cells);
-    let dims: Vec<usize> = sweep.axes.iter().map(|a| a.values.len()).collect();
-    let slice_of = |e: &[usize]| e.iter().enumerate().fold(0, |s, (k, &i)| s * dims[2 + k] + i);
-    let slice_curves = |e: &[usize]| -> Vec<(Vec<(f64, f64)>, bool)> {
-        let s = slice_of(e);
-        curves.iter().filter(|c| c.slice == s).map(|c| (c.points.clone(), c.kind == "nonlinear")).collect()
-    };
     let panels = |f: &dyn Fn(&CellResult) -> f64, with_boundary: bool| -> Vec<Heatmap> {
-        per.iter()
-            .map(|e| Heatmap {
-                title: panel_title(e),
-                x: ax.values.clone(),
-                y: ay.values.clone(),
-                x_log: ax.spacing == super::Spacing::Log,
-                y_log: ay.spacing == super::Spacing::Log,
-                x_label: ax.label(),
-                y_label: ay.label(),
-                values: field(e, f),
-                boundary: None,
-                labels: labels.clone(),
-                vlines: vlines.clone(),
-                points: measured.to_vec(),
-                curves: if with_boundary { slice_curves(e) } else { Vec::new() },
-            })
-            .collect()
+        let style = |c: &super::boundary::Curve| with_boundary.then_some(c.kind == "nonlinear");
+        let value = |c: usize| lookup(c).map_or(f64::NAN, f);
+        let mut p = slice_panels(sweep, &per, &value, &curves, &style, "");
+        for h in &mut p {
+            h.labels = labels.clone();
+            h.vlines = vlines.clone();
+            h.points = measured.to_vec();
+        }
+        p
     };
     let px = if per.len() == 1 { (820, 640) } else { (420, 340) };
     let mut files = Vec::new();
