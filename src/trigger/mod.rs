@@ -6,7 +6,8 @@
 //! ([`crate::model::laws::wire_dip`]) of each amplitude on a ladder (rung 0: none; then
 //! log-spaced from `from_mm` to `to_mm`). A rung *triggers* when the run ends in a persistent
 //! collisional limit cycle: contact loss over the last third of the run (the classifier's
-//! `collisional_limit_cycle`). The trigger amplitude is the smallest triggering rung, refined
+//! `collisional_limit_cycle`). Rung 0 runs first for every cell; the ladder runs only where it
+//! does not already end in the cycle. The trigger amplitude is the smallest triggering rung, refined
 //! by geometric bisection against the rung below; 0 where the undisturbed run already ends in
 //! the cycle, infinite ("none up to `to_mm`") where no rung does. Every amplitude of every cell
 //! is one variant of a batch, so each ladder and each bisection pass is one ensemble run on the
@@ -199,30 +200,42 @@ pub fn run(sweep: &Sweep, backend: &dyn Backend, opts: &TriggerOptions, shard: S
     }
     let base = Batch::from_systems(&systems, &cfg).map_err(anyhow::Error::from)?;
     let ladder = opts.ladder_mm();
-    // Pass 1: rung 0 (no dip) and the ladder, every cell.
-    let per = 1 + ladder.len();
-    let mut variants = Vec::with_capacity(base.variants.len() * per);
-    for v in &base.variants {
-        variants.push(v.clone());
-        variants.extend(ladder.iter().map(|&a| with_dip(v, a, opts)));
+    // Pass 0: the undisturbed run of every cell (the atlas run). A cell already in the cycle
+    // has trigger 0 and needs no ladder: on an atlas crossing the boundary that is about half of
+    // the work saved.
+    let res0 = classes(backend, &base, base.variants.clone(), &cfg)?;
+    let mut laddered = Vec::new();
+    for (k, &i) in runnable.iter().enumerate() {
+        let t = &mut out[i];
+        t.outcome = Some(res0[k]);
+        match triggers(&res0[k]) {
+            None => t.error = Some("the undisturbed run blew up or turned non-finite".into()),
+            Some(true) => (t.trigger_mm, t.trigger_lo_mm) = (0.0, 0.0),
+            Some(false) => laddered.push(k),
+        }
     }
+    // Pass 1: the ladder for the others, in one ensemble.
+    let per = ladder.len();
+    let variants: Vec<VarData> = laddered
+        .iter()
+        .flat_map(|&k| ladder.iter().map(move |&a| (k, a)))
+        .map(|(k, a)| with_dip(&base.variants[k], a, opts))
+        .collect();
     let res = classes(backend, &base, variants, &cfg)?;
     // Per runnable cell: bracket (lo, hi) of the trigger, or a final value.
     let mut brackets: Vec<Option<(f64, f64)>> = vec![None; runnable.len()];
-    for (k, &i) in runnable.iter().enumerate() {
-        let r = &res[k * per..(k + 1) * per];
-        let t = &mut out[i];
-        t.outcome = Some(r[0]);
+    for (n, &k) in laddered.iter().enumerate() {
+        let r = &res[n * per..(n + 1) * per];
+        let t = &mut out[runnable[k]];
         if r.iter().any(|o| triggers(o).is_none()) {
             t.error = Some("a rung blew up or turned non-finite".into());
             continue;
         }
         match r.iter().position(|o| triggers(o) == Some(true)) {
-            Some(0) => (t.trigger_mm, t.trigger_lo_mm) = (0.0, 0.0),
-            Some(1) => (t.trigger_mm, t.trigger_lo_mm) = (ladder[0], 0.0),
+            Some(0) => (t.trigger_mm, t.trigger_lo_mm) = (ladder[0], 0.0),
             Some(j) => {
-                (t.trigger_mm, t.trigger_lo_mm) = (ladder[j - 1], ladder[j - 2]);
-                brackets[k] = Some((ladder[j - 2], ladder[j - 1]));
+                (t.trigger_mm, t.trigger_lo_mm) = (ladder[j], ladder[j - 1]);
+                brackets[k] = Some((ladder[j - 1], ladder[j]));
             }
             None => (t.trigger_mm, t.trigger_lo_mm) = (f64::INFINITY, opts.to_mm),
         }
@@ -415,7 +428,9 @@ pub fn write_trigger(
     let subcritical = stable.iter().filter(|c| c.trigger_mm.is_finite() && !c.slow_transient).count();
     let slow = stable.iter().filter(|c| c.trigger_mm.is_finite() && c.slow_transient).count();
     let failed = cells.iter().filter(|c| c.error.is_some()).count();
-    let variants = (opts.rungs + 1) * cells.len();
+    let variants = cells.len()
+        + opts.rungs
+            * cells.iter().filter(|c| c.outcome.is_some_and(|o| o.class != Class::CollisionalLimitCycle)).count();
     let meta = json!({
         "pantoscope_version": crate::VERSION,
         "sweep": { "name": sweep.name, "origin": sweep.origin, "spec": sweep.to_toml() },
@@ -427,6 +442,7 @@ pub fn write_trigger(
         "backend": backend.name(),
         "cells": cells.len(),
         "ladder_variants": variants,
+        "ladder_note": "every cell's undisturbed run, then the ladder only where that run does not already end in the cycle",
         "linearly_stable_cells_triggered": subcritical,
         "linearly_stable_cells_triggered_slow_transient": slow,
         "failed_cells": failed,
