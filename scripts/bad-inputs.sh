@@ -48,8 +48,26 @@ printf '[atlas]\nname = "m"\npreset = "frame-flutter"\n[fixed]\nframe_elastic = 
 "$BIN" atlas mr.toml --shard 1/2 --out r1 --quiet >/dev/null 2>&1
 printf 'x' > afile
 printf '[atlas]\nname = "rf"\npreset = "rail-thesis-1dof"\n[[axis]]\nparam = "speed_m_per_s"\nfrom = 10\nto = 20\ncount = 2\n[[axis]]\nparam = "k_support_n_per_m"\nfrom = 1e11\nto = 2e11\ncount = 2\n' > railfail.toml
+printf '[tolerance]\nname = "b"\ndesign = "frame-flutter"\n[[param]]\nparam = "ks"\ndist = "normal"\nsigma = -1\n' > badtol.toml
+printf '[tolerance]\nname = "c"\ndesign = "frame-flutter"\n[[param]]\nparam = "ks"\ndist = "normal"\npercent = 5\n[[param]]\nparam = "kw"\ndist = "normal"\npercent = 5\n[[correlation]]\nparams = ["ks", "kw"]\nrho = 0.5\n' > corrtol.toml
 
 INPUTS=(
+"tolerance nonexistent.toml --out o"
+"tolerance broken.toml --out o"
+"tolerance badtol.toml --out o"
+"tolerance $P/tolerance-design.toml --samples 0 --out o"
+"tolerance $P/tolerance-design.toml --shard 0/2 --out o"
+"sensitivity $P/tolerance-mu-gamma.toml --out o"
+"sensitivity corrtol.toml --out o"
+"sensitivity $P/tolerance-design.toml --bootstrap -1 --out o"
+"trigger m.toml --rungs 1 --out o"
+"trigger m.toml --from-mm 0 --out o"
+"trigger m.toml --dip-at-s 100 --out o"
+"criticality --design frame-flutter --width 2 --out o"
+"criticality --design frame-flutter --side both --out o"
+"criticality --design frame-flutter:frame_elastic=false --out o"
+"criticality --sweep $P/atlas-mu-ks.toml --points 0 --out o"
+"criticality --out o"
 "modes --preset frame-flutter --set mu=nan"
 "modes --preset frame-flutter --set mu=9"
 "modes --preset frame-flutter --set ks=-1"
