@@ -17,6 +17,8 @@
 //! | run an atlas from a sweep spec | [`load_sweep`], [`write_atlas`] | `atlas` |
 //! | load a dataset and diagnose it | [`load_dataset`], [`write_diagnosis`] | `diagnose` |
 //! | run the pantograph on a rigid rail | [`load_rail`], [`RailSetup`], [`Backend::run_rail`] | `rail` |
+//! | map trigger amplitudes / ramp through the boundary | [`trigger::write_trigger`], [`trigger::criticality::ramp`] | `trigger` |
+//! | P(unstable) under tolerances, Sobol indices | [`tolerance::load`], [`tolerance::write_tolerance`], [`tolerance::write_sensitivity`] | `tolerance` |
 //!
 //! ```
 //! let model = pantoscope::load_preset("frame-flutter").unwrap().with("mu", -0.9).unwrap();
@@ -34,6 +36,9 @@
 //! - [`atlas`]: sweep specs, the atlas pipeline over friction and rail sweeps, scans;
 //! - [`rail`]: the rigid conductor rail with a moving pantograph, contact-force statistics;
 //! - [`diagnose`]: measured datasets, replay, effect catalogue, fits, diagnosis reports;
+//! - [`trigger`]: beyond the linear boundary: trigger-amplitude maps (wire-dip ladders as one
+//!   ensemble) and the criticality of the onset (slow mu ramps, hysteresis);
+//! - [`tolerance`]: manufacturing tolerances: P(unstable) per design or cell, Sobol indices;
 //! - [`precision`], [`error`], [`resources`], [`fit`], [`signal`], [`io`], [`render`]: shared tools;
 //! - [`mod@bench`]: the throughput benchmarks behind `pantoscope bench` and `rail-bench`.
 
