@@ -68,6 +68,7 @@ INPUTS=(
 "criticality --design frame-flutter:frame_elastic=false --out o"
 "criticality --sweep $P/atlas-mu-ks.toml --points 0 --out o"
 "criticality --out o"
+"compare frame-flutter double-mass --sweep $P/atlas-mu-a.toml --linear-only --tolerance $P/tolerance-design.toml --out o"
 "modes --preset frame-flutter --set mu=nan"
 "modes --preset frame-flutter --set mu=9"
 "modes --preset frame-flutter --set ks=-1"

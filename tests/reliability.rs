@@ -554,7 +554,7 @@ fn a_rail_atlas_with_no_finite_statistic_renders_and_finishes() {
     assert!(p.join("o/filtered_std.png").exists());
 }
 
-/// The bad-input campaign of `scripts/bad-inputs.sh` (111 inputs over every command): each
+/// The bad-input campaign of `scripts/bad-inputs.sh` (112 inputs over every command): each
 /// refused clearly, none accepted, panicking, hanging or leaving outputs.
 #[test]
 fn the_bad_input_campaign_is_refused_in_full() {

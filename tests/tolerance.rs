@@ -209,6 +209,15 @@ fn bundled_examples_parse_and_bad_specs_name_the_line() {
             .unwrap_err()
             .to_string();
     assert!(e.contains("exactly one of `design`"), "{e}");
+    // The scrambled Sobol sequence repeats its points beyond 2^16: more units are refused.
+    let e = parse(
+        "[tolerance]\nname = \"b\"\ndesign = \"frame-flutter\"\nsamples = 70000\n[[param]]\nparam = \"ks\"\ndist = \"normal\"\npercent = 1\n",
+        "big.toml",
+        None,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("big.toml:4") && e.contains("1..=65536"), "{e}");
 }
 
 #[test]

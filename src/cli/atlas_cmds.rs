@@ -165,6 +165,15 @@ fn tolerance_columns(path: &std::path::Path, designs: &[String]) -> Result<Vec<(
         ["p_unstable", "p_unstable_lo", "p_unstable_hi"].iter().map(|n| (n.to_string(), Vec::new())).collect();
     for d in designs {
         let mut m = pantoscope::load_design(d)?;
+        if let Some(p) = tol.params.iter().find(|p| m.canonical(&p.param).is_none()) {
+            return Err(InputError(format!(
+                "--tolerance {}: design {d} ({} preset) has no parameter {}",
+                path.display(),
+                m.name,
+                p.param
+            ))
+            .into());
+        }
         pantoscope::model::preset::apply_overrides(&mut m, &point)?;
         let (_, e) = tolerance::run::design(&m, &tol, None)?;
         cols[0].1.push(e.linear.p);

@@ -14,8 +14,11 @@ pub(super) fn tolerance(a: ToleranceArgs) -> Result<()> {
     };
     let mut tol = tolerance::load(&a.spec)?;
     if let Some(n) = a.samples {
-        if !(1..=tolerance::spec::MAX_SAMPLES as i64).contains(&n) {
-            return Err(InputError(format!("--samples {n}: expected 1..={}", tolerance::spec::MAX_SAMPLES)).into());
+        let max = tol.sampling.max_samples();
+        if !(1..=max as i64).contains(&n) {
+            return Err(
+                InputError(format!("--samples {n}: expected 1..={max} with {:?} sampling", tol.sampling)).into()
+            );
         }
         tol.samples = n as u32;
     }

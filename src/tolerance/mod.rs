@@ -35,7 +35,9 @@ pub struct SensitivityRun {
 }
 
 /// Sobol indices of the nominal design's Re(lambda)max with respect to each toleranced
-/// parameter (independent inputs only), `samples` base points, `bootstrap` resamples.
+/// parameter (independent inputs only), `samples` base points of a Sobol sequence (the spec's
+/// `sampling` and `nonlinear` do not apply: the Saltelli design needs Sobol points, and the
+/// quantity is the linear growth rate), `bootstrap` resamples.
 pub fn write_sensitivity(tol: &Tolerance, bootstrap: usize, out: &Path) -> Result<SensitivityRun> {
     let spec::Nominal::Design { text, model } = &tol.nominal else {
         return Err(crate::InputError(format!(
@@ -62,6 +64,14 @@ pub fn write_sensitivity(tol: &Tolerance, bootstrap: usize, out: &Path) -> Resul
         crate::linear::modes::max_growth_rate(&m.system().ok()?).ok()
     };
     let idx = sensitivity::sobol_indices(k, tol.samples, tol.seed, bootstrap, f);
+    if idx.base_points as usize - idx.dropped < 2 {
+        anyhow::bail!(
+            "{}: {} of {} base points failed (a sampled model refused or its eigenvalues failed): no indices to estimate",
+            tol.origin,
+            idx.dropped,
+            idx.base_points
+        );
+    }
     let names: Vec<String> = tol.params.iter().map(|p| p.param.clone()).collect();
     let mut order: Vec<usize> = (0..k).collect();
     order.sort_by(|&a, &b| idx.inputs[b].total.total_cmp(&idx.inputs[a].total).then(a.cmp(&b)));

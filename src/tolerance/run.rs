@@ -126,7 +126,13 @@ pub fn units_of(
             }
             let m = m.as_ref().expect("no error");
             let sys = m.system().expect("analysed above");
-            let modes = crate::linear::modes(&sys).context("modes of a unit")?;
+            let modes = match crate::linear::modes(&sys) {
+                Ok(m) => m,
+                Err(e) => {
+                    units[i].error = Some(e.to_string());
+                    continue;
+                }
+            };
             match crate::sim::admissible::check(&sys, &modes, cfg.dt) {
                 Ok(()) => {
                     systems.push(sys);

@@ -1,8 +1,9 @@
 //! Units drawn from a tolerance: quasi-random points in the unit cube (Owen-scrambled Sobol,
 //! or a Latin hypercube), mapped to standard normals, correlated by a Cholesky factor (a
-//! Gaussian copula) and transformed to each parameter's distribution. Unit `i`'s draw depends
-//! only on (seed, i), never on the cell or shard it is used in: every cell sees the same units
-//! (common random numbers, so maps are smooth) and results do not depend on how work is split.
+//! Gaussian copula) and transformed to each parameter's distribution. The units depend only on
+//! (seed, sample count) — a Sobol unit `i` only on (seed, i) — never on the cell or shard they
+//! are used in: every cell sees the same units (common random numbers, so maps are smooth) and
+//! results do not depend on how work is split.
 
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};

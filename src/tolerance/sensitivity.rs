@@ -93,8 +93,9 @@ pub fn sobol_indices(
             )
         })
         .collect();
+    let finite = |x: &Option<f64>| x.is_some_and(f64::is_finite);
     let ok: Vec<usize> =
-        (0..n as usize).filter(|&j| fa[j].is_some() && fb[j].is_some() && fab.iter().all(|c| c[j].is_some())).collect();
+        (0..n as usize).filter(|&j| finite(&fa[j]) && finite(&fb[j]) && fab.iter().all(|c| finite(&c[j]))).collect();
     let un = |v: &[Option<f64>]| v.iter().map(|x| x.unwrap_or(f64::NAN)).collect::<Vec<f64>>();
     let (fa, fb) = (un(&fa), un(&fb));
     let fab: Vec<Vec<f64>> = fab.iter().map(|c| un(c)).collect();

@@ -23,7 +23,9 @@
 //! rho = 0.5
 //! ```
 //! Spreads are in the parameter's own unit (the unit its key carries) or in percent of the
-//! nominal value. Lognormal scatter keeps the nominal as the median.
+//! nominal value. Lognormal scatter keeps the nominal as the median; it needs a positive
+//! nominal (checked for a design; a sweep cell with a non-positive nominal gives units its
+//! parameter refuses, counted as failed).
 
 use std::path::Path;
 
@@ -36,8 +38,20 @@ use crate::model::{preset, Model};
 
 /// Most toleranced parameters (the Sobol sequence's dimensions: twice this for sensitivity).
 pub const MAX_PARAMS: usize = 32;
-/// Most units per design or cell.
+/// Most units per design or cell: 2^16 with Sobol points (the scrambled sequence repeats its
+/// points beyond that index), 2^20 with a Latin hypercube.
 pub const MAX_SAMPLES: u32 = 1 << 20;
+pub const MAX_SOBOL_SAMPLES: u32 = 1 << 16;
+
+impl Sampling {
+    /// Most units this sampling can draw without repeating points.
+    pub fn max_samples(self) -> u32 {
+        match self {
+            Sampling::Sobol => MAX_SOBOL_SAMPLES,
+            Sampling::Lhs => MAX_SAMPLES,
+        }
+    }
+}
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
@@ -231,10 +245,17 @@ pub fn parse(text: &str, origin: &str, dir: Option<&Path>) -> Result<Tolerance, 
         Nominal::Design { model, .. } => model.clone(),
         Nominal::Sweep(s) => s.base.clone(),
     };
+    let sampling = h.sampling.unwrap_or(Sampling::Sobol);
+    let max = sampling.max_samples();
     let samples = match &h.samples {
         None => 256,
-        Some(n) if (1..=MAX_SAMPLES as i64).contains(n.get_ref()) => *n.get_ref() as u32,
-        Some(n) => return Err(at(n.span().start, format!("samples = {}: expected 1..={MAX_SAMPLES}", n.get_ref()))),
+        Some(n) if (1..=max as i64).contains(n.get_ref()) => *n.get_ref() as u32,
+        Some(n) => {
+            return Err(at(
+                n.span().start,
+                format!("samples = {}: expected 1..={max} with {sampling:?} sampling", n.get_ref()),
+            ))
+        }
     };
     let seed = match &h.seed {
         None => 1,
@@ -348,7 +369,7 @@ pub fn parse(text: &str, origin: &str, dir: Option<&Path>) -> Result<Tolerance, 
         correlation,
         samples,
         seed,
-        sampling: h.sampling.unwrap_or(Sampling::Sobol),
+        sampling,
         nonlinear: h.nonlinear.unwrap_or(false),
     })
 }

@@ -213,11 +213,12 @@ pub fn ramp(model: &Model, mu_b: f64, opts: &RampOptions) -> Result<Criticality>
     let loss_at_onset = onset.map_or(f64::NAN, |k| holds[k].contact_loss_fraction);
     let largest_gap_m = holds.iter().map(|h| h.largest_gap_m).fold(0.0, f64::max);
     let gap_at_extinction_m = extinction.map_or(f64::NAN, |k| holds[k].largest_gap_m);
-    let kind = match (onset, extinction) {
-        (None, _) | (_, None) => Onset::NoCycle,
-        (Some(_), Some(k)) if holds[k].linear_re <= stable_re && verified => Onset::Subcritical,
-        (Some(_), Some(_)) if gap_at_extinction_m < SOFT_GAP_SHARE * largest_gap_m => Onset::Soft,
-        _ => Onset::Hard,
+    // The kind is read from the way down (the way up may lag and never reach the cycle).
+    let kind = match extinction {
+        None => Onset::NoCycle,
+        Some(k) if holds[k].linear_re <= stable_re && verified => Onset::Subcritical,
+        Some(_) if gap_at_extinction_m < SOFT_GAP_SHARE * largest_gap_m => Onset::Soft,
+        Some(_) => Onset::Hard,
     };
     Ok(Criticality {
         mu_b,
@@ -412,9 +413,16 @@ pub fn write_sweep(
             ramp(&m, mu_b, opts)
         })
         .collect();
+    // A point whose ramp fails (blows up) is reported with its error; the others stand.
     let mut found = std::collections::HashMap::new();
+    let mut failed = Vec::new();
     for (job, r) in jobs.iter().zip(results) {
-        found.insert(*job, r?);
+        match r {
+            Ok(c) => {
+                found.insert(*job, c);
+            }
+            Err(e) => failed.push((*job, format!("{e:#}"))),
+        }
     }
     let set = OutputSet::begin(out)?;
     let dir = set.dir();
@@ -454,7 +462,12 @@ pub fn write_sweep(
                     k += 1;
                 }
                 None => row.extend([
-                    Cell::S(String::new()),
+                    Cell::S(
+                        failed
+                            .iter()
+                            .find(|(at, _)| *at == (ci, j))
+                            .map_or(String::new(), |(_, e)| format!("failed: {e}")),
+                    ),
                     Cell::F(f64::NAN),
                     Cell::F(f64::NAN),
                     Cell::S(String::new()),
@@ -500,8 +513,9 @@ pub fn write_sweep(
     }
     let counts = |o: Onset| found.values().filter(|r| r.onset == o).count();
     let tally = format!(
-        "{} points ramped: {} subcritical, {} hard, {} soft, {} without a cycle",
-        found.len(),
+        "{} points ramped{}: {} subcritical, {} hard, {} soft, {} without a cycle",
+        found.len() + failed.len(),
+        if failed.is_empty() { String::new() } else { format!(" ({} failed)", failed.len()) },
         counts(Onset::Subcritical),
         counts(Onset::Hard),
         counts(Onset::Soft),
@@ -586,7 +600,8 @@ pub fn write_sweep(
         "sweep": { "name": sweep.name, "origin": sweep.origin, "spec": sweep.to_toml() },
         "provenance": crate::io::Provenance::new("criticality", &sweep.base),
         "ramp": opts,
-        "points_ramped": found.len(),
+        "points_ramped": found.len() + failed.len(),
+        "points_failed": failed.iter().map(|((c, j), e)| serde_json::json!({"polyline": c, "point": j, "error": e})).collect::<Vec<_>>(),
         "onsets": { "subcritical": counts(Onset::Subcritical), "hard": counts(Onset::Hard), "soft": counts(Onset::Soft), "no_cycle": counts(Onset::NoCycle) },
         "seconds": t0.elapsed().as_secs_f64(),
         "files": files,

@@ -227,11 +227,14 @@ pub fn run(sweep: &Sweep, backend: &dyn Backend, opts: &TriggerOptions, shard: S
     for (n, &k) in laddered.iter().enumerate() {
         let r = &res[n * per..(n + 1) * per];
         let t = &mut out[runnable[k]];
-        if r.iter().any(|o| triggers(o).is_none()) {
+        // Only the rungs up to the first that triggers decide; a larger dip that blows up does
+        // not make the cell fail.
+        let first = r.iter().position(|o| triggers(o) == Some(true));
+        if r[..first.map_or(per, |j| j + 1)].iter().any(|o| triggers(o).is_none()) {
             t.error = Some("a rung blew up or turned non-finite".into());
             continue;
         }
-        match r.iter().position(|o| triggers(o) == Some(true)) {
+        match first {
             Some(0) => (t.trigger_mm, t.trigger_lo_mm) = (ladder[0], 0.0),
             Some(j) => {
                 (t.trigger_mm, t.trigger_lo_mm) = (ladder[j], ladder[j - 1]);
@@ -269,6 +272,7 @@ pub fn run(sweep: &Sweep, backend: &dyn Backend, opts: &TriggerOptions, shard: S
     for t in &mut out {
         if t.error.is_some() {
             t.trigger_mm = f64::NAN;
+            t.trigger_lo_mm = f64::NAN;
         }
     }
     Ok(out)
@@ -424,13 +428,19 @@ pub fn write_trigger(
         files.extend(render(sweep, &cells, opts, dir)?);
     }
     files.push("trigger.json".into());
-    let stable: Vec<&TriggerCell> = cells.iter().filter(|c| c.linear_re < 0.0 && c.error.is_none()).collect();
-    let subcritical = stable.iter().filter(|c| c.trigger_mm.is_finite() && !c.slow_transient).count();
-    let slow = stable.iter().filter(|c| c.trigger_mm.is_finite() && c.slow_transient).count();
+    let stable: Vec<&TriggerCell> = cells.iter().filter(|c| c.linear_re <= 0.0 && c.error.is_none()).collect();
+    let started = |c: &&&TriggerCell| c.trigger_mm.is_finite() && c.trigger_mm > 0.0;
+    let subcritical = stable.iter().filter(|c| started(c) && !c.slow_transient).count();
+    let slow = stable.iter().filter(|c| started(c) && c.slow_transient).count();
     let failed = cells.iter().filter(|c| c.error.is_some()).count();
-    let variants = cells.len()
-        + opts.rungs
-            * cells.iter().filter(|c| c.outcome.is_some_and(|o| o.class != Class::CollisionalLimitCycle)).count();
+    // Undisturbed runs and ladders (bisection passes come on top: at most one run per open
+    // bracket and pass).
+    let ran = cells.iter().filter(|c| c.outcome.is_some()).count();
+    let laddered = cells
+        .iter()
+        .filter(|c| c.outcome.is_some_and(|o| !matches!(o.class, Class::CollisionalLimitCycle | Class::NonFinite)))
+        .count();
+    let variants = ran + opts.rungs * laddered;
     let meta = json!({
         "pantoscope_version": crate::VERSION,
         "sweep": { "name": sweep.name, "origin": sweep.origin, "spec": sweep.to_toml() },
@@ -442,7 +452,7 @@ pub fn write_trigger(
         "backend": backend.name(),
         "cells": cells.len(),
         "ladder_variants": variants,
-        "ladder_note": "every cell's undisturbed run, then the ladder only where that run does not already end in the cycle",
+        "ladder_note": "every runnable cell's undisturbed run, then the ladder only where that run neither ends in the cycle nor fails; bisection runs not counted",
         "linearly_stable_cells_triggered": subcritical,
         "linearly_stable_cells_triggered_slow_transient": slow,
         "failed_cells": failed,
