@@ -1,35 +1,12 @@
 //! How likely the reference pantograph is to flutter once built, near its knuckle-backward
-//! boundary: P(unstable) at mu = -0.62 with 5 % scatter on k_s, k_w, gamma and 0.05 on mu, for
-//! the base design and a stiffer main shaft, and which tolerance drives the growth rate.
-//! Run: `cargo run --release --example tolerance`.
+//! boundary: P(unstable) at mu = -0.62 with 5 % scatter on k_s, k_w, gamma and 0.05 on mu
+//! (`presets/tolerance-design.toml`), for the base design and a stiffer main shaft, and which
+//! tolerance drives the growth rate. Run: `cargo run --release --example tolerance`.
 
-use pantoscope::tolerance::{run, sensitivity, spec};
-
-const SPEC: &str = r#"
-[tolerance]
-name = "example"
-design = "frame-flutter:mu=-0.62"
-samples = 512
-[[param]]
-param = "ks"
-dist = "normal"
-percent = 5
-[[param]]
-param = "kw"
-dist = "normal"
-percent = 5
-[[param]]
-param = "gamma"
-dist = "normal"
-percent = 5
-[[param]]
-param = "mu"
-dist = "normal"
-sigma = 0.05
-"#;
+use pantoscope::tolerance::{self, run, sensitivity, spec};
 
 fn main() -> anyhow::Result<()> {
-    let tol = spec::parse(SPEC, "example", None)?;
+    let tol = tolerance::load(concat!(env!("CARGO_MANIFEST_DIR"), "/presets/tolerance-design.toml").as_ref())?;
     for design in ["frame-flutter:mu=-0.62", "frame-flutter:mu=-0.62,ks=1e7"] {
         let (_, e) = run::design(&pantoscope::load_design(design)?, &tol, None)?;
         println!(
@@ -38,15 +15,7 @@ fn main() -> anyhow::Result<()> {
         );
     }
     let spec::Nominal::Design { model, .. } = &tol.nominal else { unreachable!("a design spec") };
-    let idx = sensitivity::sobol_indices(tol.params.len(), 256, 1, 0, |u| {
-        let mut m = model.clone();
-        for (p, &x) in tol.params.iter().zip(u) {
-            m.params
-                .set(&p.param, p.dist.value(model.params.get(&p.param), pantoscope::tolerance::sampling::phi_inv(x)))
-                .ok()?;
-        }
-        pantoscope::linear::modes::max_growth_rate(&m.system().ok()?).ok()
-    });
+    let idx = sensitivity::sobol_indices(tol.params.len(), 256, 1, 0, |u| tolerance::growth_at(model, &tol, u));
     for (p, i) in tol.params.iter().zip(&idx.inputs) {
         println!("{:<16} first-order {:.2}, total {:.2}", p.param, i.first, i.total);
     }

@@ -220,6 +220,25 @@ fn key(d: &SysData) -> Vec<u64> {
 }
 
 impl Batch {
+    /// A batch of `variants` (whose `sys` index this batch's systems) holding only the systems
+    /// they use, re-indexed: a chunk of a large batch without a copy of every system.
+    pub fn select(&self, variants: &[VarData]) -> Batch {
+        let mut remap = vec![u32::MAX; self.systems.len()];
+        let mut systems = Vec::new();
+        let variants = variants
+            .iter()
+            .map(|v| {
+                let s = &mut remap[v.sys as usize];
+                if *s == u32::MAX {
+                    *s = systems.len() as u32;
+                    systems.push(self.systems[v.sys as usize].clone());
+                }
+                VarData { sys: *s, ..v.clone() }
+            })
+            .collect();
+        Batch { n_dof: self.n_dof, systems, variants }
+    }
+
     /// Build a batch from assembled systems, each starting at its static sliding state plus a
     /// kick along its least-stable mode.
     pub fn from_systems(systems: &[System], cfg: &RunConfig) -> Result<Batch, BatchError> {

@@ -26,6 +26,18 @@ use crate::io::{write_atomic, write_json, Cell, Csv, OutputSet};
 pub use run::{write_tolerance, DesignEstimate, Estimate, ToleranceRun};
 pub use spec::{load, Tolerance};
 
+/// Re(lambda)max (1/s) of `model` with each toleranced parameter at the unit-cube coordinate
+/// `u` of its distribution (independent inputs); None where the model is refused or its
+/// eigenvalues fail. The quantity of [`write_sensitivity`].
+pub fn growth_at(model: &crate::model::Model, tol: &Tolerance, u: &[f64]) -> Option<f64> {
+    let mut m = model.clone();
+    for (p, &x) in tol.params.iter().zip(u) {
+        let v = p.dist.value(model.params.get(&p.param), sampling::phi_inv(x));
+        m.params.set(&p.param, v).ok()?;
+    }
+    crate::linear::modes::max_growth_rate(&m.system().ok()?).ok()
+}
+
 /// What a sensitivity run wrote and found.
 #[derive(Debug)]
 pub struct SensitivityRun {
@@ -55,15 +67,7 @@ pub fn write_sensitivity(tol: &Tolerance, bootstrap: usize, out: &Path) -> Resul
     }
     let t0 = std::time::Instant::now();
     let k = tol.params.len();
-    let f = |u: &[f64]| -> Option<f64> {
-        let mut m = model.clone();
-        for (p, &x) in tol.params.iter().zip(u) {
-            let v = p.dist.value(model.params.get(&p.param), sampling::phi_inv(x));
-            m.params.set(&p.param, v).ok()?;
-        }
-        crate::linear::modes::max_growth_rate(&m.system().ok()?).ok()
-    };
-    let idx = sensitivity::sobol_indices(k, tol.samples, tol.seed, bootstrap, f);
+    let idx = sensitivity::sobol_indices(k, tol.samples, tol.seed, bootstrap, |u| growth_at(model, tol, u));
     if idx.base_points as usize - idx.dropped < 2 {
         anyhow::bail!(
             "{}: {} of {} base points failed (a sampled model refused or its eigenvalues failed): no indices to estimate",

@@ -119,12 +119,11 @@ fn with_dip(v: &VarData, depth_mm: f64, o: &TriggerOptions) -> VarData {
     d
 }
 
-/// Run `variants` (over `systems`) on the backend in its chunks; classes in order.
+/// Run `variants` (over the systems of `base`) on the backend in its chunks; classes in order.
 fn classes(backend: &dyn Backend, base: &Batch, variants: Vec<VarData>, cfg: &RunConfig) -> Result<Vec<Outcome>> {
     let mut out = Vec::with_capacity(variants.len());
     for chunk in variants.chunks(backend.chunk_hint().max(1)) {
-        let b = Batch { n_dof: base.n_dof, systems: base.systems.clone(), variants: chunk.to_vec() };
-        out.extend(backend.run(&b, cfg)?.iter().map(|a| classify(a, cfg)));
+        out.extend(backend.run(&base.select(chunk), cfg)?.iter().map(|a| classify(a, cfg)));
     }
     Ok(out)
 }
