@@ -214,7 +214,7 @@ pub fn render(
         write_atomic(&dir.join("class.png"), &png)?;
         files.push("class.png".to_string());
 
-        let loss = Scale::Sequential { lo: 0.0, hi: 1.0, label: "contact-loss fraction".into() };
+        let loss = Scale::Sequential { lo: 0.0, hi: 1.0, label: "contact-loss fraction [-]".into() };
         let f = |c: &CellResult| c.outcome.map_or(f64::NAN, |o| o.contact_loss_fraction);
         let png =
             render_heatmaps(&head("time integration: contact-loss fraction"), &panels(&f, true), cols, &loss, px)?;

@@ -100,7 +100,7 @@ pub fn scan(
             Panel {
                 title: "contact-loss fraction (last third of each run)".into(),
                 x_label,
-                y_label: "fraction of time without contact".into(),
+                y_label: "fraction of time without contact [-]".into(),
                 series: vec![Series { label: None, points: loss_pts, color: RED, width: 2 }],
                 y_range: Some((0.0, 1.0)),
                 ..Default::default()

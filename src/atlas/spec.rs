@@ -54,11 +54,7 @@ pub struct Axis {
 
 impl Axis {
     pub fn label(&self) -> String {
-        if self.unit == "-" {
-            self.param.clone()
-        } else {
-            format!("{} [{}]", self.param, self.unit)
-        }
+        format!("{} [{}]", self.param, self.unit)
     }
 }
 

@@ -28,6 +28,17 @@ pub enum Quantity {
     Receptance,
 }
 
+impl Quantity {
+    /// Axis label of its magnitude, with the unit.
+    pub fn axis_label(self) -> &'static str {
+        match self {
+            Quantity::Accelerance => "|accelerance| [(m/s²)/N]",
+            Quantity::Mobility => "|mobility| [(m/s)/N]",
+            Quantity::Receptance => "|receptance| [m/N]",
+        }
+    }
+}
+
 /// Whether the strip was free or pressed against the wire at rest.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
 #[serde(rename_all = "lowercase")]

@@ -249,7 +249,11 @@ pub fn write_estimates<'a>(histories: &'a [History], out: Option<&std::path::Pat
             }];
             series.extend(trends);
             let fig = Figure {
-                title: format!("{}: friction coefficient per trend (representative {:.3})", h.file, m.representative),
+                title: format!(
+                    "{}: friction coefficient per trend (representative {:.3})",
+                    crate::render::file_name(&h.file),
+                    m.representative
+                ),
                 width: 1000,
                 height: 450,
                 panels: vec![Panel {
@@ -259,7 +263,7 @@ pub fn write_estimates<'a>(histories: &'a [History], out: Option<&std::path::Pat
                         None => "no contact signal: the whole record (onset not checked)".into(),
                     },
                     x_label: "time [s]".into(),
-                    y_label: "mu".into(),
+                    y_label: "mu = f_x/f_z [-]".into(),
                     series,
                     ..Default::default()
                 }],

@@ -43,6 +43,8 @@ pub struct PeakMatch {
 #[derive(Debug, Clone, Serialize)]
 pub struct FrfReplay {
     pub file: String,
+    /// What the FRF measures (its unit).
+    pub quantity: crate::diagnose::dataset::Quantity,
     pub rms_db: f64,
     pub max_abs_db: f64,
     /// (frequency Hz, measured |H|, model |H|, residual dB).
@@ -119,6 +121,7 @@ pub fn replay_frf(model: &Model, test: &Frf, noise_db: Option<f64>) -> Result<Fr
     let (mb, db) = (bands(&smoothed, &measured), bands(&model_h, &modelled));
     Ok(FrfReplay {
         file: test.file.clone(),
+        quantity: test.quantity,
         rms_db,
         max_abs_db,
         points,

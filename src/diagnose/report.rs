@@ -2,6 +2,7 @@
 //! extended preset and an atlas spec over it. `pantoscope replay` and `pantoscope diagnose`
 //! call [`write_replay_report`] and [`write_diagnosis`].
 
+use crate::render::file_name;
 use std::path::Path;
 use std::time::Instant;
 
@@ -98,7 +99,12 @@ pub fn write_replay(model: &crate::model::Model, r: &Replays, out: &std::path::P
             row(&model.name, &r.model)
         );
         let fig = Figure {
-            title: format!("{}: contact force, measured vs {} at mu = {:.3} (last second)", r.file, model.name, r.mu),
+            title: format!(
+                "{}: contact force, measured vs {} at mu = {:.3} (last second)",
+                file_name(&r.file),
+                model.name,
+                r.mu
+            ),
             width: 1000,
             height: 450,
             panels: vec![Panel {
@@ -136,13 +142,13 @@ pub fn write_replay(model: &crate::model::Model, r: &Replays, out: &std::path::P
         }
         md += "\n";
         let fig = Figure {
-            title: format!("{}: measured FRF vs {} (residual {:.2} dB rms)", r.file, model.name, r.rms_db),
+            title: format!("{}: measured FRF vs {} (residual {:.2} dB rms)", file_name(&r.file), model.name, r.rms_db),
             width: 1000,
             height: 700,
             panels: vec![
                 frf_panel(
                     "magnitude".into(),
-                    "|H|",
+                    r.quantity.axis_label(),
                     vec![
                         (Some("measured".into()), r.points.iter().map(|p| (p.0, p.1)).collect(), BLUE),
                         (Some(model.name.clone()), r.points.iter().map(|p| (p.0, p.2)).collect(), RED),
@@ -152,7 +158,7 @@ pub fn write_replay(model: &crate::model::Model, r: &Replays, out: &std::path::P
                 Panel {
                     title: "residual: measured / model".into(),
                     x_label: "frequency [Hz]".into(),
-                    y_label: "dB".into(),
+                    y_label: "magnitude [dB]".into(),
                     x_log: true,
                     series: vec![Series {
                         label: None,
@@ -214,13 +220,15 @@ pub fn write_replay(model: &crate::model::Model, r: &Replays, out: &std::path::P
         let fig = Figure {
             title: format!(
                 "{}: campaign points on {}'s growth rate ({} misclassified)",
-                c.file, model.name, c.misclassified
+                file_name(&c.file),
+                model.name,
+                c.misclassified
             ),
             width: 1000,
             height: 500,
             panels: vec![Panel {
                 title: "points: U observed unstable, S observed stable, ! misclassified by the model".into(),
-                x_label: "mu (signed: KB < 0 < KF)".into(),
+                x_label: "mu [-] (signed: KB < 0 < KF)".into(),
                 y_label: "model Re(lambda)max [1/s]".into(),
                 series: curves,
                 markers,

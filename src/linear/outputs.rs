@@ -169,7 +169,7 @@ pub fn write_track(
         });
     }
     let spec = model.params.spec(model.params.index(key).expect("track checked the parameter"));
-    let x_label = if spec.unit == "-" { key.to_string() } else { format!("{key} [{}]", spec.unit) };
+    let x_label = format!("{key} [{}]", spec.unit);
     let fig = Figure {
         title: format!("{}: eigenvalues along {key}", model.name),
         width: 1000,

@@ -5,11 +5,14 @@
 //! headless server with no system fonts.
 
 pub mod heatmap;
+pub mod layout;
 
 use std::sync::Once;
 
 use anyhow::{anyhow, Result};
 use plotters::prelude::*;
+
+pub use layout::{read_layout, Layout, Rect, TextRole};
 
 static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
 static REGISTER: Once = Once::new();
@@ -66,6 +69,8 @@ pub struct Panel {
     pub hline: Option<f64>,
     pub x_range: Option<(f64, f64)>,
     pub y_range: Option<(f64, f64)>,
+    /// Named x positions (a categorical axis): drawn instead of numeric tick labels.
+    pub x_names: Vec<(f64, String)>,
 }
 
 #[derive(Debug, Clone)]
@@ -155,8 +160,13 @@ fn tx(v: f64, log: bool) -> f64 {
     }
 }
 
-/// Render a figure to PNG bytes.
+/// Render a figure to PNG bytes (with its layout record embedded, see [`layout`]).
 pub fn render_png(fig: &Figure) -> Result<Vec<u8>> {
+    Ok(render_png_layout(fig)?.0)
+}
+
+/// [`render_png`] and the layout the figure ended up with.
+pub fn render_png_layout(fig: &Figure) -> Result<(Vec<u8>, Layout)> {
     let thinned;
     let fig = if fig.panels.iter().any(|p| p.series.iter().any(|s| s.points.len() > MAX_SERIES_POINTS)) {
         thinned = Figure {
@@ -177,19 +187,132 @@ pub fn render_png(fig: &Figure) -> Result<Vec<u8>> {
     ensure_font();
     let (w, h) = (fig.width, fig.height);
     let mut buf = vec![255u8; (w * h * 3) as usize];
+    let mut layout = Layout::new(w, h);
     {
         let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
-        root.fill(&WHITE).map_err(|e| anyhow!("drawing failed: {e}"))?;
-        let root = root
-            .titled(&fig.title, ("sans-serif", 22).into_font().color(&BLACK))
-            .map_err(|e| anyhow!("drawing failed: {e}"))?;
-        let areas = root.split_evenly((fig.panels.len().max(1), 1));
+        let err = |e: &dyn std::fmt::Display| anyhow!("drawing failed: {e}");
+        root.fill(&WHITE).map_err(|e| err(&e))?;
+        let title_h = draw_title(&root, &fig.title, (22, 13), &mut layout).map_err(|e| err(&e))?;
+        let (_, body) = root.split_vertically(title_h);
+        let areas = body.split_evenly((fig.panels.len().max(1), 1));
         for (panel, area) in fig.panels.iter().zip(areas.iter()) {
-            draw_panel(panel, area).map_err(|e| anyhow!("drawing failed: {e}"))?;
+            // A legend goes inside the plot where no mark is; where there is no such place the
+            // panel is drawn again with the legend beside the plot.
+            let mut trial = layout.clone();
+            let placed = draw_panel(panel, area, false, &mut trial).map_err(|e| err(&e))?;
+            if !placed {
+                area.fill(&WHITE).map_err(|e| err(&e))?;
+                trial = layout.clone();
+                draw_panel(panel, area, true, &mut trial).map_err(|e| err(&e))?;
+            }
+            layout = trial;
         }
-        root.present().map_err(|e| anyhow!("drawing failed: {e}"))?;
+        root.present().map_err(|e| err(&e))?;
     }
-    encode_png(buf, w, h)
+    let png = layout::encode_png_with_layout(&buf, w, h, &layout)?;
+    Ok((png, layout))
+}
+
+/// The file name of a path as given (titles name the file, not where it lies).
+pub fn file_name(path: &str) -> &str {
+    std::path::Path::new(path).file_name().and_then(|n| n.to_str()).unwrap_or(path)
+}
+
+/// Pixel size of a text in the bundled font.
+pub(crate) fn text_size(text: &str, size: u32) -> (u32, u32) {
+    ensure_font();
+    ("sans-serif", size).into_font().box_size(text).unwrap_or((text.chars().count() as u32 * size / 2, size))
+}
+
+/// Draw a title fitted to the area's width (shrunk, wrapped or shortened, see
+/// [`layout::fit_text`]), centred at the top; returns the height it takes.
+pub(crate) fn draw_title<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    text: &str,
+    sizes: (u32, u32),
+    layout: &mut Layout,
+) -> Result<u32, Box<dyn std::error::Error>>
+where
+    DB::ErrorType: 'static,
+{
+    let (w, _) = area.dim_in_pixel();
+    let base = area.get_base_pixel();
+    let (lines, size, dims) = layout::fit_text(text, w.saturating_sub(20).max(20), sizes);
+    let mut y = 6i32;
+    let line_h = (size as f64 * 1.25).ceil() as i32;
+    for (line, (lw, lh)) in lines.iter().zip(&dims) {
+        let x = (w as i32 - *lw as i32) / 2;
+        area.draw(&Text::new(line.clone(), (x, y), ("sans-serif", size).into_font().color(&BLACK)))?;
+        let rect = Rect::at(base.0 + x, base.1 + y, *lw, *lh);
+        layout.text(TextRole::Title, line, rect);
+        y += line_h;
+    }
+    Ok((y + 6) as u32)
+}
+
+/// Draw a panel caption fitted to the area's width; returns the height it takes.
+pub(crate) fn draw_caption<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    text: &str,
+    sizes: (u32, u32),
+    layout: &mut Layout,
+) -> Result<u32, Box<dyn std::error::Error>>
+where
+    DB::ErrorType: 'static,
+{
+    if text.is_empty() {
+        return Ok(8);
+    }
+    let (w, _) = area.dim_in_pixel();
+    let base = area.get_base_pixel();
+    let (lines, size, dims) = layout::fit_text(text, w.saturating_sub(24).max(20), sizes);
+    let mut y = 8i32;
+    let line_h = (size as f64 * 1.2).ceil() as i32;
+    for (line, (lw, lh)) in lines.iter().zip(&dims) {
+        let x = (w as i32 - *lw as i32) / 2;
+        area.draw(&Text::new(line.clone(), (x, y), ("sans-serif", size).into_font().color(&BLACK)))?;
+        layout.text(TextRole::Caption, line, Rect::at(base.0 + x, base.1 + y, *lw, *lh));
+        y += line_h;
+    }
+    Ok((y + 2) as u32)
+}
+
+/// Tick-label count for an axis of `px` pixels: no crowding in small multiples.
+pub(crate) fn tick_count(px: i32, per_label: i32, max: usize) -> usize {
+    ((px / per_label.max(1)).max(2) as usize).min(max)
+}
+
+/// The first box of size `(w, h)` among candidate top-left corners that is free (inside
+/// `within`, over no mark and no placed text).
+pub(crate) fn first_free(layout: &Layout, cands: &[(i32, i32)], size: (i32, i32), within: &Rect) -> Option<Rect> {
+    cands.iter().map(|&(x, y)| Rect::new(x, y, x + size.0, y + size.1)).find(|r| layout.free(r, within))
+}
+
+/// Candidate top-left corners for a box of `size` near the point `p`, nearest first, out to
+/// `radius` pixels: right/left/above/below first, then rings.
+pub(crate) fn candidates_near(p: (i32, i32), size: (i32, i32), radius: i32) -> Vec<(i32, i32)> {
+    let (w, h) = size;
+    let mut c = vec![
+        (p.0 + 7, p.1 - h - 4),
+        (p.0 - w - 7, p.1 - h - 4),
+        (p.0 - w / 2, p.1 - h - 8),
+        (p.0 + 8, p.1 - h / 2),
+        (p.0 - w - 8, p.1 - h / 2),
+        (p.0 + 7, p.1 + 5),
+        (p.0 - w - 7, p.1 + 5),
+        (p.0 - w / 2, p.1 + 8),
+    ];
+    let mut r = 14;
+    while r <= radius {
+        let n = (r / 3).max(8);
+        for k in 0..n {
+            let a = std::f64::consts::TAU * k as f64 / n as f64 - std::f64::consts::FRAC_PI_2;
+            let (cx, cy) = (p.0 as f64 + r as f64 * a.cos(), p.1 as f64 + r as f64 * a.sin());
+            c.push(((cx - w as f64 / 2.0).round() as i32, (cy - h as f64 / 2.0).round() as i32));
+        }
+        r += 8;
+    }
+    c
 }
 
 /// Lines longer than this are thinned before drawing (a 600 s history has 6 million samples,
@@ -214,16 +337,20 @@ fn min_max_thin(pts: &[(f64, f64)]) -> Vec<(f64, f64)> {
     out
 }
 
-pub(crate) fn encode_png(buf: Vec<u8>, w: u32, h: u32) -> Result<Vec<u8>> {
-    let img = image::RgbImage::from_raw(w, h, buf).ok_or_else(|| anyhow!("image buffer size mismatch"))?;
-    let mut out = std::io::Cursor::new(Vec::new());
-    img.write_to(&mut out, image::ImageFormat::Png)?;
-    Ok(out.into_inner())
-}
-
 type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
 
-fn draw_panel(p: &Panel, area: &Area<'_>) -> Result<(), Box<dyn std::error::Error>> {
+/// One legend entry: a short line in the series' colour and its name.
+const LEGEND_ROW: i32 = 19;
+
+/// Draw one panel; `legend_beside`: the legend gets its own column right of the plot. Returns
+/// false when the legend was to go inside and no place there is free of marks (nothing is
+/// recorded then; the caller draws the panel again with the legend beside).
+fn draw_panel(
+    p: &Panel,
+    area: &Area<'_>,
+    legend_beside: bool,
+    layout: &mut Layout,
+) -> Result<bool, Box<dyn std::error::Error>> {
     let xs = p.series.iter().flat_map(|s| s.points.iter().map(|q| tx(q.0, p.x_log)));
     let ys = p.series.iter().flat_map(|s| s.points.iter().map(|q| tx(q.1, p.y_log)));
     let (x0, x1) = p.x_range.map(|(a, b)| (tx(a, p.x_log), tx(b, p.x_log))).unwrap_or_else(|| range_of(xs));
@@ -233,12 +360,30 @@ fn draw_panel(p: &Panel, area: &Area<'_>) -> Result<(), Box<dyn std::error::Erro
         y0 -= pad;
         y1 += pad;
     }
+    let entries: Vec<(&str, RGBColor)> =
+        p.series.iter().filter_map(|s| s.label.as_deref().map(|l| (l, s.color))).collect();
+    let legend_size = (
+        30 + entries.iter().map(|(l, _)| text_size(l, 13).0 as i32).max().unwrap_or(0) + 8,
+        LEGEND_ROW * entries.len() as i32 + 8,
+    );
+    let caption_h = draw_caption(area, &p.title, (17, 11), layout)?;
+    let (_, below) = area.split_vertically(caption_h);
+    let (chart_area, legend_area) = if legend_beside && !entries.is_empty() {
+        let (aw, _) = below.dim_in_pixel();
+        let (a, b) = below.split_horizontally(aw.saturating_sub(legend_size.0 as u32 + 16));
+        (a, Some(b))
+    } else {
+        (below, None)
+    };
     let x_keys = if p.x_log { log_ticks(x0, x1) } else { Vec::new() };
     let y_keys = if p.y_log { log_ticks(y0, y1) } else { Vec::new() };
-    let mut builder = ChartBuilder::on(area);
-    builder.margin(12).x_label_area_size(42).y_label_area_size(70).caption(&p.title, ("sans-serif", 17));
+    let mut builder = ChartBuilder::on(&chart_area);
+    builder.margin(12).margin_top(4).x_label_area_size(42).y_label_area_size(70);
     // Log axes are drawn in log10 space; their 1-2-5 ticks and grid are placed by hand below.
     let mut chart = builder.build_cartesian_2d(x0..x1, y0..y1)?;
+    let (prx, pry) = chart.plotting_area().get_pixel_range();
+    let plot = Rect::new(prx.start, pry.start, prx.end, pry.end);
+    layout.plots.push(plot);
     let (xl, yl) = (p.x_log, p.y_log);
     let x_fmt = |v: &f64| if xl { String::new() } else { fmt_tick(*v, false) };
     let y_fmt = |v: &f64| if yl { String::new() } else { fmt_tick(*v, false) };
@@ -250,8 +395,8 @@ fn draw_panel(p: &Panel, area: &Area<'_>) -> Result<(), Box<dyn std::error::Erro
         .x_label_formatter(&x_fmt)
         .y_label_formatter(&y_fmt)
         .light_line_style(RGBColor(235, 235, 235))
-        .x_labels(if xl { 0 } else { 8 })
-        .y_labels(if yl { 0 } else { 8 });
+        .x_labels(if xl || !p.x_names.is_empty() { 0 } else { tick_count(plot.width(), 80, 8) })
+        .y_labels(if yl { 0 } else { tick_count(plot.height(), 36, 8) });
     if xl {
         mesh.disable_x_mesh();
     }
@@ -259,28 +404,43 @@ fn draw_panel(p: &Panel, area: &Area<'_>) -> Result<(), Box<dyn std::error::Erro
         mesh.disable_y_mesh();
     }
     mesh.draw()?;
-    let base = area.get_base_pixel();
+    // A categorical x axis (named positions) has no unit to carry.
+    if p.x_names.is_empty() {
+        layout.axis_labels.push(p.x_label.clone());
+    }
+    layout.axis_labels.push(p.y_label.clone());
+    let base = chart_area.get_base_pixel();
     let tick_font = ("sans-serif", 13).into_font().color(&BLACK);
+    for (v, name) in &p.x_names {
+        let (px, py) = chart.backend_coord(&(*v, y0));
+        let (tw, _) = chart_area.estimate_text_size(name, &tick_font)?;
+        chart_area.draw(&Text::new(name.clone(), (px - base.0 - tw as i32 / 2, py - base.1 + 6), tick_font.clone()))?;
+    }
     let grid = RGBColor(225, 225, 225);
     for &v in &x_keys {
         chart.draw_series(LineSeries::new([(v, y0), (v, y1)], grid.stroke_width(1)))?;
         let (px, py) = chart.backend_coord(&(v, y0));
         let label = fmt_tick(v, true);
-        let (tw, _) = area.estimate_text_size(&label, &tick_font)?;
-        area.draw(&Text::new(label, (px - base.0 - tw as i32 / 2, py - base.1 + 6), tick_font.clone()))?;
+        let (tw, _) = chart_area.estimate_text_size(&label, &tick_font)?;
+        chart_area.draw(&Text::new(label, (px - base.0 - tw as i32 / 2, py - base.1 + 6), tick_font.clone()))?;
     }
     for &v in &y_keys {
         chart.draw_series(LineSeries::new([(x0, v), (x1, v)], grid.stroke_width(1)))?;
         let (px, py) = chart.backend_coord(&(x0, v));
         let label = fmt_tick(v, true);
-        let (tw, th) = area.estimate_text_size(&label, &tick_font)?;
-        area.draw(&Text::new(label, (px - base.0 - tw as i32 - 6, py - base.1 - th as i32 / 2), tick_font.clone()))?;
+        let (tw, th) = chart_area.estimate_text_size(&label, &tick_font)?;
+        chart_area.draw(&Text::new(
+            label,
+            (px - base.0 - tw as i32 - 6, py - base.1 - th as i32 / 2),
+            tick_font.clone(),
+        ))?;
     }
     if let Some(hl) = p.hline {
         let y = tx(hl, p.y_log);
         chart.draw_series(LineSeries::new([(x0, y), (x1, y)], BLACK.mix(0.6).stroke_width(1)))?;
+        let (a, b) = (chart.backend_coord(&(x0, y)), chart.backend_coord(&(x1, y)));
+        layout.marks.segment(a, b, &plot);
     }
-    let mut has_legend = false;
     for s in &p.series {
         let pts: Vec<(f64, f64)> = s
             .points
@@ -288,35 +448,192 @@ fn draw_panel(p: &Panel, area: &Area<'_>) -> Result<(), Box<dyn std::error::Erro
             .map(|q| (tx(q.0, p.x_log), tx(q.1, p.y_log)))
             .filter(|q| q.0.is_finite() && q.1.is_finite())
             .collect();
-        let color = s.color;
-        let style = color.stroke_width(s.width);
-        let ann = chart.draw_series(LineSeries::new(pts, style))?;
-        if let Some(label) = &s.label {
-            has_legend = true;
-            ann.label(label.clone())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(3)));
+        let px: Vec<(i32, i32)> = pts.iter().map(|q| chart.backend_coord(q)).collect();
+        if px.len() == 1 {
+            layout.marks.mark(px[0].0, px[0].1);
         }
+        for w in px.windows(2) {
+            layout.marks.segment(w[0], w[1], &plot);
+        }
+        chart.draw_series(LineSeries::new(pts, s.color.stroke_width(s.width)))?;
     }
+    let mut labels = Vec::new();
     for m in &p.markers {
         let (x, y) = (tx(m.x, p.x_log), tx(m.y, p.y_log));
         if !(x.is_finite() && y.is_finite()) {
             continue;
         }
         chart.draw_series(std::iter::once(Circle::new((x, y), 4, RED.filled())))?;
-        chart.draw_series(std::iter::once(Text::new(
-            m.text.clone(),
-            (x, y),
-            ("sans-serif", 13).into_font().color(&BLACK),
-        )))?;
+        let c = chart.backend_coord(&(x, y));
+        layout.marks.fill(&Rect::new(c.0 - 4, c.1 - 4, c.0 + 5, c.1 + 5));
+        labels.push((c, m.text.clone()));
     }
-    if has_legend {
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK.mix(0.4))
-            .label_font(("sans-serif", 13))
-            .position(SeriesLabelPosition::UpperLeft)
-            .draw()?;
+    // Labels after every mark is known, so none lands on a later curve or marker.
+    let label_font = ("sans-serif", 13).into_font().color(&BLACK);
+    for (c, text) in labels {
+        let (tw, th) = text_size(&text, 13);
+        let size = (tw as i32 + 2, th as i32 + 2);
+        if let Some(r) = first_free(layout, &candidates_near(c, size, 90), size, &plot) {
+            let far = ((r.x0 + r.x1) / 2 - c.0).abs() + ((r.y0 + r.y1) / 2 - c.1).abs() > 40;
+            if far {
+                let to = (r.x0.clamp(c.0.min(r.x1), r.x1), if c.1 < r.y0 { r.y0 } else { r.y1 });
+                chart_area.draw(&PathElement::new(
+                    vec![(c.0 - base.0, c.1 - base.1), (to.0 - base.0, to.1 - base.1)],
+                    GREY.stroke_width(1),
+                ))?;
+            }
+            chart_area.draw(&Text::new(text.clone(), (r.x0 + 1 - base.0, r.y0 + 1 - base.1), label_font.clone()))?;
+            layout.text(TextRole::Label, &text, r);
+        }
     }
-    Ok(())
+    if entries.is_empty() {
+        return Ok(true);
+    }
+    let legend = match &legend_area {
+        Some(la) => {
+            let b = la.get_base_pixel();
+            Rect::new(b.0 + 8, plot.y0, b.0 + 8 + legend_size.0, plot.y0 + legend_size.1)
+        }
+        None => {
+            let (w, h) = legend_size;
+            let (l, r, t, b) = (plot.x0 + 8, plot.x1 - 8 - w, plot.y0 + 8, plot.y1 - 8 - h);
+            let (cx, cy) = ((plot.x0 + plot.x1 - w) / 2, (plot.y0 + plot.y1 - h) / 2);
+            let cands = [(l, t), (r, t), (r, b), (l, b), (cx, t), (cx, b), (l, cy), (r, cy)];
+            match first_free(layout, &cands, legend_size, &plot) {
+                Some(r) => r,
+                None => return Ok(false),
+            }
+        }
+    };
+    let root = area.get_base_pixel();
+    let to_area = |x: i32, y: i32| (x - root.0, y - root.1);
+    area.draw(&Rectangle::new([to_area(legend.x0, legend.y0), to_area(legend.x1, legend.y1)], WHITE.filled()))?;
+    area.draw(&Rectangle::new(
+        [to_area(legend.x0, legend.y0), to_area(legend.x1, legend.y1)],
+        BLACK.mix(0.4).stroke_width(1),
+    ))?;
+    for (i, (name, color)) in entries.iter().enumerate() {
+        let y = legend.y0 + 4 + LEGEND_ROW * i as i32;
+        let (lx, ly) = to_area(legend.x0 + 6, y + LEGEND_ROW / 2);
+        area.draw(&PathElement::new(vec![(lx, ly), (lx + 18, ly)], color.stroke_width(3)))?;
+        let (tw, th) = text_size(name, 13);
+        let (tx0, ty0) = (legend.x0 + 30, y + (LEGEND_ROW - th as i32) / 2);
+        area.draw(&Text::new(name.to_string(), to_area(tx0, ty0), ("sans-serif", 13).into_font().color(&BLACK)))?;
+        layout.text(TextRole::Legend, name, Rect::at(tx0, ty0, tw, th));
+    }
+    layout.legends.push(legend);
+    Ok(true)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::heatmap::{color_of, pattern, render_heatmaps_layout, Heatmap, Scale, BOUNDARY_LABELS};
+    use super::*;
+
+    fn luminance(c: RGBColor) -> f64 {
+        0.2126 * c.0 as f64 + 0.7152 * c.1 as f64 + 0.0722 * c.2 as f64
+    }
+
+    /// Lines through every corner and the middle: no free place inside for the legend.
+    fn crowded() -> Figure {
+        let zig: Vec<(f64, f64)> = (0..=400).map(|i| (i as f64 / 400.0, if i % 2 == 0 { 0.0 } else { 1.0 })).collect();
+        Figure {
+            title: "a title far too long to fit on one line of a figure this narrow: /some/deep/directory/tree/with/a/data/file.csv and more".into(),
+            width: 500,
+            height: 360,
+            panels: vec![Panel {
+                title: "every corner is taken".into(),
+                x_label: "x [m]".into(),
+                y_label: "y [m]".into(),
+                series: vec![Series { label: Some("zigzag".into()), points: zig, color: BLUE, width: 1 }],
+                ..Default::default()
+            }],
+        }
+    }
+
+    #[test]
+    fn legend_goes_beside_when_the_plot_is_full_and_titles_fit() {
+        let (png, layout) = render_png_layout(&crowded()).unwrap();
+        assert_eq!(read_layout(&png).as_ref(), Some(&layout));
+        assert!(layout.violations().is_empty(), "{:#?}", layout.violations());
+        assert_eq!(layout.legends.len(), 1);
+        assert!(!layout.legends[0].intersects(&layout.plots[0]), "{:?} {:?}", layout.legends, layout.plots);
+        let titles: Vec<_> = layout.texts.iter().filter(|t| t.role == TextRole::Title).collect();
+        assert!(!titles.is_empty() && titles.iter().all(|t| t.rect.inside(&layout.image())));
+    }
+
+    #[test]
+    fn legend_stays_inside_where_a_corner_is_free() {
+        let mut fig = crowded();
+        fig.panels[0].series[0].points = (0..=100).map(|i| (i as f64, (i as f64 / 10.0).sin())).collect();
+        fig.panels[0].y_range = Some((-1.0, 3.0));
+        let (_, layout) = render_png_layout(&fig).unwrap();
+        assert!(layout.violations().is_empty(), "{:#?}", layout.violations());
+        assert!(layout.legends[0].inside(&layout.plots[0]));
+    }
+
+    #[test]
+    fn the_rules_catch_a_legend_over_data_and_a_unitless_axis() {
+        let (_, mut layout) = render_png_layout(&crowded()).unwrap();
+        layout.legends.push(layout.plots[0]);
+        layout.axis_labels.push("friction".into());
+        let v = layout.violations();
+        assert!(v.iter().any(|m| m.contains("legend") && m.contains("covers a data mark")), "{v:?}");
+        assert!(v.iter().any(|m| m.contains("names no unit")), "{v:?}");
+    }
+
+    #[test]
+    fn region_labels_move_off_curves() {
+        let n = 20;
+        let x: Vec<f64> = (0..n).map(|i| i as f64).collect();
+        let values = vec![vec![1.0; n]; n];
+        let curve: Vec<(f64, f64)> = (0..n).map(|i| (10.0, i as f64)).collect();
+        let hm = Heatmap {
+            title: "labels".into(),
+            x: x.clone(),
+            y: x,
+            x_log: false,
+            y_log: false,
+            x_label: "x [m]".into(),
+            y_label: "y [m]".into(),
+            values,
+            boundary: None,
+            labels: vec![(10.0, 10.0, "ON THE CURVE".into())],
+            vlines: vec![],
+            points: vec![(12.0, 10.0, true)],
+            curves: vec![(curve, false)],
+        };
+        let scale = Scale::Diverging { limit: 2.0, label: "v [1/s]".into() };
+        let (_, layout) = render_heatmaps_layout("t", &[hm], 1, &scale, (400, 400), BOUNDARY_LABELS).unwrap();
+        assert!(layout.violations().is_empty(), "{:#?}", layout.violations());
+        assert!(layout.texts.iter().any(|t| t.role == TextRole::Label && t.text == "ON THE CURVE"));
+    }
+
+    #[test]
+    fn colour_scales_are_ordered_and_centred() {
+        let d = Scale::Diverging { limit: 1.0, label: String::new() };
+        assert_eq!(color_of(&d, 0.0), RGBColor(247, 247, 247));
+        let mut last = (f64::INFINITY, f64::INFINITY);
+        for i in 1..=20 {
+            let u = i as f64 / 20.0;
+            let (p, n) = (luminance(color_of(&d, u)), luminance(color_of(&d, -u)));
+            // Darker with |value| on both sides: greyscale still orders magnitude.
+            assert!(p < last.0 && n < last.1, "{u}: {p} {n}");
+            last = (p, n);
+        }
+        let s = Scale::Sequential { lo: 0.0, hi: 1.0, label: String::new() };
+        let l: Vec<f64> = (0..=20).map(|i| luminance(color_of(&s, i as f64 / 20.0))).collect();
+        assert!(l.windows(2).all(|w| w[1] > w[0]), "{l:?}");
+        assert_eq!(color_of(&s, f64::NAN), super::heatmap::MISSING);
+    }
+
+    #[test]
+    fn class_patterns_differ() {
+        let tile = |c: usize| (0..49).map(|k| pattern(c, k % 7, k / 7)).collect::<Vec<_>>();
+        for a in 0..8 {
+            for b in a + 1..8 {
+                assert_ne!(tile(a), tile(b), "classes {a} and {b} hatch alike");
+            }
+        }
+    }
 }

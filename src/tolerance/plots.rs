@@ -79,7 +79,7 @@ pub fn render(
             panels: vec![Panel {
                 title: spread_text(tol),
                 x_label: a.label(),
-                y_label: "P(unstable)".into(),
+                y_label: "P(unstable) [-]".into(),
                 x_log: a.spacing == Spacing::Log,
                 series,
                 y_range: Some((0.0, 1.0)),
@@ -118,7 +118,7 @@ pub fn render(
         )
     };
     let px = if per.len() == 1 { (820, 640) } else { (420, 340) };
-    let scale = Scale::Sequential { lo: 0.0, hi: 1.0, label: "P(unstable)".into() };
+    let scale = Scale::Sequential { lo: 0.0, hi: 1.0, label: "P(unstable) [-]".into() };
     let png = render_heatmaps(
         &title("P(unstable), linear; nominal boundary black"),
         &panels(&|c| c.estimate.linear.p),
@@ -186,17 +186,9 @@ pub fn sensitivity_png(title: &str, names: &[String], idx: &Indices, order: &[us
         height: 520,
         panels: vec![Panel {
             title: String::new(),
-            x_label: "toleranced parameter (ranked by total index; names above the bars)".into(),
-            markers: order
-                .iter()
-                .enumerate()
-                .map(|(rank, &i)| crate::render::Marker {
-                    x: rank as f64,
-                    y: hi(&idx.inputs[i]) + 0.04 * top,
-                    text: names[i].clone(),
-                })
-                .collect(),
-            y_label: "Sobol index".into(),
+            x_label: "toleranced parameter, ranked by total index".into(),
+            x_names: order.iter().enumerate().map(|(rank, &i)| (rank as f64, names[i].clone())).collect(),
+            y_label: "Sobol index [-]".into(),
             series,
             x_range: Some((-0.6, order.len() as f64 - 0.4)),
             y_range: Some((-0.05, top)),

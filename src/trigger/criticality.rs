@@ -327,8 +327,8 @@ pub fn write_design(
         height: 520,
         panels: vec![Panel {
             title: describe(&c),
-            x_label: "mu".into(),
-            y_label: "contact-loss fraction (last third of each hold)".into(),
+            x_label: "mu [-]".into(),
+            y_label: "contact-loss fraction [-] (last third of each hold)".into(),
             series: vec![
                 Series { label: Some("ramp up".into()), points: pts(true), color: RED, width: 2 },
                 Series { label: Some("ramp down".into()), points: pts(false), color: BLUE, width: 2 },
@@ -531,7 +531,7 @@ pub fn write_sweep(
         panels: vec![Panel {
             title: tally.clone(),
             x_label: sweep.axes[1].label(),
-            y_label: "mu".into(),
+            y_label: "mu [-]".into(),
             x_log: sweep.axes[1].spacing == crate::atlas::spec::Spacing::Log,
             series,
             ..Default::default()

@@ -394,7 +394,7 @@ fn render(sweep: &Sweep, cells: &[TriggerCell], opts: &TriggerOptions, dir: &Pat
         ),
         &panels,
         cols,
-        &Scale::Categories(cats),
+        &Scale::Ordered(cats),
         px,
     )?;
     write_atomic(&dir.join("trigger.png"), &png)?;
