@@ -1,7 +1,8 @@
 //! Build-time facts for the test suite: whether this machine has a Vulkan driver and a Slurm
-//! installation. Tests that need one are then marked ignored, with the reason and the fix,
-//! instead of passing without having run. `PANTOSCOPE_REQUIRE_GPU=1` / `PANTOSCOPE_REQUIRE_SLURM=1`
-//! (set by `.ci/run`) never ignore them: there a missing driver fails the test.
+//! installation and a Chromium. Tests that need one are then marked ignored, with the reason and
+//! the fix, instead of passing without having run. `PANTOSCOPE_REQUIRE_GPU=1`,
+//! `PANTOSCOPE_REQUIRE_SLURM=1` and `PANTOSCOPE_REQUIRE_BROWSER=1` (set by `.ci/run`) never ignore
+//! them: there a missing driver or browser fails the test.
 
 use std::path::Path;
 
@@ -16,8 +17,16 @@ fn required(var: &str) -> bool {
 fn main() {
     println!("cargo::rustc-check-cfg=cfg(pantoscope_no_gpu_driver)");
     println!("cargo::rustc-check-cfg=cfg(pantoscope_no_slurm)");
+    println!("cargo::rustc-check-cfg=cfg(pantoscope_no_browser)");
     println!("cargo::rerun-if-changed=build.rs");
-    for v in ["PANTOSCOPE_REQUIRE_GPU", "PANTOSCOPE_REQUIRE_SLURM", "VK_ICD_FILENAMES", "VK_DRIVER_FILES"] {
+    for v in [
+        "PANTOSCOPE_REQUIRE_GPU",
+        "PANTOSCOPE_REQUIRE_SLURM",
+        "PANTOSCOPE_REQUIRE_BROWSER",
+        "PANTOSCOPE_CHROMIUM",
+        "VK_ICD_FILENAMES",
+        "VK_DRIVER_FILES",
+    ] {
         println!("cargo::rerun-if-env-changed={v}");
     }
     // Vulkan loaders find drivers through ICD manifests; only Linux needs the check (Metal and
@@ -36,5 +45,11 @@ fn main() {
     let has_slurm = ["slurmctld", "slurmd", "sbatch"].iter().all(|p| on_path(p));
     if !has_slurm && !required("PANTOSCOPE_REQUIRE_SLURM") {
         println!("cargo::rustc-cfg=pantoscope_no_slurm");
+    }
+    // The viewer's browser test: Debian's chromium (or the one PANTOSCOPE_CHROMIUM names).
+    let has_browser = std::env::var_os("PANTOSCOPE_CHROMIUM").is_some_and(|p| Path::new(&p).is_file())
+        || ["chromium", "chromium-browser", "google-chrome"].iter().any(|p| on_path(p));
+    if !has_browser && !required("PANTOSCOPE_REQUIRE_BROWSER") {
+        println!("cargo::rustc-cfg=pantoscope_no_browser");
     }
 }

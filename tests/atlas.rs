@@ -108,7 +108,7 @@ fn heatmap_pixels() {
     let out = bin().args(["atlas", "s.toml", "--out", "o", "--quiet"]).current_dir(dir.path()).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let img = image::open(dir.path().join("o/linear.png")).unwrap().to_rgb8();
-    assert_eq!(img.dimensions(), (1010, 690), "panel 820x640 + legend 190, + title 50");
+    assert_eq!(img.dimensions(), (1010, 684), "panel 820x640 + legend 190, + title 44");
     // Strongly unstable cells (mu = -1.2, growth 9 1/s) are deep red at the left of the map;
     // stable KF cells are blue on the right.
     let (y_mid, row) = (360, |x: u32| img.get_pixel(x, 360).0);
@@ -117,9 +117,14 @@ fn heatmap_pixels() {
     assert!(left.is_some(), "no unstable red at the left edge: {:?}", (80..110).map(row).collect::<Vec<_>>());
     let right = row(700);
     assert!(right[2] > right[0] && right[2] > 150, "stable cell colour {right:?}");
-    // Axes drawn: a run of dark pixels along the bottom axis line.
-    let dark = (100..800).filter(|&x| (630..650).any(|y| img.get_pixel(x, y).0.iter().all(|c| *c < 60))).count();
-    assert!(dark > 600, "x axis line: {dark} dark columns");
+    // Axes drawn: a run of dark pixels along the bottom axis line, where the layout record
+    // says the plot ends.
+    let layout = pantoscope::render::read_layout(&std::fs::read(dir.path().join("o/linear.png")).unwrap()).unwrap();
+    let plot = layout.plots[0];
+    let dark = (plot.x0..plot.x1)
+        .filter(|&x| (plot.y1 - 2..plot.y1 + 3).any(|y| img.get_pixel(x as u32, y as u32).0.iter().all(|c| *c < 60)))
+        .count();
+    assert!(dark as i32 > plot.width() * 9 / 10, "x axis line: {dark} dark columns of {}", plot.width());
 }
 
 #[test]

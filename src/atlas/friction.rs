@@ -703,6 +703,14 @@ impl SweepKind for Sweep {
         summary(self, cells)
     }
 
+    fn view_panel(&self, title: &str, cells: &[CellResult]) -> crate::render::viewer::MapPanel {
+        super::view::friction_panel(self, title, cells)
+    }
+
+    fn view_quantities(&self, panels: &[crate::render::viewer::MapPanel]) -> Vec<crate::render::viewer::Quantity> {
+        super::view::friction_quantities(panels)
+    }
+
     fn timing_line(&self, cells: &[CellResult], timings: &serde_json::Value) -> String {
         let t = |k: &str| timings[k].as_f64();
         let (l, n) = (t("linear_s").unwrap_or(0.0), t("nonlinear_s").unwrap_or(0.0));

@@ -13,6 +13,7 @@ pub mod rail;
 pub mod refine;
 pub mod scan;
 pub mod spec;
+pub mod view;
 
 use std::fmt::Write as _;
 use std::io::IsTerminal;
@@ -105,6 +106,10 @@ pub trait SweepKind: Clone + Sized {
     fn with_design(&self, design: &str) -> Result<Self>;
     /// What computing the cells of `shard` will take (memory, variant-steps).
     fn estimate(&self, shard: Shard) -> crate::resources::Estimate;
+    /// The viewer's per-cell columns and boundary curves of one design's cells.
+    fn view_panel(&self, title: &str, cells: &[Self::Cell]) -> crate::render::viewer::MapPanel;
+    /// The viewer's selectable quantities, each on one scale over every panel of the page.
+    fn view_quantities(&self, panels: &[crate::render::viewer::MapPanel]) -> Vec<crate::render::viewer::Quantity>;
     /// The comparison of designs run on this sweep's axes: table, figures, in `out`.
     fn compare(&self, labels: &[String], results: &[(Self, Vec<Self::Cell>)], out: &Path) -> Result<Comparison>;
 }
@@ -163,15 +168,29 @@ pub fn write_atlas<K: SweepKind>(
         "backend": backend.map(|b| b.name()),
         "precision": sweep.precision_label(backend),
         "timings_s": timings,
-        "files": std::iter::once("atlas.csv".to_string()).chain(files.iter().cloned()).collect::<Vec<_>>(),
+        "files": std::iter::once("atlas.csv".to_string())
+            .chain(files.iter().cloned())
+            .chain(whole.then(|| "index.html".to_string()))
+            .collect::<Vec<_>>(),
     });
     extend(&mut meta, sweep.counts(&cells));
     write_json(&out.join("atlas.json"), &meta)?;
+    let timing = sweep.timing_line(&cells, &timings);
+    if whole {
+        let lines = sweep.summary(&cells).into_iter().chain([timing.clone()]).collect();
+        view::write_page(
+            sweep,
+            &format!("{} {}", sweep.kind(), sweep.name()),
+            lines,
+            vec![sweep.view_panel("", &cells)],
+            out,
+        )?;
+    }
     set.commit()?;
     Ok(AtlasRun {
         cells: cells.len(),
         summary: if whole { sweep.summary(&cells) } else { Vec::new() },
-        timing: sweep.timing_line(&cells, &timings),
+        timing,
         files,
         meta,
     })
@@ -268,10 +287,21 @@ pub fn merge<K: SweepKind>(sweep: &K, shards: &[PathBuf], out: &Path) -> Result<
         "backend": metas.first().map(|m| m["backend"].clone()),
         "precision": metas.first().map(|m| m["precision"].clone()),
         "timings_s": timings,
-        "files": std::iter::once("atlas.csv".to_string()).chain(files.iter().cloned()).collect::<Vec<_>>(),
+        "files": std::iter::once("atlas.csv".to_string())
+            .chain(files.iter().cloned())
+            .chain(["index.html".to_string()])
+            .collect::<Vec<_>>(),
     });
     extend(&mut meta, sweep.counts(&cells));
     write_json(&out.join("atlas.json"), &meta)?;
+    let lines = sweep.summary(&cells).into_iter().chain([format!("merged from {} shards", shards.len())]).collect();
+    view::write_page(
+        sweep,
+        &format!("{} {}", sweep.kind(), sweep.name()),
+        lines,
+        vec![sweep.view_panel("", &cells)],
+        out,
+    )?;
     set.commit()?;
     let timings = meta["timings_s"].clone();
     Ok(AtlasRun {
@@ -321,6 +351,7 @@ pub fn compare<K: SweepKind>(
     }
     let mut files = c.files.clone();
     files.push("compare.json".into());
+    files.push("index.html".into());
     write_json(
         &out.join("compare.json"),
         &json!({
@@ -331,6 +362,14 @@ pub fn compare<K: SweepKind>(
             "table": c.table,
             "files": files,
         }),
+    )?;
+    let panels = designs.iter().zip(&results).map(|(d, (sw, cells))| sw.view_panel(d, cells)).collect();
+    view::write_page(
+        sweep,
+        &format!("comparison of {} designs on {}", designs.len(), sweep.name()),
+        c.lines.clone(),
+        panels,
+        out,
     )?;
     set.commit()?;
     Ok(Comparison { files, ..c })

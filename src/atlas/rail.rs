@@ -320,6 +320,14 @@ impl SweepKind for RailSweep {
         vec![format!("contact lost in {lossy} of {} cells", cells.len())]
     }
 
+    fn view_panel(&self, title: &str, cells: &[RailCell]) -> crate::render::viewer::MapPanel {
+        super::view::rail_panel(self, title, cells)
+    }
+
+    fn view_quantities(&self, panels: &[crate::render::viewer::MapPanel]) -> Vec<crate::render::viewer::Quantity> {
+        super::view::rail_quantities(panels)
+    }
+
     fn timing_line(&self, cells: &[RailCell], timings: &serde_json::Value) -> String {
         let failed = cells.iter().filter(|c| c.error.is_some()).count();
         let non_finite = cells.iter().filter(|c| c.stats.is_some_and(|s| s.non_finite)).count();

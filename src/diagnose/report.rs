@@ -73,6 +73,8 @@ pub fn write_replay_report(ds: &Dataset, model: &Model, out: &Path) -> Result<(S
     }
     write_json(&out.join("replay.json"), &meta)?;
     write_atomic(&out.join("report.md"), md.as_bytes())?;
+    let title = format!("replay of {} with {}", ds.name, model.name);
+    crate::render::viewer::write_folder_page(out, &title, vec![format!("model {} ({})", model.name, model.origin)])?;
     set.commit()?;
     Ok((md, meta))
 }
@@ -158,7 +160,7 @@ pub fn write_replay(model: &crate::model::Model, r: &Replays, out: &std::path::P
                 Panel {
                     title: "residual: measured / model".into(),
                     x_label: "frequency [Hz]".into(),
-                    y_label: "magnitude [dB]".into(),
+                    y_label: "measured / model [dB]".into(),
                     x_log: true,
                     series: vec![Series {
                         label: None,
@@ -510,6 +512,15 @@ pub fn write_diagnosis(
     });
     write_json(&out.join("report.json"), &meta)?;
     write_atomic(&out.join("report.md"), md.as_bytes())?;
+    let lines = vec![
+        format!("verdict: {}", meta["verdict"].as_str().unwrap_or("?")),
+        d.summary.clone(),
+        format!(
+            "baseline {} ({}); extended preset extended.toml; figures before and after side by side",
+            base.name, base.origin
+        ),
+    ];
+    crate::render::viewer::write_folder_page(out, &format!("diagnosis of {}", ds.name), lines)?;
     set.commit()?;
     Ok(DiagnosisRun { diagnosis: d, gains: rows, meta })
 }

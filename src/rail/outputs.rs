@@ -163,6 +163,18 @@ pub fn write_run(model: &RailModel, dt: f64, precision: Precision, out: &Path) -
         "compute_ms_per_simulated_s": wall / setup.t_end() * 1e3,
     });
     write_json(&out.join("rail.json"), &meta)?;
+    let lines = vec![
+        format!(
+            "preset {} ({}), {} modes, dt {:.2e} s, {} steps",
+            model.origin,
+            model.name,
+            setup.n_modes(),
+            setup.dt,
+            setup.steps
+        ),
+        format!("computed in {wall:.2} s on the CPU in {}", precision.label()),
+    ];
+    crate::render::viewer::write_folder_page(out, &format!("rail run: {}", model.name), lines)?;
     set.commit()?;
     Ok(RailRun { stats, setup, wall_s: wall, meta })
 }

@@ -620,7 +620,7 @@ fn draw_legend(
 /// "Nice" ticks (1, 2, 5 x 10^k steps) over [lo, hi], about `n` of them.
 fn nice_ticks(lo: f64, hi: f64, n: usize) -> Vec<f64> {
     let span = hi - lo;
-    if !(span > 0.0) {
+    if span.is_nan() || span <= 0.0 {
         return vec![lo];
     }
     let raw = span / n.max(2) as f64;

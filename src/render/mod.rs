@@ -6,6 +6,7 @@
 
 pub mod heatmap;
 pub mod layout;
+pub mod viewer;
 
 use std::sync::Once;
 

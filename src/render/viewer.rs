@@ -1,0 +1,310 @@
+//! `index.html` of an output folder: one self-contained page (inline CSS and JavaScript, no
+//! network, no framework) that shows the run's figures and tables and, for atlases and
+//! comparisons, interactive heatmaps drawn on a canvas from the cell data embedded in the page:
+//! hover shows a cell's parameters and values, a selector switches the quantity, the linear and
+//! nonlinear boundaries are overlaid, a third axis gives small multiples and further axes a
+//! slider. Figures are the sibling PNGs, by relative path; nothing else is loaded.
+//!
+//! The page's colour scales are the tables of [`super::heatmap`] (RdBu, viridis, the class
+//! colours), interpolated the same way, so a cell has the same colour in the PNG and the page.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use anyhow::Result;
+use serde_json::{json, Value};
+
+use super::heatmap::{Scale, RDBU, VIRIDIS};
+
+static SCRIPT: &str = include_str!("../../assets/viewer/viewer.js");
+static STYLE: &str = include_str!("../../assets/viewer/viewer.css");
+
+/// One axis of a map (values in the order of the cell index).
+#[derive(Debug, Clone)]
+pub struct ViewAxis {
+    pub name: String,
+    pub unit: String,
+    pub values: Vec<f64>,
+    pub log: bool,
+}
+
+/// Per-cell values of one panel, indexed by cell (axis 0 slowest).
+#[derive(Debug, Clone)]
+pub enum Values {
+    Num(Vec<f64>),
+    /// Text per cell (class, error); empty strings are "none".
+    Text(Vec<String>),
+}
+
+#[derive(Debug, Clone)]
+pub struct Column {
+    pub key: String,
+    /// What hover shows, with the unit.
+    pub label: String,
+    pub values: Values,
+}
+
+/// A quantity the selector offers: a numeric column on a scale.
+#[derive(Debug, Clone)]
+pub struct Quantity {
+    pub key: String,
+    pub scale: Scale,
+}
+
+/// A boundary polyline of one slice (the combination of axes beyond the first two).
+#[derive(Debug, Clone)]
+pub struct ViewCurve {
+    /// `linear` (solid) or `nonlinear` (dashed).
+    pub kind: String,
+    pub slice: usize,
+    pub points: Vec<(f64, f64)>,
+}
+
+#[derive(Debug, Clone)]
+pub struct MapPanel {
+    pub title: String,
+    pub columns: Vec<Column>,
+    pub curves: Vec<ViewCurve>,
+}
+
+/// Maps over the same axes and on the same scales (an atlas: one panel; a comparison: one
+/// panel per design, side by side).
+#[derive(Debug, Clone)]
+pub struct MapSet {
+    pub title: String,
+    pub axes: Vec<ViewAxis>,
+    pub quantities: Vec<Quantity>,
+    pub panels: Vec<MapPanel>,
+}
+
+/// A page: its heading, interactive maps, and the folder's files to show (relative names:
+/// PNGs as images, CSV as tables, JSON and Markdown as text).
+#[derive(Debug, Clone, Default)]
+pub struct Page {
+    pub title: String,
+    pub lines: Vec<String>,
+    pub maps: Vec<MapSet>,
+    pub files: Vec<String>,
+}
+
+/// Numbers to 6 significant digits (the page shows 4), NaN as null: a million cells stay a
+/// few tens of megabytes.
+fn num(v: f64) -> Value {
+    if !v.is_finite() {
+        return Value::Null;
+    }
+    let s = format!("{v:.5e}");
+    json!(s.parse::<f64>().unwrap_or(v))
+}
+
+fn scale_json(s: &Scale) -> Value {
+    let rgb = |c: &plotters::style::RGBColor| json!([c.0, c.1, c.2]);
+    match s {
+        Scale::Diverging { limit, label } => json!({"kind": "diverging", "limit": limit, "label": label}),
+        Scale::Sequential { lo, hi, label } => json!({"kind": "sequential", "lo": lo, "hi": hi, "label": label}),
+        Scale::Categories(c) | Scale::Ordered(c) => json!({
+            "kind": "categories",
+            "names": c.iter().map(|x| x.1.clone()).collect::<Vec<_>>(),
+            "colors": c.iter().map(|x| rgb(&x.0)).collect::<Vec<_>>(),
+        }),
+    }
+}
+
+fn column_json(c: &Column) -> Value {
+    match &c.values {
+        Values::Num(v) => json!({"key": c.key, "label": c.label, "num": v.iter().map(|x| num(*x)).collect::<Vec<_>>()}),
+        Values::Text(t) => {
+            let mut strings: Vec<String> = Vec::new();
+            let codes: Vec<usize> = t
+                .iter()
+                .map(|s| match strings.iter().position(|x| x == s) {
+                    Some(i) => i,
+                    None => {
+                        strings.push(s.clone());
+                        strings.len() - 1
+                    }
+                })
+                .collect();
+            json!({"key": c.key, "label": c.label, "strings": strings, "codes": codes})
+        }
+    }
+}
+
+fn map_json(m: &MapSet) -> Value {
+    json!({
+        "title": m.title,
+        "axes": m.axes.iter().map(|a| json!({"name": a.name, "unit": a.unit, "log": a.log,
+            "values": a.values.iter().map(|v| num(*v)).collect::<Vec<_>>()})).collect::<Vec<_>>(),
+        "quantities": m.quantities.iter().map(|q| json!({"key": q.key, "scale": scale_json(&q.scale)})).collect::<Vec<_>>(),
+        "panels": m.panels.iter().map(|p| json!({
+            "title": p.title,
+            "columns": p.columns.iter().map(column_json).collect::<Vec<_>>(),
+            "curves": p.curves.iter().map(|c| json!({"kind": c.kind, "slice": c.slice,
+                "points": c.points.iter().map(|q| json!([num(q.0), num(q.1)])).collect::<Vec<_>>()})).collect::<Vec<_>>(),
+        })).collect::<Vec<_>>(),
+    })
+}
+
+pub(crate) fn escape(s: &str) -> String {
+    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+}
+
+/// Rows of a CSV shown in full; longer files show their head and a link.
+const TABLE_ROWS: usize = 200;
+/// Text files (JSON, Markdown) shown up to this many bytes.
+const TEXT_BYTES: usize = 200_000;
+
+fn csv_table(name: &str, text: &str) -> String {
+    let rows: Vec<&str> = text.lines().filter(|l| !l.trim().is_empty() && !l.starts_with('#')).collect();
+    let mut h = String::new();
+    let shown = rows.len().saturating_sub(1).min(TABLE_ROWS);
+    let _ = write!(h, "<details open><summary>{} ({} rows", escape(name), rows.len().saturating_sub(1));
+    if shown < rows.len().saturating_sub(1) {
+        let _ = write!(h, ", first {shown} shown");
+    }
+    let _ = write!(h, ") <a href=\"{}\">file</a></summary><div class=\"table\"><table>", escape(name));
+    for (i, r) in rows.iter().take(shown + 1).enumerate() {
+        let tag = if i == 0 { "th" } else { "td" };
+        h += "<tr>";
+        for c in r.split(',') {
+            let _ = write!(h, "<{tag}>{}</{tag}>", escape(c.trim()));
+        }
+        h += "</tr>";
+    }
+    h += "</table></div></details>\n";
+    h
+}
+
+fn text_block(name: &str, text: &str) -> String {
+    let cut = if text.len() > TEXT_BYTES {
+        let mut k = TEXT_BYTES;
+        while !text.is_char_boundary(k) {
+            k -= 1;
+        }
+        format!("{}\n… (first {} bytes of {}; see the file)", &text[..k], k, text.len())
+    } else {
+        text.to_string()
+    };
+    format!(
+        "<details><summary>{} <a href=\"{}\">file</a></summary><pre>{}</pre></details>\n",
+        escape(name),
+        escape(name),
+        escape(&cut)
+    )
+}
+
+/// The page as HTML; `dir` holds the files it lists (read for tables and text).
+pub fn html(page: &Page, dir: &Path) -> String {
+    let data = json!({
+        "maps": page.maps.iter().map(map_json).collect::<Vec<_>>(),
+        "stops": {"rdbu": RDBU.iter().map(|c| [c.0, c.1, c.2]).collect::<Vec<_>>(),
+                  "viridis": VIRIDIS.iter().map(|c| [c.0, c.1, c.2]).collect::<Vec<_>>()},
+        "missing": [super::heatmap::MISSING.0, super::heatmap::MISSING.1, super::heatmap::MISSING.2],
+    });
+    // JSON inside a script element: "</" would end it.
+    let data = serde_json::to_string(&data).expect("page data serialises").replace("</", "<\\/");
+    let mut h = String::with_capacity(data.len() + 20_000);
+    h += "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\n";
+    // Nothing but this file and its sibling images may load: no network, by the browser's rules.
+    h += "<meta http-equiv=\"Content-Security-Policy\" content=\"default-src 'none'; img-src file: 'self'; style-src 'unsafe-inline'; script-src 'unsafe-inline'\">\n";
+    // Anything the policy blocks (any attempt to reach the network) is recorded on the page, so
+    // a test sees it; registered first, before any element can try to load.
+    h += "<script>window.__blocked=[];document.addEventListener('securitypolicyviolation',function(e){window.__blocked.push(e.blockedURI||e.violatedDirective);});</script>\n";
+    let _ = writeln!(h, "<title>{}</title>\n<style>{STYLE}</style></head><body>", escape(&page.title));
+    let _ = writeln!(h, "<h1>{}</h1>", escape(&page.title));
+    if !page.lines.is_empty() {
+        let _ = writeln!(h, "<pre class=\"lines\">{}</pre>", escape(&page.lines.join("\n")));
+    }
+    if !page.maps.is_empty() {
+        h += "<div id=\"maps\"></div><div id=\"hover\" class=\"hover\"></div>\n";
+    }
+    let pngs: Vec<&String> = page.files.iter().filter(|f| f.ends_with(".png")).collect();
+    if !pngs.is_empty() {
+        h += "<h2>Figures</h2><div class=\"figures\">\n";
+        for f in pngs {
+            let _ = writeln!(
+                h,
+                "<figure><a href=\"{0}\"><img src=\"{0}\" alt=\"{0}\"></a><figcaption>{0}</figcaption></figure>",
+                escape(f)
+            );
+        }
+        h += "</div>\n";
+    }
+    let others: Vec<&String> = page.files.iter().filter(|f| !f.ends_with(".png") && *f != "index.html").collect();
+    if !others.is_empty() {
+        h += "<h2>Tables and records</h2>\n";
+        for f in others {
+            let Ok(text) = std::fs::read_to_string(dir.join(f)) else { continue };
+            if f.ends_with(".csv") {
+                h += &csv_table(f, &text);
+            } else {
+                h += &text_block(f, &text);
+            }
+        }
+    }
+    let _ = writeln!(h, "<footer>pantoscope {}</footer>", crate::VERSION);
+    let _ = writeln!(h, "<script type=\"application/json\" id=\"data\">{data}</script>");
+    let _ = writeln!(h, "<script>{SCRIPT}</script></body></html>");
+    h
+}
+
+/// Write `index.html` into `dir` (atomically).
+pub fn write_index(dir: &Path, page: &Page) -> Result<()> {
+    crate::io::write_atomic(&dir.join("index.html"), html(page, dir).as_bytes())
+}
+
+/// Write `index.html` of a folder without maps: its figures and tables, under a title and
+/// summary lines.
+pub fn write_folder_page(dir: &Path, title: &str, lines: Vec<String>) -> Result<()> {
+    write_index(dir, &Page { title: title.to_string(), lines, maps: Vec::new(), files: folder_files(dir) })
+}
+
+/// The files of a folder as `index.html` lists them (without the page itself and hidden
+/// files): sorted by name, except that `before-X` and `after-X` sit next to each other, so a
+/// diagnosis shows each figure before and after side by side.
+pub fn folder_files(dir: &Path) -> Vec<String> {
+    let mut files: Vec<String> = std::fs::read_dir(dir)
+        .map(|rd| {
+            rd.filter_map(|e| e.ok())
+                .filter(|e| e.file_type().is_ok_and(|t| t.is_file()))
+                .filter_map(|e| e.file_name().to_str().map(str::to_string))
+                .filter(|n| !n.starts_with('.') && n != "index.html")
+                .collect()
+        })
+        .unwrap_or_default();
+    let key = |n: &String| match (n.strip_prefix("before-"), n.strip_prefix("after-")) {
+        (Some(rest), _) => (rest.to_string(), 0),
+        (_, Some(rest)) => (rest.to_string(), 1),
+        _ => (n.clone(), 0),
+    };
+    files.sort_by_key(key);
+    files
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn page_is_self_contained() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("t.csv"), "a,b\n1,</script>\n").unwrap();
+        let page = Page {
+            title: "t <x>".into(),
+            files: vec!["t.csv".into(), "f.png".into()],
+            maps: vec![MapSet {
+                title: "m".into(),
+                axes: vec![],
+                quantities: vec![],
+                panels: vec![MapPanel { title: "</script><b>".into(), columns: vec![], curves: vec![] }],
+            }],
+            ..Default::default()
+        };
+        let h = html(&page, dir.path());
+        assert!(!h.contains("http://") && !h.contains("https://"), "no network address");
+        assert!(!h.contains("src=\"//"), "no protocol-relative address");
+        assert_eq!(h.matches("</script>").count(), 2, "embedded text cannot end a script element");
+        assert!(h.contains("<td>&lt;/script&gt;</td>"));
+        assert!(h.contains("<img src=\"f.png\""));
+    }
+}
