@@ -1,5 +1,6 @@
-//! Check the layout record of every PNG under the given folders against the figure rules
-//! (`render::layout::Layout::violations`): `cargo run --release --example figure_check -- out/`.
+//! Check the layout record of every PNG under the given folders (default `out/`) against the
+//! figure rules (`render::Layout::violations`):
+//! `cargo run --release --example figure_check -- out/`.
 
 use std::path::{Path, PathBuf};
 
@@ -18,8 +19,12 @@ fn pngs(dir: &Path, out: &mut Vec<PathBuf>) {
 
 fn main() {
     let mut files = Vec::new();
-    for a in std::env::args().skip(1) {
-        pngs(Path::new(&a), &mut files);
+    let mut dirs: Vec<String> = std::env::args().skip(1).collect();
+    if dirs.is_empty() {
+        dirs.push("out".into());
+    }
+    for a in &dirs {
+        pngs(Path::new(a), &mut files);
     }
     let mut bad = 0;
     for f in &files {
@@ -40,6 +45,6 @@ fn main() {
             }
         }
     }
-    println!("{} figures, {} with violations", files.len(), bad);
+    println!("{} figures under {}, {} with violations", files.len(), dirs.join(", "), bad);
     std::process::exit(i32::from(bad > 0));
 }

@@ -19,6 +19,7 @@
 //! | run the pantograph on a rigid rail | [`load_rail`], [`RailSetup`], [`Backend::run_rail`] | `rail` |
 //! | map trigger amplitudes / ramp through the boundary | [`trigger::write_trigger`], [`trigger::criticality::ramp`] | `trigger` |
 //! | P(unstable) under tolerances, Sobol indices | [`tolerance::load`], [`tolerance::write_tolerance`], [`tolerance::write_sensitivity`] | `tolerance` |
+//! | check written figures against the layout rules | [`render::read_layout`], [`render::Layout::violations`] | `figure_check` |
 //!
 //! ```
 //! let model = pantoscope::load_preset("frame-flutter").unwrap().with("mu", -0.9).unwrap();

@@ -2,10 +2,12 @@
 // Plain JavaScript, no libraries, nothing loaded from anywhere.
 "use strict";
 (function () {
+  const t0 = performance.now();
   const DATA = JSON.parse(document.getElementById("data").textContent);
+  const tParsed = performance.now();
   const hover = document.getElementById("hover");
   const PW = 480, PH = 360, SW = 300, SH = 225; // plot sizes: single panel, small multiple
-  const M = { l: 64, r: 12, t: 26, b: 44 };
+  const M = { l: 72, r: 12, t: 26, b: 44 };
 
   // The same piecewise-linear ramps as the PNG renderer (render::heatmap::ramp).
   function ramp(stops, t) {
@@ -29,7 +31,7 @@
   function fmt(v) {
     if (v === null || v === undefined || !Number.isFinite(v)) return "–";
     const a = Math.abs(v);
-    if (a !== 0 && (a < 1e-3 || a >= 1e5)) return v.toExponential(3);
+    if (a !== 0 && (a < 1e-3 || a >= 1e5)) return Number(v.toPrecision(4)).toExponential();
     return String(Number(v.toPrecision(4)));
   }
   function colValue(col, c) {
@@ -48,6 +50,24 @@
     }
     const first = asc ? v < values[0] : v > values[0];
     return first ? -0.5 : n - 0.5;
+  }
+
+  // Round tick values inside an axis' range: 1-2-5 steps, or decades on a log axis.
+  function niceTicks(ax, n) {
+    const v = ax.values, lo = Math.min(v[0], v[v.length - 1]), hi = Math.max(v[0], v[v.length - 1]);
+    if (!(hi > lo)) return [v[0]];
+    if (ax.log && lo > 0) {
+      const t = [];
+      const d0 = Math.floor(Math.log10(lo)), d1 = Math.ceil(Math.log10(hi));
+      const ms = d1 - d0 > 3 ? [1] : [1, 2, 5];
+      for (let d = d0; d <= d1; d++) for (const m of ms) { const x = m * Math.pow(10, d); if (x >= lo * (1 - 1e-9) && x <= hi * (1 + 1e-9)) t.push(x); }
+      return t;
+    }
+    const raw = (hi - lo) / n, mag = Math.pow(10, Math.floor(Math.log10(raw)));
+    const step = [1, 2, 2.5, 5, 10].map((m) => m * mag).find((s) => s >= raw);
+    const t = [];
+    for (let k = Math.ceil(lo / step - 1e-9); k * step <= hi + step * 1e-9; k++) t.push(Math.abs(k * step) < step * 1e-9 ? 0 : k * step);
+    return t;
   }
 
   function strides(axes) {
@@ -163,21 +183,20 @@
       }
       // Axes: ticks at about five cell centres, labels with units.
       g.fillStyle = "#000"; g.font = "11px DejaVu Sans, sans-serif"; g.textAlign = "center";
-      const ticks = (n) => { const k = Math.max(1, Math.round((n - 1) / 4)); const t = []; for (let i = 0; i < n; i += k) t.push(i); return t; };
-      for (const i of ticks(nx)) {
-        const x = M.l + ((i + 0.5) * pw) / nx;
+      for (const v of niceTicks(axes[0], small ? 4 : 6)) {
+        const x = px(v);
         g.fillRect(x, M.t + ph, 1, 4);
-        g.fillText(fmt(axes[0].values[i]), x, M.t + ph + 15);
+        g.fillText(fmt(v), x, M.t + ph + 15);
       }
       g.fillText(axes[0].name + " [" + axes[0].unit + "]", M.l + pw / 2, M.t + ph + 34);
       if (axes.length > 1) {
         g.textAlign = "right";
-        for (const i of ticks(ny)) {
-          const y = M.t + ph - ((i + 0.5) * ph) / ny;
+        for (const v of niceTicks(axes[1], small ? 4 : 6)) {
+          const y = py(v);
           g.fillRect(M.l - 4, y, 4, 1);
-          g.fillText(fmt(axes[1].values[i]), M.l - 6, y + 4);
+          g.fillText(fmt(v), M.l - 6, y + 4);
         }
-        g.save(); g.translate(13, M.t + ph / 2); g.rotate(-Math.PI / 2); g.textAlign = "center";
+        g.save(); g.translate(12, M.t + ph / 2); g.rotate(-Math.PI / 2); g.textAlign = "center";
         g.fillText(axes[1].name + " [" + axes[1].unit + "]", 0, 0); g.restore();
       }
       g.textAlign = "center"; g.font = "13px DejaVu Sans, sans-serif";
@@ -259,6 +278,9 @@
 
   const root = document.getElementById("maps");
   if (root) DATA.maps.forEach((m, i) => buildMapSet(m, i, root));
+  // How long the page took to read its data and draw its maps (milliseconds).
+  document.body.dataset.parseMs = Math.round(tParsed - t0);
+  document.body.dataset.drawMs = Math.round(performance.now() - tParsed);
 
   // For tests: ?probe=M,P,x,y moves the mouse to (x, y) of canvas P of map set M (CSS pixels of
   // the canvas) through a real mousemove event; the resources the page loaded are recorded.

@@ -301,6 +301,9 @@ pub(crate) fn encode_png_with_layout(buf: &[u8], w: u32, h: u32, layout: &Layout
         let mut enc = png::Encoder::new(&mut out, w, h);
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
+        // Figures are written once and read often: the smaller file is worth the milliseconds.
+        enc.set_compression(png::Compression::Best);
+        enc.set_adaptive_filter(png::AdaptiveFilterType::Adaptive);
         enc.add_itxt_chunk(LAYOUT_KEY.to_string(), layout.to_json())?;
         let mut writer = enc.write_header()?;
         writer.write_image_data(buf)?;

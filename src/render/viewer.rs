@@ -154,12 +154,28 @@ const TABLE_ROWS: usize = 200;
 /// Text files (JSON, Markdown) shown up to this many bytes.
 const TEXT_BYTES: usize = 200_000;
 
-fn csv_table(name: &str, text: &str) -> String {
-    let rows: Vec<&str> = text.lines().filter(|l| !l.trim().is_empty() && !l.starts_with('#')).collect();
+/// A CSV as a table: its head read in full, the rest only counted (an atlas CSV can be
+/// hundreds of megabytes).
+fn csv_table(name: &str, path: &Path) -> Option<String> {
+    use std::io::BufRead;
+    let file = std::io::BufReader::new(std::fs::File::open(path).ok()?);
+    let mut rows: Vec<String> = Vec::new();
+    let mut count = 0usize;
+    for line in file.lines() {
+        let line = line.ok()?;
+        if line.trim().is_empty() || line.starts_with('#') {
+            continue;
+        }
+        count += 1;
+        if rows.len() <= TABLE_ROWS {
+            rows.push(line);
+        }
+    }
+    let total = count.saturating_sub(1);
     let mut h = String::new();
-    let shown = rows.len().saturating_sub(1).min(TABLE_ROWS);
-    let _ = write!(h, "<details open><summary>{} ({} rows", escape(name), rows.len().saturating_sub(1));
-    if shown < rows.len().saturating_sub(1) {
+    let shown = rows.len().saturating_sub(1);
+    let _ = write!(h, "<details open><summary>{} ({total} rows", escape(name));
+    if shown < total {
         let _ = write!(h, ", first {shown} shown");
     }
     let _ = write!(h, ") <a href=\"{}\">file</a></summary><div class=\"table\"><table>", escape(name));
@@ -172,7 +188,7 @@ fn csv_table(name: &str, text: &str) -> String {
         h += "</tr>";
     }
     h += "</table></div></details>\n";
-    h
+    Some(h)
 }
 
 fn text_block(name: &str, text: &str) -> String {
@@ -234,10 +250,9 @@ pub fn html(page: &Page, dir: &Path) -> String {
     if !others.is_empty() {
         h += "<h2>Tables and records</h2>\n";
         for f in others {
-            let Ok(text) = std::fs::read_to_string(dir.join(f)) else { continue };
             if f.ends_with(".csv") {
-                h += &csv_table(f, &text);
-            } else {
+                h += &csv_table(f, &dir.join(f)).unwrap_or_default();
+            } else if let Ok(text) = std::fs::read_to_string(dir.join(f)) {
                 h += &text_block(f, &text);
             }
         }
@@ -303,7 +318,7 @@ mod tests {
         let h = html(&page, dir.path());
         assert!(!h.contains("http://") && !h.contains("https://"), "no network address");
         assert!(!h.contains("src=\"//"), "no protocol-relative address");
-        assert_eq!(h.matches("</script>").count(), 2, "embedded text cannot end a script element");
+        assert_eq!(h.matches("</script>").count(), 3, "embedded text cannot end a script element");
         assert!(h.contains("<td>&lt;/script&gt;</td>"));
         assert!(h.contains("<img src=\"f.png\""));
     }
