@@ -159,6 +159,7 @@ fn heatmap_figures_keep_the_layout_rules() {
     run(p, &["sensitivity", &spec("tolerance-design"), "--out", "sobol"]);
     run(p, &["atlas", &spec("atlas-rail-speed-span"), "--out", "railatlas"]);
     run(p, &["atlas", &spec("atlas-4d"), "--out", "4d"]);
+    run(p, &["criticality", "--sweep", &spec("atlas-mu-gamma"), "--points", "4", "--out", "crit-sweep"]);
     check(
         p,
         &[
@@ -173,6 +174,8 @@ fn heatmap_figures_keep_the_layout_rules() {
             "sobol/sensitivity.png",
             "railatlas/filtered_std.png",
             "4d/linear.png",
+            "crit-sweep/criticality.png",
+            "crit-sweep/onset.png",
         ],
     );
 }

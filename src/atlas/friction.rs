@@ -783,7 +783,7 @@ impl SweepKind for Sweep {
                 .map(|iy| (0..ax.values.len()).map(|ix| f(&cells[ix * ay.values.len() + iy])).collect())
                 .collect()
         };
-        let panel = |title: String, values: Vec<Vec<f64>>, boundary: Option<Vec<Vec<f64>>>| Heatmap {
+        let panel = |title: String, values: Vec<Vec<f64>>, curves: Vec<(Vec<(f64, f64)>, bool)>| Heatmap {
             title,
             x: ax.values.clone(),
             y: ay.values.clone(),
@@ -792,11 +792,10 @@ impl SweepKind for Sweep {
             x_label: ax.label(),
             y_label: ay.label(),
             values,
-            boundary,
             labels: Vec::new(),
             vlines: if ax.param == "mu" { vec![0.0] } else { Vec::new() },
             points: Vec::new(),
-            curves: Vec::new(),
+            curves,
         };
         let limit = results
             .iter()
@@ -807,7 +806,12 @@ impl SweepKind for Sweep {
         let lin_panels: Vec<Heatmap> = labels
             .iter()
             .zip(results)
-            .map(|(l, (_, c))| panel(l.clone(), grid(c, &|x| x.linear_re), Some(grid(c, &|x| x.linear_re))))
+            .map(|(l, (sw, c))| {
+                // Each design's exact boundaries: linear solid, nonlinear (if integrated) dashed.
+                let curves =
+                    super::boundary::curves(sw, c).into_iter().map(|b| (b.points, b.kind == "nonlinear")).collect();
+                panel(l.clone(), grid(c, &|x| x.linear_re), curves)
+            })
             .collect();
         let n = lin_panels.len();
         let png = render_heatmaps(
@@ -839,7 +843,7 @@ impl SweepKind for Sweep {
                 let values = (0..ay.values.len())
                     .map(|iy| (0..ax.values.len()).map(|ix| code(ix * ay.values.len() + iy)).collect())
                     .collect();
-                panel(format!("{l} vs {}", labels[0]), values, None)
+                panel(format!("{l} vs {}", labels[0]), values, Vec::new())
             })
             .collect();
         let png = render_heatmaps(

@@ -118,7 +118,6 @@ pub(crate) fn slice_panels(
             values: (0..ay.values.len())
                 .map(|iy| (0..ax.values.len()).map(|ix| value(cell_at(sweep, ix, iy, e))).collect())
                 .collect(),
-            boundary: None,
             labels: Vec::new(),
             vlines: Vec::new(),
             points: Vec::new(),

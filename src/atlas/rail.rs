@@ -189,7 +189,6 @@ pub fn panels(sweep: &RailSweep, value: &dyn Fn(usize) -> f64) -> Vec<Heatmap> {
                 values: (0..ay.values.len())
                     .map(|iy| (0..ax.values.len()).map(|ix| value(cell(ix, iy))).collect())
                     .collect(),
-                boundary: None,
                 labels: Vec::new(),
                 vlines: Vec::new(),
                 points: Vec::new(),

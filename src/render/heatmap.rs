@@ -109,8 +109,6 @@ pub struct Heatmap {
     pub y_label: String,
     /// `values[iy][ix]`; NaN = missing (failed / non-finite).
     pub values: Vec<Vec<f64>>,
-    /// Optional boundary field: an edge is drawn between neighbours of opposite sign.
-    pub boundary: Option<Vec<Vec<f64>>>,
     /// Text placed at data coordinates.
     pub labels: Vec<(f64, f64, String)>,
     /// Vertical lines at these x values.
@@ -424,30 +422,6 @@ fn draw_heatmap(
                         vec![(xe[ix], ye[iy + 1]), (xe[ix + 1], ye[iy + 1])],
                         edge.stroke_width(1),
                     ));
-                }
-            }
-        }
-        chart.draw_series(segs)?;
-    }
-    if let Some(b) = &p.boundary {
-        let mut segs = Vec::new();
-        let mut seg = |a: (f64, f64), c: (f64, f64), layout: &mut Layout| {
-            layout.marks.segment(chart.backend_coord(&a), chart.backend_coord(&c), &plot);
-            segs.push(PathElement::new(vec![a, c], BLACK.stroke_width(3)));
-        };
-        for iy in 0..b.len() {
-            for ix in 0..b[iy].len() {
-                let s = b[iy][ix];
-                if ix + 1 < b[iy].len()
-                    && (s > 0.0) != (b[iy][ix + 1] > 0.0)
-                    && s.is_finite()
-                    && b[iy][ix + 1].is_finite()
-                {
-                    seg((xe[ix + 1], ye[iy]), (xe[ix + 1], ye[iy + 1]), layout);
-                }
-                if iy + 1 < b.len() && (s > 0.0) != (b[iy + 1][ix] > 0.0) && s.is_finite() && b[iy + 1][ix].is_finite()
-                {
-                    seg((xe[ix], ye[iy + 1]), (xe[ix + 1], ye[iy + 1]), layout);
                 }
             }
         }

@@ -598,7 +598,6 @@ mod tests {
             x_label: "x [m]".into(),
             y_label: "y [m]".into(),
             values,
-            boundary: None,
             labels: vec![(10.0, 10.0, "ON THE CURVE".into())],
             vlines: vec![],
             points: vec![(12.0, 10.0, true)],

@@ -572,7 +572,6 @@ pub fn write_sweep(
         x_label: ax.label(),
         y_label: ay.label(),
         values: (0..ny).map(|iy| (0..ax.values.len()).map(|ix| cells[ix * ny + iy].linear_re).collect()).collect(),
-        boundary: None,
         labels: Vec::new(),
         vlines: Vec::new(),
         points: Vec::new(),
