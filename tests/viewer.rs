@@ -110,6 +110,16 @@ fn no_network(html: &str, dom: &str) {
     assert_eq!(loaded, total, "every figure of the page loads");
 }
 
+/// Open `folder/index.html` under `p`: its HTML, its URL and the DOM after load (checked for
+/// network use).
+fn open_page(p: &Path, folder: &str) -> (String, String, String) {
+    let html = std::fs::read_to_string(p.join(folder).join("index.html")).unwrap();
+    let url = format!("file://{}", p.join(folder).join("index.html").display());
+    let dom = browse(&url, &["--dump-dom"], &p.join("profile"));
+    no_network(&html, &dom);
+    (html, url, dom)
+}
+
 #[test]
 #[cfg_attr(
     pantoscope_no_browser,
@@ -124,11 +134,8 @@ fn atlas_page_draws_the_cells_and_hovers_in_a_real_browser() {
     )
     .unwrap();
     run(p, &["atlas", "s.toml", "--out", "o", "--backend", "cpu", "--quiet"]);
-    let html = std::fs::read_to_string(p.join("o/index.html")).unwrap();
-    let url = format!("file://{}", p.join("o/index.html").display());
+    let (html, url, dom) = open_page(p, "o");
     let profile = p.join("profile");
-    let dom = browse(&url, &["--dump-dom"], &profile);
-    no_network(&html, &dom);
     let plot = ints(&attrs(&dom, "data-plot")[0]);
     let page = ints(&attrs(&dom, "data-page")[0]);
     let (nx, ny) =
@@ -207,10 +214,7 @@ fn compare_page_shows_designs_side_by_side_on_one_scale() {
             "--quiet",
         ],
     );
-    let html = std::fs::read_to_string(p.join("c/index.html")).unwrap();
-    let url = format!("file://{}", p.join("c/index.html").display());
-    let dom = browse(&url, &["--dump-dom"], &p.join("profile"));
-    no_network(&html, &dom);
+    let (html, _, dom) = open_page(p, "c");
     let pages: Vec<Vec<i64>> = attrs(&dom, "data-page").iter().map(|s| ints(s)).collect();
     assert_eq!(pages.len(), 3, "one canvas a design");
     assert!(pages[0][1] == pages[1][1] && pages[1][1] == pages[2][1], "side by side: {pages:?}");
@@ -238,9 +242,7 @@ fn folder_pages_show_their_figures() {
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path();
     run(p, &["rail", "--preset", "rail-thesis-1dof", "--speed", "50", "--out", "r"]);
-    let html = std::fs::read_to_string(p.join("r/index.html")).unwrap();
+    let (html, _, dom) = open_page(p, "r");
     assert!(html.contains("<img src=\"rail.png\"") && html.contains("<img src=\"spectrum.png\""));
-    let dom = browse(&format!("file://{}", p.join("r/index.html").display()), &["--dump-dom"], &p.join("profile"));
-    no_network(&html, &dom);
     assert_eq!(attrs(&dom, "data-images").pop().unwrap(), "2/2", "rail.png and spectrum.png load");
 }

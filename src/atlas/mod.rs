@@ -177,14 +177,7 @@ pub fn write_atlas<K: SweepKind>(
     write_json(&out.join("atlas.json"), &meta)?;
     let timing = sweep.timing_line(&cells, &timings);
     if whole {
-        let lines = sweep.summary(&cells).into_iter().chain([timing.clone()]).collect();
-        view::write_page(
-            sweep,
-            &format!("{} {}", sweep.kind(), sweep.name()),
-            lines,
-            vec![sweep.view_panel("", &cells)],
-            out,
-        )?;
+        view::write_atlas_page(sweep, &cells, &timing, out)?;
     }
     set.commit()?;
     Ok(AtlasRun {
@@ -294,14 +287,7 @@ pub fn merge<K: SweepKind>(sweep: &K, shards: &[PathBuf], out: &Path) -> Result<
     });
     extend(&mut meta, sweep.counts(&cells));
     write_json(&out.join("atlas.json"), &meta)?;
-    let lines = sweep.summary(&cells).into_iter().chain([format!("merged from {} shards", shards.len())]).collect();
-    view::write_page(
-        sweep,
-        &format!("{} {}", sweep.kind(), sweep.name()),
-        lines,
-        vec![sweep.view_panel("", &cells)],
-        out,
-    )?;
+    view::write_atlas_page(sweep, &cells, &format!("merged from {} shards", shards.len()), out)?;
     set.commit()?;
     let timings = meta["timings_s"].clone();
     Ok(AtlasRun {

@@ -205,6 +205,12 @@ pub(crate) fn rail_quantities(panels: &[MapPanel]) -> Vec<Quantity> {
         .collect()
 }
 
+/// Write `index.html` of a whole atlas folder: its cells' map under the summary and `note`.
+pub(crate) fn write_atlas_page<K: SweepKind>(sweep: &K, cells: &[K::Cell], note: &str, dir: &Path) -> Result<()> {
+    let lines = sweep.summary(cells).into_iter().chain([note.to_string()]).collect();
+    write_page(sweep, &format!("{} {}", sweep.kind(), sweep.name()), lines, vec![sweep.view_panel("", cells)], dir)
+}
+
 /// Write `index.html` of an atlas or comparison folder: the maps of `panels` (one a design,
 /// side by side on one scale), every file in the folder, and `lines` of summary.
 pub(crate) fn write_page<K: SweepKind>(

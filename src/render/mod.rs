@@ -236,19 +236,7 @@ pub(crate) fn draw_title<DB: DrawingBackend>(
 where
     DB::ErrorType: 'static,
 {
-    let (w, _) = area.dim_in_pixel();
-    let base = area.get_base_pixel();
-    let (lines, size, dims) = layout::fit_text(text, w.saturating_sub(20).max(20), sizes);
-    let mut y = 6i32;
-    let line_h = (size as f64 * 1.25).ceil() as i32;
-    for (line, (lw, lh)) in lines.iter().zip(&dims) {
-        let x = (w as i32 - *lw as i32) / 2;
-        area.draw(&Text::new(line.clone(), (x, y), ("sans-serif", size).into_font().color(&BLACK)))?;
-        let rect = Rect::at(base.0 + x, base.1 + y, *lw, *lh);
-        layout.text(TextRole::Title, line, rect);
-        y += line_h;
-    }
-    Ok((y + 6) as u32)
+    draw_heading(area, text, sizes, TextRole::Title, (6, 6, 20, 1.25), layout)
 }
 
 /// Draw a panel caption fitted to the area's width; returns the height it takes.
@@ -264,18 +252,34 @@ where
     if text.is_empty() {
         return Ok(8);
     }
+    draw_heading(area, text, sizes, TextRole::Caption, (8, 2, 24, 1.2), layout)
+}
+
+/// Centred fitted lines at the top of an area, recorded with `role`; `(space above, space
+/// below, side margins in total, line spacing)`.
+fn draw_heading<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    text: &str,
+    sizes: (u32, u32),
+    role: TextRole,
+    (top, bottom, margins, spacing): (i32, i32, u32, f64),
+    layout: &mut Layout,
+) -> Result<u32, Box<dyn std::error::Error>>
+where
+    DB::ErrorType: 'static,
+{
     let (w, _) = area.dim_in_pixel();
     let base = area.get_base_pixel();
-    let (lines, size, dims) = layout::fit_text(text, w.saturating_sub(24).max(20), sizes);
-    let mut y = 8i32;
-    let line_h = (size as f64 * 1.2).ceil() as i32;
+    let (lines, size, dims) = layout::fit_text(text, w.saturating_sub(margins).max(20), sizes);
+    let mut y = top;
+    let line_h = (size as f64 * spacing).ceil() as i32;
     for (line, (lw, lh)) in lines.iter().zip(&dims) {
         let x = (w as i32 - *lw as i32) / 2;
         area.draw(&Text::new(line.clone(), (x, y), ("sans-serif", size).into_font().color(&BLACK)))?;
-        layout.text(TextRole::Caption, line, Rect::at(base.0 + x, base.1 + y, *lw, *lh));
+        layout.text(role, line, Rect::at(base.0 + x, base.1 + y, *lw, *lh));
         y += line_h;
     }
-    Ok((y + 2) as u32)
+    Ok((y + bottom) as u32)
 }
 
 /// Tick-label count for an axis of `px` pixels: no crowding in small multiples.
