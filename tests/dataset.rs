@@ -178,7 +178,10 @@ fn friction_is_averaged_per_trend_up_to_the_onset() {
 fn mu_estimate_reads_simulated_runs_back() {
     let dir = tempfile::tempdir().unwrap();
     let bin = env!("CARGO_BIN_EXE_pantoscope");
-    for (mu, tol) in [(-0.5, 0.005), (0.8, 0.005), (-0.9, 0.05)] {
+    // Knuckle-backward runs from -0.9 to -2.0 lose contact 0.95 s down to 0.33 s after the start:
+    // the growth into the onset swings f_x / f_z far from mu and must be left out (it read
+    // -0.875, -1.159, -1.429 and -1.945 when it was averaged with the rest).
+    for (mu, tol) in [(-0.5, 0.005), (0.8, 0.005), (-0.9, 0.01), (-1.2, 0.012), (-1.5, 0.015), (-2.0, 0.02)] {
         let out = dir.path().join(format!("s{mu}"));
         let st = Command::new(bin)
             .args(["simulate", "--preset", "frame-flutter", "--set", &format!("mu={mu}"), "--out"])
@@ -197,10 +200,16 @@ fn mu_estimate_reads_simulated_runs_back() {
         let est = h["representative_mu"].as_f64().unwrap();
         assert!((est - mu).abs() < tol, "mu = {mu}: estimated {est}");
         if mu == -0.9 {
-            // The collisional limit cycle starts at 0.947 s (tests/sim.rs): averaging stops there.
+            // The collisional limit cycle starts at 0.947 s (tests/sim.rs): averaging stops
+            // before, where the growth into it begins.
             assert!((h["onset_s"].as_f64().unwrap() - 0.947).abs() < 0.01, "{h}");
+        }
+        if mu < -0.6 {
+            let (onset, used) = (h["onset_s"].as_f64().unwrap(), h["used_until_s"].as_f64().unwrap());
+            assert!(onset < 1.0 && used < onset && used > 0.1, "mu = {mu}: {h}");
         } else {
             assert!(h["onset_s"].is_null());
+            assert!((h["used_until_s"].as_f64().unwrap() - 6.0).abs() < 0.01, "a steady run is used whole: {h}");
         }
     }
     let o = Command::new(bin).args(["mu-estimate", "--history", "/nonexistent.csv"]).output().unwrap();
@@ -333,4 +342,34 @@ fn replay_shows_what_a_model_gets_wrong() {
     for f in ["replay.json", "report.md", "frf-0.png", "campaign-0.png", "history-0.png"] {
         assert!(d.path().join("r").join(f).exists(), "{f}");
     }
+}
+
+#[test]
+fn mu_estimate_before_an_early_onset_with_sensor_noise() {
+    // A knuckle-backward run at mu = -1.2 loses contact 0.54 s in; the rig's transducers add
+    // noise of 2 N on forces of about 65 N.
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("s");
+    let st = Command::new(env!("CARGO_BIN_EXE_pantoscope"))
+        .args(["simulate", "--preset", "frame-flutter", "--set", "mu=-1.2", "--t", "2", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(st.status.success());
+    let text = std::fs::read_to_string(out.join("history.csv")).unwrap();
+    let mut lines = text.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |n: &str| head.iter().position(|h| *h == n).unwrap();
+    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    let n = rows.len();
+    let (e1, e2) = (noise(3, n), noise(4, n));
+    let t: Vec<f64> = rows.iter().map(|r| r[col("t_s")]).collect();
+    let fx: Vec<f64> = rows.iter().zip(&e1).map(|(r, e)| r[col("joint_fx_n")] + 2.0 * e).collect();
+    let fz: Vec<f64> = rows.iter().zip(&e2).map(|(r, e)| r[col("joint_fz_n")] + 2.0 * e).collect();
+    let fc: Vec<f64> = rows.iter().map(|r| r[col("contact_force_n")]).collect();
+    let m = mu::estimate_from(&t, &fx, &fz, None, Some(&fc)).unwrap();
+    let onset = m.onset_s.unwrap();
+    assert!((onset - 0.54).abs() < 0.02, "{onset}");
+    assert!((m.representative + 1.2).abs() < 0.015, "estimated {} for -1.2 ({:?})", m.representative, m.trends);
+    assert!(m.used_until_s < onset);
 }

@@ -6,6 +6,13 @@
 //! stretch is split where the split removes the most squared deviation, if both parts last at
 //! least [`MIN_TREND_S`] and their means differ by more than [`TREND_STEP`]. The onset is the
 //! first contact loss lasting [`ONSET_HOLD_S`] (from `contact_loss`, or `contact_force_n <= 0`).
+//!
+//! The vibration that grows into the onset is left out as well: while the strip oscillates
+//! strongly, the joint forces carry inertia and f_x / f_z swings far from the friction
+//! coefficient (on a run whose contact is lost 0.5 s in, the last cycles read anything from
+//! -2 to +100). The stretch used ends where the oscillation of f_z about its 5 Hz mean last
+//! stayed below [`QUIET_AMPLITUDE`] of that mean (RMS over [`QUIET_WINDOW_S`]), so both filter
+//! passes start from a steady value and a short pre-onset record still reads its friction.
 
 use serde::Serialize;
 
@@ -18,6 +25,11 @@ pub const MIN_TREND_S: f64 = 1.0;
 /// Smallest change of the mean that makes a new trend.
 pub const TREND_STEP: f64 = 0.03;
 pub const ONSET_HOLD_S: f64 = 0.01;
+/// Relative RMS oscillation of f_z about its low-passed mean above which the record is taken
+/// as the growth into the onset (sensor noise of a few percent stays well below).
+pub const QUIET_AMPLITUDE: f64 = 0.1;
+/// Window of that RMS (about one flutter cycle).
+pub const QUIET_WINDOW_S: f64 = 0.1;
 
 #[derive(Debug, Clone, Copy, Serialize, PartialEq)]
 pub struct Trend {
@@ -33,6 +45,8 @@ pub struct MuEstimate {
     pub trends: Vec<Trend>,
     /// Onset of collisional vibration, s (none without a contact signal or without loss).
     pub onset_s: Option<f64>,
+    /// End of the stretch averaged, s: the onset (or the record's end) less the growth into it.
+    pub used_until_s: f64,
     /// Whether the record had a contact signal to find an onset in.
     pub onset_checked: bool,
     /// The trend that runs into the onset (or the last one): the friction that drove the run.
@@ -93,6 +107,7 @@ pub fn estimate_from(
             mag[mag.len() / 2]
         )));
     }
+    let end = quiet_end(&fz[..end], fs);
     let mut mu: Vec<f64> = Vec::with_capacity(end);
     let mut last = 0.0;
     for k in 0..end {
@@ -121,10 +136,35 @@ pub fn estimate_from(
     Ok(MuEstimate {
         trends,
         onset_s: onset_idx.map(|i| t[i]),
+        used_until_s: t[end - 1] + dt,
         onset_checked: lost.is_some(),
         representative,
         filtered: dec,
     })
+}
+
+/// The end of `fz` without the growth into its end: the last sample (+1) where the running
+/// RMS of f_z about its low-passed mean is within [`QUIET_AMPLITUDE`] of that mean; the whole
+/// record when it ends quiet, or when no stretch of at least 16 samples is quiet (nothing to
+/// leave out then: the estimate is what the record gives).
+fn quiet_end(fz: &[f64], fs: f64) -> usize {
+    let n = fz.len();
+    let mean = filtfilt(&butterworth4(FILTER_HZ, fs), fz);
+    let rel: Vec<f64> =
+        fz.iter().zip(&mean).map(|(z, m)| if m.abs() > 0.0 { ((z - m) / m).powi(2) } else { f64::INFINITY }).collect();
+    let half = ((QUIET_WINDOW_S * fs / 2.0).round() as usize).max(1);
+    let mut prefix = vec![0.0; n + 1];
+    for k in 0..n {
+        prefix[k + 1] = prefix[k] + if rel[k].is_finite() { rel[k] } else { 1e9 };
+    }
+    let rms = |k: usize| {
+        let (a, b) = (k.saturating_sub(half), (k + half + 1).min(n));
+        ((prefix[b] - prefix[a]) / (b - a) as f64).sqrt()
+    };
+    match (0..n).rev().find(|&k| rms(k) <= QUIET_AMPLITUDE) {
+        Some(k) if k + 1 >= 16 => k + 1,
+        _ => n,
+    }
 }
 
 /// Index of the first contact loss held for [`ONSET_HOLD_S`] in a record sampled every `dt` s.
@@ -216,6 +256,7 @@ pub fn write_estimates<'a>(histories: &'a [History], out: Option<&std::path::Pat
                 "speed_m_per_s": h.speed_m_per_s,
                 "representative_mu": m.representative,
                 "onset_s": m.onset_s,
+                "used_until_s": m.used_until_s,
                 "onset_checked": m.onset_checked,
                 "trends": m.trends,
             })
@@ -224,7 +265,7 @@ pub fn write_estimates<'a>(histories: &'a [History], out: Option<&std::path::Pat
     let meta = json!({
         "pantoscope_version": crate::VERSION,
         "command": "mu-estimate",
-        "method": format!("mu = f_x / f_z, {} Hz zero-phase low-pass, per trend (>= {} s, steps > {}), up to the onset", FILTER_HZ, MIN_TREND_S, TREND_STEP),
+        "method": format!("mu = f_x / f_z, {} Hz zero-phase low-pass, per trend (>= {} s, steps > {}), up to the onset less the growth into it (f_z oscillating by more than {} of its mean)", FILTER_HZ, MIN_TREND_S, TREND_STEP, QUIET_AMPLITUDE),
         "histories": report,
     });
     if let Some(out) = out {
@@ -258,7 +299,10 @@ pub fn write_estimates<'a>(histories: &'a [History], out: Option<&std::path::Pat
                 height: 450,
                 panels: vec![Panel {
                     title: match m.onset_s {
-                        Some(t) => format!("up to the onset of collisional vibration at {t:.3} s"),
+                        Some(t) => format!(
+                            "up to {:.3} s: the onset of collisional vibration at {t:.3} s less the growth into it",
+                            m.used_until_s
+                        ),
                         None if m.onset_checked => "no contact loss: the whole record".into(),
                         None => "no contact signal: the whole record (onset not checked)".into(),
                     },
