@@ -229,3 +229,50 @@ fn refined_boundary_agrees_with_bisection_and_is_differentiable() {
     assert!(d1 < 0.0 && (d1 - d2).abs() < 0.01 * d2.abs(), "d|mu_b|/dgamma {d1} vs {d2}");
     assert_eq!(refined_abs_mu(&ff, Side::Kf, opts).unwrap(), None);
 }
+
+/// A parameter that every campaign row states as a condition: no residual depends on its
+/// fitted value, so the report says so and the extended preset keeps the preset's value.
+#[test]
+fn a_parameter_every_row_states_is_reported_not_determined() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path();
+    let bin = env!("CARGO_BIN_EXE_pantoscope");
+    let st = Command::new(bin)
+        .args(["synth", "--preset", "frame-flutter", "--noise", "1", "--seed", "3", "--out"])
+        .arg(p.join("null"))
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let campaign = std::fs::read_to_string(p.join("null/campaign.csv")).unwrap();
+    let mut lines = campaign.lines().filter(|l| !l.starts_with('#'));
+    let mut csv = format!("{},kth_n_m_per_rad\n", lines.next().unwrap());
+    for l in lines {
+        csv += &format!("{l},20000\n");
+    }
+    std::fs::create_dir(p.join("stated")).unwrap();
+    std::fs::write(p.join("stated/campaign.csv"), csv).unwrap();
+    std::fs::write(
+        p.join("stated/dataset.toml"),
+        "[dataset]\nname = \"stated\"\npreset = \"frame-flutter\"\n[noise]\nmu = 0.03\nfrequency_hz = 0.1\n[[campaign]]\nfile = \"campaign.csv\"\n",
+    )
+    .unwrap();
+    let st = Command::new(bin)
+        .args(["diagnose", "--preset", "frame-flutter", "--data"])
+        .arg(p.join("stated"))
+        .arg("--out")
+        .arg(p.join("dx"))
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(p.join("dx/report.json")).unwrap()).unwrap();
+    assert_eq!(report["undetermined"], serde_json::json!(["kth_n_m_per_rad"]), "{}", report["calibrated"]);
+    let kth =
+        report["calibrated"]["params"].as_array().unwrap().iter().find(|q| q["key"] == "kth_n_m_per_rad").unwrap();
+    assert_eq!(kth["determined"], false);
+    let md = std::fs::read_to_string(p.join("dx/report.md")).unwrap();
+    assert!(md.contains("| kth_n_m_per_rad | 20000 |") && md.contains("not determined by these data"), "{md}");
+    assert!(!md.contains("unknown"), "no sigma printed as unknown: {md}");
+    let ext = pantoscope::load_preset(p.join("dx/extended.toml").to_str().unwrap()).unwrap();
+    assert_eq!(ext.params.get("kth_n_m_per_rad"), 20000.0, "the extended preset keeps the preset's value");
+}

@@ -113,6 +113,22 @@ pub struct FittedParam {
     pub bounds: (f64, f64),
     /// Within 1 % of the bound range of a bound: the data push it further than allowed.
     pub at_bound: bool,
+    /// Whether any residual depends on it (false: the covariance has no finite entry for it,
+    /// e.g. every campaign row states it as a condition): its value is then arbitrary.
+    pub determined: bool,
+}
+
+impl FittedParam {
+    /// Its 1-sigma column in a report: the number, or why there is none.
+    pub fn sigma_text(&self, sig: impl Fn(f64) -> String) -> String {
+        if !self.determined {
+            "not determined by these data".into()
+        } else if self.std.is_finite() {
+            sig(self.std)
+        } else {
+            "none (at a bound)".into()
+        }
+    }
 }
 
 /// A model fitted to the data and how well it does.
@@ -186,6 +202,9 @@ fn fit(obj: &Objective, base: &Model, frees: &[Free], start: &[f64]) -> Fitted {
                 std: if at_bound { f64::NAN } else { su * f.slope(*u).abs() },
                 bounds: (f.lo, f.hi),
                 at_bound,
+                // At a bound the bound map's slope vanishes and so does the Jacobian column:
+                // that is the data pushing, not the data silent.
+                determined: !su.is_nan() || at_bound,
             }
         })
         .collect();
@@ -340,6 +359,9 @@ pub struct Diagnosis {
     /// Share of the calibrated baseline's excess chi2 (over nu) that the best candidate removes.
     pub explained_fraction: f64,
     pub summary: String,
+    /// Parameters of the final model's fit that no residual depends on: reported as not
+    /// determined and left at the preset's values in the extended model.
+    pub undetermined: Vec<&'static str>,
     #[serde(skip)]
     pub final_model: Model,
 }
@@ -449,12 +471,20 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
     let decision = decide(&calibrated, &candidates);
     let (verdict, named, explained) = (decision.verdict, decision.named, decision.explained_fraction);
     let best_gain = decision.best.map_or(f64::NAN, |i| candidates[i].gain_aicc);
-    let final_model = match decision.best {
+    let final_fit = match decision.best {
         Some(i) if verdict != Verdict::NothingMissing && verdict != Verdict::Unexplained => {
-            candidates[i].fitted.as_ref().expect("the best candidate is fitted").model.clone()
+            candidates[i].fitted.as_ref().expect("the best candidate is fitted")
         }
-        _ => calibrated.model.clone(),
+        _ => &calibrated,
     };
+    // A value no residual depends on is whatever the optimiser left: the preset's stays.
+    let undetermined: Vec<&'static str> = final_fit.params.iter().filter(|p| !p.determined).map(|p| p.key).collect();
+    let mut final_model = final_fit.model.clone();
+    for key in &undetermined {
+        if baseline.params.index(key).is_some() {
+            final_model = final_model.with(key, baseline.params.get(key))?;
+        }
+    }
     let summary = match verdict {
         Verdict::Cause => format!(
             "cause: {} (AICc gain {:.1} over the calibrated baseline; the extended model agrees with the data to the noise)",
@@ -491,6 +521,7 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
         named,
         explained_fraction: explained,
         summary,
+        undetermined,
         final_model,
     })
 }

@@ -333,7 +333,7 @@ fn param_table(f: &Fitted, preset_model: &Model) -> String {
             p.key,
             was.map_or("-".into(), sig),
             sig(p.value),
-            if p.std.is_finite() { sig(p.std) } else { "unknown".into() },
+            p.sigma_text(sig),
             sig(p.bounds.0),
             sig(p.bounds.1),
             if p.at_bound { " at a bound" } else { "" }
@@ -375,6 +375,12 @@ fn report_md(ds: &dataset::Dataset, base: &Model, d: &Diagnosis, gain_rows: &[[S
     );
     md += &format!("Calibration (each within +-{:.0} % of the preset):\n\n", 100.0 * diagnosis::CALIBRATION_BOUND);
     md += &param_table(&d.calibrated, base);
+    if !d.undetermined.is_empty() {
+        md += &format!(
+            "\nNot determined by these data (no residual depends on them): {}; the extended preset keeps the preset's values.\n",
+            d.undetermined.join(", ")
+        );
+    }
     md += &format!(
         "\n## Candidates\n\nAICc gain over the calibrated baseline; a cause needs at least {} and no rival within {}.\n\n| effect | parameter | fitted | +- 1 sigma | chi2 | k | AICc gain | consistent with noise | KB boundary error | note |\n|---|---|---|---|---|---|---|---|---|---|\n",
         diagnosis::MIN_GAIN_AICC,
@@ -392,7 +398,7 @@ fn report_md(ds: &dataset::Dataset, base: &Model, d: &Diagnosis, gain_rows: &[[S
                     c.param,
                     sig(p.value),
                     if p.at_bound { " (at a bound)" } else { "" },
-                    if p.std.is_finite() { sig(p.std) } else { "unknown".into() },
+                    p.sigma_text(sig),
                     f.chi2,
                     f.k,
                     c.gain_aicc,
@@ -504,6 +510,7 @@ pub fn write_diagnosis(
         "baseline": d.baseline,
         "calibrated": d.calibrated,
         "candidates": d.candidates,
+        "undetermined": d.undetermined,
         "gains": gains_js,
         "extended_preset": "extended.toml",
         "extended_parameters": ext.params.iter().collect::<Vec<_>>(),
