@@ -181,10 +181,7 @@ fn atlas_page_draws_the_cells_and_hovers_in_a_real_browser() {
         assert!(hover.contains(key), "{key} missing in {hover}");
     }
     let class = &row[col("class")];
-    assert!(
-        hover.contains(&format!("class: {}", class.replace('_', " "))) || hover.contains("class: "),
-        "{hover} vs {class}"
-    );
+    assert!(hover.contains(&format!("class: {}", class.replace('_', " "))), "{hover} vs {class}");
 }
 
 #[test]

@@ -194,19 +194,40 @@ struct LegendEntries<'a> {
     labels: (&'a str, &'a str),
 }
 
-impl LegendEntries<'_> {
-    fn names(&self) -> Vec<&str> {
+/// One entry of the legend column below the scale: its symbol and its name.
+#[derive(Clone, Copy)]
+enum Entry<'a> {
+    Solid(&'a str),
+    Dashed(&'a str),
+    MeasuredUnstable,
+    MeasuredStable,
+    Failed,
+}
+
+impl Entry<'_> {
+    fn name(&self) -> &str {
+        match self {
+            Entry::Solid(n) | Entry::Dashed(n) => n,
+            Entry::MeasuredUnstable => "measured: unstable",
+            Entry::MeasuredStable => "measured: stable",
+            Entry::Failed => "failed / non-finite",
+        }
+    }
+}
+
+impl<'a> LegendEntries<'a> {
+    fn list(&self) -> Vec<Entry<'a>> {
         let mut n = Vec::new();
         if self.curves.0 {
-            n.push(self.labels.0);
+            n.push(Entry::Solid(self.labels.0));
         }
         if self.curves.1 {
-            n.push(self.labels.1);
+            n.push(Entry::Dashed(self.labels.1));
         }
         if self.measured {
-            n.extend(["measured: unstable", "measured: stable"]);
+            n.extend([Entry::MeasuredUnstable, Entry::MeasuredStable]);
         }
-        n.push("failed / non-finite");
+        n.push(Entry::Failed);
         n
     }
 }
@@ -235,8 +256,8 @@ pub fn render_heatmaps_layout(
         labels: curve_labels,
     };
     // The legend column is as wide as its longest entry and as tall as its stack.
-    let names = entries.names();
-    let mut widest = names.iter().map(|n| text_size(n, 13).0 as i32).max().unwrap_or(0) + 44;
+    let names = entries.list();
+    let mut widest = names.iter().map(|n| text_size(n.name(), 13).0 as i32).max().unwrap_or(0) + 44;
     let scale_h = match scale {
         Scale::Categories(c) | Scale::Ordered(c) => {
             widest = widest.max(c.iter().map(|(_, n)| text_size(n, 13).0 as i32 + 44).max().unwrap_or(0));
@@ -281,16 +302,17 @@ type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
 /// Hatching of the pixels of a rectangle by the nominal class of the cell under each pixel; a
 /// pixel is changed only while it still has its cell's fill colour, so curves, points and text
 /// drawn over the cells stay as drawn.
-struct Hatch {
+struct Hatch<'a> {
     rect: Rect,
     /// Cell column of each pixel column (`usize::MAX`: none), cell row of each pixel row.
     col: Vec<usize>,
     row: Vec<usize>,
-    codes: Vec<Vec<f64>>,
+    /// The panel's class codes (borrowed), or a legend swatch's one.
+    codes: std::borrow::Cow<'a, [Vec<f64>]>,
     colors: Vec<RGBColor>,
 }
 
-impl Hatch {
+impl Hatch<'_> {
     fn apply(&self, buf: &mut [u8], w: u32) {
         for (j, &iy) in self.row.iter().enumerate() {
             for (i, &ix) in self.col.iter().enumerate() {
@@ -326,12 +348,12 @@ fn cell_index(edges: &[f64], v: f64) -> usize {
     }
 }
 
-fn draw_heatmap(
-    p: &Heatmap,
+fn draw_heatmap<'p>(
+    p: &'p Heatmap,
     area: &Area<'_>,
     scale: &Scale,
     layout: &mut Layout,
-) -> Result<Option<Hatch>, Box<dyn std::error::Error>> {
+) -> Result<Option<Hatch<'p>>, Box<dyn std::error::Error>> {
     let xe = edges(&p.x, p.x_log);
     let ye = edges(&p.y, p.y_log);
     let (x0, x1) = (xe[0].min(xe[xe.len() - 1]), xe[0].max(xe[xe.len() - 1]));
@@ -489,7 +511,13 @@ fn draw_heatmap(
     let row = (plot.y0..plot.y1)
         .map(|py| chart.as_coord_spec().reverse_translate((plot.x0, py)).map_or(usize::MAX, |d| cell_index(&ye, d.1)))
         .collect();
-    Ok(Some(Hatch { rect: plot, col, row, codes: p.values.clone(), colors: c.iter().map(|x| x.0).collect() }))
+    Ok(Some(Hatch {
+        rect: plot,
+        col,
+        row,
+        codes: std::borrow::Cow::Borrowed(&p.values),
+        colors: c.iter().map(|x| x.0).collect(),
+    }))
 }
 
 /// Dashes along a polyline, about 8 pixels on and 6 off: the pixel box of the plot and its data
@@ -526,11 +554,11 @@ fn draw_legend(
     scale: &Scale,
     entries: &LegendEntries<'_>,
     layout: &mut Layout,
-) -> Result<Vec<Hatch>, Box<dyn std::error::Error>> {
+) -> Result<Vec<Hatch<'static>>, Box<dyn std::error::Error>> {
     let font = ("sans-serif", 13).into_font().color(&BLACK);
     let base = area.get_base_pixel();
     let (aw, ah) = area.dim_in_pixel();
-    let names = entries.names();
+    let names = entries.list();
     let below_h = 20 + ENTRY_H * names.len() as i32;
     let mut hatches = Vec::new();
     let mut y = 10;
@@ -550,7 +578,7 @@ fn draw_legend(
                         rect: Rect::new(base.0 + 11, base.1 + y + 1, base.0 + 29, base.1 + y + 17),
                         col: vec![0; 18],
                         row: vec![0; 16],
-                        codes: vec![vec![i as f64]],
+                        codes: std::borrow::Cow::Owned(vec![vec![i as f64]]),
                         colors: c.iter().map(|x| x.0).collect(),
                     });
                 }
@@ -565,27 +593,22 @@ fn draw_legend(
         Scale::Sequential { lo, hi, label } => y = colorbar(area, *lo, *hi, label, scale, ah as i32 - below_h, layout)?,
     }
     y += 20;
-    let entry =
-        |area: &Area<'_>, name: &str, y: &mut i32, layout: &mut Layout| -> Result<(), Box<dyn std::error::Error>> {
-            match name {
-                "measured: unstable" => area.draw(&Circle::new((20, *y + 9), 5, BLACK.filled()))?,
-                "measured: stable" => area.draw(&Circle::new((20, *y + 9), 5, BLACK.stroke_width(2)))?,
-                "failed / non-finite" => {
-                    area.draw(&Rectangle::new([(10, *y), (30, *y + 18)], MISSING.filled()))?;
-                    area.draw(&PathElement::new(vec![(10, *y), (30, *y + 18)], WHITE.stroke_width(1)))?;
-                }
-                n if n == entries.labels.1 && entries.curves.1 => {
-                    area.draw(&PathElement::new(vec![(10, *y + 9), (18, *y + 9)], BLACK.stroke_width(2)))?;
-                    area.draw(&PathElement::new(vec![(22, *y + 9), (30, *y + 9)], BLACK.stroke_width(2)))?;
-                }
-                _ => area.draw(&PathElement::new(vec![(10, *y + 9), (30, *y + 9)], BLACK.stroke_width(3)))?,
+    for e in &names {
+        match e {
+            Entry::MeasuredUnstable => area.draw(&Circle::new((20, y + 9), 5, BLACK.filled()))?,
+            Entry::MeasuredStable => area.draw(&Circle::new((20, y + 9), 5, BLACK.stroke_width(2)))?,
+            Entry::Failed => {
+                area.draw(&Rectangle::new([(10, y), (30, y + 18)], MISSING.filled()))?;
+                area.draw(&PathElement::new(vec![(10, y), (30, y + 18)], WHITE.stroke_width(1)))?;
             }
-            text(area, name, 36, *y + 2, layout)?;
-            *y += ENTRY_H;
-            Ok(())
-        };
-    for n in &names {
-        entry(area, n, &mut y, layout)?;
+            Entry::Dashed(_) => {
+                area.draw(&PathElement::new(vec![(10, y + 9), (18, y + 9)], BLACK.stroke_width(2)))?;
+                area.draw(&PathElement::new(vec![(22, y + 9), (30, y + 9)], BLACK.stroke_width(2)))?;
+            }
+            Entry::Solid(_) => area.draw(&PathElement::new(vec![(10, y + 9), (30, y + 9)], BLACK.stroke_width(3)))?,
+        }
+        text(area, e.name(), 36, y + 2, layout)?;
+        y += ENTRY_H;
     }
     layout.legends.push(Rect::new(base.0 + 4, base.1 + 4, base.0 + aw as i32 - 2, base.1 + y));
     Ok(hatches)

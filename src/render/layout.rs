@@ -39,9 +39,6 @@ impl Rect {
     pub fn inside(&self, o: &Rect) -> bool {
         self.x0 >= o.x0 && self.y0 >= o.y0 && self.x1 <= o.x1 && self.y1 <= o.y1
     }
-    pub fn grow(&self, d: i32) -> Rect {
-        Rect { x0: self.x0 - d, y0: self.y0 - d, x1: self.x1 + d, y1: self.y1 + d }
-    }
     pub fn width(&self) -> i32 {
         self.x1 - self.x0
     }
@@ -124,9 +121,6 @@ impl MarkGrid {
         let r1 = ((r.y1 - 1).max(0) / MARK_CELL_PX).min(self.rows - 1);
         (r0..=r1).any(|row| (c0..=c1).any(|c| self.cells[(row * self.cols + c) as usize]))
     }
-    pub fn count(&self) -> usize {
-        self.cells.iter().filter(|c| **c).count()
-    }
     /// Run lengths, alternating empty and marked, starting with empty.
     fn runs(&self) -> Vec<u32> {
         let mut out = Vec::new();
@@ -208,9 +202,9 @@ impl Layout {
     }
 
     /// The layout rules a figure must keep, as a list of the ones it breaks (empty: all kept):
-    /// a title, every axis label with its unit, every text and legend inside the image, no two titles, captions, legend entries or labels
-    /// overlapping, no legend box or data label over a data mark, no legend over a plot area it
-    /// does not belong to.
+    /// a title, every axis label with its unit, every text and legend inside the image, no two
+    /// titles, captions, legend entries or labels overlapping, no legend box or data label over
+    /// a data mark.
     pub fn violations(&self) -> Vec<String> {
         let img = self.image();
         let mut v = Vec::new();

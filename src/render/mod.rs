@@ -389,6 +389,64 @@ fn draw_panel(
     let (prx, pry) = chart.plotting_area().get_pixel_range();
     let plot = Rect::new(prx.start, pry.start, prx.end, pry.end);
     layout.plots.push(plot);
+    // Every mark and every placement first, so a panel whose legend finds no free place inside
+    // is given up before anything but its caption is drawn.
+    let tf = |q: &(f64, f64)| (tx(q.0, p.x_log), tx(q.1, p.y_log));
+    let hline = p.hline.map(|hl| tx(hl, p.y_log));
+    if let Some(y) = hline {
+        layout.marks.segment(chart.backend_coord(&(x0, y)), chart.backend_coord(&(x1, y)), &plot);
+    }
+    let lines: Vec<Vec<(f64, f64)>> = p
+        .series
+        .iter()
+        .map(|s| s.points.iter().map(tf).filter(|q| q.0.is_finite() && q.1.is_finite()).collect())
+        .collect();
+    for pts in &lines {
+        let px: Vec<(i32, i32)> = pts.iter().map(|q| chart.backend_coord(q)).collect();
+        if px.len() == 1 {
+            layout.marks.mark(px[0].0, px[0].1);
+        }
+        for w in px.windows(2) {
+            layout.marks.segment(w[0], w[1], &plot);
+        }
+    }
+    let markers: Vec<((f64, f64), &str)> = p
+        .markers
+        .iter()
+        .map(|m| (tf(&(m.x, m.y)), m.text.as_str()))
+        .filter(|(q, _)| q.0.is_finite() && q.1.is_finite())
+        .collect();
+    for (q, _) in &markers {
+        let c = chart.backend_coord(q);
+        layout.marks.fill(&Rect::new(c.0 - 4, c.1 - 4, c.0 + 5, c.1 + 5));
+    }
+    // Labels after every mark is known, so none lands on a later curve or marker.
+    let mut labels = Vec::new();
+    for (q, text) in &markers {
+        let c = chart.backend_coord(q);
+        let (tw, th) = text_size(text, 13);
+        let size = (tw as i32 + 2, th as i32 + 2);
+        if let Some(r) = first_free(layout, &candidates_near(c, size, 90), size, &plot) {
+            layout.text(TextRole::Label, text, r);
+            labels.push((c, *text, r));
+        }
+    }
+    let legend = if entries.is_empty() {
+        None
+    } else if let Some(la) = &legend_area {
+        let b = la.get_base_pixel();
+        Some(Rect::new(b.0 + 8, plot.y0, b.0 + 8 + legend_size.0, plot.y0 + legend_size.1))
+    } else {
+        let (w, h) = legend_size;
+        let (l, r, t, b) = (plot.x0 + 8, plot.x1 - 8 - w, plot.y0 + 8, plot.y1 - 8 - h);
+        let (cx, cy) = ((plot.x0 + plot.x1 - w) / 2, (plot.y0 + plot.y1 - h) / 2);
+        let cands = [(l, t), (r, t), (r, b), (l, b), (cx, t), (cx, b), (l, cy), (r, cy)];
+        match first_free(layout, &cands, legend_size, &plot) {
+            Some(r) => Some(r),
+            None => return Ok(false),
+        }
+    };
+
     let (xl, yl) = (p.x_log, p.y_log);
     let x_fmt = |v: &f64| if xl { String::new() } else { fmt_tick(*v, false) };
     let y_fmt = |v: &f64| if yl { String::new() } else { fmt_tick(*v, false) };
@@ -440,76 +498,28 @@ fn draw_panel(
             tick_font.clone(),
         ))?;
     }
-    if let Some(hl) = p.hline {
-        let y = tx(hl, p.y_log);
+    if let Some(y) = hline {
         chart.draw_series(LineSeries::new([(x0, y), (x1, y)], BLACK.mix(0.6).stroke_width(1)))?;
-        let (a, b) = (chart.backend_coord(&(x0, y)), chart.backend_coord(&(x1, y)));
-        layout.marks.segment(a, b, &plot);
     }
-    for s in &p.series {
-        let pts: Vec<(f64, f64)> = s
-            .points
-            .iter()
-            .map(|q| (tx(q.0, p.x_log), tx(q.1, p.y_log)))
-            .filter(|q| q.0.is_finite() && q.1.is_finite())
-            .collect();
-        let px: Vec<(i32, i32)> = pts.iter().map(|q| chart.backend_coord(q)).collect();
-        if px.len() == 1 {
-            layout.marks.mark(px[0].0, px[0].1);
-        }
-        for w in px.windows(2) {
-            layout.marks.segment(w[0], w[1], &plot);
-        }
+    for (s, pts) in p.series.iter().zip(lines) {
         chart.draw_series(LineSeries::new(pts, s.color.stroke_width(s.width)))?;
     }
-    let mut labels = Vec::new();
-    for m in &p.markers {
-        let (x, y) = (tx(m.x, p.x_log), tx(m.y, p.y_log));
-        if !(x.is_finite() && y.is_finite()) {
-            continue;
-        }
-        chart.draw_series(std::iter::once(Circle::new((x, y), 4, RED.filled())))?;
-        let c = chart.backend_coord(&(x, y));
-        layout.marks.fill(&Rect::new(c.0 - 4, c.1 - 4, c.0 + 5, c.1 + 5));
-        labels.push((c, m.text.clone()));
+    for (q, _) in &markers {
+        chart.draw_series(std::iter::once(Circle::new(*q, 4, RED.filled())))?;
     }
-    // Labels after every mark is known, so none lands on a later curve or marker.
     let label_font = ("sans-serif", 13).into_font().color(&BLACK);
-    for (c, text) in labels {
-        let (tw, th) = text_size(&text, 13);
-        let size = (tw as i32 + 2, th as i32 + 2);
-        if let Some(r) = first_free(layout, &candidates_near(c, size, 90), size, &plot) {
-            let far = ((r.x0 + r.x1) / 2 - c.0).abs() + ((r.y0 + r.y1) / 2 - c.1).abs() > 40;
-            if far {
-                let to = (r.x0.clamp(c.0.min(r.x1), r.x1), if c.1 < r.y0 { r.y0 } else { r.y1 });
-                chart_area.draw(&PathElement::new(
-                    vec![(c.0 - base.0, c.1 - base.1), (to.0 - base.0, to.1 - base.1)],
-                    GREY.stroke_width(1),
-                ))?;
-            }
-            chart_area.draw(&Text::new(text.clone(), (r.x0 + 1 - base.0, r.y0 + 1 - base.1), label_font.clone()))?;
-            layout.text(TextRole::Label, &text, r);
+    for (c, text, r) in labels {
+        if ((r.x0 + r.x1) / 2 - c.0).abs() + ((r.y0 + r.y1) / 2 - c.1).abs() > 40 {
+            // Far from its marker: a leader line to the nearest edge of the label.
+            let to = (c.0.clamp(r.x0, r.x1), if c.1 < r.y0 { r.y0 } else { r.y1 });
+            chart_area.draw(&PathElement::new(
+                vec![(c.0 - base.0, c.1 - base.1), (to.0 - base.0, to.1 - base.1)],
+                GREY.stroke_width(1),
+            ))?;
         }
+        chart_area.draw(&Text::new(text.to_string(), (r.x0 + 1 - base.0, r.y0 + 1 - base.1), label_font.clone()))?;
     }
-    if entries.is_empty() {
-        return Ok(true);
-    }
-    let legend = match &legend_area {
-        Some(la) => {
-            let b = la.get_base_pixel();
-            Rect::new(b.0 + 8, plot.y0, b.0 + 8 + legend_size.0, plot.y0 + legend_size.1)
-        }
-        None => {
-            let (w, h) = legend_size;
-            let (l, r, t, b) = (plot.x0 + 8, plot.x1 - 8 - w, plot.y0 + 8, plot.y1 - 8 - h);
-            let (cx, cy) = ((plot.x0 + plot.x1 - w) / 2, (plot.y0 + plot.y1 - h) / 2);
-            let cands = [(l, t), (r, t), (r, b), (l, b), (cx, t), (cx, b), (l, cy), (r, cy)];
-            match first_free(layout, &cands, legend_size, &plot) {
-                Some(r) => r,
-                None => return Ok(false),
-            }
-        }
-    };
+    let Some(legend) = legend else { return Ok(true) };
     let root = area.get_base_pixel();
     let to_area = |x: i32, y: i32| (x - root.0, y - root.1);
     area.draw(&Rectangle::new([to_area(legend.x0, legend.y0), to_area(legend.x1, legend.y1)], WHITE.filled()))?;

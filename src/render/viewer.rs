@@ -114,15 +114,16 @@ fn column_json(c: &Column) -> Value {
     match &c.values {
         Values::Num(v) => json!({"key": c.key, "label": c.label, "num": v.iter().map(|x| num(*x)).collect::<Vec<_>>()}),
         Values::Text(t) => {
-            let mut strings: Vec<String> = Vec::new();
+            // A string table: a million cells with as many distinct errors stay linear.
+            let mut index: std::collections::HashMap<&str, usize> = std::collections::HashMap::new();
+            let mut strings: Vec<&str> = Vec::new();
             let codes: Vec<usize> = t
                 .iter()
-                .map(|s| match strings.iter().position(|x| x == s) {
-                    Some(i) => i,
-                    None => {
-                        strings.push(s.clone());
+                .map(|s| {
+                    *index.entry(s.as_str()).or_insert_with(|| {
+                        strings.push(s.as_str());
                         strings.len() - 1
-                    }
+                    })
                 })
                 .collect();
             json!({"key": c.key, "label": c.label, "strings": strings, "codes": codes})
