@@ -21,6 +21,8 @@ pub struct Fit {
     pub covariance: Option<DMatrix<f64>>,
     pub evaluations: usize,
     pub converged: bool,
+    /// The Jacobian at the optimum.
+    pub jacobian: DMatrix<f64>,
 }
 
 impl Fit {
@@ -35,31 +37,41 @@ impl Fit {
     }
 }
 
-struct Problem<F: Fn(&[f64]) -> Vec<f64>> {
+struct Problem<F: Fn(&[f64]) -> Vec<f64>, J: Fn(&[f64], &[f64]) -> DMatrix<f64>> {
     f: F,
+    jac: J,
     x: DVector<f64>,
     r: DVector<f64>,
 }
 
-impl<F: Fn(&[f64]) -> Vec<f64>> Problem<F> {
+/// The forward-difference Jacobian of `f` at `x` (residuals `r` there), step `1e-6 max(|x|, 1e-3)`.
+pub fn forward_jacobian(f: impl Fn(&[f64]) -> Vec<f64>, x: &[f64], r: &[f64]) -> DMatrix<f64> {
+    let mut jac = DMatrix::zeros(r.len(), x.len());
+    for j in 0..x.len() {
+        let h = 1e-6 * x[j].abs().max(1e-3);
+        let mut xp = x.to_vec();
+        xp[j] += h;
+        let rp = f(&xp);
+        for (i, (a, b)) in rp.iter().zip(r).enumerate() {
+            jac[(i, j)] = (a - b) / h;
+        }
+    }
+    jac
+}
+
+impl<F: Fn(&[f64]) -> Vec<f64>, J: Fn(&[f64], &[f64]) -> DMatrix<f64>> Problem<F, J> {
     fn eval(&self, x: &DVector<f64>) -> DVector<f64> {
         DVector::from_vec((self.f)(x.as_slice()))
     }
 
     fn jacobian_at(&self, x: &DVector<f64>, r: &DVector<f64>) -> DMatrix<f64> {
-        let mut jac = DMatrix::zeros(r.len(), x.len());
-        for j in 0..x.len() {
-            let h = 1e-6 * x[j].abs().max(1e-3);
-            let mut xp = x.clone();
-            xp[j] += h;
-            let rp = self.eval(&xp);
-            jac.set_column(j, &((rp - r) / h));
-        }
-        jac
+        (self.jac)(x.as_slice(), r.as_slice())
     }
 }
 
-impl<F: Fn(&[f64]) -> Vec<f64>> LeastSquaresProblem<f64, Dyn, Dyn> for Problem<F> {
+impl<F: Fn(&[f64]) -> Vec<f64>, J: Fn(&[f64], &[f64]) -> DMatrix<f64>> LeastSquaresProblem<f64, Dyn, Dyn>
+    for Problem<F, J>
+{
     type ResidualStorage = Owned<f64, Dyn>;
     type JacobianStorage = Owned<f64, Dyn, Dyn>;
     type ParameterStorage = Owned<f64, Dyn>;
@@ -113,10 +125,21 @@ pub fn covariance_of(jac: &DMatrix<f64>, s2: f64) -> Option<DMatrix<f64>> {
     Some(cov)
 }
 
-/// Minimise the sum of squares of `residuals(x)` from `x0`.
+/// Minimise the sum of squares of `residuals(x)` from `x0` (Jacobian by forward differences).
 pub fn least_squares(residuals: impl Fn(&[f64]) -> Vec<f64>, x0: &[f64]) -> Fit {
+    least_squares_with(&residuals, |x, r| forward_jacobian(&residuals, x, r), x0)
+}
+
+/// As [`least_squares`], with the Jacobian `jacobian(x, r)` given (`r`: the residuals at `x`):
+/// for residuals whose derivative a tiny step cannot take (ensemble features of collisional
+/// runs, differentiated by secants over a batch).
+pub fn least_squares_with(
+    residuals: impl Fn(&[f64]) -> Vec<f64>,
+    jacobian: impl Fn(&[f64], &[f64]) -> DMatrix<f64>,
+    x0: &[f64],
+) -> Fit {
     let x = DVector::from_row_slice(x0);
-    let mut problem = Problem { f: residuals, x: x.clone(), r: DVector::zeros(0) };
+    let mut problem = Problem { f: residuals, jac: jacobian, x: x.clone(), r: DVector::zeros(0) };
     problem.set_params(&x);
     let (problem, report) = LevenbergMarquardt::new().with_patience(200).minimize(problem);
     let r = &problem.r;
@@ -132,6 +155,7 @@ pub fn least_squares(residuals: impl Fn(&[f64]) -> Vec<f64>, x0: &[f64]) -> Fit 
         covariance,
         evaluations: report.number_of_evaluations,
         converged: report.termination.was_successful(),
+        jacobian: jac,
     }
 }
 

@@ -198,7 +198,7 @@ fn refused(section: &str, file: &str, csv: &str, preset: &str) -> (Option<i32>, 
 fn a_dataset_with_nothing_to_fit_is_refused_clearly() {
     let (code, err) = refused("history", "h.csv", "t_s,contact_force_n\n0,70\n0.001,70\n0.002,70\n", "frame-flutter");
     assert_eq!(code, Some(2));
-    assert!(err.contains("no FRF and no stability campaign"), "{err}");
+    assert!(err.contains("nothing to diagnose") && err.contains("too short"), "{err}");
 }
 
 #[test]

@@ -32,7 +32,7 @@ fn damped_oscillator_matches_its_exact_solution() {
     let mut count = 0;
     run_block::<f64, 1>(&[&batch.systems[0]], &[v], &cfg, |_, _, _, _, smp| {
         let exact = a * (sigma * smp.t).exp() * (omega * smp.t).cos();
-        worst = worst.max((smp.y - v.y_static - exact).abs());
+        worst = worst.max((smp.y[0] - v.y_static - exact).abs());
         count += 1;
     });
     assert_eq!(count, 20000);

@@ -32,13 +32,21 @@ pub struct DiagnoseArgs {
 #[derive(Debug, Args)]
 #[command(allow_negative_numbers = true)]
 pub struct DiagnoseBenchArgs {
-    /// Seeds per scenario (1..=N).
+    /// Seeds per scenario (FIRST..FIRST+N-1).
     #[arg(long, allow_hyphen_values = true, default_value_t = 5)]
     pub seeds: u64,
+    /// First seed (the tests use seeds below 1000; the bench's goals are measured from 1001).
+    #[arg(long, default_value_t = 1)]
+    pub first_seed: u64,
+    /// Dataset layout: `full` (experiments chosen to expose every effect) or `rig` (what a
+    /// friction test rig measures).
+    #[arg(long, value_enum, default_value_t = pantoscope::diagnose::synth::Layout::Full)]
+    pub layout: pantoscope::diagnose::synth::Layout,
     /// Noise level of the synthetic data (1 = typical rig noise).
     #[arg(long, allow_hyphen_values = true, default_value_t = 1.0)]
     pub noise: f64,
-    /// Scenarios to run (default: all): catalogue effects, double-mass, null, mis-set, outside.
+    /// Scenarios to run (default: all of the layout's; `--layout rig` lists its own, e.g.
+    /// `stated-ks`, `contact_damping+stated-ks`, `histories-only:contact_damping`).
     #[arg(long = "scenario")]
     pub scenarios: Vec<String>,
     #[arg(long)]

@@ -23,7 +23,7 @@ pub(super) fn diagnose(a: DiagnoseArgs) -> Result<()> {
         }
     };
     preset::apply_overrides(&mut base, &a.overrides)?;
-    let opts = Options { frame_template: a.frame_template.clone() };
+    let opts = Options { frame_template: a.frame_template.clone(), ..Default::default() };
     let r = report::write_diagnosis(&ds, &base, &a.overrides, &opts, &a.out)?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&r.meta)?);
@@ -42,15 +42,22 @@ pub(super) fn diagnose(a: DiagnoseArgs) -> Result<()> {
 
 pub(super) fn bench(a: DiagnoseBenchArgs) -> Result<()> {
     let quiet = a.json;
-    let b = trials::bench(&a.scenarios, a.seeds, a.noise, |t, d, secs| {
-        if !quiet {
-            println!("{}", trials::trial_line(t, d, secs));
-        }
-    })?;
+    let b = trials::bench(
+        a.layout,
+        &a.scenarios,
+        a.first_seed..=a.first_seed + a.seeds.saturating_sub(1),
+        a.noise,
+        |t, d, secs| {
+            if !quiet {
+                println!("{}", trials::trial_line(t, d, secs));
+            }
+        },
+    )?;
     if a.json {
         let meta = json!({
             "pantoscope_version": pantoscope::VERSION,
             "command": "diagnose-bench",
+            "layout": b.layout,
             "noise_level": b.noise_level,
             "seeds": b.seeds,
             "scenarios": b.scenarios,

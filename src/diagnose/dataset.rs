@@ -58,8 +58,15 @@ pub enum Direction {
 #[serde(deny_unknown_fields)]
 pub struct Noise {
     pub frf_db: Option<f64>,
+    /// FRF phase, standard deviation in degrees (recorded; the fit uses magnitudes only).
+    pub frf_phase_deg: Option<f64>,
     pub mu: Option<f64>,
+    /// Time histories: contact-force sensor noise, N.
     pub force_n: Option<f64>,
+    /// Time histories: joint-force transducer noise, N (the force noise if unstated).
+    pub joint_force_n: Option<f64>,
+    /// Time histories: accelerometer noise, m/s^2.
+    pub accel_m_per_s2: Option<f64>,
     /// Scatter of the observed flutter frequency of unstable campaign points, Hz.
     pub frequency_hz: Option<f64>,
 }
@@ -122,16 +129,48 @@ pub struct Campaign {
     pub points: Vec<CampaignPoint>,
 }
 
+/// How a run was disturbed (`[history.excitation]`).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub enum Excitation {
+    /// Nothing stated: the model runs the standard protocol (its least-stable mode kicked to
+    /// 1 mm/s at t = 0, [`crate::sim`]).
+    Standard,
+    /// A wire dip (a local sag of the contact wire) passing the strip: `depth_mm` deep,
+    /// starting `at_s` after the record's first sample, lasting `duration_s`
+    /// ([`crate::model::laws::wire_dip`]); the run starts at rest in its steady sliding state.
+    Dip { at_s: f64, depth_mm: f64, duration_s: f64 },
+    /// Released at the record's start from the steady sliding state with the strip moving
+    /// vertically at `velocity_mm_per_s` (a tap), no excitation after it.
+    Release { velocity_mm_per_s: f64 },
+}
+
+impl Excitation {
+    /// When the excitation is over (s after the record's start): where a transient starts.
+    pub fn end_s(&self) -> f64 {
+        match self {
+            Excitation::Dip { at_s, duration_s, .. } => at_s + duration_s,
+            Excitation::Standard | Excitation::Release { .. } => 0.0,
+        }
+    }
+}
+
 /// One run's signals, uniformly sampled.
 #[derive(Debug, Clone)]
 pub struct History {
     pub file: String,
     pub speed_m_per_s: Option<f64>,
     pub direction: Option<Direction>,
+    /// The run's friction coefficient measured apart from its joint forces (signed), and its
+    /// 1-sigma uncertainty, if the dataset states them.
+    pub mu: Option<f64>,
+    pub mu_sigma: Option<f64>,
+    pub excitation: Excitation,
     pub t_s: Vec<f64>,
     pub contact_force_n: Option<Vec<f64>>,
     pub contact_loss: Option<Vec<f64>>,
     pub accel_z_m_per_s2: Option<Vec<f64>>,
+    /// Horizontal (along the travel) acceleration of the strip.
+    pub accel_x_m_per_s2: Option<Vec<f64>>,
     /// (f_x, f_z) of the joint force transducers.
     pub joint_forces_n: Option<(Vec<f64>, Vec<f64>)>,
 }
@@ -217,7 +256,21 @@ struct RawHistory {
     file: Spanned<String>,
     speed_m_per_s: Option<f64>,
     direction: Option<Direction>,
+    mu: Option<f64>,
+    mu_sigma: Option<f64>,
+    excitation: Option<RawExcitation>,
 }
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields, tag = "kind", rename_all = "lowercase")]
+enum RawExcitation {
+    Standard,
+    Dip { at_s: f64, depth_mm: f64, duration_s: Option<f64> },
+    Release { velocity_mm_per_s: f64 },
+}
+
+/// Duration of a wire dip whose `duration_s` is not stated, s.
+pub const DEFAULT_DIP_S: f64 = 0.05;
 
 /// The line of `key = ...` inside table `[table]` of a TOML text (0 when not found).
 fn key_line(text: &str, table: &str, key: &str) -> usize {
@@ -259,8 +312,11 @@ pub fn load_with(dir: &Path, model: Option<&Model>) -> Result<Dataset, DataError
     let at = |s: &Spanned<String>| line_of(&text, s.span().start);
     for (name, v) in [
         ("frf_db", raw.noise.frf_db),
+        ("frf_phase_deg", raw.noise.frf_phase_deg),
         ("mu", raw.noise.mu),
         ("force_n", raw.noise.force_n),
+        ("joint_force_n", raw.noise.joint_force_n),
+        ("accel_m_per_s2", raw.noise.accel_m_per_s2),
         ("frequency_hz", raw.noise.frequency_hz),
     ] {
         if let Some(v) = v.filter(|v| !(v.is_finite() && *v >= 0.0)) {
@@ -372,6 +428,76 @@ pub fn load_with(dir: &Path, model: Option<&Model>) -> Result<Dataset, DataError
         let mut hist = parse_history(&name, &t)?;
         hist.speed_m_per_s = h.speed_m_per_s;
         hist.direction = h.direction;
+        let run_len = hist.t_s.last().copied().unwrap_or(0.0) - hist.t_s.first().copied().unwrap_or(0.0);
+        if let Some(mu) = h.mu {
+            if !(mu.is_finite() && mu != 0.0 && mu.abs() <= 5.0) {
+                return Err(err(
+                    at(&h.file),
+                    format!("mu = {mu}: expected a signed friction coefficient, 0 < |mu| <= 5"),
+                ));
+            }
+            if let Some(d) = h.direction.filter(|d| (*d == Direction::KB) != (mu < 0.0)) {
+                return Err(err(
+                    at(&h.file),
+                    format!(
+                        "direction = \"{d:?}\" with mu = {mu}: expected mu {} 0 for {} running (mu is signed: + \
+                         knuckle-forward, - knuckle-backward)",
+                        if d == Direction::KB { "<" } else { ">" },
+                        if d == Direction::KB { "knuckle-backward" } else { "knuckle-forward" }
+                    ),
+                ));
+            }
+        }
+        if let Some(s) = h.mu_sigma.filter(|s| !(s.is_finite() && *s >= 0.0 && *s <= 1.0)) {
+            return Err(err(at(&h.file), format!("mu_sigma = {s}: expected a standard deviation in [0, 1]")));
+        }
+        if h.mu_sigma.is_some() && h.mu.is_none() {
+            return Err(err(
+                at(&h.file),
+                "mu_sigma without mu: expected mu (the run's measured friction) with it".into(),
+            ));
+        }
+        hist.mu = h.mu;
+        hist.mu_sigma = h.mu_sigma;
+        hist.excitation = match &h.excitation {
+            None | Some(RawExcitation::Standard) => Excitation::Standard,
+            Some(RawExcitation::Dip { at_s, depth_mm, duration_s }) => {
+                let duration_s = duration_s.unwrap_or(DEFAULT_DIP_S);
+                let ok = at_s.is_finite()
+                    && *at_s >= 0.0
+                    && depth_mm.is_finite()
+                    && *depth_mm > 0.0
+                    && *depth_mm <= 100.0
+                    && duration_s.is_finite()
+                    && duration_s > 0.0
+                    && at_s + duration_s <= run_len;
+                if !ok {
+                    return Err(err(
+                        key_line(&text, "history.excitation", "kind").max(at(&h.file)),
+                        format!(
+                            "excitation of \"{}\": dip at_s = {at_s}, depth_mm = {depth_mm}, duration_s = {duration_s}: \
+                             expected at_s >= 0, 0 < depth_mm <= 100 and a positive duration that ends within the \
+                             record ({} s)",
+                            h.file.get_ref(),
+                            crate::io::sig4(run_len)
+                        ),
+                    ));
+                }
+                Excitation::Dip { at_s: *at_s, depth_mm: *depth_mm, duration_s }
+            }
+            Some(RawExcitation::Release { velocity_mm_per_s: v }) => {
+                if !(v.is_finite() && *v != 0.0 && v.abs() <= 1000.0) {
+                    return Err(err(
+                        at(&h.file),
+                        format!(
+                            "excitation of \"{}\": release velocity_mm_per_s = {v}: expected 0 < |v| <= 1000 mm/s",
+                            h.file.get_ref()
+                        ),
+                    ));
+                }
+                Excitation::Release { velocity_mm_per_s: *v }
+            }
+        };
         if let (Some(d), Some(mu)) = (h.direction, hist.joint_force_ratio()) {
             // The joint forces show the sign of the friction, which the direction states too.
             if (d == Direction::KB && mu > 0.05) || (d == Direction::KF && mu < -0.05) {
@@ -631,7 +757,8 @@ pub fn parse_history(file: &str, text: &str) -> Result<History, DataError> {
     // `pantoscope simulate` writes more columns than a rig measures: those are read as absent.
     const SIMULATE_EXTRA: [&str; 5] =
         ["penetration_m", "in_contact", "friction_force_n", "strip_accel_x_m_per_s2", "strip_accel_z_m_per_s2"];
-    const KNOWN: [&str; 6] = ["t_s", "contact_force_n", "contact_loss", "accel_z_m_per_s2", "joint_fx_n", "joint_fz_n"];
+    const KNOWN: [&str; 7] =
+        ["t_s", "contact_force_n", "contact_loss", "accel_z_m_per_s2", "accel_x_m_per_s2", "joint_fx_n", "joint_fz_n"];
     t.refuse_unknown(&|h| KNOWN.contains(&h) || SIMULATE_EXTRA.contains(&h), &KNOWN.join(", "))?;
     let tc = t.need("t_s", "the time in s")?;
     let ts = t.numbers(tc, "a time in s", |_| true)?;
@@ -656,7 +783,11 @@ pub fn parse_history(file: &str, text: &str) -> Result<History, DataError> {
     let opt = |name: &str, expected: &str, ok: fn(f64) -> bool| -> Result<Option<Vec<f64>>, DataError> {
         t.col(name).map(|c| t.numbers(c, expected, ok)).transpose()
     };
-    for (a, b) in [("contact_loss", "in_contact"), ("accel_z_m_per_s2", "strip_accel_z_m_per_s2")] {
+    for (a, b) in [
+        ("contact_loss", "in_contact"),
+        ("accel_z_m_per_s2", "strip_accel_z_m_per_s2"),
+        ("accel_x_m_per_s2", "strip_accel_x_m_per_s2"),
+    ] {
         if let (Some(_), Some(c)) = (t.col(a), t.col(b)) {
             return Err(DataError {
                 file: file.into(),
@@ -677,6 +808,10 @@ pub fn parse_history(file: &str, text: &str) -> Result<History, DataError> {
         Some(a) => Some(a),
         None => opt("strip_accel_z_m_per_s2", "an acceleration in m/s^2", |_| true)?,
     };
+    let accel_x = match opt("accel_x_m_per_s2", "an acceleration in m/s^2", |_| true)? {
+        Some(a) => Some(a),
+        None => opt("strip_accel_x_m_per_s2", "an acceleration in m/s^2", |_| true)?,
+    };
     let fx = opt("joint_fx_n", "a force in N", |_| true)?;
     let fz = opt("joint_fz_n", "a force in N", |_| true)?;
     let joint = match (fx, fz) {
@@ -691,7 +826,8 @@ pub fn parse_history(file: &str, text: &str) -> Result<History, DataError> {
             })
         }
     };
-    if contact_force_n.is_none() && contact_loss.is_none() && accel_z.is_none() && joint.is_none() {
+    if contact_force_n.is_none() && contact_loss.is_none() && accel_z.is_none() && accel_x.is_none() && joint.is_none()
+    {
         return Err(DataError {
             file: file.into(),
             line: 1,
@@ -703,10 +839,14 @@ pub fn parse_history(file: &str, text: &str) -> Result<History, DataError> {
         file: file.into(),
         speed_m_per_s: None,
         direction: None,
+        mu: None,
+        mu_sigma: None,
+        excitation: Excitation::Standard,
         t_s: ts,
         contact_force_n,
         contact_loss,
         accel_z_m_per_s2: accel_z,
+        accel_x_m_per_s2: accel_x,
         joint_forces_n: joint,
     })
 }

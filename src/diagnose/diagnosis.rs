@@ -25,25 +25,40 @@
 //!    - `none`: no candidate gains enough; the calibrated baseline either agrees with the data
 //!      to the noise or leaves a residual that nothing in the catalogue explains.
 
+use nalgebra::DMatrix;
 use rayon::prelude::*;
 use serde::Serialize;
 
 use super::effects::{self, Effect, CATALOGUE};
-use super::objective::Objective;
+use super::objective::{adjusted, Objective, Stated, StatedForm};
 use super::DiagnoseError;
-use crate::fit::least_squares;
+use crate::fit::{forward_jacobian, least_squares_with};
 use crate::model::ParamError;
 use crate::model::{params::COMMON_PARAMS, preset, Model, ModelKind};
 
 /// Smallest AICc gain over the calibrated baseline that counts as evidence ("very strong" on
-/// Burnham and Anderson's scale).
+/// Burnham and Anderson's scale); a second effect must gain as much over the best single one.
 pub const MIN_GAIN_AICC: f64 = 10.0;
 /// Candidates closer than this in AICc are not told apart (Akaike weight ratio below e^2).
 pub const DISTINCT_AICC: f64 = 4.0;
-/// Relative bound of calibration parameters around the preset's value.
-pub const CALIBRATION_BOUND: f64 = 0.25;
+/// 1-sigma of a calibration parameter's prior, relative (log-normal about the preset's value):
+/// what a preset's head mass or suspension stiffness is usually known to.
+pub const CALIBRATION_PRIOR: f64 = 0.10;
+/// Hard bounds of calibration parameters, a factor either way of the preset's value: only to
+/// keep a fit inside physical values; the prior does the constraining.
+pub const CALIBRATION_RANGE: f64 = 2.5;
+/// A calibration value further than this many prior sigmas from the preset's is reported as a
+/// finding (the data push it: a mis-stated preset, or a missing effect it stands in for).
+pub const PRIOR_FINDING_SIGMAS: f64 = 2.5;
 /// Points of the coarse scan that starts each candidate's fit.
 const SCAN_POINTS: usize = 9;
+/// Step of the central secants that differentiate time-history features, in the fit's
+/// logistic coordinate (about 6 % of a parameter's range at its centre).
+pub const SECANT_STEP: f64 = 0.25;
+/// Second effects tried on top of the best single one: the best-ranked others.
+pub const PAIR_CANDIDATES: usize = 4;
+/// Residual of every point when a model cannot be assembled at a trial point.
+const FAILED: f64 = 1e3;
 
 /// Parameters calibrated before any effect is tried, by model kind.
 pub fn calibration(kind: ModelKind) -> &'static [&'static str] {
@@ -56,21 +71,36 @@ pub fn calibration(kind: ModelKind) -> &'static [&'static str] {
     }
 }
 
-/// A fitted parameter's bounds and scale; the fit runs on `u`, mapped into the bounds by a
-/// logistic function, so bounds hold without a constrained solver.
+/// What a fitted number sets: a model parameter, or how a stated condition relates to the actual.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Target {
+    Param(&'static str),
+    Stated(&'static str, StatedForm),
+}
+
+/// A fitted parameter's bounds, scale and prior; the fit runs on `u`, mapped into the bounds
+/// by a logistic function, so bounds hold without a constrained solver.
 #[derive(Debug, Clone, Copy)]
 struct Free {
-    key: &'static str,
+    target: Target,
     lo: f64,
     hi: f64,
     log: bool,
+    /// Calibration prior: the preset's value (log-normal, sigma [`CALIBRATION_PRIOR`]).
+    prior: Option<f64>,
 }
 
 impl Free {
-    fn around(key: &'static str, v: f64) -> Free {
-        let (a, b) = (v * (1.0 - CALIBRATION_BOUND), v * (1.0 + CALIBRATION_BOUND));
+    fn calibration(key: &'static str, v: f64) -> Free {
+        let (a, b) = (v / CALIBRATION_RANGE, v * CALIBRATION_RANGE);
         let (lo, hi) = (a.min(b), a.max(b));
-        Free { key, lo, hi, log: lo > 0.0 }
+        Free { target: Target::Param(key), lo, hi, log: lo > 0.0, prior: Some(v) }
+    }
+
+    fn key(&self) -> &'static str {
+        match self.target {
+            Target::Param(k) | Target::Stated(k, _) => k,
+        }
     }
 
     fn t(&self, v: f64) -> f64 {
@@ -102,33 +132,71 @@ impl Free {
             (self.hi - self.lo) * dt
         }
     }
+
+    /// The prior's residual at `v` (signed sigmas from the preset's value).
+    fn prior_residual(&self, v: f64) -> Option<f64> {
+        self.prior.map(|p| (v / p).abs().ln() / CALIBRATION_PRIOR)
+    }
 }
 
 #[derive(Debug, Clone, Serialize)]
 pub struct FittedParam {
     pub key: &'static str,
+    /// Set where the number is a stated-versus-actual relation of `key`, not its value.
+    pub stated: Option<StatedForm>,
     pub value: f64,
     /// One-sigma uncertainty (delta method through the bound transform; NaN if unknown).
     pub std: f64,
     pub bounds: (f64, f64),
     /// Within 1 % of the bound range of a bound: the data push it further than allowed.
     pub at_bound: bool,
-    /// Whether any residual depends on it (false: the covariance has no finite entry for it,
-    /// e.g. every campaign row states it as a condition): its value is then arbitrary.
+    /// Whether the data determine it (false: no data residual depends on it, e.g. every
+    /// campaign row states it as a condition; its value is then arbitrary, or only its
+    /// prior's).
     pub determined: bool,
+    /// A calibration parameter's prior centre (the preset's value) and its distance from it
+    /// in prior sigmas (signed).
+    pub prior: Option<f64>,
+    pub prior_sigmas: Option<f64>,
 }
 
 impl FittedParam {
     /// Its 1-sigma column in a report: the number, or why there is none.
     pub fn sigma_text(&self, sig: impl Fn(f64) -> String) -> String {
         if !self.determined {
-            "not determined by these data".into()
+            if self.prior.is_some() {
+                "not determined by these data (held by its prior)".into()
+            } else {
+                "not determined by these data".into()
+            }
         } else if self.std.is_finite() {
             sig(self.std)
         } else {
             "none (at a bound)".into()
         }
     }
+
+    /// How a report names it: `ks_n_per_m`, or `ks_n_per_m (actual / stated)`.
+    pub fn label(&self) -> String {
+        match self.stated {
+            None => self.key.to_string(),
+            Some(StatedForm::Factor) => format!("{} (actual / stated)", self.key),
+            Some(StatedForm::Offset) => format!("{} (actual - stated)", self.key),
+        }
+    }
+}
+
+/// How one measurement fares under a fitted model: its chi2 against its own noise.
+#[derive(Debug, Clone, Serialize)]
+pub struct ExperimentFit {
+    pub label: String,
+    pub kind: &'static str,
+    pub n: usize,
+    pub chi2: f64,
+    /// RMS residual in units of the noise.
+    pub rms: f64,
+    /// chi2 within the 99.9 % point of chi2 with n degrees of freedom.
+    pub consistent: bool,
 }
 
 /// A model fitted to the data and how well it does.
@@ -137,89 +205,233 @@ pub struct Fitted {
     #[serde(skip)]
     pub model: Model,
     pub params: Vec<FittedParam>,
+    /// Stated-versus-actual relations the fit carries.
+    pub stated: Vec<Stated>,
+    /// Data chi2 plus the calibration priors' terms.
     pub chi2: f64,
+    pub prior_chi2: f64,
+    /// Data residuals plus prior terms.
     pub n: usize,
     pub k: usize,
     pub aicc: f64,
     pub bic: f64,
-    /// chi2 within the 99.9 % point for n - k degrees of freedom.
+    /// Every experiment, and the whole, within their 99.9 % points.
     pub consistent_with_noise: bool,
+    pub experiments: Vec<ExperimentFit>,
     pub evaluations: usize,
 }
 
 impl Fitted {
-    /// A fit of `params.len()` parameters with `chi2` over `n` residuals, scored.
-    fn new(model: Model, params: Vec<FittedParam>, chi2: f64, n: usize, evaluations: usize) -> Fitted {
+    /// A fit of `params.len()` parameters with data residuals `r` and prior residuals `prior`.
+    fn new(
+        obj: &Objective,
+        model: Model,
+        params: Vec<FittedParam>,
+        stated: Vec<Stated>,
+        r: &[f64],
+        prior: &[f64],
+        evaluations: usize,
+    ) -> Fitted {
         let k = params.len();
-        let (aicc, bic, consistent_with_noise) = criteria(chi2, n, k);
-        Fitted { model, params, chi2, n, k, aicc, bic, consistent_with_noise, evaluations }
+        let data: f64 = r.iter().map(|x| x * x).sum();
+        let prior_chi2: f64 = prior.iter().map(|x| x * x).sum();
+        let n = r.len() + prior.len();
+        let (aicc, bic, whole) = criteria(data + prior_chi2, n, k);
+        let experiments: Vec<ExperimentFit> = obj
+            .experiments
+            .iter()
+            .filter(|e| !e.indices.is_empty())
+            .map(|e| {
+                let chi2: f64 = e.indices.iter().map(|&i| r[i] * r[i]).sum();
+                let n = e.indices.len();
+                ExperimentFit {
+                    label: e.label.clone(),
+                    kind: e.kind,
+                    n,
+                    chi2,
+                    rms: (chi2 / n as f64).sqrt(),
+                    consistent: chi2 <= chi2_999(n as f64),
+                }
+            })
+            .collect();
+        let consistent_with_noise = whole && experiments.iter().all(|e| e.consistent);
+        Fitted {
+            model,
+            params,
+            stated,
+            chi2: data + prior_chi2,
+            prior_chi2,
+            n,
+            k,
+            aicc,
+            bic,
+            consistent_with_noise,
+            experiments,
+            evaluations,
+        }
     }
+
+    /// The experiments still beyond their noise.
+    pub fn misfits(&self) -> Vec<&ExperimentFit> {
+        self.experiments.iter().filter(|e| !e.consistent).collect()
+    }
+}
+
+/// The 99.9 % point of chi2 with `nu` degrees of freedom (Wilson-Hilferty: within 2 % of the
+/// exact point from nu = 3, where the normal approximation is 35 % low).
+pub fn chi2_999(nu: f64) -> f64 {
+    let nu = nu.max(1.0);
+    let a = 2.0 / (9.0 * nu);
+    nu * (1.0 - a + 3.0902 * a.sqrt()).powi(3)
 }
 
 fn criteria(chi2: f64, n: usize, k: usize) -> (f64, f64, bool) {
     let (nf, kf) = (n as f64, k as f64);
     let aicc = chi2 + 2.0 * kf + if n > k + 1 { 2.0 * kf * (kf + 1.0) / (nf - kf - 1.0) } else { f64::INFINITY };
     let bic = chi2 + kf * nf.ln();
-    let nu = (nf - kf).max(1.0);
-    (aicc, bic, chi2 <= nu + 3.09 * (2.0 * nu).sqrt())
+    (aicc, bic, chi2 <= chi2_999(nf - kf))
 }
 
-fn set_all(base: &Model, frees: &[Free], values: &[f64]) -> Result<Model, ParamError> {
+fn set_all(base: &Model, frees: &[Free], values: &[f64]) -> Result<(Model, Vec<Stated>), ParamError> {
     let mut m = base.clone();
+    let mut stated = Vec::new();
     for (f, v) in frees.iter().zip(values) {
-        m.params.set(f.key, *v)?;
+        match f.target {
+            Target::Param(k) => m.params.set(k, *v)?,
+            Target::Stated(key, form) => stated.push(Stated { key, form, value: *v }),
+        }
     }
-    Ok(m)
+    Ok((m, stated))
 }
 
-/// Fit `frees` of `base` from `start` (parameter units).
+/// Fit `frees` of `base` from `start` (parameter units). The residuals are the objective's
+/// and the calibration priors'; the Jacobian of the linear experiments and priors is taken by
+/// forward differences, that of the time-history features by central secants of
+/// [`SECANT_STEP`] over one batch of every shifted model.
 fn fit(obj: &Objective, base: &Model, frees: &[Free], start: &[f64]) -> Fitted {
-    let n = obj.counts.total();
+    let (nl, nh) = (obj.counts.linear(), obj.counts.history);
+    let np = frees.iter().filter(|f| f.prior.is_some()).count();
     // Starts a little inside the bounds: at a bound the map has no gradient to leave it by.
     let u0: Vec<f64> = frees.iter().zip(start).map(|(f, v)| f.u_of(*v).clamp(-4.0, 4.0)).collect();
     let values = |u: &[f64]| -> Vec<f64> { frees.iter().zip(u).map(|(f, u)| f.value(*u)).collect() };
-    let fit = least_squares(
-        |u| match set_all(base, frees, &values(u)) {
-            Ok(m) => obj.residuals(&m),
-            Err(_) => vec![1e3; n],
-        },
-        &u0,
-    );
+    let priors =
+        |u: &[f64]| -> Vec<f64> { frees.iter().zip(values(u)).filter_map(|(f, v)| f.prior_residual(v)).collect() };
+    // Linear residuals then priors: what forward differences can take.
+    let lin_prior = |u: &[f64]| -> Vec<f64> {
+        let mut r = match set_all(base, frees, &values(u)) {
+            Ok((m, st)) => obj.linear_residuals(&m, &st).unwrap_or_else(|_| vec![FAILED; nl]),
+            Err(_) => vec![FAILED; nl],
+        };
+        r.extend(priors(u));
+        r
+    };
+    let hist_many = |us: &[Vec<f64>]| -> Vec<Vec<f64>> {
+        let set: Vec<Option<(Model, Vec<Stated>)>> = us.iter().map(|u| set_all(base, frees, &values(u)).ok()).collect();
+        let ok: Vec<(&Model, &[Stated])> = set.iter().flatten().map(|(m, s)| (m, s.as_slice())).collect();
+        let mut h = obj.history_residuals_many(&ok).into_iter();
+        set.iter().map(|s| if s.is_some() { h.next().expect("one per model") } else { vec![FAILED; nh] }).collect()
+    };
+    let full = |u: &[f64]| -> Vec<f64> {
+        let lp = lin_prior(u);
+        let mut r = lp[..nl].to_vec();
+        if nh > 0 {
+            r.extend(hist_many(&[u.to_vec()]).pop().expect("one"));
+        }
+        r.extend_from_slice(&lp[nl..]);
+        r
+    };
+    let jacobian = |u: &[f64], r: &[f64]| -> DMatrix<f64> {
+        let r_lp: Vec<f64> = r[..nl].iter().chain(&r[nl + nh..]).copied().collect();
+        let jl = forward_jacobian(lin_prior, u, &r_lp);
+        let mut j = DMatrix::zeros(r.len(), u.len());
+        for i in 0..nl {
+            j.set_row(i, &jl.row(i));
+        }
+        for i in 0..np {
+            j.set_row(nl + nh + i, &jl.row(nl + i));
+        }
+        if nh > 0 {
+            let shifted: Vec<Vec<f64>> = (0..u.len())
+                .flat_map(|c| {
+                    [1.0, -1.0].map(|s| {
+                        let mut x = u.to_vec();
+                        x[c] += s * SECANT_STEP;
+                        x
+                    })
+                })
+                .collect();
+            let h = hist_many(&shifted);
+            for c in 0..u.len() {
+                for i in 0..nh {
+                    j[(nl + i, c)] = (h[2 * c][i] - h[2 * c + 1][i]) / (2.0 * SECANT_STEP);
+                }
+            }
+        }
+        j
+    };
+    let fit = least_squares_with(full, jacobian, &u0);
     let vals = values(&fit.params);
-    let model = set_all(base, frees, &vals).unwrap_or_else(|_| base.clone());
+    let (model, stated) = set_all(base, frees, &vals).unwrap_or_else(|_| (base.clone(), Vec::new()));
     let std_u = fit.std_errors();
+    // The data determine a number when their rows of the Jacobian carry at least 1 % of the
+    // information its prior row does (any information at all, without a prior).
+    let mut prior_row = nl + nh;
+    let data_determined: Vec<bool> = frees
+        .iter()
+        .enumerate()
+        .map(|(c, f)| {
+            let data: f64 = (0..nl + nh).map(|i| fit.jacobian[(i, c)].powi(2)).sum();
+            let prior = if f.prior.is_some() {
+                prior_row += 1;
+                fit.jacobian[(prior_row - 1, c)].powi(2)
+            } else {
+                0.0
+            };
+            data.is_finite() && data > (0.01 * prior).max(1e-300)
+        })
+        .collect();
     let params = frees
         .iter()
         .zip(&fit.params)
         .zip(&std_u)
-        .map(|((f, u), su)| {
-            let t = f.t(f.value(*u));
+        .zip(&data_determined)
+        .map(|(((f, u), su), by_data)| {
+            let v = f.value(*u);
+            let t = f.t(v);
             let at_bound = !(0.01..=0.99).contains(&t);
             FittedParam {
-                key: f.key,
-                value: f.value(*u),
+                key: f.key(),
+                stated: match f.target {
+                    Target::Stated(_, form) => Some(form),
+                    Target::Param(_) => None,
+                },
+                value: v,
                 // At a bound the data push past it: no uncertainty describes that.
                 std: if at_bound { f64::NAN } else { su * f.slope(*u).abs() },
                 bounds: (f.lo, f.hi),
                 at_bound,
                 // At a bound the bound map's slope vanishes and so does the Jacobian column:
                 // that is the data pushing, not the data silent.
-                determined: !su.is_nan() || at_bound,
+                determined: (!su.is_nan() && *by_data) || at_bound,
+                prior: f.prior,
+                prior_sigmas: f.prior_residual(v),
             }
         })
         .collect();
-    // LM's cost is the chi2 of exactly these residuals at the optimum.
-    Fitted::new(model, params, fit.cost, n, fit.evaluations)
+    let r = full(&fit.params);
+    let (data, prior) = r.split_at(nl + nh);
+    Fitted::new(obj, model, params, stated, data, prior, fit.evaluations)
 }
 
-/// The unfitted model scored like a fit (k = 0).
+/// The unfitted model scored like a fit (k = 0, no priors).
 fn score(obj: &Objective, model: &Model) -> Fitted {
-    Fitted::new(model.clone(), Vec::new(), obj.chi2(model), obj.counts.total(), 1)
+    let r = obj.residuals(model, &[]);
+    Fitted::new(obj, model.clone(), Vec::new(), Vec::new(), &r, &[], 1)
 }
 
 /// A parameter at zero has no relative bound to scale: it is left out (and stays zero).
 fn calibration_frees(model: &Model) -> Vec<Free> {
-    calibration_keys(model).into_iter().map(|k| Free::around(k, model.params.get(k))).collect()
+    calibration_keys(model).into_iter().map(|k| Free::calibration(k, model.params.get(k))).collect()
 }
 
 fn calibration_keys(model: &Model) -> Vec<&'static str> {
@@ -239,11 +451,26 @@ pub fn promote(lumped: &Model, template: &Model) -> Result<Model, ParamError> {
     Ok(m)
 }
 
+/// How a candidate expresses its effect.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Form {
+    /// The effect's parameter fitted as a value (the model's; campaign rows that state it keep
+    /// their stated values).
+    Value,
+    /// The stated values are off by a common factor (or offset, for `a_mm`): applied to the
+    /// model's value and to every campaign row.
+    Stated(StatedForm),
+}
+
 #[derive(Debug, Clone, Serialize)]
 pub struct Candidate {
     pub effect: &'static str,
     pub doc: &'static str,
     pub param: &'static str,
+    pub form: Form,
+    /// A second effect fitted together with this one (forward selection), if any.
+    pub with: Option<(&'static str, Form)>,
     /// Why it was not tried, if it was not.
     pub not_applicable: Option<String>,
     /// Promoted to another model kind to carry the effect (elastic frame of a lumped model).
@@ -256,85 +483,190 @@ pub struct Candidate {
     pub kb_boundary_error: Option<f64>,
 }
 
-/// Fit one candidate: the effect's parameter with the calibration parameters, which keep their
-/// bounds around the preset's values. Two starts, the preset's calibration values and the
-/// calibrated ones, each with its own scan of the effect's parameter; the lower chi2 is kept.
-/// (From the calibrated values alone a fit can stay where calibration went to mimic the
-/// effect: a calibration parameter pushed to its bound has almost no gradient through the
-/// bound map.)
+impl Candidate {
+    fn new(e: &'static Effect, form: Form) -> Candidate {
+        Candidate {
+            effect: e.name,
+            doc: e.doc,
+            param: e.param,
+            form,
+            with: None,
+            not_applicable: None,
+            promoted_to: None,
+            fitted: None,
+            gain_aicc: f64::NEG_INFINITY,
+            kb_boundary_error: None,
+        }
+    }
+
+    /// `shaft_compliance`, `shaft_compliance (stated x factor)`, `a + b`.
+    pub fn label(&self) -> String {
+        let one = |e: &str, f: Form| match f {
+            Form::Value => e.to_string(),
+            Form::Stated(StatedForm::Factor) => format!("{e} (stated x factor)"),
+            Form::Stated(StatedForm::Offset) => format!("{e} (stated + offset)"),
+        };
+        match self.with {
+            None => one(self.effect, self.form),
+            Some((e2, f2)) => format!("{} + {}", one(self.effect, self.form), one(e2, f2)),
+        }
+    }
+
+    /// The effect names it stands for.
+    pub fn effects(&self) -> Vec<&'static str> {
+        std::iter::once(self.effect).chain(self.with.map(|w| w.0)).collect()
+    }
+
+    /// The fitted value of `param` (the effect's own, or its stated relation), with its sigma.
+    pub fn value_of(&self, param: &str, form: Form) -> Option<&FittedParam> {
+        let want = match form {
+            Form::Value => None,
+            Form::Stated(s) => Some(s),
+        };
+        self.fitted.as_ref()?.params.iter().find(|p| p.key == param && p.stated == want)
+    }
+}
+
+/// The free number of an effect in a form.
+fn effect_free(e: &Effect, form: Form) -> Free {
+    match form {
+        Form::Value => Free { target: Target::Param(e.param), lo: e.fit.0, hi: e.fit.1, log: e.log, prior: None },
+        Form::Stated(StatedForm::Factor) => {
+            Free { target: Target::Stated(e.param, StatedForm::Factor), lo: 0.3, hi: 3.0, log: true, prior: None }
+        }
+        Form::Stated(StatedForm::Offset) => {
+            Free { target: Target::Stated(e.param, StatedForm::Offset), lo: -60.0, hi: 60.0, log: false, prior: None }
+        }
+    }
+}
+
+/// The model that carries effect `e` (its switch on; a lumped model promoted for an elastic
+/// frame), and the starts of its calibration; or why it cannot.
+fn carrier(
+    base: &Model,
+    calibrated: &Model,
+    template: &Model,
+    e: &Effect,
+) -> Result<(Model, Vec<Model>, Option<&'static str>), String> {
+    let (mut m, mut starts, mut promoted) = (base.clone(), vec![base.clone(), calibrated.clone()], None);
+    if m.params.index(e.param).is_none() {
+        if e.name == "elastic_frame" && m.kind != ModelKind::ArticulatedFrame {
+            m = promote(calibrated, template).map_err(|e| e.to_string())?;
+            starts = vec![m.clone()];
+            promoted = Some(ModelKind::ArticulatedFrame.key());
+        } else {
+            return Err(format!("a {} model has no `{}`", m.kind.key(), e.param));
+        }
+    }
+    if let Some(sw) = e.switch {
+        m.params.set_effect(sw, true).map_err(|_| format!("a {} model has no switch `{sw}`", m.kind.key()))?;
+        for s in &mut starts {
+            s.params.set_effect(sw, true).map_err(|e| e.to_string())?;
+        }
+    }
+    Ok((m, starts, promoted))
+}
+
+/// Fit one candidate: the effect's number with the calibration parameters (priors about the
+/// preset's values). Two starts, the preset's calibration values and the calibrated ones,
+/// each with its own scan of the effect's number (one batch); the lower chi2 is kept.
 fn try_effect(
     obj: &Objective,
     baseline: &Model,
     calibrated: &Model,
     template: &Model,
     e: &'static Effect,
+    form: Form,
 ) -> Candidate {
-    let mut c = Candidate {
-        effect: e.name,
-        doc: e.doc,
-        param: e.param,
-        not_applicable: None,
-        promoted_to: None,
-        fitted: None,
-        gain_aicc: f64::NEG_INFINITY,
-        kb_boundary_error: None,
+    let mut c = Candidate::new(e, form);
+    let (base, cal_starts, promoted) = match carrier(baseline, calibrated, template, e) {
+        Ok(x) => x,
+        Err(why) => {
+            c.not_applicable = Some(why);
+            return c;
+        }
     };
-    let (mut base, mut cal_starts) = (baseline.clone(), vec![baseline.clone(), calibrated.clone()]);
-    if base.params.index(e.param).is_none() {
-        if e.name == "elastic_frame" && base.kind != ModelKind::ArticulatedFrame {
-            match promote(calibrated, template) {
-                Ok(m) => {
-                    base = m.clone();
-                    cal_starts = vec![m];
-                    c.promoted_to = Some(ModelKind::ArticulatedFrame.key());
-                }
-                Err(msg) => {
-                    c.not_applicable = Some(msg.to_string());
-                    return c;
-                }
-            }
-        } else {
-            c.not_applicable = Some(format!("a {} model has no `{}`", base.kind.key(), e.param));
-            return c;
-        }
-    }
+    c.promoted_to = promoted;
     // The effect present in the baseline is a mis-stated value: its current value joins the scan.
-    let present = e.switch.is_none_or(|sw| base.params.effect(sw));
-    if let Some(sw) = e.switch {
-        if base.params.set_effect(sw, true).is_err() {
-            c.not_applicable = Some(format!("a {} model has no switch `{sw}`", base.kind.key()));
-            return c;
-        }
-    }
-    let free = Free { key: e.param, lo: e.fit.0, hi: e.fit.1, log: e.log };
+    let present = e.switch.is_none_or(|sw| baseline.params.index(e.param).is_some() && baseline.params.effect(sw));
+    let free = effect_free(e, form);
     let mut scan: Vec<f64> = (0..SCAN_POINTS).map(|i| free.value_at_t((i as f64 + 0.5) / SCAN_POINTS as f64)).collect();
-    if present {
-        scan.push(base.params.get(e.param).clamp(free.lo, free.hi));
+    match form {
+        Form::Value if present => scan.push(base.params.get(e.param).clamp(free.lo, free.hi)),
+        Form::Stated(StatedForm::Factor) => scan.push(1.0),
+        Form::Stated(StatedForm::Offset) => scan.push(0.0),
+        Form::Value => {}
     }
     let mut frees = calibration_frees(&base);
-    frees.push(free);
     let keys = calibration_keys(&base);
+    frees.push(free);
     c.fitted = cal_starts
         .iter()
         .filter_map(|from| {
             let cal: Vec<f64> = keys.iter().map(|k| from.params.get(k)).collect();
-            let at = set_all(&base, &frees[..keys.len()], &cal).ok()?;
-            let best = scan
-                .iter()
-                .map(|&v| (v, at.with(e.param, v).map_or(f64::INFINITY, |m| obj.chi2(&m))))
-                .min_by(|a, b| a.1.total_cmp(&b.1))
-                .map_or(scan[0], |x| x.0);
-            let start: Vec<f64> = cal.into_iter().chain([best]).collect();
+            let start = best_of_scan(obj, &base, &frees, &cal, &scan)?;
             Some(fit(obj, &base, &frees, &start))
         })
         .min_by(|a, b| a.chi2.total_cmp(&b.chi2));
     c
 }
 
+/// The start `fixed ++ [v]` with the scan value `v` of the last free number that gives the
+/// lowest chi2 (every scan point's time histories in one batch).
+fn best_of_scan(obj: &Objective, base: &Model, frees: &[Free], fixed: &[f64], scan: &[f64]) -> Option<Vec<f64>> {
+    let starts: Vec<Vec<f64>> = scan.iter().map(|v| fixed.iter().copied().chain([*v]).collect()).collect();
+    let set: Vec<(Model, Vec<Stated>)> = starts.iter().filter_map(|s| set_all(base, frees, s).ok()).collect();
+    if set.len() != starts.len() {
+        return starts.into_iter().next();
+    }
+    let models: Vec<(&Model, &[Stated])> = set.iter().map(|(m, s)| (m, s.as_slice())).collect();
+    let chi2: Vec<f64> = obj.residuals_many(&models).iter().map(|r| r.iter().map(|x| x * x).sum()).collect();
+    let best = (0..starts.len()).min_by(|a, b| chi2[*a].total_cmp(&chi2[*b]))?;
+    starts.into_iter().nth(best)
+}
+
+/// A second effect fitted on top of a fitted first one: its number scanned with the first
+/// one's fitted values held, then everything fitted together.
+fn try_pair(
+    obj: &Objective,
+    baseline: &Model,
+    template: &Model,
+    first: &Candidate,
+    e2: &'static Effect,
+    form2: Form,
+) -> Option<Candidate> {
+    let f1 = first.fitted.as_ref()?;
+    let e1 = effects::find(first.effect)?;
+    let mut c = Candidate::new(e1, first.form);
+    c.with = Some((e2, form2)).map(|(e, f)| (e.name, f));
+    c.promoted_to = first.promoted_to;
+    let (base, _, promoted) = carrier(&f1.model, &f1.model, template, e2).ok()?;
+    if promoted.is_some() || (first.promoted_to.is_none() && base.kind != baseline.kind) {
+        return None;
+    }
+    let mut frees = calibration_frees(&base);
+    // The priors stay where the first fit had them (the preset's values), not at its result.
+    for f in &mut frees {
+        f.prior = f1.params.iter().find(|p| p.key == f.key() && p.stated.is_none()).and_then(|p| p.prior).or(f.prior);
+    }
+    frees.push(effect_free(e1, first.form));
+    let held: Vec<f64> = f1.params.iter().map(|p| p.value).collect();
+    let free2 = effect_free(e2, form2);
+    let scan: Vec<f64> = (0..SCAN_POINTS).map(|i| free2.value_at_t((i as f64 + 0.5) / SCAN_POINTS as f64)).collect();
+    frees.push(free2);
+    if held.len() + 1 != frees.len() {
+        return None;
+    }
+    let start = best_of_scan(obj, &base, &frees, &held, &scan)?;
+    c.fitted = Some(fit(obj, &base, &frees, &start));
+    Some(c)
+}
+
 /// What the diagnosis concludes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Verdict {
+    /// One cause, or two (forward selection), that explain the data to the noise.
     Cause,
     Ambiguous,
     Partial,
@@ -342,6 +674,16 @@ pub enum Verdict {
     NothingMissing,
     /// A residual beyond the noise that no catalogue effect explains.
     Unexplained,
+}
+
+/// A model's Akaike weight among all fitted, and the support it has.
+#[derive(Debug, Clone, Serialize)]
+pub struct Weight {
+    pub model: String,
+    pub delta_aicc: f64,
+    pub weight: f64,
+    /// "strong" (delta <= 2), "weak" (<= 7), "none".
+    pub support: &'static str,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -353,28 +695,44 @@ pub struct Diagnosis {
     pub calibrated_kb_error: Option<f64>,
     pub calibrated: Fitted,
     pub candidates: Vec<Candidate>,
+    /// Second effects tried on top of the best single one.
+    pub pairs: Vec<Candidate>,
     pub verdict: Verdict,
-    /// The effects named (one for a cause or partial, two or more when ambiguous).
+    /// The effects named (one or two for a cause or partial, the rivals when ambiguous).
     pub named: Vec<&'static str>,
-    /// Share of the calibrated baseline's excess chi2 (over nu) that the best candidate removes.
+    /// The chosen model's label (e.g. `shaft_compliance (stated x factor)`), if any.
+    pub chosen: Option<String>,
+    /// Share of the calibrated baseline's excess chi2 (over nu) that the chosen model removes.
     pub explained_fraction: f64,
     pub summary: String,
+    /// Akaike weights of the best models (calibrated baseline, single effects, pairs).
+    pub weights: Vec<Weight>,
+    /// Calibration values that sit far from the preset's (beyond [`PRIOR_FINDING_SIGMAS`]) or
+    /// at their bounds in the final model: findings in their own right.
+    pub findings: Vec<String>,
     /// Parameters of the final model's fit that no residual depends on: reported as not
     /// determined and left at the preset's values in the extended model.
     pub undetermined: Vec<&'static str>,
+    /// Time histories not fitted, and why.
+    pub runs_skipped: Vec<(String, String)>,
     #[serde(skip)]
     pub final_model: Model,
+    /// The final fit (the chosen candidate's, else the calibrated baseline's).
+    #[serde(skip)]
+    pub final_fit: Fitted,
 }
 
 #[derive(Debug, Clone)]
 pub struct Options {
     /// Preset of the frame an elastic-frame extension of a lumped model takes.
     pub frame_template: String,
+    /// Try a second effect on top of the best single one.
+    pub pairs: bool,
 }
 
 impl Default for Options {
     fn default() -> Self {
-        Options { frame_template: "frame-flutter".into() }
+        Options { frame_template: "frame-flutter".into(), pairs: true }
     }
 }
 
@@ -399,29 +757,38 @@ pub struct Decision {
     pub best: Option<usize>,
 }
 
+/// Ranked fitted candidates, best first.
+fn ranked(candidates: &[Candidate]) -> Vec<usize> {
+    let mut r: Vec<usize> = (0..candidates.len()).filter(|&i| candidates[i].fitted.is_some()).collect();
+    r.sort_by(|&a, &b| candidates[b].gain_aicc.total_cmp(&candidates[a].gain_aicc));
+    r
+}
+
 pub fn decide(calibrated: &Fitted, candidates: &[Candidate]) -> Decision {
-    let mut ranked: Vec<usize> = (0..candidates.len()).filter(|&i| candidates[i].fitted.is_some()).collect();
-    ranked.sort_by(|&a, &b| candidates[b].gain_aicc.total_cmp(&candidates[a].gain_aicc));
+    let ranked = ranked(candidates);
     let nu = (calibrated.n as f64 - calibrated.k as f64).max(1.0);
     let best = ranked.first().copied();
     match best.map(|i| &candidates[i]) {
         Some(c) if c.gain_aicc >= MIN_GAIN_AICC => {
             let f = c.fitted.as_ref().expect("ranked candidates are fitted");
-            let close: Vec<&'static str> = ranked
-                .iter()
-                .map(|&i| &candidates[i])
-                .filter(|o| o.gain_aicc >= c.gain_aicc - DISTINCT_AICC)
-                .map(|o| o.effect)
-                .collect();
+            let mut close: Vec<&'static str> = Vec::new();
+            for o in ranked.iter().map(|&i| &candidates[i]).filter(|o| o.gain_aicc >= c.gain_aicc - DISTINCT_AICC) {
+                for e in o.effects() {
+                    if !close.contains(&e) {
+                        close.push(e);
+                    }
+                }
+            }
             let explained_fraction = ((calibrated.chi2 - f.chi2) / (calibrated.chi2 - nu).max(1e-9)).clamp(0.0, 1.0);
+            let own = c.effects();
             let verdict = if !f.consistent_with_noise {
                 Verdict::Partial
-            } else if close.len() > 1 {
+            } else if close.len() > own.len() {
                 Verdict::Ambiguous
             } else {
                 Verdict::Cause
             };
-            let named = if verdict == Verdict::Ambiguous { close } else { vec![c.effect] };
+            let named = if verdict == Verdict::Ambiguous { close } else { own };
             Decision { verdict, named, explained_fraction, best }
         }
         _ => Decision {
@@ -433,16 +800,65 @@ pub fn decide(calibrated: &Fitted, candidates: &[Candidate]) -> Decision {
     }
 }
 
+/// Akaike weights over the calibrated baseline and every fitted candidate, best first.
+fn akaike_weights(calibrated: &Fitted, all: &[&Candidate]) -> Vec<Weight> {
+    let mut models: Vec<(String, f64)> = vec![("calibrated baseline".into(), calibrated.aicc)];
+    models.extend(all.iter().filter_map(|c| Some((c.label(), c.fitted.as_ref()?.aicc))));
+    let best = models.iter().map(|m| m.1).fold(f64::INFINITY, f64::min);
+    let total: f64 = models.iter().map(|m| (-(m.1 - best) / 2.0).exp()).sum();
+    let mut w: Vec<Weight> = models
+        .into_iter()
+        .map(|(model, aicc)| {
+            let delta = aicc - best;
+            Weight {
+                model,
+                delta_aicc: delta,
+                weight: (-delta / 2.0).exp() / total,
+                support: if delta <= 2.0 {
+                    "strong"
+                } else if delta <= 7.0 {
+                    "weak"
+                } else {
+                    "none"
+                },
+            }
+        })
+        .collect();
+    w.sort_by(|a, b| a.delta_aicc.total_cmp(&b.delta_aicc));
+    w.truncate(6);
+    w
+}
+
+/// The forms each catalogue effect is tried in: its value, and where a campaign states its
+/// parameter as a condition, the stated-versus-actual relation.
+fn forms(obj: &Objective, e: &Effect) -> Vec<Form> {
+    let stated =
+        obj.ds.campaigns.iter().any(|c| c.points.iter().any(|p| p.conditions.iter().any(|(k, _)| k == e.param)));
+    let mut f = vec![Form::Value];
+    if stated {
+        f.push(Form::Stated(if e.param == "a_mm" { StatedForm::Offset } else { StatedForm::Factor }));
+    }
+    f
+}
+
 pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Diagnosis, DiagnoseError> {
     if obj.counts.total() == 0 {
-        return Err(DiagnoseError::Incomparable(
-            "the dataset has no FRF and no stability campaign to fit: nothing to diagnose".into(),
-        ));
+        let why = if obj.runs_skipped.is_empty() {
+            String::new()
+        } else {
+            format!(
+                " (time histories not fitted: {})",
+                obj.runs_skipped.iter().map(|(f, w)| format!("{f}: {w}")).collect::<Vec<_>>().join("; ")
+            )
+        };
+        return Err(DiagnoseError::Incomparable(format!(
+            "the dataset has no FRF, stability campaign or time history to fit: nothing to diagnose{why}"
+        )));
     }
     baseline.system()?;
     // A campaign condition the baseline lacks, or a model it cannot analyse, is an input error
     // here, not a silently huge misfit inside the fit.
-    obj.try_residuals(baseline).map_err(|e| {
+    obj.try_residuals(baseline, &[]).map_err(|e| {
         DiagnoseError::Incomparable(format!("`{}` cannot be compared with the data: {e}", baseline.name))
     })?;
     let template =
@@ -456,59 +872,153 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
     }
     let before = score(obj, baseline);
     let frees = calibration_frees(baseline);
-    let start: Vec<f64> = frees.iter().map(|f| baseline.params.get(f.key)).collect();
+    let start: Vec<f64> = frees.iter().map(|f| baseline.params.get(f.key())).collect();
     let calibrated = fit(obj, baseline, &frees, &start);
+    let tried: Vec<(&'static Effect, Form)> =
+        CATALOGUE.iter().flat_map(|e| forms(obj, e).into_iter().map(move |f| (e, f))).collect();
     let mut candidates: Vec<Candidate> =
-        CATALOGUE.par_iter().map(|e| try_effect(obj, baseline, &calibrated.model, &template, e)).collect();
+        tried.par_iter().map(|(e, f)| try_effect(obj, baseline, &calibrated.model, &template, e, *f)).collect();
     for c in &mut candidates {
         if let Some(f) = &c.fitted {
             c.gain_aicc = calibrated.aicc - f.aicc;
         }
     }
-    for c in &mut candidates {
-        c.kb_boundary_error = c.fitted.as_ref().and_then(|f| kb_boundary_error(obj, &f.model));
-    }
-    let decision = decide(&calibrated, &candidates);
-    let (verdict, named, explained) = (decision.verdict, decision.named, decision.explained_fraction);
-    let best_gain = decision.best.map_or(f64::NAN, |i| candidates[i].gain_aicc);
-    let final_fit = match decision.best {
-        Some(i) if verdict != Verdict::NothingMissing && verdict != Verdict::Unexplained => {
-            candidates[i].fitted.as_ref().expect("the best candidate is fitted")
+    // Forward selection: a second effect on top of the best single one.
+    let order = ranked(&candidates);
+    let mut pairs: Vec<Candidate> = Vec::new();
+    if let Some(&b) = order.first().filter(|&&b| opts.pairs && candidates[b].gain_aicc >= MIN_GAIN_AICC) {
+        let first = &candidates[b];
+        let others: Vec<(&'static Effect, Form)> = order[1..]
+            .iter()
+            .map(|&i| &candidates[i])
+            .filter(|c| c.effect != first.effect)
+            .filter_map(|c| Some((effects::find(c.effect)?, c.form)))
+            .take(PAIR_CANDIDATES)
+            .collect();
+        pairs = others.par_iter().filter_map(|(e, f)| try_pair(obj, baseline, &template, first, e, *f)).collect();
+        for p in &mut pairs {
+            if let Some(f) = &p.fitted {
+                p.gain_aicc = calibrated.aicc - f.aicc;
+            }
         }
-        _ => &calibrated,
+    }
+    for c in candidates.iter_mut().chain(pairs.iter_mut()) {
+        c.kb_boundary_error =
+            c.fitted.as_ref().and_then(|f| kb_boundary_error(obj, &adjusted(&f.model, &f.stated).ok()?));
+    }
+    let single = decide(&calibrated, &candidates);
+    // A pair is chosen only where it gains MIN_GAIN_AICC over the best single candidate.
+    let best_single_gain = single.best.map_or(f64::NEG_INFINITY, |i| candidates[i].gain_aicc);
+    let pair_order = ranked(&pairs);
+    let chosen_pair = pair_order.first().copied().filter(|&p| pairs[p].gain_aicc >= best_single_gain + MIN_GAIN_AICC);
+    let (decision, chosen): (Decision, Option<&Candidate>) = match chosen_pair {
+        Some(p) => {
+            // Among pairs, rivals are the pairs within DISTINCT_AICC of the best.
+            let d = decide(&calibrated, &pairs);
+            let c = &pairs[p];
+            (d, Some(c))
+        }
+        None => {
+            let c = single
+                .best
+                .filter(|_| matches!(single.verdict, Verdict::Cause | Verdict::Ambiguous | Verdict::Partial));
+            (single.clone(), c.map(|i| &candidates[i]))
+        }
     };
+    let (verdict, named, explained) = (decision.verdict, decision.named.clone(), decision.explained_fraction);
+    let chosen_gain = chosen.map_or(f64::NAN, |c| c.gain_aicc);
+    let chosen_label = chosen.map(|c| c.label());
+    let final_fit = chosen.and_then(|c| c.fitted.clone()).unwrap_or_else(|| calibrated.clone());
     // A value no residual depends on is whatever the optimiser left: the preset's stays.
     let undetermined: Vec<&'static str> = final_fit.params.iter().filter(|p| !p.determined).map(|p| p.key).collect();
-    let mut final_model = final_fit.model.clone();
+    let mut final_model = adjusted(&final_fit.model, &final_fit.stated)?;
     for key in &undetermined {
         if baseline.params.index(key).is_some() {
             final_model = final_model.with(key, baseline.params.get(key))?;
         }
     }
+    let mut findings = Vec::new();
+    for p in &final_fit.params {
+        let Some(centre) = p.prior else { continue };
+        if let Some(z) = p.prior_sigmas.filter(|z| z.abs() > PRIOR_FINDING_SIGMAS || p.at_bound) {
+            findings.push(format!(
+                "calibration: {} = {} sits {z:+.1} prior sigmas ({:+.0} %) from the preset's {}{}: the data push it (a \
+                 mis-stated preset value, or an effect it stands in for)",
+                p.key,
+                crate::io::sig4(p.value),
+                100.0 * (p.value / centre - 1.0),
+                crate::io::sig4(centre),
+                if p.at_bound { ", at its bound" } else { "" }
+            ));
+        }
+    }
+    let stated_text = |c: &Candidate| -> String {
+        let f = c.fitted.as_ref().expect("chosen candidates are fitted");
+        f.params
+            .iter()
+            .filter_map(|p| {
+                let sd = if p.std.is_finite() { format!(" +- {}", crate::io::sig4(p.std)) } else { String::new() };
+                match p.stated? {
+                    StatedForm::Factor => Some(format!(
+                        "; the installed {} is {}{sd} of the stated values",
+                        p.key,
+                        crate::io::sig4(p.value)
+                    )),
+                    StatedForm::Offset => {
+                        Some(format!("; the actual {} is the stated value {:+}{sd}", p.key, crate::io::sig4(p.value)))
+                    }
+                }
+            })
+            .collect()
+    };
+    let misfit_text = |f: &Fitted| -> String {
+        let m = f.misfits();
+        if m.is_empty() {
+            String::new()
+        } else {
+            format!(
+                "; still beyond the noise: {}",
+                m.iter().map(|e| format!("{} ({:.1} sigma rms)", e.label, e.rms)).collect::<Vec<_>>().join(", ")
+            )
+        }
+    };
     let summary = match verdict {
         Verdict::Cause => format!(
-            "cause: {} (AICc gain {:.1} over the calibrated baseline; the extended model agrees with the data to the noise)",
-            named[0],
-            best_gain
+            "{}: {} (AICc gain {:.1} over the calibrated baseline; the extended model agrees with every experiment to \
+             its noise){}",
+            if named.len() > 1 { "causes" } else { "cause" },
+            named.join(" and "),
+            chosen_gain,
+            chosen.map(stated_text).unwrap_or_default()
         ),
         Verdict::Ambiguous => format!(
             "ambiguous: {} explain the data about equally well (AICc within {DISTINCT_AICC}); the data cannot tell them apart",
             named.join(" and ")
         ),
         Verdict::Partial => format!(
-            "partial: {} explains {:.0} % of the residual beyond the noise (AICc gain {:.1}); something else is missing too",
-            named[0],
+            "partial: {} explains {:.0} % of the residual beyond the noise (AICc gain {:.1}); something else is missing \
+             too{}{}",
+            named.join(" and "),
             100.0 * explained,
-            best_gain
+            chosen_gain,
+            chosen.map(stated_text).unwrap_or_default(),
+            misfit_text(&final_fit)
         ),
         Verdict::NothingMissing => {
-            "nothing missing: the calibrated baseline agrees with the data to the noise; no extension gains enough".into()
+            "nothing missing: the calibrated baseline agrees with every experiment to its noise; no extension gains \
+             enough"
+                .into()
         }
         Verdict::Unexplained => format!(
-            "unexplained: the calibrated baseline leaves chi2 {:.0} for {} residuals, and no catalogue effect gains {MIN_GAIN_AICC} in AICc",
-            calibrated.chi2, calibrated.n
+            "unexplained: the calibrated baseline leaves chi2 {:.0} for {} residuals, and no catalogue effect gains \
+             {MIN_GAIN_AICC} in AICc{}",
+            calibrated.chi2,
+            calibrated.n,
+            misfit_text(&calibrated)
         ),
     };
+    let all: Vec<&Candidate> = candidates.iter().chain(&pairs).collect();
+    let weights = akaike_weights(&calibrated, &all);
     let baseline_kb_error = kb_boundary_error(obj, baseline);
     let calibrated_kb_error = kb_boundary_error(obj, &calibrated.model);
     Ok(Diagnosis {
@@ -517,19 +1027,25 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
         calibrated_kb_error,
         calibrated,
         candidates,
+        pairs,
         verdict,
         named,
+        chosen: chosen_label,
         explained_fraction: explained,
         summary,
+        weights,
+        findings,
         undetermined,
+        runs_skipped: obj.runs_skipped.clone(),
         final_model,
+        final_fit,
     })
 }
 
 /// The extended model written as a preset: its name says what was added.
 pub fn extended_preset(d: &Diagnosis, base: &Model) -> Model {
     let mut m = d.final_model.clone();
-    let added = if d.named.is_empty() { "calibrated".to_string() } else { d.named[0].to_string() };
+    let added = if d.named.is_empty() { "calibrated".to_string() } else { d.named.join("+") };
     m.name = format!("{}+{}", base.name, added);
     m.description = format!("{} extended by pantoscope diagnose ({}): {}", base.name, crate::VERSION, d.summary);
     m
@@ -545,12 +1061,15 @@ mod tests {
         Fitted {
             model: preset::load("frame-flutter").unwrap(),
             params: Vec::new(),
+            stated: Vec::new(),
             chi2,
+            prior_chi2: 0.0,
             n,
             k,
             aicc,
             bic,
             consistent_with_noise: consistent,
+            experiments: Vec::new(),
             evaluations: 0,
         }
     }
@@ -561,6 +1080,8 @@ mod tests {
             effect,
             doc: "",
             param: "",
+            form: Form::Value,
+            with: None,
             not_applicable: chi2.is_none().then(|| "n/a".into()),
             promoted_to: None,
             gain_aicc: fitted.as_ref().map_or(f64::NEG_INFINITY, |f| calibrated.aicc - f.aicc),
@@ -570,8 +1091,16 @@ mod tests {
     }
 
     #[test]
+    fn the_chi2_point_matches_tables() {
+        // 99.9 % points: nu = 3: 16.27, 10: 29.59, 100: 149.45.
+        for (nu, exact) in [(3.0, 16.27), (10.0, 29.59), (100.0, 149.45)] {
+            assert!((chi2_999(nu) / exact - 1.0).abs() < 0.02, "nu {nu}: {} vs {exact}", chi2_999(nu));
+        }
+    }
+
+    #[test]
     fn the_selection_rule_gives_each_verdict() {
-        // nu = 397 for the calibrated fit (k = 3): its 99.9 % point is about 484.
+        // nu = 397 for the calibrated fit (k = 3): its 99.9 % point is about 490.
         let noisy = fitted(395.0, 3);
         let bad = fitted(2000.0, 3);
         let verdict = |cal: &Fitted, chi2: &[Option<f64>]| {

@@ -13,14 +13,26 @@
 //!   the model's boundary if the point lies inside it) over `[noise] frequency_hz` (0.2 Hz if
 //!   unstated).
 //!
-//! Time histories are not fitted: their features (contact loss, collisional frequency) are
-//! outcomes of a nonlinear, partly chaotic run that no numerical Jacobian can differentiate.
-//! The diagnosis replays them before and after instead.
+//! - Time histories: each run's [`super::features`] (contact-loss fraction, force RMS,
+//!   vibration frequency, transient rate after the stated excitation, mean joint-force ratio)
+//!   against the model's ensemble replay ([`super::runs`]): (model mean - measured) over the
+//!   measured value's blocked sigma and the ensemble's scatter together.
+//!
+//! Stated conditions need not be exact: a fit may carry [`Stated`] adjustments, `actual =
+//! factor x stated` (or `stated + offset` for `a_mm`), applied to the model's own value and to
+//! every campaign row that states the parameter.
+//!
+//! Residuals are laid out as FRF points (file by file), campaign points, observed frequencies,
+//! history features (run by run); [`Objective::experiments`] says which belong to which
+//! measurement, so each can be tested against its own noise.
 
 use std::collections::BTreeMap;
 
+use serde::Serialize;
+
 use super::dataset::Dataset;
 use super::replay::{model_frf, with_conditions};
+use super::runs::{self, RunTerm};
 use super::DiagnoseError;
 use crate::linear::{self, boundary, Side};
 use crate::model::Model;
@@ -46,16 +58,72 @@ pub struct Counts {
     pub frf: usize,
     pub campaign: usize,
     pub frequency: usize,
+    /// Time-history features.
+    pub history: usize,
 }
 
 impl Counts {
     pub fn total(&self) -> usize {
+        self.frf + self.campaign + self.frequency + self.history
+    }
+
+    /// Residuals of the linear experiments (FRF, campaign, frequencies): those first.
+    pub fn linear(&self) -> usize {
         self.frf + self.campaign + self.frequency
     }
 }
 
-/// One campaign point as fitted: signed mu, observed unstable, observed frequency (unstable only).
-type Point = (f64, bool, Option<f64>);
+/// How a stated condition relates to the actual one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StatedForm {
+    /// actual = factor x stated.
+    Factor,
+    /// actual = stated + offset (in the parameter's unit).
+    Offset,
+}
+
+/// A fitted relation between the stated and the actual value of a parameter, applied to the
+/// model's value and to every campaign row that states it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Stated {
+    pub key: &'static str,
+    pub form: StatedForm,
+    pub value: f64,
+}
+
+impl Stated {
+    pub fn apply(&self, stated: f64) -> f64 {
+        match self.form {
+            StatedForm::Factor => stated * self.value,
+            StatedForm::Offset => stated + self.value,
+        }
+    }
+}
+
+/// The model with stated adjustments applied to its own values.
+pub fn adjusted(model: &Model, stated: &[Stated]) -> Result<Model, DiagnoseError> {
+    let mut m = model.clone();
+    for s in stated {
+        m.params.set(s.key, s.apply(model.params.get(s.key)))?;
+    }
+    Ok(m)
+}
+
+/// One measurement and the residuals that belong to it.
+#[derive(Debug, Clone, Serialize)]
+pub struct Experiment {
+    /// The file, with what is fitted of it where one file gives two (campaign points and
+    /// their frequencies).
+    pub label: String,
+    pub kind: &'static str,
+    #[serde(skip)]
+    pub indices: Vec<usize>,
+}
+
+/// One campaign point as fitted: signed mu, observed unstable, observed frequency (unstable
+/// only), and the index of its campaign in the dataset.
+type Point = (f64, bool, Option<f64>, usize);
 /// Campaign points sharing one set of conditions (key, value).
 type Group = (Vec<(String, f64)>, Vec<Point>);
 
@@ -67,6 +135,10 @@ pub struct Objective<'a> {
     groups: Vec<Group>,
     mu_max: f64,
     pub counts: Counts,
+    /// The time histories fitted, and those that are not with the reason.
+    pub runs: Vec<RunTerm>,
+    pub runs_skipped: Vec<(String, String)>,
+    pub experiments: Vec<Experiment>,
 }
 
 /// `ln Phi(x)` without underflow in the far lower tail.
@@ -88,32 +160,128 @@ impl<'a> Objective<'a> {
         let mut map: BTreeMap<String, Group> = BTreeMap::new();
         let mut mu_max: f64 = 0.0;
         let mut counts = Counts { frf: ds.frfs.iter().map(|f| f.frequency_hz.len()).sum(), ..Default::default() };
-        for c in &ds.campaigns {
+        for (ci, c) in ds.campaigns.iter().enumerate() {
             for p in &c.points {
                 let key = format!("{:?}", p.conditions);
                 let entry = map.entry(key).or_insert_with(|| (p.conditions.clone(), Vec::new()));
                 let f = if p.unstable { p.frequency_hz } else { None };
-                entry.1.push((p.mu, p.unstable, f));
+                entry.1.push((p.mu, p.unstable, f, ci));
                 mu_max = mu_max.max(p.mu.abs());
                 counts.campaign += 1;
                 counts.frequency += f.is_some() as usize;
             }
         }
-        Objective { ds, sigmas, groups: map.into_values().collect(), mu_max: mu_max + 0.5, counts }
+        let groups: Vec<Group> = map.into_values().collect();
+        let force_noise = ds.noise.force_n.unwrap_or(0.0);
+        let (runs, runs_skipped) = runs::terms(ds, force_noise, sigmas.mu, sigmas.frequency_hz);
+        counts.history = runs.iter().map(|r| r.measured.len()).sum();
+        // Which residual belongs to which measurement, in the layout of `try_residuals`.
+        let mut experiments = Vec::new();
+        let mut at = 0;
+        for f in &ds.frfs {
+            experiments.push(Experiment {
+                label: f.file.clone(),
+                kind: "frf",
+                indices: (at..at + f.frequency_hz.len()).collect(),
+            });
+            at += f.frequency_hz.len();
+        }
+        let mut camp: Vec<Vec<usize>> = vec![Vec::new(); ds.campaigns.len()];
+        let mut freq: Vec<Vec<usize>> = vec![Vec::new(); ds.campaigns.len()];
+        let mut fi = counts.linear() - counts.frequency;
+        for (_, points) in &groups {
+            for p in points {
+                camp[p.3].push(at);
+                at += 1;
+            }
+            for p in points.iter().filter(|p| p.2.is_some()) {
+                freq[p.3].push(fi);
+                fi += 1;
+            }
+        }
+        for (ci, c) in ds.campaigns.iter().enumerate() {
+            experiments.push(Experiment { label: c.file.clone(), kind: "campaign", indices: camp[ci].clone() });
+            if !freq[ci].is_empty() {
+                experiments.push(Experiment {
+                    label: format!("{} (flutter frequencies)", c.file),
+                    kind: "campaign_frequency",
+                    indices: freq[ci].clone(),
+                });
+            }
+        }
+        let mut at = counts.linear();
+        for r in &runs {
+            experiments.push(Experiment {
+                label: r.file.clone(),
+                kind: "history",
+                indices: (at..at + r.measured.len()).collect(),
+            });
+            at += r.measured.len();
+        }
+        Objective { ds, sigmas, groups, mu_max: mu_max + 0.5, counts, runs, runs_skipped, experiments }
     }
 
-    /// Weighted residuals of `model`; a model that cannot be assembled or analysed gets a large
-    /// residual everywhere, so a fit steps back from it.
-    pub fn residuals(&self, model: &Model) -> Vec<f64> {
-        self.try_residuals(model).unwrap_or_else(|_| vec![FAILED_RESIDUAL; self.counts.total()])
+    /// Weighted residuals of `model` (with `stated` adjustments); a model that cannot be
+    /// assembled or analysed gets a large residual everywhere, so a fit steps back from it.
+    pub fn residuals(&self, model: &Model, stated: &[Stated]) -> Vec<f64> {
+        self.residuals_many(&[(model, stated)]).pop().expect("one model in, one out")
     }
 
     /// Sum of squared weighted residuals.
-    pub fn chi2(&self, model: &Model) -> f64 {
-        self.residuals(model).iter().map(|r| r * r).sum()
+    pub fn chi2(&self, model: &Model, stated: &[Stated]) -> f64 {
+        self.residuals(model, stated).iter().map(|r| r * r).sum()
     }
 
-    pub fn try_residuals(&self, model: &Model) -> Result<Vec<f64>, DiagnoseError> {
+    /// Residuals of several models at once: their time histories run as one batch.
+    pub fn residuals_many(&self, models: &[(&Model, &[Stated])]) -> Vec<Vec<f64>> {
+        let mut lin: Vec<Vec<f64>> = models
+            .iter()
+            .map(|(m, s)| self.linear_residuals(m, s).unwrap_or_else(|_| vec![FAILED_RESIDUAL; self.counts.linear()]))
+            .collect();
+        for (l, h) in lin.iter_mut().zip(self.history_residuals_many(models)) {
+            l.extend(h);
+        }
+        lin
+    }
+
+    /// The time-history residuals of several models, one batch.
+    pub fn history_residuals_many(&self, models: &[(&Model, &[Stated])]) -> Vec<Vec<f64>> {
+        if self.runs.is_empty() {
+            return vec![Vec::new(); models.len()];
+        }
+        let adjusted: Vec<Option<Model>> = models.iter().map(|(m, s)| adjusted(m, s).ok()).collect();
+        let ok: Vec<&Model> = adjusted.iter().flatten().collect();
+        let mut values = runs::evaluate(&self.runs, &ok).into_iter();
+        adjusted
+            .iter()
+            .map(|a| match a.as_ref().and_then(|_| values.next().flatten()) {
+                Some(v) => runs::residuals(&self.runs, &v),
+                None => vec![FAILED_RESIDUAL; self.counts.history],
+            })
+            .collect()
+    }
+
+    /// Every residual, or why the model cannot be compared with the data.
+    pub fn try_residuals(&self, model: &Model, stated: &[Stated]) -> Result<Vec<f64>, DiagnoseError> {
+        let mut r = self.linear_residuals(model, stated)?;
+        if !self.runs.is_empty() {
+            let m = adjusted(model, stated)?;
+            let v = runs::evaluate(&self.runs, &[&m]).pop().flatten().ok_or_else(|| {
+                DiagnoseError::Incomparable(format!(
+                    "`{}` cannot replay the time histories (no steady sliding state, or a mode too fast for the \
+                     {} s step)",
+                    model.name,
+                    runs::MODEL_DT
+                ))
+            })?;
+            r.extend(runs::residuals(&self.runs, &v));
+        }
+        Ok(r)
+    }
+
+    /// The FRF, campaign and frequency residuals.
+    pub fn linear_residuals(&self, model: &Model, stated: &[Stated]) -> Result<Vec<f64>, DiagnoseError> {
+        let model = &adjusted(model, stated)?;
         let mut r = Vec::with_capacity(self.counts.total());
         for test in &self.ds.frfs {
             let h = model_frf(model, test)?;
@@ -125,7 +293,11 @@ impl<'a> Objective<'a> {
         let opts = boundary::BoundaryOptions { mu_max: self.mu_max, ..Default::default() };
         let mut freq = Vec::new();
         for (conditions, points) in &self.groups {
-            let at = with_conditions(model, conditions)?;
+            let actual: Vec<(String, f64)> = conditions
+                .iter()
+                .map(|(k, v)| (k.clone(), stated.iter().find(|s| s.key == k).map_or(*v, |s| s.apply(*v))))
+                .collect();
+            let at = with_conditions(model, &actual)?;
             let mut b = [None, None];
             for (i, side) in [Side::Kb, Side::Kf].into_iter().enumerate() {
                 if points.iter().any(|p| (p.0 < 0.0) == (side == Side::Kb)) {
@@ -134,7 +306,7 @@ impl<'a> Objective<'a> {
                     b[i] = Some(boundary::refined_abs_mu(&at, side, opts)?.unwrap_or(opts.mu_max));
                 }
             }
-            for &(mu, unstable, f_obs) in points {
+            for &(mu, unstable, f_obs, _) in points {
                 let mu_b = b[(mu >= 0.0) as usize].expect("boundary computed for every side with points");
                 let margin = (mu.abs() - mu_b) / self.sigmas.mu;
                 let p_obs = if unstable { ln_phi(margin) } else { ln_phi(-margin) };

@@ -328,27 +328,11 @@ pub fn features(t: &[f64], force: &[f64], lost: &[bool], noise_n: f64) -> Histor
     let m = fw.iter().sum::<f64>() / fw.len() as f64;
     let sd = (fw.iter().map(|f| (f - m).powi(2)).sum::<f64>() / fw.len() as f64).sqrt();
     let loss = lost[a..].iter().filter(|l| **l).count() as f64 / (n - a) as f64;
-    let frequency_hz = if sd >= (3.0 * noise_n).max(0.01) { dominant_frequency(tw, fw, 1.0, 40.0) } else { f64::NAN };
+    let frequency_hz =
+        if sd >= (3.0 * noise_n).max(0.01) { super::features::dominant_frequency(tw, fw, 1.0, 40.0) } else { f64::NAN };
     let dt = (t[n - 1] - t[0]) / (n - 1) as f64;
     let first = super::mu::onset(lost, dt).map_or(f64::NAN, |k| t[k]);
     HistoryFeatures { contact_loss_fraction: loss, frequency_hz, force_std_n: sd, first_loss_s: first }
-}
-
-/// Frequency of the largest spectral bin of `x` in `[f_lo, f_hi]`, refined by a parabola.
-fn dominant_frequency(t: &[f64], x: &[f64], f_lo: f64, f_hi: f64) -> f64 {
-    let n = x.len();
-    if n < 16 {
-        return f64::NAN;
-    }
-    let dt = (t[n - 1] - t[0]) / (n - 1) as f64;
-    let spec = crate::signal::amplitude_spectrum(x, dt);
-    let inside: Vec<usize> =
-        (1..spec.len().saturating_sub(1)).filter(|&k| (f_lo..=f_hi).contains(&spec[k].0)).collect();
-    let Some(&k) = inside.iter().max_by(|a, b| spec[**a].1.total_cmp(&spec[**b].1)) else { return f64::NAN };
-    let (y0, y1, y2) = (spec[k - 1].1, spec[k].1, spec[k + 1].1);
-    let den = y0 - 2.0 * y1 + y2;
-    let shift = if den.abs() > 0.0 { (0.5 * (y0 - y2) / den).clamp(-0.5, 0.5) } else { 0.0 };
-    spec[k].0 + shift * (spec[1].0 - spec[0].0)
 }
 
 /// Run the model at the history's friction (estimated from its joint forces, else the preset's

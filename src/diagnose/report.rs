@@ -325,21 +325,98 @@ fn gains(before: &Replays, after: &Replays) -> (Vec<[String; 4]>, serde_json::Va
 }
 
 fn param_table(f: &Fitted, preset_model: &Model) -> String {
-    let mut md = "| parameter | preset | fitted | +- 1 sigma | bounds |\n|---|---|---|---|---|\n".to_string();
+    let mut md = "| parameter | preset | fitted | +- 1 sigma | from the prior | bounds |\n|---|---|---|---|---|---|\n"
+        .to_string();
     for p in &f.params {
-        let was = preset_model.params.index(p.key).map(|_| preset_model.params.get(p.key));
+        let was =
+            preset_model.params.index(p.key).filter(|_| p.stated.is_none()).map(|_| preset_model.params.get(p.key));
         md += &format!(
-            "| {} | {} | {} | {} | [{}, {}]{} |\n",
-            p.key,
+            "| {} | {} | {} | {} | {} | [{}, {}]{} |\n",
+            p.label(),
             was.map_or("-".into(), sig),
             sig(p.value),
             p.sigma_text(sig),
+            p.prior_sigmas.map_or("-".into(), |z| format!("{z:+.1} sigma")),
             sig(p.bounds.0),
             sig(p.bounds.1),
             if p.at_bound { " at a bound" } else { "" }
         );
     }
     md
+}
+
+/// Each experiment's residual before (baseline as given, calibrated) and after, in units of
+/// its noise: which measurement the final model still misses.
+fn experiment_table(d: &Diagnosis) -> (String, serde_json::Value) {
+    let mut md = "| experiment | residuals | baseline rms [sigma] | calibrated rms [sigma] | final rms [sigma] | final chi2 | within its noise |\n|---|---|---|---|---|---|---|\n".to_string();
+    let mut js = Vec::new();
+    for (i, e) in d.final_fit.experiments.iter().enumerate() {
+        let b = d.baseline.experiments.get(i);
+        let c = d.calibrated.experiments.get(i);
+        md += &format!(
+            "| {} | {} | {} | {} | {:.2} | {:.1} | {} |\n",
+            short(&e.label),
+            e.n,
+            b.map_or("-".into(), |x| format!("{:.2}", x.rms)),
+            c.map_or("-".into(), |x| format!("{:.2}", x.rms)),
+            e.rms,
+            e.chi2,
+            if e.consistent { "yes" } else { "**no**" }
+        );
+        js.push(json!({"experiment": e.label, "kind": e.kind, "n": e.n,
+            "rms_sigma": {"baseline": b.map(|x| x.rms), "calibrated": c.map(|x| x.rms), "final": e.rms},
+            "chi2_final": e.chi2, "consistent_final": e.consistent}));
+    }
+    (md, serde_json::Value::Array(js))
+}
+
+/// The fitted time-history features: measured, and the baseline's and final model's ensemble.
+fn feature_table(obj: &Objective, base: &Model, d: &Diagnosis) -> (String, serde_json::Value) {
+    use crate::diagnose::runs;
+    if obj.runs.is_empty() {
+        return (String::new(), serde_json::Value::Array(Vec::new()));
+    }
+    let ext = d.final_model.clone();
+    let vals = runs::evaluate(&obj.runs, &[base, &ext]);
+    let mut md = format!(
+        "\n## Time histories fitted\n\nEach run replayed from its steady sliding state with its stated excitation, as an \
+         ensemble of {} runs over its friction's uncertainty (mean +- scatter); features over the last third, the \
+         transient after the excitation.\n\n| run | friction (source) | feature | measured | baseline | extended |\n|---|---|---|---|---|---|\n",
+        runs::MEMBERS.len()
+    );
+    let mut js = Vec::new();
+    for (ti, t) in obj.runs.iter().enumerate() {
+        for (fi, m) in t.measured.iter().enumerate() {
+            let cell = |k: usize| -> (String, Option<runs::ModelValue>) {
+                match vals[k].as_ref().map(|v| v[ti][fi]) {
+                    Some(v) if v.mean.is_finite() => (format!("{} +- {}", sig(v.mean), sig(v.sd)), Some(v)),
+                    Some(v) => ("none".into(), Some(v)),
+                    None => ("run failed".into(), None),
+                }
+            };
+            let (b, bv) = cell(0);
+            let (a, av) = cell(1);
+            md += &format!(
+                "| {} | {:.3} +- {:.3} ({}) | {} | {} +- {} | {} | {} |\n",
+                short(&t.file),
+                t.mu,
+                t.mu_sigma,
+                t.mu_source,
+                m.kind.label(),
+                sig(m.value),
+                sig(m.sigma),
+                b,
+                a
+            );
+            js.push(json!({"run": t.file, "mu": t.mu, "mu_sigma": t.mu_sigma, "mu_source": t.mu_source,
+                "excitation": t.excitation, "feature": m.kind, "measured": m.value, "sigma": m.sigma,
+                "span_s": m.span_s, "baseline": bv, "extended": av}));
+        }
+    }
+    for (f, why) in &obj.runs_skipped {
+        md += &format!("\nNot fitted: `{}`: {why}.\n", short(f));
+    }
+    (md, serde_json::Value::Array(js))
 }
 
 fn fit_line(f: &Fitted) -> String {
@@ -373,8 +450,23 @@ fn report_md(ds: &dataset::Dataset, base: &Model, d: &Diagnosis, gain_rows: &[[S
         fit_line(&d.calibrated),
         kb(d.calibrated_kb_error)
     );
-    md += &format!("Calibration (each within +-{:.0} % of the preset):\n\n", 100.0 * diagnosis::CALIBRATION_BOUND);
+    md += &format!(
+        "Calibration (priors log-normal about the preset's values, sigma {:.0} %, counted in the criteria; bounds a \
+         factor {} either way):\n\n",
+        100.0 * diagnosis::CALIBRATION_PRIOR,
+        diagnosis::CALIBRATION_RANGE
+    );
     md += &param_table(&d.calibrated, base);
+    if let Some(c) = &d.chosen {
+        md += &format!("\nFinal model `{c}`:\n\n");
+        md += &param_table(&d.final_fit, base);
+    }
+    if !d.findings.is_empty() {
+        md += "\nFindings:\n\n";
+        for f in &d.findings {
+            md += &format!("- {f}\n");
+        }
+    }
     if !d.undetermined.is_empty() {
         md += &format!(
             "\nNot determined by these data (no residual depends on them): {}; the extended preset keeps the preset's values.\n",
@@ -386,16 +478,16 @@ fn report_md(ds: &dataset::Dataset, base: &Model, d: &Diagnosis, gain_rows: &[[S
         diagnosis::MIN_GAIN_AICC,
         diagnosis::DISTINCT_AICC
     );
-    let mut ranked: Vec<_> = d.candidates.iter().collect();
+    let mut ranked: Vec<_> = d.candidates.iter().chain(&d.pairs).collect();
     ranked.sort_by(|a, b| b.gain_aicc.total_cmp(&a.gain_aicc));
     for c in ranked {
         match &c.fitted {
             Some(f) => {
-                let p = f.params.iter().find(|p| p.key == c.param).expect("the effect's parameter is fitted");
+                let p = c.value_of(c.param, c.form).expect("the effect's parameter is fitted");
                 md += &format!(
                     "| {} | {} | {}{} | {} | {:.1} | {} | {:.1} | {} | {} | {} |\n",
-                    c.effect,
-                    c.param,
+                    c.label(),
+                    p.label(),
                     sig(p.value),
                     if p.at_bound { " (at a bound)" } else { "" },
                     p.sigma_text(sig),
@@ -410,12 +502,16 @@ fn report_md(ds: &dataset::Dataset, base: &Model, d: &Diagnosis, gain_rows: &[[S
             None => {
                 md += &format!(
                     "| {} | {} | - | - | - | - | - | - | - | not applicable: {} |\n",
-                    c.effect,
+                    c.label(),
                     c.param,
                     c.not_applicable.as_deref().unwrap_or("")
                 )
             }
         }
+    }
+    md += "\nAkaike weights of the best models (support: strong for delta AICc <= 2, weak <= 7):\n\n| model | delta AICc | weight | support |\n|---|---|---|---|\n";
+    for w in &d.weights {
+        md += &format!("| {} | {:.1} | {:.3} | {} |\n", w.model, w.delta_aicc, w.weight, w.support);
     }
     md
 }
@@ -486,6 +582,10 @@ pub fn write_diagnosis(
     write_atomic(&out.join("atlas-extended.toml"), atlas_spec(&ext, &d).as_bytes())?;
     let (rows, gains_js) = gains(&before, &after);
     let mut md = report_md(ds, base, &d, &rows, &ext.name);
+    let (exp_md, exp_js) = experiment_table(&d);
+    md += &format!("\n## Residual per experiment, in units of its noise\n\n{exp_md}");
+    let (feat_md, feat_js) = feature_table(&obj, base, &d);
+    md += &feat_md;
     md += &format!("\n# Replay with the baseline `{}`\n\nFigures `before-*.png`.\n\n", base.name);
     md += &write_replay(base, &before, out, "before-")?;
     md += &format!("\n# Replay with the extended model `{}`\n\nFigures `after-*.png`.\n\n", ext.name);
@@ -498,7 +598,7 @@ pub fn write_diagnosis(
         "preset": base.origin,
         "overrides": overrides,
         "frame_template": opts.frame_template,
-        "backend": "cpu",
+        "backend": "cpu (linear analysis f64; time histories on the CPU SIMD kernel, f64)",
         "precision": "f64",
         "sigmas": obj.sigmas,
         "residual_counts": obj.counts,
@@ -510,6 +610,14 @@ pub fn write_diagnosis(
         "baseline": d.baseline,
         "calibrated": d.calibrated,
         "candidates": d.candidates,
+        "pairs": d.pairs,
+        "chosen": d.chosen,
+        "final_fit": d.final_fit,
+        "akaike_weights": d.weights,
+        "findings": d.findings,
+        "experiments": exp_js,
+        "history_features": feat_js,
+        "histories_not_fitted": d.runs_skipped,
         "undetermined": d.undetermined,
         "gains": gains_js,
         "extended_preset": "extended.toml",

@@ -81,8 +81,11 @@ pub const MAX_NOISE_LEVEL: f64 = 10.0;
 pub fn noise_at(level: f64) -> super::dataset::Noise {
     super::dataset::Noise {
         frf_db: Some(0.5 * level),
+        frf_phase_deg: Some(3.3 * level),
         mu: Some(0.03 * level),
         force_n: Some(2.0 * level),
+        joint_force_n: Some(2.0 * level),
+        accel_m_per_s2: Some(0.5 * level),
         frequency_hz: Some(0.1 * level),
     }
 }
@@ -191,6 +194,191 @@ pub fn write(model: &Model, preset_ref: &str, level: f64, seed: u64, dir: &Path)
     write_atomic(&dir.join("dataset.toml"), toml.as_bytes())?;
     // The generating model, for the record (and for tests that check a diagnosis against it).
     write_atomic(&dir.join("truth.toml"), preset::to_toml(model).as_bytes())?;
+    Ok(())
+}
+
+/// Layouts of synthetic datasets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Layout {
+    /// Every experiment chosen to make each catalogue effect visible (see the module doc).
+    Full,
+    /// What a friction test rig usually measures ([`write_rig`]).
+    Rig,
+}
+
+/// Noise of a rig-layout dataset at level `level`.
+pub fn rig_noise_at(level: f64) -> super::dataset::Noise {
+    super::dataset::Noise {
+        frf_db: Some(0.25 * level),
+        frf_phase_deg: Some(1.7 * level),
+        mu: Some(0.04 * level),
+        force_n: Some(2.0 * level),
+        joint_force_n: Some(2.0 * level),
+        accel_m_per_s2: Some(0.5 * level),
+        frequency_hz: Some(0.1 * level),
+    }
+}
+
+/// Settings of the rig campaign, as factors of the nominal k_s and gamma and a in mm: the
+/// plain pantograph and the countermeasures under test.
+pub const RIG_SETTINGS: [(f64, f64, f64); 5] =
+    [(0.0, 1.0, 1.0), (0.0, 3.0, 1.0), (0.0, 1.0, 0.5), (15.0, 1.0, 1.0), (0.0, 0.5, 1.5)];
+
+/// The rig's runs: (mu, sample rate Hz), 3 s each, a 0.5 mm wire dip at 0.2 s.
+pub const RIG_RUNS: [(f64, f64); 3] = [(-0.9, 2000.0), (-0.5, 1000.0), (0.6, 1000.0)];
+
+/// Which parts of a rig dataset to write (a rig may have only some).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RigParts {
+    pub frf: bool,
+    pub campaign: bool,
+    pub runs: usize,
+}
+
+impl Default for RigParts {
+    fn default() -> Self {
+        RigParts { frf: true, campaign: true, runs: RIG_RUNS.len() }
+    }
+}
+
+/// A rig-style dataset measured from `model`: what a friction test rig records, nothing chosen
+/// to expose an effect.
+/// - `frf.csv`: free accelerance at the strip centre, 300 log-spaced points 1-60 Hz, magnitude
+///   noise log-normal (`frf_db` = 0.25 L dB, about 3 %);
+/// - `campaign.csv`: 30 runs, six on each of the settings [`RIG_SETTINGS`] of
+///   (`a_mm`, `ks_n_per_m`, `gamma`), stated on every row relative to `nominal`'s values; the
+///   runs happen at the actual values (`actual`: stated-versus-actual relations of the
+///   installed hardware, none for exact settings); mu from -0.4 to -1.3 (five KB runs) and one
+///   KF run near +0.8, each reported with scatter `mu` = 0.04 L, frequencies of unstable runs;
+/// - `run_1.csv` ... : the runs [`RIG_RUNS`], 3 s each, excited by a 0.5 mm wire dip at 0.2 s
+///   (50 ms), with contact force, contact loss, joint forces and both strip accelerations,
+///   noisy; `dataset.toml` states each run's friction as measured (scatter 0.02 L).
+#[allow(clippy::too_many_arguments)]
+pub fn write_rig(
+    model: &Model,
+    nominal: &Model,
+    actual: &[super::objective::Stated],
+    preset_ref: &str,
+    level: f64,
+    seed: u64,
+    parts: RigParts,
+    dir: &Path,
+) -> Result<()> {
+    use super::dataset::Excitation;
+    use rand::Rng;
+    if !(0.0..=MAX_NOISE_LEVEL).contains(&level) {
+        anyhow::bail!(crate::error::InputError(format!("--noise {level}: expected a level in [0, {MAX_NOISE_LEVEL}]")));
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x0719_0001);
+    let noise = rig_noise_at(level);
+    let sd = |x: Option<f64>| x.unwrap_or(0.0);
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let mut toml = format!(
+        "# Rig-style synthetic dataset written by pantoscope {} synth --layout rig (seed {seed}, noise level {level}).\n\
+         [dataset]\nname = \"rig-{seed}\"\npreset = {preset_ref:?}\n\n\
+         [noise]\nfrf_db = {:?}\nfrf_phase_deg = {:?}\nmu = {:?}\nforce_n = {:?}\njoint_force_n = {:?}\n\
+         accel_m_per_s2 = {:?}\nfrequency_hz = {:?}\n\n",
+        crate::VERSION,
+        sd(noise.frf_db),
+        sd(noise.frf_phase_deg),
+        sd(noise.mu),
+        sd(noise.force_n),
+        sd(noise.joint_force_n),
+        sd(noise.accel_m_per_s2),
+        sd(noise.frequency_hz),
+    );
+    let actual_model = super::objective::adjusted(model, actual).map_err(anyhow::Error::msg)?;
+    if parts.frf {
+        let (sys, config) = test_system(&actual_model, Condition::Free).map_err(anyhow::Error::msg)?;
+        let freqs = linear::frf::log_frequencies(1.0, 60.0, 300);
+        let pts = linear::frf::frf_between(&sys, config, &sys.g, &sys.g, &freqs)?;
+        let mut frf = Csv::new(&["frequency_hz", "magnitude", "phase_deg"]);
+        for p in &pts {
+            let mag = p.magnitude * 10f64.powf(gauss(&mut rng, sd(noise.frf_db)) / 20.0);
+            frf.row(&[
+                Cell::F(p.frequency_hz),
+                Cell::F(mag),
+                Cell::F(p.phase_deg + gauss(&mut rng, sd(noise.frf_phase_deg))),
+            ]);
+        }
+        frf.write(&dir.join("frf.csv"))?;
+        toml += "[[frf]]\nfile = \"frf.csv\"\ninput = \"strip\"\noutput = \"strip\"\nquantity = \"accelerance\"\ncondition = \"free\"\n\n";
+    }
+    if parts.campaign {
+        let mut camp = Csv::new(&["mu", "a_mm", "ks_n_per_m", "gamma", "observed", "frequency_hz"]);
+        let (ks0, g0) = (nominal.params.get("ks_n_per_m"), nominal.params.get("gamma"));
+        for (a, ksf, gf) in RIG_SETTINGS {
+            let stated = [("a_mm", a), ("ks_n_per_m", ks0 * ksf), ("gamma", g0 * gf)];
+            let mut m = model.clone();
+            for (k, v) in stated {
+                let v = actual.iter().find(|s| s.key == k).map_or(v, |s| s.apply(v));
+                m = m.with(k, v).map_err(anyhow::Error::msg)?;
+            }
+            let mut mus: Vec<f64> = (0..5).map(|j| -0.4 - 0.225 * j as f64 + rng.random_range(-0.05..0.05)).collect();
+            mus.push(0.8 + rng.random_range(-0.05..0.05));
+            for mu in mus {
+                let modes = linear::modes(&m.with("mu", mu).map_err(anyhow::Error::msg)?.system()?)?;
+                let least = modes.least_stable();
+                let unstable = least.lambda.re > 0.0;
+                let f = if unstable {
+                    Cell::F(least.frequency_hz() + gauss(&mut rng, sd(noise.frequency_hz)))
+                } else {
+                    Cell::S(String::new())
+                };
+                camp.row(&[
+                    Cell::F(mu + gauss(&mut rng, sd(noise.mu))),
+                    Cell::F(stated[0].1),
+                    Cell::F(stated[1].1),
+                    Cell::F(stated[2].1),
+                    Cell::S(if unstable { "unstable" } else { "stable" }.into()),
+                    f,
+                ]);
+            }
+        }
+        camp.write(&dir.join("campaign.csv"))?;
+        toml += "[[campaign]]\nfile = \"campaign.csv\"\n\n";
+    }
+    let dip = Excitation::Dip { at_s: 0.2, depth_mm: 0.5, duration_s: 0.05 };
+    for (i, &(mu, rate)) in RIG_RUNS.iter().take(parts.runs).enumerate() {
+        let dt = 1.0 / rate;
+        let samples = (3.0 * rate).round() as usize;
+        let (times, tr) =
+            super::runs::record_run(&actual_model, mu, None, dip, dt, samples).map_err(anyhow::Error::msg)?;
+        let mut hist = Csv::new(&[
+            "t_s",
+            "contact_force_n",
+            "contact_loss",
+            "accel_z_m_per_s2",
+            "accel_x_m_per_s2",
+            "joint_fx_n",
+            "joint_fz_n",
+        ]);
+        let (sf, sa, sj) = (sd(noise.force_n), sd(noise.accel_m_per_s2), sd(noise.joint_force_n));
+        for (k, t) in times.iter().enumerate() {
+            hist.row(&[
+                Cell::F(*t),
+                Cell::F(tr.contact_force_n[k] + gauss(&mut rng, sf)),
+                Cell::I(tr.lost[k] as i64),
+                Cell::F(tr.accel_z_m_per_s2[k] + gauss(&mut rng, sa)),
+                Cell::F(tr.accel_x_m_per_s2[k] + gauss(&mut rng, sa)),
+                Cell::F(tr.joint_fx_n[k] + gauss(&mut rng, sj)),
+                Cell::F(tr.joint_fz_n[k] + gauss(&mut rng, sj)),
+            ]);
+        }
+        let file = format!("run_{}.csv", i + 1);
+        hist.write(&dir.join(&file))?;
+        let mu_sd = (0.02 * level).max(0.005);
+        let stated_mu = mu + gauss(&mut rng, 0.02 * level);
+        toml += &format!(
+            "[[history]]\nfile = {file:?}\nspeed_m_per_s = {:?}\ndirection = {:?}\nmu = {stated_mu:.4}\nmu_sigma = {mu_sd:?}\n\
+             excitation = {{ kind = \"dip\", at_s = 0.2, depth_mm = 0.5, duration_s = 0.05 }}\n\n",
+            model.params.get("speed_m_per_s"),
+            if mu < 0.0 { "KB" } else { "KF" },
+        );
+    }
+    write_atomic(&dir.join("dataset.toml"), toml.as_bytes())?;
+    write_atomic(&dir.join("truth.toml"), preset::to_toml(&actual_model).as_bytes())?;
     Ok(())
 }
 

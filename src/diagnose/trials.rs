@@ -13,6 +13,18 @@
 //!   against the reference's data: calibration must absorb it;
 //! - `outside`: data from the reference with a linkage slope kappa of +0.1 instead of -0.1 (a
 //!   geometry error, in no catalogue entry), diagnosed against the reference.
+//!
+//! Those run on the `full` layout ([`synth::write`]). The `rig` layout ([`synth::write_rig`]:
+//! a free FRF, one campaign over countermeasure settings, three dip-excited runs) has its own
+//! list ([`RIG_SCENARIOS`]), built from atoms joined by `+`, optionally after a `KIND-only:`
+//! prefix that keeps one kind of experiment (`frf-only`, `campaign-only`, `histories-only`):
+//! - a catalogue effect by name (hidden at a strength drawn from its range), or `NAME@subtle`
+//!   (at 0.4 of the range's lower end: it may honestly stay undetermined);
+//! - `stated-ks`, `stated-gamma`: the installed shaft supports / plates are a factor 0.6-0.85 /
+//!   0.55-0.8 of every stated value (campaign rows and preset); `stated-a`: the actual contact
+//!   offset is the stated one plus 8-20 mm (either sign);
+//! - `null` (optionally `null@LEVEL`, another noise level), `outside` (kappa +0.1) and
+//!   `outside-alpha` (the contact stiffness at 0.3 of the preset's, in no catalogue entry).
 
 use anyhow::Result;
 use rand::{Rng, SeedableRng};
@@ -20,15 +32,211 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use super::dataset;
-use super::diagnosis::{diagnose, Diagnosis, Options, Verdict};
+use super::diagnosis::{diagnose, Diagnosis, Form, Options, Verdict};
 use super::effects::{self, CATALOGUE};
-use super::objective::Objective;
-use super::synth;
+use super::objective::{Objective, Stated, StatedForm};
+use super::synth::{self, Layout, RigParts};
 use crate::model::{preset, Model};
 
-/// Scenario names: the catalogue's effects, then the special cases.
+/// Scenarios of the rig layout (see the module doc).
+pub const RIG_SCENARIOS: &[&str] = &[
+    "shaft_compliance",
+    "elastic_frame",
+    "stribeck",
+    "contact_damping",
+    "contact_offset",
+    "plate_stiffness",
+    "joint_damping",
+    "shaft_compliance@subtle",
+    "elastic_frame@subtle",
+    "stribeck@subtle",
+    "contact_damping@subtle",
+    "contact_offset@subtle",
+    "plate_stiffness@subtle",
+    "joint_damping@subtle",
+    "stated-ks",
+    "stated-gamma",
+    "stated-a",
+    "contact_damping+stated-ks",
+    "stribeck+joint_damping",
+    "histories-only:contact_damping",
+    "campaign-only:stated-ks",
+    "frf-only:joint_damping",
+    "null",
+    "null@0.3",
+    "null@3",
+    "outside",
+    "outside-alpha",
+];
+
+/// Scenario names: the catalogue's effects, then the special cases (full layout).
 pub fn scenarios() -> Vec<&'static str> {
     CATALOGUE.iter().map(|e| e.name).chain(["double-mass", "null", "mis-set", "outside"]).collect()
+}
+
+/// Scenario names of a layout.
+pub fn scenarios_of(layout: Layout) -> Vec<&'static str> {
+    match layout {
+        Layout::Full => scenarios(),
+        Layout::Rig => RIG_SCENARIOS.to_vec(),
+    }
+}
+
+/// A rig scenario set up: the baseline diagnosed, the data's model and stated-versus-actual
+/// relations, the hidden strengths by effect name, the parts written, a noise level it
+/// overrides, which effects it expects named, and whether they are subtle.
+pub struct RigSetup {
+    pub baseline: Model,
+    pub truth: Model,
+    pub actual: Vec<Stated>,
+    pub strengths: Vec<(&'static str, Form, f64)>,
+    pub parts: RigParts,
+    pub noise: Option<f64>,
+    pub expected: Vec<&'static str>,
+    pub subtle: bool,
+}
+
+/// Set up a rig scenario at a seed.
+pub fn setup_rig(scenario: &str, seed: u64) -> Result<RigSetup> {
+    let reference = preset::load("frame-flutter")?;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x0719_5eed);
+    let (parts, spec) = match scenario.split_once(':') {
+        Some(("frf-only", s)) => (RigParts { frf: true, campaign: false, runs: 0 }, s),
+        Some(("campaign-only", s)) => (RigParts { frf: false, campaign: true, runs: 0 }, s),
+        Some(("histories-only", s)) => (RigParts { frf: false, campaign: false, runs: 3 }, s),
+        Some((k, _)) => anyhow::bail!("unknown experiment kind `{k}` in scenario `{scenario}`"),
+        None => (RigParts::default(), scenario),
+    };
+    let mut r = RigSetup {
+        baseline: reference.clone(),
+        truth: reference.clone(),
+        actual: Vec::new(),
+        strengths: Vec::new(),
+        parts,
+        noise: None,
+        expected: Vec::new(),
+        subtle: false,
+    };
+    let msg = anyhow::Error::msg;
+    for atom in spec.split('+') {
+        let sign = if rng.random::<bool>() { 1.0 } else { -1.0 };
+        match atom {
+            "null" => {}
+            a if a.starts_with("null@") => r.noise = Some(a[5..].parse()?),
+            "outside" => r.truth = r.truth.with("kappa", 0.1).map_err(msg)?,
+            "outside-alpha" => {
+                let alpha = reference.params.get("alpha_n_per_m") * 0.3;
+                r.truth = r.truth.with("alpha_n_per_m", alpha).map_err(msg)?;
+            }
+            "stated-ks" | "stated-gamma" | "stated-a" => {
+                let (key, effect, form, v) = match atom {
+                    "stated-ks" => ("ks_n_per_m", "shaft_compliance", StatedForm::Factor, rng.random_range(0.6..0.85)),
+                    "stated-gamma" => ("gamma", "plate_stiffness", StatedForm::Factor, rng.random_range(0.55..0.8)),
+                    _ => ("a_mm", "contact_offset", StatedForm::Offset, sign * rng.random_range(8.0..20.0)),
+                };
+                r.actual.push(Stated { key, form, value: v });
+                r.strengths.push((effects::find(effect).expect("catalogue").name, Form::Stated(form), v));
+                r.expected.push(effects::find(effect).expect("catalogue").name);
+            }
+            name => {
+                let (name, subtle) = match name.strip_suffix("@subtle") {
+                    Some(n) => (n, true),
+                    None => (name, false),
+                };
+                let e = effects::find(name).ok_or_else(|| anyhow::anyhow!("unknown scenario atom `{name}`"))?;
+                let mut v = if subtle {
+                    (if e.log { 0.5 } else { 0.4 }) * e.range.0
+                } else {
+                    effects::scale(e.range.0, e.range.1, e.log, rng.random_range(0.0..1.0))
+                };
+                if e.fit.0 < 0.0 {
+                    v *= sign;
+                }
+                r.subtle |= subtle;
+                r.baseline = effects::remove(&r.baseline, e).map_err(anyhow::Error::msg)?;
+                r.truth = effects::apply(&r.truth, e, v).map_err(anyhow::Error::msg)?;
+                r.strengths.push((e.name, Form::Value, v));
+                r.expected.push(e.name);
+            }
+        }
+    }
+    Ok(r)
+}
+
+/// Run one rig-layout trial.
+pub fn run_rig(scenario: &str, seed: u64, noise: f64) -> Result<(Trial, Diagnosis)> {
+    let s = setup_rig(scenario, seed)?;
+    let dir = tempfile::tempdir()?;
+    let reference = preset::load("frame-flutter")?;
+    synth::write_rig(
+        &s.truth,
+        &reference,
+        &s.actual,
+        "frame-flutter",
+        s.noise.unwrap_or(noise),
+        seed,
+        s.parts,
+        dir.path(),
+    )?;
+    let ds = dataset::load(dir.path())?;
+    let obj = Objective::new(&ds);
+    let d = diagnose(&obj, &s.baseline, &Options::default()).map_err(anyhow::Error::msg)?;
+    let mut named: Vec<&str> = d.named.clone();
+    named.sort();
+    let mut want = s.expected.clone();
+    want.sort();
+    let outcome = outcome_of(&d);
+    let confident_right = d.verdict == Verdict::Cause && named == want;
+    let correct = if want.is_empty() {
+        d.verdict != Verdict::Cause
+    } else if s.subtle {
+        // Subtle: named, or honestly not a confident cause; never a confident wrong one.
+        confident_right || d.verdict != Verdict::Cause
+    } else {
+        confident_right
+    };
+    // The first hidden effect's fitted strength, in the form it was hidden in, from the final fit.
+    let fitted = s.strengths.first().and_then(|(name, form, _)| {
+        let e = effects::find(name)?;
+        let want = match form {
+            Form::Value => None,
+            Form::Stated(f) => Some(*f),
+        };
+        let from_final = d.final_fit.params.iter().find(|p| p.key == e.param && p.stated == want);
+        let p = from_final.or_else(|| {
+            d.candidates.iter().find(|c| c.effect == e.name && c.form == *form).and_then(|c| c.value_of(e.param, *form))
+        })?;
+        Some((p.value, p.std))
+    });
+    let trial = Trial {
+        scenario: scenario.into(),
+        seed,
+        strength: s.strengths.first().map(|x| x.2),
+        fitted,
+        verdict: d.verdict,
+        named: d.named.clone(),
+        outcome,
+        correct,
+    };
+    Ok((trial, d))
+}
+
+fn outcome_of(d: &Diagnosis) -> String {
+    match d.verdict {
+        Verdict::Cause => d.named.join("+"),
+        Verdict::Partial => format!("partial:{}", d.named.join("+")),
+        Verdict::Ambiguous => "ambiguous".into(),
+        Verdict::NothingMissing => "nothing".into(),
+        Verdict::Unexplained => "unexplained".into(),
+    }
+}
+
+/// Run one trial of a layout.
+pub fn run_on(layout: Layout, scenario: &str, seed: u64, noise: f64) -> Result<(Trial, Diagnosis)> {
+    match layout {
+        Layout::Full => run(scenario, seed, noise),
+        Layout::Rig => run_rig(scenario, seed, noise),
+    }
 }
 
 /// What a scenario's diagnosis should name: an effect, or nothing confident.
@@ -89,13 +297,7 @@ pub fn run(scenario: &str, seed: u64, noise: f64) -> Result<(Trial, Diagnosis)> 
     let ds = dataset::load(dir.path())?;
     let obj = Objective::new(&ds);
     let d = diagnose(&obj, &baseline, &Options::default()).map_err(anyhow::Error::msg)?;
-    let outcome = match d.verdict {
-        Verdict::Cause => d.named[0].to_string(),
-        Verdict::Partial => format!("partial:{}", d.named[0]),
-        Verdict::Ambiguous => "ambiguous".into(),
-        Verdict::NothingMissing => "nothing".into(),
-        Verdict::Unexplained => "unexplained".into(),
-    };
+    let outcome = outcome_of(&d);
     let correct = match expected(scenario) {
         Some(e) => d.verdict == Verdict::Cause && d.named[0] == e,
         None => d.verdict != Verdict::Cause,
@@ -143,6 +345,7 @@ pub fn trial_line(trial: &Trial, d: &Diagnosis, seconds: f64) -> String {
 /// The trials of `diagnose-bench` and their confusion matrix.
 #[derive(Debug, Clone, Serialize)]
 pub struct Bench {
+    pub layout: Layout,
     pub scenarios: Vec<String>,
     pub noise_level: f64,
     pub seeds: u64,
@@ -156,12 +359,13 @@ pub struct Bench {
 /// Run every scenario at seeds `1..=seeds` and noise level `noise`; `on_trial` sees each
 /// trial as it finishes (with its wall time in s). Unknown scenario names are input errors.
 pub fn bench(
+    layout: Layout,
     scenarios_wanted: &[String],
-    seeds: u64,
+    seeds: std::ops::RangeInclusive<u64>,
     noise: f64,
     mut on_trial: impl FnMut(&Trial, &Diagnosis, f64),
 ) -> Result<Bench> {
-    let all = scenarios();
+    let all = scenarios_of(layout);
     let chosen: Vec<String> = if scenarios_wanted.is_empty() {
         all.iter().map(|s| s.to_string()).collect()
     } else {
@@ -175,9 +379,9 @@ pub fn bench(
     let t0 = std::time::Instant::now();
     let mut rows = Vec::new();
     for s in &chosen {
-        for seed in 1..=seeds {
+        for seed in seeds.clone() {
             let t = std::time::Instant::now();
-            let (trial, d) = run(s, seed, noise)?;
+            let (trial, d) = run_on(layout, s, seed, noise)?;
             on_trial(&trial, &d, t.elapsed().as_secs_f64());
             rows.push(trial);
         }
@@ -189,9 +393,10 @@ pub fn bench(
     }
     let correct = rows.iter().filter(|r| r.correct).count();
     Ok(Bench {
+        layout,
         scenarios: chosen,
         noise_level: noise,
-        seeds,
+        seeds: seeds.clone().count() as u64,
         rows,
         confusion,
         correct,
@@ -207,8 +412,17 @@ impl Bench {
         let mut cols: Vec<String> = self.confusion.values().flat_map(|m| m.keys().cloned()).collect();
         cols.sort();
         cols.dedup();
-        let labels: Vec<String> =
-            self.scenarios.iter().map(|s| format!("{s} [{}]", expected(s).unwrap_or("no cause"))).collect();
+        let labels: Vec<String> = self
+            .scenarios
+            .iter()
+            .map(|s| {
+                let want = match self.layout {
+                    Layout::Full => expected(s).map(str::to_string),
+                    Layout::Rig => setup_rig(s, 1).ok().map(|r| r.expected.join("+")).filter(|e| !e.is_empty()),
+                };
+                format!("{s} [{}]", want.unwrap_or_else(|| "no cause".into()))
+            })
+            .collect();
         let w0 = labels.iter().map(|l| l.len()).max().unwrap_or(8).max(19);
         let widths: Vec<usize> = cols.iter().map(|c| c.len().max(3)).collect();
         let mut t = format!("{:<w0$}", "scenario [expected]");

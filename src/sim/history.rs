@@ -47,6 +47,82 @@ pub struct History {
     pub run: RunConfig,
 }
 
+/// What a rig records of one variant of a batch: contact force, contact state and joint forces
+/// at the times of [`record_batch`].
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Trace {
+    pub contact_force_n: Vec<f64>,
+    pub lost: Vec<bool>,
+    pub joint_fx_n: Vec<f64>,
+    pub joint_fz_n: Vec<f64>,
+    /// Strip accelerations at the contact point, vertical and along the travel (empty unless
+    /// asked for).
+    pub accel_z_m_per_s2: Vec<f64>,
+    pub accel_x_m_per_s2: Vec<f64>,
+    /// The state turned non-finite or left the physical range (the record is meaningless).
+    pub failed: bool,
+}
+
+/// Lanes of a block of [`record_batch`] (one 256-bit vector of f64).
+const TRACE_LANES: usize = 4;
+
+/// Record every variant of `batch`, keeping every `every`-th step's end: the batched form of
+/// [`record`], on the CPU kernel in f64 (blocks of 4 SIMD lanes, spread over all cores), which
+/// the diagnosis runs its time-history features on. Returns the sample times (s, shared by all
+/// variants: `j * every * dt` for `j = 1..`) and one trace per variant, in order. A lane's
+/// arithmetic does not depend on its block, so a trace does not depend on the batch it ran in.
+pub fn record_batch(batch: &Batch, cfg: &RunConfig, every: u32, with_accelerations: bool) -> (Vec<f64>, Vec<Trace>) {
+    use rayon::prelude::*;
+    let every = every.max(1);
+    let kept = (cfg.steps / every) as usize;
+    let times: Vec<f64> = (1..=kept).map(|j| (j as u64 * every as u64) as f64 * cfg.dt).collect();
+    let traces = batch
+        .variants
+        .par_chunks(TRACE_LANES)
+        .flat_map_iter(|chunk| {
+            let vars: [&crate::sim::VarData; TRACE_LANES] = std::array::from_fn(|l| &chunk[l.min(chunk.len() - 1)]);
+            let systems: [&crate::sim::SysData; TRACE_LANES] =
+                std::array::from_fn(|l| &batch.systems[vars[l].sys as usize]);
+            let mut out: Vec<Trace> = (0..TRACE_LANES)
+                .map(|_| Trace {
+                    contact_force_n: Vec::with_capacity(kept),
+                    lost: Vec::with_capacity(kept),
+                    joint_fx_n: Vec::with_capacity(kept),
+                    joint_fz_n: Vec::with_capacity(kept),
+                    accel_z_m_per_s2: Vec::new(),
+                    accel_x_m_per_s2: Vec::new(),
+                    failed: false,
+                })
+                .collect();
+            let acc = run_block::<f64, TRACE_LANES>(&systems, &vars, cfg, |k, s, v, x, smp| {
+                if (k + 1) % every != 0 {
+                    return;
+                }
+                if with_accelerations {
+                    let qdd = accelerations(s, v, smp.t, x, &smp.mode);
+                    for (l, tr) in out.iter_mut().enumerate() {
+                        let (g, h) = (&systems[l].g, &systems[l].h);
+                        tr.accel_z_m_per_s2.push((0..8).map(|i| g[i] * qdd[i][l]).sum());
+                        tr.accel_x_m_per_s2.push((0..8).map(|i| h[i] * qdd[i][l]).sum());
+                    }
+                }
+                for (l, tr) in out.iter_mut().enumerate() {
+                    tr.contact_force_n.push(smp.fc[l]);
+                    tr.lost.push(smp.mode[l] != CONTACT);
+                    tr.joint_fx_n.push(smp.f_x[l]);
+                    tr.joint_fz_n.push(smp.f_z[l]);
+                }
+            });
+            for (tr, a) in out.iter_mut().zip(&acc) {
+                tr.failed = a.status != 0;
+            }
+            out.truncate(chunk.len());
+            out
+        })
+        .collect();
+    (times, traces)
+}
+
 /// Integrate one system from its standard start (static sliding state plus the least-stable
 /// mode, [`crate::sim`]) under `cfg`, recording samples as asked.
 pub fn record(sys: &System, cfg: &RunConfig, rec: Recording) -> Result<History, BatchError> {
@@ -58,21 +134,21 @@ pub fn record(sys: &System, cfg: &RunConfig, rec: Recording) -> Result<History, 
             return;
         }
         let (zz, xx) = if rec.accelerations {
-            let qdd = accelerations(s, v, smp.t, x, &[smp.mode]);
+            let qdd = accelerations(s, v, smp.t, x, &[smp.mode[0]]);
             ((0..8).map(|i| g[i] * qdd[i][0]).sum(), (0..8).map(|i| h[i] * qdd[i][0]).sum())
         } else {
             (f64::NAN, f64::NAN)
         };
         samples.push(HistorySample {
             t_s: smp.t,
-            contact_force_n: smp.fc,
-            penetration_m: smp.y,
-            in_contact: smp.mode == CONTACT,
-            friction_force_n: smp.f_friction,
+            contact_force_n: smp.fc[0],
+            penetration_m: smp.y[0],
+            in_contact: smp.mode[0] == CONTACT,
+            friction_force_n: smp.f_friction[0],
             accel_z_m_per_s2: zz,
             accel_x_m_per_s2: xx,
-            joint_fx_n: smp.f_x,
-            joint_fz_n: smp.f_z,
+            joint_fx_n: smp.f_x[0],
+            joint_fz_n: smp.f_z[0],
         });
     });
     Ok(History { samples, outcome: classify(&acc[0], cfg), run: *cfg })

@@ -38,17 +38,18 @@ use super::{Accum, RunConfig};
 use accumulators::Acc;
 use dynamics::{contact_factor, joint_forces, probe_velocity};
 
-/// A sample at a step's end, for history recording.
+/// Every lane's state at a step's end, for history recording (one lane: the recorder of
+/// `simulate`; a block: the batched recorder of the diagnosis' time-history features).
 #[derive(Clone, Copy, Debug)]
-pub struct Sample<T> {
+pub struct Sample<T, const L: usize> {
     pub t: T,
-    pub y: T,
-    pub fc: T,
-    pub f_friction: T,
+    pub y: [T; L],
+    pub fc: [T; L],
+    pub f_friction: [T; L],
     /// Joint forces from the pan-head section (seed's transducers).
-    pub f_x: T,
-    pub f_z: T,
-    pub mode: u8,
+    pub f_x: [T; L],
+    pub f_z: [T; L],
+    pub mode: [u8; L],
 }
 
 /// The widest vector instruction set the kernel is compiled for on this CPU, detected at run
@@ -92,13 +93,13 @@ impl SimdLevel {
 /// offers (`SimdLevel::detect`); a block of `L` lanes that fills a 512-bit vector takes the
 /// AVX-512 entry, narrower blocks the AVX2 one. Every lane's arithmetic is the same in each
 /// entry (explicit `mul_add`, no reassociation), so results do not depend on the entry taken.
-/// `observe` sees every step's end (lane 0) — used to record histories; pass a no-op for
+/// `observe` sees every step's end (every lane) — used to record histories; pass a no-op for
 /// batches.
 pub fn run_block<T: Real, const L: usize>(
     systems: &[&SysData; L],
     vars: &[&VarData; L],
     cfg: &RunConfig,
-    observe: impl FnMut(u32, &BlockSys<T, L>, &BlockVar<T, L>, &State<T, L>, &Sample<T>),
+    observe: impl FnMut(u32, &BlockSys<T, L>, &BlockVar<T, L>, &State<T, L>, &Sample<T, L>),
 ) -> [Accum; L] {
     #[cfg(target_arch = "x86_64")]
     {
@@ -121,7 +122,7 @@ unsafe fn run_block_avx2<T: Real, const L: usize>(
     systems: &[&SysData; L],
     vars: &[&VarData; L],
     cfg: &RunConfig,
-    observe: impl FnMut(u32, &BlockSys<T, L>, &BlockVar<T, L>, &State<T, L>, &Sample<T>),
+    observe: impl FnMut(u32, &BlockSys<T, L>, &BlockVar<T, L>, &State<T, L>, &Sample<T, L>),
 ) -> [Accum; L] {
     run_block_generic(systems, vars, cfg, observe)
 }
@@ -132,7 +133,7 @@ unsafe fn run_block_avx512<T: Real, const L: usize>(
     systems: &[&SysData; L],
     vars: &[&VarData; L],
     cfg: &RunConfig,
-    observe: impl FnMut(u32, &BlockSys<T, L>, &BlockVar<T, L>, &State<T, L>, &Sample<T>),
+    observe: impl FnMut(u32, &BlockSys<T, L>, &BlockVar<T, L>, &State<T, L>, &Sample<T, L>),
 ) -> [Accum; L] {
     run_block_generic(systems, vars, cfg, observe)
 }
@@ -143,7 +144,7 @@ fn run_block_generic<T: Real, const L: usize>(
     systems: &[&SysData; L],
     vars: &[&VarData; L],
     cfg: &RunConfig,
-    mut observe: impl FnMut(u32, &BlockSys<T, L>, &BlockVar<T, L>, &State<T, L>, &Sample<T>),
+    mut observe: impl FnMut(u32, &BlockSys<T, L>, &BlockVar<T, L>, &State<T, L>, &Sample<T, L>),
 ) -> [Accum; L] {
     let s = BlockSys::<T, L>::gather(systems);
     let v = BlockVar::<T, L>::gather(vars);
@@ -175,13 +176,7 @@ fn run_block_generic<T: Real, const L: usize>(
         if (k + 1) % cfg.window_steps == 0 {
             acc.close_window(w, win_len, cfg.skip_windows, floor);
         }
-        observe(
-            k,
-            &s,
-            &v,
-            &x,
-            &Sample { t: t1, y: f.y[0], fc: f.fc[0], f_friction: f.fx[0], f_x: fxj[0], f_z: fzj[0], mode: modes[0] },
-        );
+        observe(k, &s, &v, &x, &Sample { t: t1, y: f.y, fc: f.fc, f_friction: f.fx, f_x: fxj, f_z: fzj, mode: modes });
     }
     acc.finish()
 }
