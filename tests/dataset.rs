@@ -373,3 +373,83 @@ fn mu_estimate_before_an_early_onset_with_sensor_noise() {
     assert!((m.representative + 1.2).abs() < 0.015, "estimated {} for -1.2 ({:?})", m.representative, m.trends);
     assert!(m.used_until_s < onset);
 }
+
+/// A run's stated friction, excitation and horizontal acceleration load; a stated mu against
+/// the stated direction, a dip outside the record or a sigma without mu are refused by line.
+#[test]
+fn a_run_states_its_friction_and_excitation() {
+    use pantoscope::diagnose::dataset::Excitation;
+    let d = tempfile::tempdir().unwrap();
+    good(d.path());
+    let toml = TOML.replace(
+        "direction = \"KB\"\n",
+        "direction = \"KB\"\nmu = -0.9\nmu_sigma = 0.02\nexcitation = { kind = \"dip\", at_s = 0.2, depth_mm = 0.5 }\n",
+    );
+    write(d.path(), "dataset.toml", &toml.replace("mu = 0.03", "mu = 0.03\naccel_m_per_s2 = 0.5\njoint_force_n = 1.5"));
+    let mut run = String::from("t_s,contact_force_n,accel_x_m_per_s2,joint_fx_n,joint_fz_n\n");
+    for k in 0..2000 {
+        run += &format!("{},70,0.1,35,-70\n", k as f64 * 1e-3);
+    }
+    write(d.path(), "run.csv", &run);
+    let ds = dataset::load(d.path()).unwrap();
+    let h = &ds.histories[0];
+    assert_eq!((h.mu, h.mu_sigma), (Some(-0.9), Some(0.02)));
+    assert_eq!(h.excitation, Excitation::Dip { at_s: 0.2, depth_mm: 0.5, duration_s: dataset::DEFAULT_DIP_S });
+    assert_eq!(h.accel_x_m_per_s2.as_ref().map(|a| a.len()), Some(2000));
+    assert_eq!((ds.noise.accel_m_per_s2, ds.noise.joint_force_n), (Some(0.5), Some(1.5)));
+    let e = error_of(|d| {
+        write(d, "dataset.toml", &TOML.replace("direction = \"KB\"\n", "direction = \"KF\"\nmu = -0.9\n"))
+    });
+    assert!(e.starts_with("dataset.toml:20: direction = \"KF\" with mu = -0.9: expected mu > 0"), "{e}");
+    let e = error_of(|d| {
+        write(
+            d,
+            "dataset.toml",
+            &TOML.replace(
+                "direction = \"KB\"\n",
+                "direction = \"KB\"\nexcitation = { kind = \"dip\", at_s = 5.0, depth_mm = 0.5 }\n",
+            ),
+        )
+    });
+    assert!(e.contains("dip at_s = 5, depth_mm = 0.5") && e.contains("ends within the record (1.999 s)"), "{e}");
+    let e = error_of(|d| {
+        write(d, "dataset.toml", &TOML.replace("direction = \"KB\"\n", "direction = \"KB\"\nmu_sigma = 0.02\n"))
+    });
+    assert!(e.contains("mu_sigma without mu"), "{e}");
+    let e = error_of(|d| {
+        write(
+            d,
+            "dataset.toml",
+            &TOML.replace("direction = \"KB\"\n", "direction = \"KB\"\nexcitation = { kind = \"hammer\" }\n"),
+        )
+    });
+    assert!(e.starts_with("dataset.toml:") && e.contains("unknown variant `hammer`"), "{e}");
+    // The joint forces of this run give f_x / f_z = -0.5: a KF direction contradicts them.
+    let e = error_of(|d| write(d, "dataset.toml", &TOML.replace("direction = \"KB\"", "direction = \"KF\"")));
+    assert!(e.contains("direction = \"KF\", but the joint forces"), "{e}");
+}
+
+/// The batched recorder is the single-run recorder: one lane of a block of four gives the
+/// samples `record` gives for the same system (same kernel, lane arithmetic independent).
+#[test]
+fn batched_traces_equal_the_single_run_recorder() {
+    use pantoscope::sim::history::{record, record_batch, Recording};
+    use pantoscope::sim::{Batch, RunConfig};
+    let ff = pantoscope::model::preset::load("frame-flutter").unwrap();
+    let systems: Vec<_> =
+        [-0.9, -0.5, 0.6, -1.2, -0.3].iter().map(|mu| ff.with("mu", *mu).unwrap().system().unwrap()).collect();
+    let cfg = RunConfig::new(1.0, 1e-4);
+    let batch = Batch::from_systems(&systems, &cfg).unwrap();
+    let (t, traces) = record_batch(&batch, &cfg, 10, false);
+    assert_eq!(traces.len(), 5);
+    for (k, sys) in systems.iter().enumerate() {
+        let one = record(sys, &cfg, Recording { every: 1, accelerations: false }).unwrap();
+        for (j, tj) in t.iter().enumerate() {
+            let s = &one.samples[(j + 1) * 10 - 1];
+            assert!((s.t_s - tj).abs() < 1e-12);
+            assert_eq!(s.contact_force_n, traces[k].contact_force_n[j], "variant {k} sample {j}");
+            assert_eq!(!s.in_contact, traces[k].lost[j]);
+            assert_eq!(s.joint_fz_n, traces[k].joint_fz_n[j]);
+        }
+    }
+}

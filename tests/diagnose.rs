@@ -276,3 +276,63 @@ fn a_parameter_every_row_states_is_reported_not_determined() {
     let ext = pantoscope::load_preset(p.join("dx/extended.toml").to_str().unwrap()).unwrap();
     assert_eq!(ext.params.get("kth_n_m_per_rad"), 20000.0, "the extended preset keeps the preset's value");
 }
+
+/// The next-test scorer: an FRF off the joint line separates a one-sided contact offset from
+/// none (the pitch it excites), while a campaign at the same settings hardly can; a model
+/// against itself is separated by nothing.
+#[test]
+fn the_next_test_is_the_one_that_sees_the_difference() {
+    use pantoscope::diagnose::{dataset, next_test, objective::Objective, synth};
+    let ff = pantoscope::model::preset::load("frame-flutter").unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let parts = synth::RigParts { frf: true, campaign: false, runs: 0 };
+    synth::write_rig(&ff, &ff, &[], "frame-flutter", 1.0, 5, parts, dir.path()).unwrap();
+    let ds = dataset::load(dir.path()).unwrap();
+    let obj = Objective::new(&ds);
+    let off = ff.with("a_mm", 20.0).unwrap();
+    let r = next_test::recommend(&obj, ("offset", &off, &[]), ("no offset", &ff, &[])).unwrap();
+    let best = &r.proposals[0];
+    assert!(best.experiment.contains("strip@200") && best.expected_delta_chi2 > 50.0, "{:?}", r.proposals);
+    assert!(
+        r.text().starts_with("next test: a free FRF, force at the contact point, response at strip@200"),
+        "{}",
+        r.text()
+    );
+    let same = next_test::recommend(&obj, ("a", &ff, &[]), ("b", &ff, &[])).unwrap();
+    assert!(same.proposals.iter().all(|p| p.expected_delta_chi2 < 1e-6), "{:?}", same.proposals);
+}
+
+/// Rig-layout trials (a free FRF, one campaign over countermeasure settings, three dip-excited
+/// runs: `synth::write_rig`), seeds below 1000 (diagnose-bench measures from 1001).
+fn rig_trial(scenario: &str, seed: u64) -> (trials::Trial, pantoscope::diagnose::diagnosis::Diagnosis) {
+    let (t, d) = trials::run_rig(scenario, seed, 1.0).unwrap();
+    assert!(t.correct, "{scenario} (seed {seed}): {} -- {}", t.outcome, d.summary);
+    (t, d)
+}
+
+#[test]
+#[ignore = "slow rig trial (1-3 min): cargo test --release -- --include-ignored runs it, as .ci/run does"]
+fn rig_installed_shaft_supports_softer_than_stated_are_measured() {
+    let (t, d) = rig_trial("stated-ks", 201);
+    let (v, sd) = t.fitted.unwrap();
+    let truth = t.strength.unwrap();
+    assert!((v - truth).abs() < 3.0 * sd.max(1e-3), "factor {v} +- {sd} for {truth}");
+    assert!(d.summary.contains("the installed ks_n_per_m is"), "{}", d.summary);
+}
+
+#[test]
+#[ignore = "slow rig trial (1-3 min): cargo test --release -- --include-ignored runs it, as .ci/run does"]
+fn rig_time_histories_alone_are_diagnosable() {
+    // Contact damping changes the limit cycle, not the FRF or the boundary: only the runs see it.
+    let (t, d) = rig_trial("histories-only:contact_damping", 202);
+    assert_eq!(d.calibrated.experiments.iter().filter(|e| e.kind == "history").count(), 3);
+    let (v, sd) = t.fitted.unwrap();
+    assert!((v - t.strength.unwrap()).abs() < 3.0 * sd, "beta {v} +- {sd} for {:?}", t.strength);
+}
+
+#[test]
+#[ignore = "slow rig trial (1-3 min): cargo test --release -- --include-ignored runs it, as .ci/run does"]
+fn rig_null_data_get_no_cause() {
+    let (_, d) = rig_trial("null", 203);
+    assert!(d.final_fit.experiments.iter().all(|e| e.consistent), "{:?}", d.final_fit.experiments);
+}

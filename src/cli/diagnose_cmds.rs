@@ -29,6 +29,9 @@ pub(super) fn diagnose(a: DiagnoseArgs) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&r.meta)?);
     } else {
         println!("{}", r.diagnosis.summary);
+        for t in &r.diagnosis.next_tests {
+            println!("{}", t.text());
+        }
         for g in &r.gains {
             println!("  {:<48} {:<44} {:>12} -> {}", g[0], g[1], g[2], g[3]);
         }

@@ -1,26 +1,35 @@
 //! The diagnosis: calibrate the baseline, fit every catalogue effect on top of it, choose by
-//! model selection and name the cause (or say that none explains the data).
+//! model selection and name the cause, or two, or say that none explains the data.
 //!
 //! 1. Calibration: the baseline's own well-known-but-not-exact parameters ([`calibration`]:
 //!    head mass and suspension, pitch stiffness; for lumped models all masses, springs and
-//!    dampers), each within +-25 % of the preset, fitted to the [`Objective`]. A mis-set
-//!    stiffness is then not mistaken for missing physics.
+//!    dampers), fitted to the [`Objective`] under log-normal priors about the preset's values
+//!    ([`CALIBRATION_PRIOR`], their terms part of chi2 and of n), within hard bounds a factor
+//!    [`CALIBRATION_RANGE`] either way. A mis-set stiffness is then not mistaken for missing
+//!    physics, and a calibration value that moves far to mimic an effect pays for it (and is
+//!    reported as a finding beyond [`PRIOR_FINDING_SIGMAS`]).
 //! 2. Candidates: each catalogue effect's parameter is freed (its switch turned on) within the
-//!    catalogue's fit bounds, together with the calibration parameters (bounds still around the
-//!    preset): from two starts (the preset's and the calibrated values) a coarse scan of the
-//!    effect's parameter picks the start, then Levenberg-Marquardt ([`crate::fit`]); the lower
-//!    chi2 is kept. An effect
-//!    whose parameter the model kind lacks is not applicable, except the elastic frame of a
-//!    vertical lumped model: that extension is the articulated-frame kind, with the frame
-//!    geometry, arm masses and shaft support of a template preset (the bundled
-//!    `frame-flutter` unless stated) and the lumped model's contact, friction and operation.
-//! 3. Selection: AICc, `chi2 + 2k + 2k(k+1)/(n-k-1)` (the noise is known, so chi2 is -2 ln L up to
-//!    a constant), against the calibrated baseline. A fit is consistent with the noise when
-//!    `chi2 <= nu + 3.09 sqrt(2 nu)` (the 99.9 % point of chi2 with nu = n - k degrees of freedom,
-//!    normal approximation).
-//!    - `cause`: the best candidate gains at least [`MIN_GAIN_AICC`], is consistent with the
-//!      noise, and no other candidate comes within [`DISTINCT_AICC`] of it;
-//!    - `ambiguous`: as `cause`, but another candidate comes that close: both are named;
+//!    catalogue's fit bounds, together with the calibration parameters; where a campaign states
+//!    the parameter as a condition, the effect is tried a second time as "actual = factor x
+//!    stated" (stated + offset for `a_mm`), applied to the model and every row. From two starts
+//!    (the preset's and the calibrated values) a coarse scan of the effect's number picks the
+//!    start, then Levenberg-Marquardt ([`crate::fit`]; time-history features differentiated by
+//!    central secants over one batch); the lower chi2 is kept. An effect whose parameter the
+//!    model kind lacks is not applicable, except the elastic frame of a vertical lumped model:
+//!    that extension is the articulated-frame kind, with the frame geometry, arm masses and
+//!    shaft support of a template preset (the bundled `frame-flutter` unless stated) and the
+//!    lumped model's contact, friction and operation.
+//! 3. Forward selection: where the best single effect gains enough but still leaves an
+//!    experiment beyond its noise, the [`PAIR_CANDIDATES`] next-best other effects are each
+//!    fitted on top of it; a pair is chosen only if it gains another [`MIN_GAIN_AICC`].
+//! 4. Selection: AICc, `chi2 + 2k + 2k(k+1)/(n-k-1)` (the noise is known, so chi2 is -2 ln L up
+//!    to a constant), against the calibrated baseline; Akaike weights of the best models are
+//!    reported. A fit is consistent with the noise when every experiment's chi2 and the whole
+//!    chi2 lie within their 99.9 % points ([`chi2_999`]): a few hundred FRF points that fit well
+//!    do not hide a campaign or a run that does not.
+//!    - `cause`: the best model gains at least [`MIN_GAIN_AICC`], is consistent with the
+//!      noise, and no other comes within [`DISTINCT_AICC`] of it (one effect, or two);
+//!    - `ambiguous`: as `cause`, but another candidate comes that close: all are named;
 //!    - `partial`: the best gains enough but leaves a residual beyond the noise;
 //!    - `none`: no candidate gains enough; the calibrated baseline either agrees with the data
 //!      to the noise or leaves a residual that nothing in the catalogue explains.
@@ -715,6 +724,9 @@ pub struct Diagnosis {
     pub undetermined: Vec<&'static str>,
     /// Time histories not fitted, and why.
     pub runs_skipped: Vec<(String, String)>,
+    /// Which standard experiment would separate the final model from its top rival, and pin
+    /// down the numbers the data leave undetermined.
+    pub next_tests: Vec<super::next_test::Recommendation>,
     #[serde(skip)]
     pub final_model: Model,
     /// The final fit (the chosen candidate's, else the calibrated baseline's).
@@ -886,7 +898,13 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
     // Forward selection: a second effect on top of the best single one.
     let order = ranked(&candidates);
     let mut pairs: Vec<Candidate> = Vec::new();
-    if let Some(&b) = order.first().filter(|&&b| opts.pairs && candidates[b].gain_aicc >= MIN_GAIN_AICC) {
+    // Looked for only where the best single effect still leaves an experiment beyond its noise:
+    // one that explains every measurement needs no partner.
+    let needs_second = |c: &Candidate| c.fitted.as_ref().is_some_and(|f| !f.consistent_with_noise);
+    if let Some(&b) = order
+        .first()
+        .filter(|&&b| opts.pairs && candidates[b].gain_aicc >= MIN_GAIN_AICC && needs_second(&candidates[b]))
+    {
         let first = &candidates[b];
         let others: Vec<(&'static Effect, Form)> = order[1..]
             .iter()
@@ -1019,6 +1037,7 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
     };
     let all: Vec<&Candidate> = candidates.iter().chain(&pairs).collect();
     let weights = akaike_weights(&calibrated, &all);
+    let next_tests = next_tests(obj, chosen, &all, &final_fit);
     let baseline_kb_error = kb_boundary_error(obj, baseline);
     let calibrated_kb_error = kb_boundary_error(obj, &calibrated.model);
     Ok(Diagnosis {
@@ -1037,9 +1056,62 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
         findings,
         undetermined,
         runs_skipped: obj.runs_skipped.clone(),
+        next_tests,
         final_model,
         final_fit,
     })
+}
+
+/// The next tests: the final model (or the calibrated baseline) against its best rival with
+/// other effects, and against itself with each undetermined effect number moved.
+fn next_tests(
+    obj: &Objective,
+    chosen: Option<&Candidate>,
+    all: &[&Candidate],
+    final_fit: &Fitted,
+) -> Vec<super::next_test::Recommendation> {
+    use super::next_test::recommend;
+    let final_label = chosen.map_or("the calibrated baseline".to_string(), |c| c.label());
+    let mut out = Vec::new();
+    let own: Vec<&str> = chosen.map(|c| c.effects()).unwrap_or_default();
+    let mut rivals: Vec<&&Candidate> = all
+        .iter()
+        .filter(|c| c.fitted.is_some() && c.effects().iter().any(|e| !own.contains(e)) && c.gain_aicc.is_finite())
+        .collect();
+    rivals.sort_by(|a, b| b.gain_aicc.total_cmp(&a.gain_aicc));
+    // A rival already far behind (2 MIN_GAIN_AICC in AICc) needs no test to be told apart.
+    let final_aicc = final_fit.aicc;
+    if let Some(r) =
+        rivals.first().filter(|r| r.fitted.as_ref().is_some_and(|f| f.aicc - final_aicc < 2.0 * MIN_GAIN_AICC))
+    {
+        let rf = r.fitted.as_ref().expect("filtered");
+        let a = (final_label.as_str(), &final_fit.model, final_fit.stated.as_slice());
+        if let Some(rec) = recommend(obj, a, (&r.label(), &rf.model, &rf.stated)) {
+            out.push(rec);
+        }
+    }
+    for p in final_fit.params.iter().filter(|p| !p.determined && p.prior.is_none()) {
+        let moved = if p.bounds.0 > 0.0 { p.value * 2.0 } else { p.value + 0.25 * (p.bounds.1 - p.bounds.0) };
+        let moved = moved.clamp(p.bounds.0, p.bounds.1);
+        let (mut m, mut stated) = (final_fit.model.clone(), final_fit.stated.clone());
+        match p.stated {
+            None => match m.with(p.key, moved) {
+                Ok(x) => m = x,
+                Err(_) => continue,
+            },
+            Some(_) => {
+                if let Some(s) = stated.iter_mut().find(|s| s.key == p.key) {
+                    s.value = moved;
+                }
+            }
+        }
+        let label = format!("{} with {} = {}", final_label, p.label(), crate::io::sig4(moved));
+        let a = (final_label.as_str(), &final_fit.model, final_fit.stated.as_slice());
+        if let Some(rec) = recommend(obj, a, (&label, &m, &stated)) {
+            out.push(rec);
+        }
+    }
+    out
 }
 
 /// The extended model written as a preset: its name says what was added.

@@ -4,7 +4,7 @@
 //! every experiment with a model ([`replay`]), time-history features ([`features`]) and the
 //! ensemble replays that fit them ([`runs`]), the noise-weighted misfit a fit minimises
 //! ([`objective`]), the diagnosis itself: calibration, the catalogue fitted, the cause named
-//! ([`diagnosis`]), the replay and diagnosis output sets ([`report`]), and the hidden-effect
+//! ([`diagnosis`]), the next test that would separate its rivals ([`next_test`]), the replay and diagnosis output sets ([`report`]), and the hidden-effect
 //! trials the tests and `diagnose-bench` run ([`trials`]).
 
 pub mod dataset;
@@ -12,6 +12,7 @@ pub mod diagnosis;
 pub mod effects;
 pub mod features;
 pub mod mu;
+pub mod next_test;
 pub mod objective;
 pub mod replay;
 pub mod report;

@@ -175,12 +175,17 @@ impl<'a> Objective<'a> {
         let force_noise = ds.noise.force_n.unwrap_or(0.0);
         let (runs, runs_skipped) = runs::terms(ds, force_noise, sigmas.mu, sigmas.frequency_hz);
         counts.history = runs.iter().map(|r| r.measured.len()).sum();
-        // Which residual belongs to which measurement, in the layout of `try_residuals`.
+        // Which residual belongs to which measurement, in the layout of `try_residuals`; named
+        // by their path inside the dataset, so a report does not depend on where it lies.
+        let rel = |f: &str| -> String {
+            std::path::Path::new(f).strip_prefix(&ds.dir).map_or(f.to_string(), |p| p.to_string_lossy().into_owned())
+        };
+        let runs_skipped: Vec<(String, String)> = runs_skipped.into_iter().map(|(f, w)| (rel(&f), w)).collect();
         let mut experiments = Vec::new();
         let mut at = 0;
         for f in &ds.frfs {
             experiments.push(Experiment {
-                label: f.file.clone(),
+                label: rel(&f.file),
                 kind: "frf",
                 indices: (at..at + f.frequency_hz.len()).collect(),
             });
@@ -200,10 +205,10 @@ impl<'a> Objective<'a> {
             }
         }
         for (ci, c) in ds.campaigns.iter().enumerate() {
-            experiments.push(Experiment { label: c.file.clone(), kind: "campaign", indices: camp[ci].clone() });
+            experiments.push(Experiment { label: rel(&c.file), kind: "campaign", indices: camp[ci].clone() });
             if !freq[ci].is_empty() {
                 experiments.push(Experiment {
-                    label: format!("{} (flutter frequencies)", c.file),
+                    label: format!("{} (flutter frequencies)", rel(&c.file)),
                     kind: "campaign_frequency",
                     indices: freq[ci].clone(),
                 });
@@ -212,7 +217,7 @@ impl<'a> Objective<'a> {
         let mut at = counts.linear();
         for r in &runs {
             experiments.push(Experiment {
-                label: r.file.clone(),
+                label: rel(&r.file),
                 kind: "history",
                 indices: (at..at + r.measured.len()).collect(),
             });

@@ -437,6 +437,12 @@ fn report_md(ds: &dataset::Dataset, base: &Model, d: &Diagnosis, gain_rows: &[[S
         ds.name, base.name, base.origin, crate::VERSION
     );
     md += &format!("**{}**\n\n", d.summary);
+    for r in &d.next_tests {
+        md += &format!("- {}\n", r.text());
+    }
+    if !d.next_tests.is_empty() {
+        md += "\n";
+    }
     md += &format!("The extended model is `extended.toml` (preset `{ext_name}`); `atlas-extended.toml` maps it.\n\n");
     md += "## Gain per experiment\n\n| experiment | measure | baseline | extended |\n|---|---|---|---|\n";
     for r in gain_rows {
@@ -615,6 +621,7 @@ pub fn write_diagnosis(
         "final_fit": d.final_fit,
         "akaike_weights": d.weights,
         "findings": d.findings,
+        "next_tests": d.next_tests,
         "experiments": exp_js,
         "history_features": feat_js,
         "histories_not_fitted": d.runs_skipped,
@@ -627,14 +634,12 @@ pub fn write_diagnosis(
     });
     write_json(&out.join("report.json"), &meta)?;
     write_atomic(&out.join("report.md"), md.as_bytes())?;
-    let lines = vec![
-        format!("verdict: {}", meta["verdict"].as_str().unwrap_or("?")),
-        d.summary.clone(),
-        format!(
-            "baseline {} ({}); extended preset extended.toml; figures before and after side by side",
-            base.name, base.origin
-        ),
-    ];
+    let mut lines = vec![format!("verdict: {}", meta["verdict"].as_str().unwrap_or("?")), d.summary.clone()];
+    lines.extend(d.next_tests.iter().map(|r| r.text()));
+    lines.push(format!(
+        "baseline {} ({}); extended preset extended.toml; figures before and after side by side",
+        base.name, base.origin
+    ));
     crate::render::viewer::write_folder_page(out, &format!("diagnosis of {}", ds.name), lines)?;
     set.commit()?;
     Ok(DiagnosisRun { diagnosis: d, gains: rows, meta })
