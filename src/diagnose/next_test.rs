@@ -2,7 +2,7 @@
 //! its top rival (or pin down a number the data leave undetermined), scored by the expected
 //! chi2 difference at the dataset's noise if the final model is the true one.
 //!
-//! Standard experiments ([`menu`]): free FRFs at the contact point and 200 mm off the joint
+//! Standard experiments: free FRFs at the contact point and 200 mm off the joint
 //! line, an FRF pressed against the wire, stability campaigns at the model's speed and at creep
 //! speed, and dip-excited runs at mu -0.9 and -0.5. Expected chi2 difference:
 //! - FRF: the sum of the squared dB difference over the noise sigma (Gaussian: the mean of the
