@@ -1063,7 +1063,8 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
 }
 
 /// The next tests: the final model (or the calibrated baseline) against its best rival with
-/// other effects, and against itself with each undetermined effect number moved.
+/// other effects, against the effects the data cannot exclude at a typical strength, and
+/// against itself with each undetermined effect number moved.
 fn next_tests(
     obj: &Objective,
     chosen: Option<&Candidate>,
@@ -1087,6 +1088,47 @@ fn next_tests(
         let rf = r.fitted.as_ref().expect("filtered");
         let a = (final_label.as_str(), &final_fit.model, final_fit.stated.as_slice());
         if let Some(rec) = recommend(obj, a, (&r.label(), &rf.model, &rf.stated)) {
+            out.push(rec);
+        }
+    }
+    // Effects the data cannot exclude: not chosen, no clear gain, and a number whose 2-sigma
+    // interval spans a fifth of the catalogue's strength range or more (or is unknown). The
+    // test that would show each at a typical strength (the middle of its range, on the side it
+    // was fitted) is recommended for each, least constrained first.
+    let mut open: Vec<(f64, &Candidate, &FittedParam, f64)> = Vec::new();
+    for c in all.iter().filter(|c| c.with.is_none() && c.form == Form::Value && c.gain_aicc < MIN_GAIN_AICC) {
+        if own.contains(&c.effect) {
+            continue;
+        }
+        let (Some(e), Some(p)) = (effects::find(c.effect), c.value_of(c.param, c.form)) else { continue };
+        let span = if e.log { (e.range.1 / e.range.0).ln() } else { e.range.1 - e.range.0 };
+        let width = if !p.std.is_finite() {
+            f64::INFINITY
+        } else if e.log {
+            4.0 * p.std / p.value.abs().max(1e-300)
+        } else {
+            4.0 * p.std
+        };
+        if width >= 0.2 * span {
+            let mid = effects::scale(e.range.0, e.range.1, e.log, 0.5);
+            let typical = if e.fit.0 < 0.0 && p.value < 0.0 { -mid } else { mid };
+            open.push((width / span, c, p, typical));
+        }
+    }
+    open.sort_by(|a, b| b.0.total_cmp(&a.0));
+    for (_, c, p, typical) in open {
+        let Some(f) = c.fitted.as_ref() else { continue };
+        let Ok(m) = f.model.with(c.param, typical) else { continue };
+        let label = format!(
+            "{} at {} = {} (not excluded by these data: fitted {} +- {})",
+            c.effect,
+            c.param,
+            crate::io::sig4(typical),
+            crate::io::sig4(p.value),
+            if p.std.is_finite() { crate::io::sig4(p.std) } else { "?".into() }
+        );
+        let a = (final_label.as_str(), &final_fit.model, final_fit.stated.as_slice());
+        if let Some(rec) = recommend(obj, a, (&label, &m, &f.stated)) {
             out.push(rec);
         }
     }

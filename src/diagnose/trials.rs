@@ -19,7 +19,10 @@
 //! list ([`RIG_SCENARIOS`]), built from atoms joined by `+`, optionally after a `KIND-only:`
 //! prefix that keeps one kind of experiment (`frf-only`, `campaign-only`, `histories-only`):
 //! - a catalogue effect by name (hidden at a strength drawn from its range), or `NAME@subtle`
-//!   (at 0.4 of the range's lower end: it may honestly stay undetermined);
+//!   (at 0.4 of the range's lower end: it may honestly stay undetermined). A contact offset
+//!   is invisible in this layout (every campaign row states a_mm, the FRF is at the contact
+//!   point): it counts as right when nothing confident is named and a next test points off the
+//!   joint line (`strip@200`);
 //! - `stated-ks`, `stated-gamma`: the installed shaft supports / plates are a factor 0.6-0.85 /
 //!   0.55-0.8 of every stated value (campaign rows and preset); `stated-a`: the actual contact
 //!   offset is the stated one plus 8-20 mm (either sign);
@@ -94,6 +97,8 @@ pub struct RigSetup {
     pub noise: Option<f64>,
     pub expected: Vec<&'static str>,
     pub subtle: bool,
+    /// For an effect this layout cannot see: the experiment a next test must name for it.
+    pub next_test: Option<(&'static str, &'static str)>,
 }
 
 /// Set up a rig scenario at a seed.
@@ -116,6 +121,7 @@ pub fn setup_rig(scenario: &str, seed: u64) -> Result<RigSetup> {
         noise: None,
         expected: Vec::new(),
         subtle: false,
+        next_test: None,
     };
     let msg = anyhow::Error::msg;
     for atom in spec.split('+') {
@@ -153,6 +159,12 @@ pub fn setup_rig(scenario: &str, seed: u64) -> Result<RigSetup> {
                     v *= sign;
                 }
                 r.subtle |= subtle;
+                if e.name == "contact_offset" {
+                    // Every rig campaign row states a_mm and the FRF is at the contact point: an
+                    // offset the stated values do not include shows only off the joint line.
+                    r.subtle = true;
+                    r.next_test = Some((e.name, "strip@200"));
+                }
                 r.baseline = effects::remove(&r.baseline, e).map_err(anyhow::Error::msg)?;
                 r.truth = effects::apply(&r.truth, e, v).map_err(anyhow::Error::msg)?;
                 r.strengths.push((e.name, Form::Value, v));
@@ -190,8 +202,14 @@ pub fn run_rig(scenario: &str, seed: u64, noise: f64) -> Result<(Trial, Diagnosi
     let correct = if want.is_empty() {
         d.verdict != Verdict::Cause
     } else if s.subtle {
-        // Subtle: named, or honestly not a confident cause; never a confident wrong one.
-        confident_right || d.verdict != Verdict::Cause
+        // Subtle: named, or honestly not a confident cause; never a confident wrong one. An
+        // effect the layout cannot see must come with the next test that would show it.
+        let pointed = s.next_test.is_none_or(|(effect, test)| {
+            d.next_tests
+                .iter()
+                .any(|r| r.rival.contains(effect) && r.proposals.first().is_some_and(|p| p.experiment.contains(test)))
+        });
+        confident_right || (d.verdict != Verdict::Cause && pointed)
     } else {
         confident_right
     };
