@@ -105,6 +105,14 @@ impl Stated {
 pub fn adjusted(model: &Model, stated: &[Stated]) -> Result<Model, DiagnoseError> {
     let mut m = model.clone();
     for s in stated {
+        if model.params.index(s.key).is_none() {
+            return Err(DiagnoseError::Effect(format!(
+                "a stated {} relation for `{}`, which a {} model does not have",
+                if s.form == StatedForm::Factor { "factor" } else { "offset" },
+                s.key,
+                model.kind.key()
+            )));
+        }
         m.params.set(s.key, s.apply(model.params.get(s.key)))?;
     }
     Ok(m)

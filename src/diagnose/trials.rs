@@ -226,17 +226,7 @@ pub fn run_rig(scenario: &str, seed: u64, noise: f64) -> Result<(Trial, Diagnosi
         })?;
         Some((p.value, p.std))
     });
-    let trial = Trial {
-        scenario: scenario.into(),
-        seed,
-        strength: s.strengths.first().map(|x| x.2),
-        fitted,
-        verdict: d.verdict,
-        named: d.named.clone(),
-        outcome,
-        correct,
-    };
-    Ok((trial, d))
+    Ok((Trial::of(scenario, seed, s.strengths.first().map(|x| x.2), fitted, &d, outcome, correct), d))
 }
 
 fn outcome_of(d: &Diagnosis) -> String {
@@ -279,6 +269,29 @@ pub struct Trial {
     /// The column of the confusion matrix: the effect named as cause, else the verdict.
     pub outcome: String,
     pub correct: bool,
+}
+
+impl Trial {
+    fn of(
+        scenario: &str,
+        seed: u64,
+        strength: Option<f64>,
+        fitted: Option<(f64, f64)>,
+        d: &Diagnosis,
+        outcome: String,
+        correct: bool,
+    ) -> Trial {
+        Trial {
+            scenario: scenario.into(),
+            seed,
+            strength,
+            fitted,
+            verdict: d.verdict,
+            named: d.named.clone(),
+            outcome,
+            correct,
+        }
+    }
 }
 
 /// The (baseline, data model, strength) of a scenario at a seed.
@@ -325,17 +338,7 @@ pub fn run(scenario: &str, seed: u64, noise: f64) -> Result<(Trial, Diagnosis)> 
         let p = c.fitted.as_ref()?.params.iter().find(|p| p.key == e.param)?;
         Some((p.value, p.std))
     });
-    let trial = Trial {
-        scenario: scenario.into(),
-        seed,
-        strength,
-        fitted,
-        verdict: d.verdict,
-        named: d.named.clone(),
-        outcome,
-        correct,
-    };
-    Ok((trial, d))
+    Ok((Trial::of(scenario, seed, strength, fitted, &d, outcome, correct), d))
 }
 
 /// One line of `diagnose-bench` for a finished trial: hidden and fitted strength, outcome and
