@@ -346,3 +346,39 @@ fn rig_null_data_get_no_cause() {
     let (_, d) = rig_trial("null", 203);
     assert!(d.final_fit.experiments.iter().all(|e| e.consistent), "{:?}", d.final_fit.experiments);
 }
+
+/// The rig layout's uncalibrated chi2 excess of the baseline over the truth with `effect` at
+/// `value` (seed 11, noise 1), from the residuals the hidden value moves: a campaign that
+/// states the effect's parameter on every row runs at the stated values, so it is left out.
+fn rig_visibility(effect: &effects::Effect, value: f64) -> f64 {
+    use pantoscope::diagnose::{dataset, objective::Objective, synth};
+    let reference = pantoscope::model::preset::load("frame-flutter").unwrap();
+    let truth = effects::apply(&reference, effect, value).unwrap();
+    let base = effects::remove(&reference, effect).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    synth::write_rig(&truth, &reference, &[], "frame-flutter", 1.0, 11, synth::RigParts::default(), dir.path())
+        .unwrap();
+    let ds = dataset::load(dir.path()).unwrap();
+    let obj = Objective::new(&ds);
+    let k = obj.counts;
+    let stated = ["ks_n_per_m", "gamma", "a_mm"].contains(&effect.param);
+    let chi2 = |r: Vec<f64>| {
+        let sq = |s: &[f64]| s.iter().map(|x| x * x).sum::<f64>();
+        let (frf, rest) = r.split_at(k.frf);
+        let (campaign, history) = rest.split_at(k.campaign + k.frequency);
+        sq(frf) + sq(history) + if stated { 0.0 } else { sq(campaign) }
+    };
+    chi2(obj.residuals(&base, &[])) - chi2(obj.residuals(&truth, &[]))
+}
+
+#[test]
+#[ignore = "slow rig check (about a minute): cargo test --release -- --include-ignored runs it, as .ci/run does"]
+fn subtle_strengths_sit_near_the_rig_detection_threshold() {
+    for e in effects::CATALOGUE {
+        // The end of the range farthest from "absent": the strongest a trial draws.
+        let strong = if e.switch.is_some() || e.off > e.range.0 { e.range.0 } else { e.range.1 };
+        let (subtle, visible) = (rig_visibility(e, e.subtle), rig_visibility(e, strong));
+        assert!(subtle < 300.0, "{} at its subtle strength {}: chi2 excess {subtle}", e.name, e.subtle);
+        assert!(visible > 2.0 * subtle + 10.0, "{}: chi2 excess {subtle} subtle, {visible} at {strong}", e.name);
+    }
+}

@@ -18,6 +18,13 @@ pub struct Effect {
     /// Strength range of synthetic tests, in the parameter's unit; an effect fitted over
     /// bounds of both signs (the contact offset) is drawn with a random sign.
     pub range: (f64, f64),
+    /// A strength near the detection threshold of the rig layout (`synth::write_rig`): the
+    /// uncalibrated baseline's chi2 excess over the truth's, from the residuals the hidden
+    /// strength moves, is tens (measured at noise level 1: shaft 1e7 N/m ~50 from the FRF, the
+    /// campaign sees the compliant shaft at its stated k_s anyway; frame 3e6 N/m ~80; gamma 0.97
+    /// ~90; joint damping 4e-5 s ~60; Stribeck 0.6, contact damping 80 N s/m, offset 3.2 mm
+    /// under 15). Nearer "absent" than the range: stiffnesses above it, gamma nearer 1.
+    pub subtle: f64,
     /// The parameter's value when the effect is absent (ignored where a switch turns it off).
     pub off: f64,
     /// Bounds of the fit, in the parameter's unit, and whether it is fitted in log scale.
@@ -32,6 +39,7 @@ pub const CATALOGUE: &[Effect] = &[
         param: "ks_n_per_m",
         switch: Some("shaft_compliant"),
         range: (2e5, 2e6),
+        subtle: 1e7,
         off: 5e5,
         fit: (5e4, 2e7),
         log: true,
@@ -42,6 +50,7 @@ pub const CATALOGUE: &[Effect] = &[
         param: "kw_n_per_m",
         switch: Some("frame_elastic"),
         range: (3e4, 3e5),
+        subtle: 3e6,
         off: 9e4,
         fit: (1e4, 1e6),
         log: true,
@@ -52,6 +61,7 @@ pub const CATALOGUE: &[Effect] = &[
         param: "stribeck_a",
         switch: None,
         range: (1.5, 4.0),
+        subtle: 0.6,
         off: 0.0,
         fit: (0.0, 8.0),
         log: false,
@@ -62,6 +72,7 @@ pub const CATALOGUE: &[Effect] = &[
         param: "beta_n_s_per_m",
         switch: None,
         range: (200.0, 2000.0),
+        subtle: 80.0,
         off: 0.0,
         fit: (0.0, 5000.0),
         log: false,
@@ -72,6 +83,7 @@ pub const CATALOGUE: &[Effect] = &[
         param: "a_mm",
         switch: None,
         range: (8.0, 25.0),
+        subtle: 3.2,
         off: 0.0,
         fit: (-60.0, 60.0),
         log: false,
@@ -82,6 +94,7 @@ pub const CATALOGUE: &[Effect] = &[
         param: "gamma",
         switch: None,
         range: (0.3, 1.5),
+        subtle: 0.97,
         off: 1.0,
         fit: (0.1, 3.0),
         log: true,
@@ -93,6 +106,7 @@ pub const CATALOGUE: &[Effect] = &[
         param: "rayleigh_a1_s",
         switch: None,
         range: (1e-4, 1e-3),
+        subtle: 4e-5,
         off: 0.0,
         fit: (0.0, 3e-3),
         log: false,

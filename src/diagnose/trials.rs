@@ -19,7 +19,8 @@
 //! list ([`RIG_SCENARIOS`]), built from atoms joined by `+`, optionally after a `KIND-only:`
 //! prefix that keeps one kind of experiment (`frf-only`, `campaign-only`, `histories-only`):
 //! - a catalogue effect by name (hidden at a strength drawn from its range), or `NAME@subtle`
-//!   (at 0.4 of the range's lower end: it may honestly stay undetermined). A contact offset
+//!   (at its catalogue `subtle` strength, near the layout's detection threshold: it may
+//!   honestly stay undetermined). A contact offset
 //!   is invisible in this layout (every campaign row states a_mm, the FRF is at the contact
 //!   point): it counts as right when nothing confident is named and a next test points off the
 //!   joint line (`strip@200`);
@@ -151,7 +152,7 @@ pub fn setup_rig(scenario: &str, seed: u64) -> Result<RigSetup> {
                 };
                 let e = effects::find(name).ok_or_else(|| anyhow::anyhow!("unknown scenario atom `{name}`"))?;
                 let mut v = if subtle {
-                    (if e.log { 0.5 } else { 0.4 }) * e.range.0
+                    e.subtle
                 } else {
                     effects::scale(e.range.0, e.range.1, e.log, rng.random_range(0.0..1.0))
                 };
