@@ -10,7 +10,8 @@ fn main() -> anyhow::Result<()> {
     let out = std::path::Path::new("out/example-diagnose");
     let reference = load_preset("frame-flutter")?;
     let data = out.join("data");
-    synth::write_with_effects(&reference, "frame-flutter", &[], &["plate_stiffness=0.5".into()], 1.0, 7, None, &data)?;
+    let how = synth::Written { layout: synth::Layout::Full, installed: &[], level: 1.0, seed: 7 };
+    synth::write_with_effects(&reference, "frame-flutter", &[], &["plate_stiffness=0.5".into()], &how, None, &data)?;
     let ds = load_dataset(&data)?;
     let run = write_diagnosis(&ds, &reference, &[], &DiagnoseOptions::default(), &out.join("report"))?;
     println!("{}", run.diagnosis.summary);

@@ -382,3 +382,42 @@ fn subtle_strengths_sit_near_the_rig_detection_threshold() {
         assert!(visible > 2.0 * subtle + 10.0, "{}: chi2 excess {subtle} subtle, {visible} at {strong}", e.name);
     }
 }
+
+#[test]
+fn synth_writes_the_rig_layout_with_installed_hardware_and_refuses_what_it_cannot_state() {
+    use pantoscope::diagnose::dataset;
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("rig");
+    let synth = |extra: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_pantoscope"))
+            .args(["synth", "--preset", "frame-flutter", "--seed", "4", "--out"])
+            .arg(&data)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let o = synth(&["--layout", "rig", "--installed", "ks_n_per_m=0.8"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let ds = dataset::load(&data).unwrap();
+    assert_eq!((ds.frfs.len(), ds.campaigns.len(), ds.histories.len()), (1, 1, 3));
+    assert!(ds.histories.iter().all(|h| h.accel_x_m_per_s2.is_some() && h.mu.is_some()));
+    // The campaign states the nominal k_s; the truth runs at 0.8 of it.
+    let truth = pantoscope::model::preset::load(data.join("truth.toml").to_str().unwrap()).unwrap();
+    let nominal = pantoscope::model::preset::load("frame-flutter").unwrap();
+    let ratio = truth.params.get("ks_n_per_m") / nominal.params.get("ks_n_per_m");
+    assert!((ratio - 0.8).abs() < 1e-12, "{ratio}");
+    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(data.join("synth.json")).unwrap()).unwrap();
+    assert_eq!(json["layout"], "rig");
+    assert_eq!(json["installed"][0]["value"], 0.8);
+    for (extra, says) in [
+        (&["--installed", "gamma=0.5"][..], "only the rig layout"),
+        (&["--layout", "rig", "--installed", "mu=0.5"][..], "`mu` is not a campaign condition"),
+        (&["--layout", "rig", "--installed", "gamma=40"][..], "expected a factor in [0.1, 10]"),
+        (&["--layout", "rig", "--installed", "a_mm"][..], "expected KEY=VALUE"),
+    ] {
+        let o = synth(extra);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
+        assert!(err.contains(says), "{extra:?}: {err}");
+    }
+}

@@ -88,6 +88,15 @@ pub struct SynthArgs {
     /// The preset the dataset names for comparison (default: --preset).
     #[arg(long)]
     pub compare_with: Option<String>,
+    /// Dataset layout: `full` (experiments chosen to expose every effect) or `rig` (only what
+    /// a friction test rig measures: free FRF at the strip, one campaign over five settings,
+    /// three dip-excited runs; docs/data-format.md).
+    #[arg(long, value_enum, default_value_t = pantoscope::diagnose::synth::Layout::Full)]
+    pub layout: pantoscope::diagnose::synth::Layout,
+    /// Rig layout: installed hardware that differs from what the campaign states on every row:
+    /// ks_n_per_m=0.8 or gamma=0.6 (actual = factor x stated), a_mm=12 (actual = stated + 12 mm).
+    #[arg(long = "installed", value_name = "KEY=VALUE", allow_hyphen_values = true)]
+    pub installed: Vec<String>,
     /// Output dataset folder (created).
     #[arg(long)]
     pub out: PathBuf,

@@ -45,13 +45,16 @@ pub(super) fn synth(a: SynthArgs) -> Result<()> {
         &a.model.preset,
         &a.model.overrides,
         &a.effects,
-        a.noise,
-        a.seed,
+        &synth::Written { layout: a.layout, installed: &a.installed, level: a.noise, seed: a.seed },
         a.compare_with.as_deref(),
         &a.out,
     )?;
+    let files = match a.layout {
+        synth::Layout::Full => "frf.csv, frf_contact.csv, frf_pitch.csv, campaign.csv, run_kb.csv",
+        synth::Layout::Rig => "frf.csv, campaign.csv, run_1.csv, run_2.csv, run_3.csv",
+    };
     println!(
-        "wrote {}/{{dataset.toml, frf.csv, frf_contact.csv, frf_pitch.csv, campaign.csv, run_kb.csv, truth.toml, synth.json}} ({} effects, noise level {}, seed {})",
+        "wrote {}/{{dataset.toml, {files}, truth.toml, synth.json}} ({} effects, noise level {}, seed {})",
         a.out.display(),
         n,
         a.noise,

@@ -9,7 +9,11 @@
 //! - `frequency_hz`: the contact force's dominant frequency (1-40 Hz), only where the force
 //!   vibrates beyond its noise;
 //! - `joint_ratio`: the mean joint-force ratio `sum f_x / sum f_z` (the friction the joint
-//!   transducers see while the run vibrates, inertia included).
+//!   transducers see while the run vibrates, inertia included);
+//! - `accel_x_rms` (where the accelerometer noise is stated): the strip's horizontal acceleration RMS less the accelerometer noise (the
+//!   frame's flutter moves the head along the travel: a motion the contact force hardly shows);
+//! - `accel_z_rms`: the vertical one, only where no contact force is recorded (with a force
+//!   record it repeats the force's evidence through the head's mass, and would count it twice).
 //!
 //! After a stated excitation (a wire dip, a release), over 50 ms windows until the transient
 //! sinks into the noise, the first contact loss, or one second:
@@ -39,6 +43,7 @@ const RMS_SIGMA_FLOOR_N: f64 = 0.1;
 const RMS_SIGMA_REL: f64 = 0.03;
 const RATIO_SIGMA_FLOOR: f64 = 0.005;
 const RATE_SIGMA_FLOOR: f64 = 0.2;
+const ACCEL_SIGMA_FLOOR_M_PER_S2: f64 = 0.01;
 
 /// Which feature.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -49,6 +54,8 @@ pub enum Kind {
     Frequency,
     TransientRate,
     JointRatio,
+    AccelXRms,
+    AccelZRms,
 }
 
 impl Kind {
@@ -59,6 +66,8 @@ impl Kind {
             Kind::Frequency => "vibration frequency [Hz]",
             Kind::TransientRate => "transient growth rate [1/s]",
             Kind::JointRatio => "mean joint-force ratio f_x/f_z [-]",
+            Kind::AccelXRms => "horizontal strip acceleration RMS [m/s²]",
+            Kind::AccelZRms => "vertical strip acceleration RMS [m/s²]",
         }
     }
 }
@@ -70,6 +79,20 @@ pub struct Record<'a> {
     pub force_n: Option<&'a [f64]>,
     pub lost: Option<&'a [bool]>,
     pub joint: Option<(&'a [f64], &'a [f64])>,
+    /// Strip accelerations at the contact point, vertical and horizontal, m/s^2.
+    pub accel_z: Option<&'a [f64]>,
+    pub accel_x: Option<&'a [f64]>,
+}
+
+/// The sensor noise a record was measured with (1 sigma).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Sensors {
+    pub force_n: f64,
+    /// Accelerometer noise; the acceleration features are read only where it is stated (their
+    /// RMS is taken less it, and a rig's accelerometers are far noisier than its load cells).
+    pub accel_m_per_s2: Option<f64>,
+    /// The stated scatter of a vibration frequency, Hz.
+    pub frequency_hz: f64,
 }
 
 /// A measured feature: its value, 1-sigma uncertainty, and for a transient rate the stretch it
@@ -110,8 +133,9 @@ fn loss_fraction(lost: &[bool]) -> f64 {
     lost.iter().filter(|l| **l).count() as f64 / lost.len().max(1) as f64
 }
 
-fn force_rms(f: &[f64], noise_n: f64) -> f64 {
-    (var(f) - noise_n * noise_n).max(0.0).sqrt()
+/// The RMS of `x` about its mean, less a white sensor noise of `noise` (1 sigma).
+fn rms_less_noise(x: &[f64], noise: f64) -> f64 {
+    (var(x) - noise * noise).max(0.0).sqrt()
 }
 
 fn joint_ratio(fx: &[f64], fz: &[f64]) -> f64 {
@@ -181,10 +205,22 @@ fn log_slope(env: &[(f64, f64)]) -> Option<(f64, f64)> {
     Some((slope, se))
 }
 
+/// An RMS feature of the window `a..` of `x` with its blocked uncertainty: the sampling error
+/// of a variance of pure noise (`sigma^2 sqrt(2/n)`, seen through the square root) and
+/// `floor` bound it below, plus a relative 3 %.
+fn rms_feature(kind: Kind, x: &[f64], a: usize, noise: f64, floor: f64) -> Measured {
+    let w = &x[a..];
+    let rms = rms_less_noise(w, noise);
+    let se = blocked(a..x.len(), |r| rms_less_noise(&x[r], noise));
+    let floor = floor + noise * (2.0 / w.len() as f64).powf(0.25);
+    Measured { kind, value: rms, sigma: se.max(floor).hypot(RMS_SIGMA_REL * rms), span_s: None }
+}
+
 /// The features of a measured record with their uncertainties. `excitation_end_s`: when the
-/// stated excitation ended (None: no transient is read); `noise_n`, `joint_noise_n`: sensor
-/// noise sigmas; `frequency_sigma_hz`: the stated frequency scatter.
-pub fn measure(rec: &Record, excitation_end_s: Option<f64>, noise_n: f64, frequency_sigma_hz: f64) -> Vec<Measured> {
+/// stated excitation ended (None: no transient is read); `sensors`: the noise it was measured
+/// with.
+pub fn measure(rec: &Record, excitation_end_s: Option<f64>, sensors: Sensors) -> Vec<Measured> {
+    let (noise_n, frequency_sigma_hz) = (sensors.force_n, sensors.frequency_hz);
     let t = rec.t_s;
     let n = t.len();
     let a = window_start(t);
@@ -201,17 +237,8 @@ pub fn measure(rec: &Record, excitation_end_s: Option<f64>, noise_n: f64, freque
     }
     if let Some(f) = rec.force_n {
         let w = &f[a..];
-        let rms = force_rms(w, noise_n);
-        let se = blocked(a..n, |r| force_rms(&f[r], noise_n));
-        let nw = w.len() as f64;
-        // The sampling error of a variance of pure noise: sigma^2 sqrt(2/n), seen through the sqrt.
-        let floor = RMS_SIGMA_FLOOR_N + noise_n * (2.0 / nw).powf(0.25);
-        out.push(Measured {
-            kind: Kind::ForceRms,
-            value: rms,
-            sigma: se.max(floor).hypot(RMS_SIGMA_REL * rms),
-            span_s: None,
-        });
+        let rms = rms_less_noise(w, noise_n);
+        out.push(rms_feature(Kind::ForceRms, f, a, noise_n, RMS_SIGMA_FLOOR_N));
         if vibrates(rms, noise_n) {
             let fr = dominant_frequency(&t[a..], w, 1.0, 40.0);
             if fr.is_finite() {
@@ -250,7 +277,21 @@ pub fn measure(rec: &Record, excitation_end_s: Option<f64>, noise_n: f64, freque
             out.push(Measured { kind: Kind::JointRatio, value: v, sigma: se.max(RATIO_SIGMA_FLOOR), span_s: None });
         }
     }
+    if let Some(noise) = sensors.accel_m_per_s2 {
+        if let Some(x) = rec.accel_x {
+            out.push(rms_feature(Kind::AccelXRms, x, a, noise, ACCEL_SIGMA_FLOOR_M_PER_S2));
+        }
+        if let (Some(z), None) = (rec.accel_z, rec.force_n) {
+            out.push(rms_feature(Kind::AccelZRms, z, a, noise, ACCEL_SIGMA_FLOOR_M_PER_S2));
+        }
+    }
     out
+}
+
+/// Whether a feature is read from the strip accelerations (a modelled run records them only
+/// where some feature needs them: one more right-hand side per sample).
+pub fn needs_accelerations(kind: Kind) -> bool {
+    matches!(kind, Kind::AccelXRms | Kind::AccelZRms)
 }
 
 /// The value of a measured feature read off a modelled record (noiseless) the same way: NaN
@@ -262,9 +303,9 @@ pub fn model_value(rec: &Record, m: &Measured) -> f64 {
     let a = window_start(t);
     match m.kind {
         Kind::LossFraction => rec.lost.map_or(f64::NAN, |l| loss_fraction(&l[a..])),
-        Kind::ForceRms => rec.force_n.map_or(f64::NAN, |f| force_rms(&f[a..], 0.0)),
+        Kind::ForceRms => rec.force_n.map_or(f64::NAN, |f| rms_less_noise(&f[a..], 0.0)),
         Kind::Frequency => rec.force_n.map_or(f64::NAN, |f| {
-            if vibrates(force_rms(&f[a..], 0.0), 0.0) {
+            if vibrates(rms_less_noise(&f[a..], 0.0), 0.0) {
                 dominant_frequency(&t[a..], &f[a..], 1.0, 40.0)
             } else {
                 f64::NAN
@@ -278,6 +319,8 @@ pub fn model_value(rec: &Record, m: &Measured) -> f64 {
             _ => f64::NAN,
         },
         Kind::JointRatio => rec.joint.map_or(f64::NAN, |(fx, fz)| joint_ratio(&fx[a..], &fz[a..])),
+        Kind::AccelXRms => rec.accel_x.map_or(f64::NAN, |x| rms_less_noise(&x[a..], 0.0)),
+        Kind::AccelZRms => rec.accel_z.map_or(f64::NAN, |z| rms_less_noise(&z[a..], 0.0)),
     }
 }
 
@@ -301,8 +344,8 @@ mod tests {
             })
             .collect();
         let lost = vec![false; t.len()];
-        let rec = Record { t_s: &t, force_n: Some(&f), lost: Some(&lost), joint: None };
-        let m = measure(&rec, Some(0.2), 0.0, 0.1);
+        let rec = Record { t_s: &t, force_n: Some(&f), lost: Some(&lost), joint: None, accel_z: None, accel_x: None };
+        let m = measure(&rec, Some(0.2), Sensors { frequency_hz: 0.1, ..Default::default() });
         let get = |k: Kind| m.iter().find(|x| x.kind == k).copied();
         let rate = get(Kind::TransientRate).expect("a transient rate");
         assert!((rate.value + 3.0).abs() < 0.3, "{rate:?}");
@@ -328,11 +371,34 @@ mod tests {
         };
         let f: Vec<f64> =
             t.iter().map(|&t| 80.0 + 10.0 * (std::f64::consts::TAU * 9.5 * t).sin() + 2.0 * noise()).collect();
-        let rec = Record { t_s: &t, force_n: Some(&f), lost: None, joint: None };
-        let m = measure(&rec, None, 2.0, 0.1);
+        let rec = Record { t_s: &t, force_n: Some(&f), lost: None, joint: None, accel_z: None, accel_x: None };
+        let m = measure(&rec, None, Sensors { force_n: 2.0, accel_m_per_s2: None, frequency_hz: 0.1 });
         let rms = m.iter().find(|x| x.kind == Kind::ForceRms).unwrap();
         assert!((rms.value - 10.0 / 2f64.sqrt()).abs() < 3.0 * rms.sigma, "{rms:?}");
         let fr = m.iter().find(|x| x.kind == Kind::Frequency).unwrap();
         assert!((fr.value - 9.5).abs() < 0.3, "{fr:?}");
+    }
+
+    #[test]
+    fn accelerations_are_read_where_their_noise_is_stated_and_the_vertical_only_without_a_force() {
+        let t: Vec<f64> = (0..6000).map(|i| i as f64 * 5e-4).collect();
+        let ax: Vec<f64> = t.iter().map(|&t| 3.0 * (std::f64::consts::TAU * 10.0 * t).sin()).collect();
+        let az: Vec<f64> = t.iter().map(|&t| 9.81 + 1.0 * (std::f64::consts::TAU * 10.0 * t).cos()).collect();
+        let f = vec![100.0; t.len()];
+        let with = |force: Option<&[f64]>, noise: Option<f64>| {
+            let rec =
+                Record { t_s: &t, force_n: force, lost: None, joint: None, accel_z: Some(&az), accel_x: Some(&ax) };
+            let m = measure(&rec, None, Sensors { force_n: 0.0, accel_m_per_s2: noise, frequency_hz: 0.1 });
+            let get = |k: Kind| m.iter().find(|x| x.kind == k).copied();
+            (get(Kind::AccelXRms), get(Kind::AccelZRms))
+        };
+        let (x, z) = with(Some(&f), Some(0.0));
+        let x = x.expect("horizontal RMS");
+        assert!((x.value - 3.0 / 2f64.sqrt()).abs() < 1e-3, "{x:?}");
+        assert!(z.is_none(), "the vertical acceleration repeats the force record");
+        let (_, z) = with(None, Some(0.0));
+        // The mean (gravity, a sensor offset) is not part of the RMS.
+        assert!((z.expect("vertical RMS").value - 1.0 / 2f64.sqrt()).abs() < 1e-3);
+        assert_eq!(with(None, None), (None, None), "no stated accelerometer noise: not read");
     }
 }

@@ -152,9 +152,15 @@ fn score(obj: &Objective, a: &Model, b: &Model, plan: &Planned) -> Option<f64> {
                 force_n: Some(&tr.contact_force_n),
                 lost: Some(&tr.lost),
                 joint: Some((&tr.joint_fx_n, &tr.joint_fz_n)),
+                accel_z: Some(&tr.accel_z_m_per_s2),
+                accel_x: Some(&tr.accel_x_m_per_s2),
             };
-            let noise = obj.ds.noise.force_n.unwrap_or(2.0);
-            let measured = features::measure(&rec, Some(dip.end_s()), noise, obj.sigmas.frequency_hz);
+            let sensors = features::Sensors {
+                force_n: obj.ds.noise.force_n.unwrap_or(2.0),
+                accel_m_per_s2: obj.ds.noise.accel_m_per_s2,
+                frequency_hz: obj.sigmas.frequency_hz,
+            };
+            let measured = features::measure(&rec, Some(dip.end_s()), sensors);
             let term = RunTerm {
                 file: String::new(),
                 mu,

@@ -180,8 +180,12 @@ impl<'a> Objective<'a> {
             }
         }
         let groups: Vec<Group> = map.into_values().collect();
-        let force_noise = ds.noise.force_n.unwrap_or(0.0);
-        let (runs, runs_skipped) = runs::terms(ds, force_noise, sigmas.mu, sigmas.frequency_hz);
+        let sensors = super::features::Sensors {
+            force_n: ds.noise.force_n.unwrap_or(0.0),
+            accel_m_per_s2: ds.noise.accel_m_per_s2,
+            frequency_hz: sigmas.frequency_hz,
+        };
+        let (runs, runs_skipped) = runs::terms(ds, sensors, sigmas.mu);
         counts.history = runs.iter().map(|r| r.measured.len()).sum();
         // Which residual belongs to which measurement, in the layout of `try_residuals`; named
         // by their path inside the dataset, so a report does not depend on where it lies.

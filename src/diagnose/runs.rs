@@ -21,7 +21,7 @@
 use serde::Serialize;
 
 use super::dataset::{Dataset, Direction, Excitation, History};
-use super::features::{self, Measured, Record};
+use super::features::{self, Measured, Record, Sensors};
 use super::DiagnoseError;
 use crate::model::Model;
 use crate::sim::history::record_batch;
@@ -69,7 +69,7 @@ impl RunTerm {
 }
 
 /// Why a history is not fitted (too short, no signal a feature reads), or its term.
-pub fn term(h: &History, model: &Model, force_noise_n: f64, mu_noise: f64, freq_sigma: f64) -> Result<RunTerm, String> {
+pub fn term(h: &History, model: &Model, sensors: Sensors, mu_noise: f64) -> Result<RunTerm, String> {
     let n = h.t_s.len();
     let dt = h.dt();
     if n < 64 || dt.is_nan() || dt <= 0.0 {
@@ -89,11 +89,23 @@ pub fn term(h: &History, model: &Model, force_noise_n: f64, mu_noise: f64, freq_
         _ => None,
     };
     let joint = h.joint_forces_n.as_ref().map(|(x, z)| (&x[1..], &z[1..]));
-    let rec = Record { t_s: &t, force_n: h.contact_force_n.as_ref().map(|f| &f[1..]), lost: lost.as_deref(), joint };
+    fn tail(x: &Option<Vec<f64>>) -> Option<&[f64]> {
+        x.as_ref().map(|v| &v[1..])
+    }
+    let rec = Record {
+        t_s: &t,
+        force_n: tail(&h.contact_force_n),
+        lost: lost.as_deref(),
+        joint,
+        accel_z: tail(&h.accel_z_m_per_s2),
+        accel_x: tail(&h.accel_x_m_per_s2),
+    };
     let excitation_end = (h.excitation != Excitation::Standard).then(|| h.excitation.end_s());
-    let measured = features::measure(&rec, excitation_end, force_noise_n, freq_sigma);
+    let measured = features::measure(&rec, excitation_end, sensors);
     if measured.is_empty() {
-        return Err("no feature to read (expected a contact force, contact-loss or joint-force signal)".into());
+        return Err(
+            "no feature to read (expected a contact force, contact-loss, joint-force or acceleration signal)".into()
+        );
     }
     let sign = match h.direction {
         Some(Direction::KB) => -1.0,
@@ -154,15 +166,10 @@ pub fn record_run(
 }
 
 /// The terms of every history of `ds` that can be fitted, and why the others are not.
-pub fn terms(
-    ds: &Dataset,
-    force_noise_n: f64,
-    mu_noise: f64,
-    freq_sigma: f64,
-) -> (Vec<RunTerm>, Vec<(String, String)>) {
+pub fn terms(ds: &Dataset, sensors: Sensors, mu_noise: f64) -> (Vec<RunTerm>, Vec<(String, String)>) {
     let (mut ok, mut skipped) = (Vec::new(), Vec::new());
     for h in &ds.histories {
-        match term(h, &ds.preset, force_noise_n, mu_noise, freq_sigma) {
+        match term(h, &ds.preset, sensors, mu_noise) {
             Ok(t) => ok.push(t),
             Err(why) => skipped.push((h.file.clone(), why)),
         }
@@ -244,7 +251,8 @@ pub fn evaluate(terms: &[RunTerm], models: &[&Model]) -> Vec<Option<Vec<Vec<Mode
             continue;
         }
         let batch = builder.finish();
-        let (times, traces) = record_batch(&batch, cfg, *every, false);
+        let accel = idx.iter().any(|&ti| terms[ti].measured.iter().any(|m| features::needs_accelerations(m.kind)));
+        let (times, traces) = record_batch(&batch, cfg, *every, accel);
         for (slot, &(mi, ti)) in order.iter().enumerate() {
             let t = &terms[ti];
             let stride = (t.substeps() / every) as usize;
@@ -258,7 +266,15 @@ pub fn evaluate(terms: &[RunTerm], models: &[&Model]) -> Vec<Option<Vec<Vec<Mode
                 let fc = pick(&tr.contact_force_n);
                 let lost: Vec<bool> = tr.lost.iter().skip(stride - 1).step_by(stride).copied().collect();
                 let (fx, fz) = (pick(&tr.joint_fx_n), pick(&tr.joint_fz_n));
-                let rec = Record { t_s: &ts, force_n: Some(&fc), lost: Some(&lost), joint: Some((&fx, &fz)) };
+                let (az, ax) = (pick(&tr.accel_z_m_per_s2), pick(&tr.accel_x_m_per_s2));
+                let rec = Record {
+                    t_s: &ts,
+                    force_n: Some(&fc),
+                    lost: Some(&lost),
+                    joint: Some((&fx, &fz)),
+                    accel_z: accel.then_some(&az[..]),
+                    accel_x: accel.then_some(&ax[..]),
+                };
                 for (v, m) in values.iter_mut().zip(&t.measured) {
                     v.push(features::model_value(&rec, m));
                 }

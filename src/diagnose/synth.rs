@@ -382,22 +382,63 @@ pub fn write_rig(
     Ok(())
 }
 
+/// How `synth` measures: the layout, the installed hardware that differs from the stated
+/// (`KEY=VALUE` arguments, rig layout only), the noise level and the seed.
+pub struct Written<'a> {
+    pub layout: Layout,
+    pub installed: &'a [String],
+    pub level: f64,
+    pub seed: u64,
+}
+
+/// A `--installed KEY=VALUE` argument: actual = VALUE x stated for `ks_n_per_m` and `gamma`,
+/// actual = stated + VALUE (mm) for `a_mm`.
+pub fn parse_installed(arg: &str) -> Result<super::objective::Stated> {
+    use super::objective::{Stated, StatedForm};
+    use crate::error::InputError;
+    let bad = |why: &str| anyhow::Error::new(InputError(format!("--installed {arg}: {why}")));
+    let (k, v) = arg.split_once('=').ok_or_else(|| bad("expected KEY=VALUE, e.g. ks_n_per_m=0.8"))?;
+    let value: f64 = v.trim().parse().map_err(|_| bad("the value is not a number"))?;
+    let (key, form) = match k.trim() {
+        "ks_n_per_m" => ("ks_n_per_m", StatedForm::Factor),
+        "gamma" => ("gamma", StatedForm::Factor),
+        "a_mm" => ("a_mm", StatedForm::Offset),
+        other => {
+            return Err(bad(&format!("`{other}` is not a campaign condition (expected ks_n_per_m, gamma or a_mm)")))
+        }
+    };
+    let ok = match form {
+        StatedForm::Factor => value.is_finite() && (0.1..=10.0).contains(&value),
+        StatedForm::Offset => value.is_finite() && value.abs() <= 100.0,
+    };
+    if !ok {
+        return Err(bad("expected a factor in [0.1, 10] (ks_n_per_m, gamma) or an offset within +-100 mm (a_mm)"));
+    }
+    Ok(Stated { key, form, value })
+}
+
 /// `pantoscope synth`: `model` with catalogue effects switched on (`name=value` each), measured
-/// as [`write()`] does into `dir`, and `synth.json` recording how. `preset` and `overrides` are
-/// how `model` was given; `compare_with` is the preset the dataset names (default: `preset`).
-#[allow(clippy::too_many_arguments)]
+/// in the chosen layout ([`write()`] or [`write_rig`]) into `dir`, and `synth.json` recording
+/// how. `preset` and `overrides` are how `model` was given; `compare_with` is the preset the
+/// dataset names (default: `preset`), the nominal values a rig campaign states.
 pub fn write_with_effects(
     model: &Model,
     preset_name: &str,
     overrides: &[String],
     effect_args: &[String],
-    level: f64,
-    seed: u64,
+    how: &Written,
     compare_with: Option<&str>,
     dir: &Path,
 ) -> Result<usize> {
     use crate::error::InputError;
     use serde_json::json;
+    let (level, seed) = (how.level, how.seed);
+    let installed = how.installed.iter().map(|a| parse_installed(a)).collect::<Result<Vec<_>>>()?;
+    if !installed.is_empty() && how.layout != Layout::Rig {
+        anyhow::bail!(InputError(
+            "--installed: only the rig layout states campaign conditions (add --layout rig)".into()
+        ));
+    }
     let mut model = model.clone();
     let mut applied = Vec::new();
     for arg in effect_args {
@@ -406,7 +447,7 @@ pub fn write_with_effects(
         applied.push(json!({"effect": e.name, "param": e.param, "value": v}));
     }
     let compare_with = compare_with.unwrap_or(preset_name).to_string();
-    preset::load(&compare_with)?;
+    let nominal = preset::load(&compare_with)?;
     // The dataset names its preset as the loader resolves it: a bundled name, or a path
     // relative to the dataset's own folder (not to wherever synth ran).
     let preset_ref = if preset::BUNDLED.iter().any(|(n, _)| *n == compare_with) {
@@ -418,17 +459,22 @@ pub fn write_with_effects(
     };
     let set = crate::io::OutputSet::begin(dir)?;
     let dir = set.dir();
-    write(&model, &preset_ref, level, seed, dir)?;
+    match how.layout {
+        Layout::Full => write(&model, &preset_ref, level, seed, dir)?,
+        Layout::Rig => write_rig(&model, &nominal, &installed, &preset_ref, level, seed, RigParts::default(), dir)?,
+    }
     crate::io::write_json(
         &dir.join("synth.json"),
         &json!({
             "pantoscope_version": crate::VERSION,
             "command": "synth",
+            "layout": how.layout,
             "preset": preset_name,
             "overrides": overrides,
             "effects": applied,
+            "installed": installed,
             "noise_level": level,
-            "noise": noise_at(level),
+            "noise": match how.layout { Layout::Full => noise_at(level), Layout::Rig => rig_noise_at(level) },
             "seed": seed,
             "compare_with": compare_with,
         }),
