@@ -406,6 +406,11 @@ fn synth_writes_the_rig_layout_with_installed_hardware_and_refuses_what_it_canno
     let nominal = pantoscope::model::preset::load("frame-flutter").unwrap();
     let ratio = truth.params.get("ks_n_per_m") / nominal.params.get("ks_n_per_m");
     assert!((ratio - 0.8).abs() < 1e-12, "{ratio}");
+    // The replay in a report runs each history as the fit does: at its stated friction, with
+    // its stated dip (a 0.5 mm dip at 0.2 s starts the KB run's flutter).
+    let h = pantoscope::diagnose::replay::replay_history(&truth, &ds.histories[0], ds.noise.force_n).unwrap().unwrap();
+    assert_eq!((h.mu, h.mu_source), (ds.histories[0].mu.unwrap(), "stated in dataset.toml"));
+    assert!(h.model.contact_loss_fraction > 0.2 && h.measured.contact_loss_fraction > 0.2, "{h:?}");
     let json: serde_json::Value = serde_json::from_slice(&std::fs::read(data.join("synth.json")).unwrap()).unwrap();
     assert_eq!(json["layout"], "rig");
     assert_eq!(json["installed"][0]["value"], 0.8);

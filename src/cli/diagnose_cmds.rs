@@ -51,7 +51,10 @@ pub(super) fn bench(a: DiagnoseBenchArgs) -> Result<()> {
         a.first_seed..=a.first_seed + a.seeds.saturating_sub(1),
         a.noise,
         |t, d, secs| {
-            if !quiet {
+            // Progress goes to stderr under --json, so a long bench shows each trial as it ends.
+            if quiet {
+                eprintln!("{}", trials::trial_line(t, d, secs));
+            } else {
                 println!("{}", trials::trial_line(t, d, secs));
             }
         },

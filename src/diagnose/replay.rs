@@ -10,9 +10,10 @@
 //!   point's mu and conditions), misclassified points, and the KB boundary offset along mu: the
 //!   model's boundary minus the observed onset (midway between the strongest stable and the
 //!   weakest unstable KB point).
-//! - Time history: the model run with the standard protocol at the history's friction
-//!   (estimated from its joint forces), and both records' contact-loss fraction, frequency and
-//!   force scatter over the last third, and first contact loss.
+//! - Time history: the model run under the history's stated conditions, as the diagnosis fits
+//!   it (its friction: stated, else estimated from its joint forces; its speed; its excitation),
+//!   and both records' contact-loss fraction, frequency and force scatter over the last third,
+//!   and first contact loss.
 
 use num_complex::Complex64;
 use serde::Serialize;
@@ -335,33 +336,30 @@ pub fn features(t: &[f64], force: &[f64], lost: &[bool], noise_n: f64) -> Histor
     HistoryFeatures { contact_loss_fraction: loss, frequency_hz, force_std_n: sd, first_loss_s: first }
 }
 
-/// Run the model at the history's friction (estimated from its joint forces, else the preset's
-/// mu) for the record's length with the standard protocol, and compare what both show.
-/// `force_noise_n`: the dataset's stated force-sensor noise (standard deviation, N), if any.
+/// Run the model under the history's stated conditions, as the diagnosis fits it (its friction
+/// as [`super::runs::friction_of`] takes it, its speed, its excitation: a wire dip, a release,
+/// else the standard protocol), sampled like the record (at most 1 ms apart, 1-30 s long), and
+/// compare what both show. `force_noise_n`: the dataset's stated force-sensor noise (standard
+/// deviation, N), if any.
 pub fn replay_history(
     model: &Model,
     h: &super::dataset::History,
     force_noise_n: Option<f64>,
 ) -> Result<Option<HistoryReplay>, DiagnoseError> {
-    use crate::sim::history::{record, Recording};
-    use crate::sim::RunConfig;
     let Some(force) = h.contact_force_n.as_ref() else { return Ok(None) };
     let lost: Vec<bool> = match &h.contact_loss {
         Some(l) => l.iter().map(|v| *v > 0.5).collect(),
         None => force.iter().map(|f| *f <= 0.0).collect(),
     };
-    let (mu, mu_source) = match super::mu::estimate(h) {
-        Some(Ok(e)) => (e.representative, "estimated from the joint forces (mu-estimate)"),
-        _ => (model.params.get("mu"), "the preset's mu (no joint forces)"),
-    };
-    let t_end = (h.t_s[h.t_s.len() - 1] - h.t_s[0]).clamp(1.0, 30.0);
-    let m = model.with("mu", mu.clamp(-5.0, 5.0))?;
-    let sys = m.system()?;
-    let cfg = RunConfig::new(t_end, 1e-4);
-    let run = record(&sys, &cfg, Recording { every: 1, accelerations: false })?;
-    let tm: Vec<f64> = run.samples.iter().map(|s| s.t_s).collect();
-    let fm: Vec<f64> = run.samples.iter().map(|s| s.contact_force_n).collect();
-    let lm = run.lost();
+    let (mu, _, mu_source) = super::runs::friction_of(h, model, 0.0);
+    let length = (h.t_s[h.t_s.len() - 1] - h.t_s[0]).clamp(1.0, 30.0);
+    let dt = h.dt();
+    let sample_dt = if dt.is_finite() && dt > 0.0 { dt.min(1e-3) } else { 1e-3 };
+    let samples = (length / sample_dt).round() as usize;
+    let (tm, run) =
+        super::runs::record_run(model, mu.clamp(-5.0, 5.0), h.speed_m_per_s, h.excitation, sample_dt, samples)?;
+    let fm = run.contact_force_n;
+    let lm = run.lost;
     let measured = features(&h.t_s, force, &lost, force_noise_n.unwrap_or(0.0));
     let modelled = features(&tm, &fm, &lm, 0.0);
     let t_last = h.t_s[h.t_s.len() - 1];
@@ -371,7 +369,8 @@ pub fn replay_history(
         .zip(force)
         .filter(|(t, _)| **t >= t_last - 1.0)
         .map(|(t, f)| {
-            let k = ((t - h.t_s[0]) / cfg.dt).round() as usize;
+            // The model's sample j lies at (j + 1) sample_dt after the record's start.
+            let k = (((t - h.t_s[0]) / sample_dt).round() as usize).saturating_sub(1);
             (*t, *f, fm.get(k.min(fm.len().saturating_sub(1))).copied().unwrap_or(f64::NAN))
         })
         .collect();

@@ -68,6 +68,26 @@ impl RunTerm {
     }
 }
 
+/// A run's friction, its 1-sigma uncertainty and where it came from: stated in
+/// `dataset.toml` (with `mu_sigma`, else `mu_noise`), else estimated from its joint forces,
+/// else the model's |mu| with the run's direction.
+pub fn friction_of(h: &History, model: &Model, mu_noise: f64) -> (f64, f64, &'static str) {
+    let sign = match h.direction {
+        Some(Direction::KB) => -1.0,
+        Some(Direction::KF) => 1.0,
+        None => model.params.get("mu").signum(),
+    };
+    if let Some(mu) = h.mu {
+        return (mu, h.mu_sigma.unwrap_or(mu_noise), "stated in dataset.toml");
+    }
+    match super::mu::estimate(h) {
+        Some(Ok(e)) if e.representative.is_finite() && e.representative != 0.0 => {
+            (e.representative, 0.005 + 0.005 * e.representative.abs(), "estimated from the joint forces (mu-estimate)")
+        }
+        _ => (sign * model.params.get("mu").abs(), mu_noise, "the model's |mu| with the run's direction"),
+    }
+}
+
 /// Why a history is not fitted (too short, no signal a feature reads), or its term.
 pub fn term(h: &History, model: &Model, sensors: Sensors, mu_noise: f64) -> Result<RunTerm, String> {
     let n = h.t_s.len();
@@ -107,18 +127,7 @@ pub fn term(h: &History, model: &Model, sensors: Sensors, mu_noise: f64) -> Resu
             "no feature to read (expected a contact force, contact-loss, joint-force or acceleration signal)".into()
         );
     }
-    let sign = match h.direction {
-        Some(Direction::KB) => -1.0,
-        Some(Direction::KF) => 1.0,
-        None => model.params.get("mu").signum(),
-    };
-    let (mu, mu_sigma, mu_source) = match (h.mu, super::mu::estimate(h)) {
-        (Some(mu), _) => (mu, h.mu_sigma.unwrap_or(mu_noise), "stated in dataset.toml"),
-        (None, Some(Ok(e))) if e.representative.is_finite() && e.representative != 0.0 => {
-            (e.representative, 0.005 + 0.005 * e.representative.abs(), "estimated from the joint forces (mu-estimate)")
-        }
-        _ => (sign * model.params.get("mu").abs(), mu_noise, "the model's |mu| with the run's direction"),
-    };
+    let (mu, mu_sigma, mu_source) = friction_of(h, model, mu_noise);
     Ok(RunTerm {
         file: h.file.clone(),
         mu,
