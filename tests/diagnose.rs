@@ -372,7 +372,7 @@ fn rig_visibility(effect: &effects::Effect, value: f64) -> f64 {
 }
 
 #[test]
-#[ignore = "slow rig check (about a minute): cargo test --release -- --include-ignored runs it, as .ci/run does"]
+#[ignore = "slow rig check (about 10 s): cargo test --release -- --include-ignored runs it, as .ci/run does"]
 fn subtle_strengths_sit_near_the_rig_detection_threshold() {
     for e in effects::CATALOGUE {
         // The end of the range farthest from "absent": the strongest a trial draws.
@@ -419,6 +419,7 @@ fn synth_writes_the_rig_layout_with_installed_hardware_and_refuses_what_it_canno
         (&["--layout", "rig", "--installed", "mu=0.5"][..], "`mu` is not a campaign condition"),
         (&["--layout", "rig", "--installed", "gamma=40"][..], "expected a factor in [0.1, 10]"),
         (&["--layout", "rig", "--installed", "a_mm"][..], "expected KEY=VALUE"),
+        (&["--layout", "rig", "--installed", "gamma=0.5", "--installed", "gamma=0.6"][..], "given twice"),
     ] {
         let o = synth(extra);
         let err = String::from_utf8_lossy(&o.stderr);

@@ -848,7 +848,7 @@ fn forms(obj: &Objective, e: &Effect) -> Vec<Form> {
         obj.ds.campaigns.iter().any(|c| c.points.iter().any(|p| p.conditions.iter().any(|(k, _)| k == e.param)));
     let mut f = vec![Form::Value];
     if stated {
-        f.push(Form::Stated(if e.param == "a_mm" { StatedForm::Offset } else { StatedForm::Factor }));
+        f.push(Form::Stated(StatedForm::of(e.param)));
     }
     f
 }

@@ -83,6 +83,18 @@ pub enum StatedForm {
     Offset,
 }
 
+impl StatedForm {
+    /// How a stated condition on `param` relates to the actual one: an offset for the contact
+    /// offset (mm, of either sign), a factor for a stiffness or a ratio.
+    pub fn of(param: &str) -> StatedForm {
+        if param == "a_mm" {
+            StatedForm::Offset
+        } else {
+            StatedForm::Factor
+        }
+    }
+}
+
 /// A fitted relation between the stated and the actual value of a parameter, applied to the
 /// model's value and to every campaign row that states it.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]

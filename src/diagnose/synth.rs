@@ -399,14 +399,10 @@ pub fn parse_installed(arg: &str) -> Result<super::objective::Stated> {
     let bad = |why: &str| anyhow::Error::new(InputError(format!("--installed {arg}: {why}")));
     let (k, v) = arg.split_once('=').ok_or_else(|| bad("expected KEY=VALUE, e.g. ks_n_per_m=0.8"))?;
     let value: f64 = v.trim().parse().map_err(|_| bad("the value is not a number"))?;
-    let (key, form) = match k.trim() {
-        "ks_n_per_m" => ("ks_n_per_m", StatedForm::Factor),
-        "gamma" => ("gamma", StatedForm::Factor),
-        "a_mm" => ("a_mm", StatedForm::Offset),
-        other => {
-            return Err(bad(&format!("`{other}` is not a campaign condition (expected ks_n_per_m, gamma or a_mm)")))
-        }
+    let Some(key) = ["ks_n_per_m", "gamma", "a_mm"].into_iter().find(|c| *c == k.trim()) else {
+        return Err(bad(&format!("`{}` is not a campaign condition (expected ks_n_per_m, gamma or a_mm)", k.trim())));
     };
+    let form = StatedForm::of(key);
     let ok = match form {
         StatedForm::Factor => value.is_finite() && (0.1..=10.0).contains(&value),
         StatedForm::Offset => value.is_finite() && value.abs() <= 100.0,
@@ -434,6 +430,10 @@ pub fn write_with_effects(
     use serde_json::json;
     let (level, seed) = (how.level, how.seed);
     let installed = how.installed.iter().map(|a| parse_installed(a)).collect::<Result<Vec<_>>>()?;
+    // Two relations for one key would compound silently (0.8 x 0.8).
+    if let Some(d) = installed.iter().enumerate().find(|(i, s)| installed[..*i].iter().any(|p| p.key == s.key)) {
+        anyhow::bail!(InputError(format!("--installed {}: given twice (one relation per condition)", d.1.key)));
+    }
     if !installed.is_empty() && how.layout != Layout::Rig {
         anyhow::bail!(InputError(
             "--installed: only the rig layout states campaign conditions (add --layout rig)".into()
