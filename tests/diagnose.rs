@@ -347,6 +347,29 @@ fn rig_null_data_get_no_cause() {
     assert!(d.final_fit.experiments.iter().all(|e| e.consistent), "{:?}", d.final_fit.experiments);
 }
 
+#[test]
+#[ignore = "slow rig trial (2-4 min): cargo test --release -- --include-ignored runs it, as .ci/run does"]
+fn rig_a_weak_second_effect_under_a_strong_one_is_named() {
+    // Joint damping gains thousands; a full-strength Stribeck effect beside it only ~15 more,
+    // and nothing alone: the screen on top of the adequate first fit must still find it.
+    let (t, d) = rig_trial("stribeck+joint_damping", 204);
+    let mut named = d.named.clone();
+    named.sort();
+    assert_eq!(named, vec!["joint_damping", "stribeck"], "{}", d.summary);
+    assert!(d.pairs.iter().any(|p| p.fitted.is_some()), "the pair was fitted");
+    let (v, sd) = t.fitted.unwrap();
+    assert!((v - t.strength.unwrap()).abs() < 3.0 * sd, "stribeck {v} +- {sd} for {:?}", t.strength);
+}
+
+#[test]
+#[ignore = "slow rig trial (2-4 min): cargo test --release -- --include-ignored runs it, as .ci/run does"]
+fn rig_a_softer_contact_outside_the_catalogue_gets_no_confident_cause() {
+    // Contact stiffness at 0.3 of the preset's: contact damping can mimic part of it, on a
+    // baseline that already agrees with the data; at most weak evidence.
+    let (_, d) = rig_trial("outside-alpha", 205);
+    assert_ne!(d.verdict, Verdict::Cause, "{}", d.summary);
+}
+
 /// The rig layout's uncalibrated chi2 excess of the baseline over the truth with `effect` at
 /// `value` (seed 11, noise 1), from the residuals the hidden value moves: a campaign that
 /// states the effect's parameter on every row runs at the stated values, so it is left out.

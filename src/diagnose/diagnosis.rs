@@ -21,7 +21,11 @@
 //!    lumped model's contact, friction and operation.
 //! 3. Forward selection: where the best single effect gains enough but still leaves an
 //!    experiment beyond its noise, the [`PAIR_CANDIDATES`] next-best other effects are each
-//!    fitted on top of it; a pair is chosen only if it gains another [`MIN_GAIN_AICC`].
+//!    fitted on top of it; where it agrees with every experiment, every other effect is
+//!    screened by a scan on top of it and fitted only where the scan gains [`MIN_GAIN_AICC`].
+//!    A pair is chosen only if it gains another [`MIN_GAIN_AICC`]; on top of a first effect
+//!    that already agrees with every experiment, a second gaining less than
+//!    [`STRONG_GAIN_AICC`] is weak evidence.
 //! 4. Selection: AICc, `chi2 + 2k + 2k(k+1)/(n-k-1)` (the noise is known, so chi2 is -2 ln L up
 //!    to a constant), against the calibrated baseline; Akaike weights of the best models are
 //!    reported. A fit is consistent with the noise when every experiment's chi2 and the whole
@@ -29,6 +33,9 @@
 //!    do not hide a campaign or a run that does not.
 //!    - `cause`: the best model gains at least [`MIN_GAIN_AICC`], is consistent with the
 //!      noise, and no other comes within [`DISTINCT_AICC`] of it (one effect, or two);
+//!    - `weak`: as `cause`, but the calibrated baseline already agrees with every experiment to
+//!      its noise and the gain is below [`STRONG_GAIN_AICC`]: the data favour the effect
+//!      (named, with its strength) without requiring it;
 //!    - `ambiguous`: as `cause`, but another candidate comes that close: all are named;
 //!    - `partial`: the best gains enough but leaves a residual beyond the noise;
 //!    - `none`: no candidate gains enough; the calibrated baseline either agrees with the data
@@ -48,6 +55,14 @@ use crate::model::{params::COMMON_PARAMS, preset, Model, ModelKind};
 /// Smallest AICc gain over the calibrated baseline that counts as evidence ("very strong" on
 /// Burnham and Anderson's scale); a second effect must gain as much over the best single one.
 pub const MIN_GAIN_AICC: f64 = 10.0;
+/// Gain a cause needs where the calibrated baseline already agrees with every experiment to its
+/// noise. The data then do not reject the baseline, and the whole case for an effect is the
+/// AICc comparison, which an effect outside the catalogue inflates wherever a catalogue effect
+/// can mimic it (rig layout, seed 1001: a contact stiffness at 0.3 of the preset's made contact
+/// damping gain 14.9 on a baseline at chi2 353 for 363 residuals; a real Stribeck effect at
+/// full strength gained 17.2 on one at 358 for 364, indistinguishable by any global number).
+/// Below it, such an effect is reported as weak evidence, not as a cause.
+pub const STRONG_GAIN_AICC: f64 = 20.0;
 /// Candidates closer than this in AICc are not told apart (Akaike weight ratio below e^2).
 pub const DISTINCT_AICC: f64 = 4.0;
 /// 1-sigma of a calibration parameter's prior, relative (log-normal about the preset's value):
@@ -61,6 +76,9 @@ pub const CALIBRATION_RANGE: f64 = 2.5;
 pub const PRIOR_FINDING_SIGMAS: f64 = 2.5;
 /// Points of the coarse scan that starts each candidate's fit.
 const SCAN_POINTS: usize = 9;
+/// Points of the scan that screens a second effect on top of an adequate first one: every
+/// other effect is screened, so fewer (a subtle effect's chi2 is broad in its number).
+const SCREEN_POINTS: usize = 5;
 /// Step of the central secants that differentiate time-history features, in the fit's
 /// logistic coordinate (about 6 % of a parameter's range at its centre).
 pub const SECANT_STEP: f64 = 0.25;
@@ -613,7 +631,7 @@ fn try_effect(
         .iter()
         .filter_map(|from| {
             let cal: Vec<f64> = keys.iter().map(|k| from.params.get(k)).collect();
-            let start = best_of_scan(obj, &base, &frees, &cal, &scan)?;
+            let (start, _) = best_of_scan(obj, &base, &frees, &cal, &scan)?;
             Some(fit(obj, &base, &frees, &start))
         })
         .min_by(|a, b| a.chi2.total_cmp(&b.chi2));
@@ -621,21 +639,24 @@ fn try_effect(
 }
 
 /// The start `fixed ++ [v]` with the scan value `v` of the last free number that gives the
-/// lowest chi2 (every scan point's time histories in one batch).
-fn best_of_scan(obj: &Objective, base: &Model, frees: &[Free], fixed: &[f64], scan: &[f64]) -> Option<Vec<f64>> {
+/// lowest data chi2, and that chi2 (every scan point's time histories in one batch; infinite
+/// where a scan point's model cannot be assembled).
+fn best_of_scan(obj: &Objective, base: &Model, frees: &[Free], fixed: &[f64], scan: &[f64]) -> Option<(Vec<f64>, f64)> {
     let starts: Vec<Vec<f64>> = scan.iter().map(|v| fixed.iter().copied().chain([*v]).collect()).collect();
     let set: Vec<(Model, Vec<Stated>)> = starts.iter().filter_map(|s| set_all(base, frees, s).ok()).collect();
     if set.len() != starts.len() {
-        return starts.into_iter().next();
+        return starts.into_iter().next().map(|s| (s, f64::INFINITY));
     }
     let models: Vec<(&Model, &[Stated])> = set.iter().map(|(m, s)| (m, s.as_slice())).collect();
     let chi2: Vec<f64> = obj.residuals_many(&models).iter().map(|r| r.iter().map(|x| x * x).sum()).collect();
     let best = (0..starts.len()).min_by(|a, b| chi2[*a].total_cmp(&chi2[*b]))?;
-    starts.into_iter().nth(best)
+    starts.into_iter().nth(best).map(|s| (s, chi2[best]))
 }
 
 /// A second effect fitted on top of a fitted first one: its number scanned with the first
-/// one's fitted values held, then everything fitted together.
+/// one's fitted values held, then everything fitted together. With `screen`, only where the
+/// scan's best point already lowers the first fit's data chi2 by [`MIN_GAIN_AICC`] (the full
+/// fit, with the calibration free too, can only do better): a cheap look at every effect.
 fn try_pair(
     obj: &Objective,
     baseline: &Model,
@@ -643,6 +664,7 @@ fn try_pair(
     first: &Candidate,
     e2: &'static Effect,
     form2: Form,
+    screen: bool,
 ) -> Option<Candidate> {
     let f1 = first.fitted.as_ref()?;
     let e1 = effects::find(first.effect)?;
@@ -661,12 +683,16 @@ fn try_pair(
     frees.push(effect_free(e1, first.form));
     let held: Vec<f64> = f1.params.iter().map(|p| p.value).collect();
     let free2 = effect_free(e2, form2);
-    let scan: Vec<f64> = (0..SCAN_POINTS).map(|i| free2.value_at_t((i as f64 + 0.5) / SCAN_POINTS as f64)).collect();
+    let points = if screen { SCREEN_POINTS } else { SCAN_POINTS };
+    let scan: Vec<f64> = (0..points).map(|i| free2.value_at_t((i as f64 + 0.5) / points as f64)).collect();
     frees.push(free2);
     if held.len() + 1 != frees.len() {
         return None;
     }
-    let start = best_of_scan(obj, &base, &frees, &held, &scan)?;
+    let (start, chi2) = best_of_scan(obj, &base, &frees, &held, &scan)?;
+    if screen && f1.chi2 - f1.prior_chi2 - chi2 < MIN_GAIN_AICC {
+        return None;
+    }
     c.fitted = Some(fit(obj, &base, &frees, &start));
     Some(c)
 }
@@ -677,6 +703,10 @@ fn try_pair(
 pub enum Verdict {
     /// One cause, or two (forward selection), that explain the data to the noise.
     Cause,
+    /// A best effect the data favour (named, fitted) but do not require: the calibrated
+    /// baseline already agrees with them to the noise, and the gain is below
+    /// [`STRONG_GAIN_AICC`].
+    Weak,
     Ambiguous,
     Partial,
     /// The calibrated baseline agrees with the data to the noise.
@@ -797,6 +827,8 @@ pub fn decide(calibrated: &Fitted, candidates: &[Candidate]) -> Decision {
                 Verdict::Partial
             } else if close.len() > own.len() {
                 Verdict::Ambiguous
+            } else if calibrated.consistent_with_noise && c.gain_aicc < STRONG_GAIN_AICC {
+                Verdict::Weak
             } else {
                 Verdict::Cause
             };
@@ -898,22 +930,24 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
     // Forward selection: a second effect on top of the best single one.
     let order = ranked(&candidates);
     let mut pairs: Vec<Candidate> = Vec::new();
-    // Looked for only where the best single effect still leaves an experiment beyond its noise:
-    // one that explains every measurement needs no partner.
-    let needs_second = |c: &Candidate| c.fitted.as_ref().is_some_and(|f| !f.consistent_with_noise);
-    if let Some(&b) = order
-        .first()
-        .filter(|&&b| opts.pairs && candidates[b].gain_aicc >= MIN_GAIN_AICC && needs_second(&candidates[b]))
-    {
+    // Where the best single effect still leaves an experiment beyond its noise, the
+    // PAIR_CANDIDATES next-best others are fitted on top of it. Where it explains every
+    // measurement, a second effect can still hide under the first one's large gain (a weak
+    // Stribeck effect beside a strong joint damping gains nothing alone): every other effect is
+    // screened by a scan on top of it, and only those the scan shows gaining are fitted.
+    let consistent = |c: &Candidate| c.fitted.as_ref().is_some_and(|f| f.consistent_with_noise);
+    if let Some(&b) = order.first().filter(|&&b| opts.pairs && candidates[b].gain_aicc >= MIN_GAIN_AICC) {
         let first = &candidates[b];
+        let screen = consistent(first);
         let others: Vec<(&'static Effect, Form)> = order[1..]
             .iter()
             .map(|&i| &candidates[i])
             .filter(|c| c.effect != first.effect)
             .filter_map(|c| Some((effects::find(c.effect)?, c.form)))
-            .take(PAIR_CANDIDATES)
+            .take(if screen { usize::MAX } else { PAIR_CANDIDATES })
             .collect();
-        pairs = others.par_iter().filter_map(|(e, f)| try_pair(obj, baseline, &template, first, e, *f)).collect();
+        pairs =
+            others.par_iter().filter_map(|(e, f)| try_pair(obj, baseline, &template, first, e, *f, screen)).collect();
         for p in &mut pairs {
             if let Some(f) = &p.fitted {
                 p.gain_aicc = calibrated.aicc - f.aicc;
@@ -932,14 +966,20 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
     let (decision, chosen): (Decision, Option<&Candidate>) = match chosen_pair {
         Some(p) => {
             // Among pairs, rivals are the pairs within DISTINCT_AICC of the best.
-            let d = decide(&calibrated, &pairs);
+            let mut d = decide(&calibrated, &pairs);
             let c = &pairs[p];
+            // A second effect on top of a first that already agrees with every experiment is
+            // held to the same rule as one effect on an adequate baseline.
+            let first_adequate = single.best.is_some_and(|b| consistent(&candidates[b]));
+            if d.verdict == Verdict::Cause && first_adequate && c.gain_aicc - best_single_gain < STRONG_GAIN_AICC {
+                d.verdict = Verdict::Weak;
+            }
             (d, Some(c))
         }
         None => {
-            let c = single
-                .best
-                .filter(|_| matches!(single.verdict, Verdict::Cause | Verdict::Ambiguous | Verdict::Partial));
+            let c = single.best.filter(|_| {
+                matches!(single.verdict, Verdict::Cause | Verdict::Weak | Verdict::Ambiguous | Verdict::Partial)
+            });
             (single.clone(), c.map(|i| &candidates[i]))
         }
     };
@@ -1005,6 +1045,25 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
             "{}: {} (AICc gain {:.1} over the calibrated baseline; the extended model agrees with every experiment to \
              its noise){}",
             if named.len() > 1 { "causes" } else { "cause" },
+            named.join(" and "),
+            chosen_gain,
+            chosen.map(stated_text).unwrap_or_default()
+        ),
+        Verdict::Weak if named.len() > 1 => format!(
+            "{}: {} (AICc gain {best_single_gain:.1} over the calibrated baseline), which alone agrees with every \
+             experiment to its noise; weak evidence for {} on top of it (another {:.1}): the data favour it without \
+             requiring it (a confident second cause needs {STRONG_GAIN_AICC} more here){}",
+            if single.verdict == Verdict::Weak { "weak evidence" } else { "cause" },
+            named[0],
+            named[1..].join(" and "),
+            chosen_gain - best_single_gain,
+            chosen.map(stated_text).unwrap_or_default()
+        ),
+        Verdict::Weak => format!(
+            "weak evidence: {} (AICc gain {:.1} over the calibrated baseline) improves the fit, but the calibrated \
+             baseline already agrees with every experiment to its noise: the data favour it without requiring it (a \
+             confident cause needs an AICc gain of {STRONG_GAIN_AICC} here); an effect outside the catalogue that it \
+             mimics would look the same{}",
             named.join(" and "),
             chosen_gain,
             chosen.map(stated_text).unwrap_or_default()
@@ -1232,6 +1291,10 @@ mod tests {
         let d = verdict(&bad, &[Some(1200.0), Some(1500.0), None]);
         assert_eq!((d.verdict, d.named.clone()), (Verdict::Partial, vec!["a"]));
         assert!((d.explained_fraction - 800.0 / (2000.0 - 397.0)).abs() < 1e-9);
+        // A baseline already at the noise: a gain of 15 is weak evidence, one of 23 a cause.
+        let d = verdict(&noisy, &[Some(378.0), Some(395.0), None]);
+        assert_eq!((d.verdict, d.named.clone()), (Verdict::Weak, vec!["a"]));
+        assert_eq!(verdict(&noisy, &[Some(370.0), Some(395.0), None]).verdict, Verdict::Cause);
         // No gain of 10: nothing missing (baseline at the noise) or unexplained.
         assert_eq!(verdict(&noisy, &[Some(390.0), None, None]).verdict, Verdict::NothingMissing);
         assert_eq!(verdict(&bad, &[Some(1995.0), Some(1999.0), None]).verdict, Verdict::Unexplained);

@@ -52,7 +52,9 @@ pub const CATALOGUE: &[Effect] = &[
         range: (3e4, 3e5),
         subtle: 3e6,
         off: 9e4,
-        fit: (1e4, 1e6),
+        // Up to 1e7: the subtle strength (a frame nearly rigid along the travel) must be
+        // reachable, else a fit names the next-nearest effect instead (the shaft did, gain 38).
+        fit: (1e4, 1e7),
         log: true,
     },
     Effect {
@@ -170,4 +172,26 @@ pub fn remove(model: &Model, effect: &Effect) -> Result<Model, DiagnoseError> {
     }
     m.system()?;
     Ok(m)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_strength_a_trial_hides_lies_inside_the_fit_bounds() {
+        // A hidden strength the fit cannot reach is a wrong cause waiting to happen.
+        for e in CATALOGUE {
+            for v in [e.range.0, e.range.1, e.subtle, -e.range.1] {
+                if v < 0.0 && e.fit.0 >= 0.0 {
+                    continue;
+                }
+                assert!(e.fit.0 < v && v < e.fit.1, "{}: {v} outside the fit bounds {:?}", e.name, e.fit);
+            }
+            if e.log {
+                // Log-scale fits need a positive lower bound.
+                assert!(e.fit.0 > 0.0, "{}", e.name);
+            }
+        }
+    }
 }

@@ -26,9 +26,16 @@
 //!   joint line (`strip@200`);
 //! - `stated-ks`, `stated-gamma`: the installed shaft supports / plates are a factor 0.6-0.85 /
 //!   0.55-0.8 of every stated value (campaign rows and preset); `stated-a`: the actual contact
-//!   offset is the stated one plus 8-20 mm (either sign);
+//!   offset is the stated one plus 8-20 mm (either sign), as invisible here as a hidden offset
+//!   and judged the same way;
 //! - `null` (optionally `null@LEVEL`, another noise level), `outside` (kappa +0.1) and
 //!   `outside-alpha` (the contact stiffness at 0.3 of the preset's, in no catalogue entry).
+//!
+//! A rig trial is right, as the issue's goals read: a visible effect (or two) is *named* (a
+//! confident cause or weak evidence for exactly the hidden effects, each fitted within 3 sigma
+//! of its hidden strength); a subtle one is named so, or gets no confident cause (with the
+//! next test where the layout cannot see it); null data and effects outside the catalogue get
+//! no confident cause. The full layout keeps its stricter rule: a confident cause.
 
 use anyhow::Result;
 use rand::{Rng, SeedableRng};
@@ -144,6 +151,12 @@ pub fn setup_rig(scenario: &str, seed: u64) -> Result<RigSetup> {
                 r.actual.push(Stated { key, form, value: v });
                 r.strengths.push((effects::find(effect).expect("catalogue").name, Form::Stated(form), v));
                 r.expected.push(effects::find(effect).expect("catalogue").name);
+                if key == "a_mm" {
+                    // As for a hidden offset: every row states a_mm, the FRF is at the contact
+                    // point, and the runs hardly see it (chi2 335 -> 333 for +11 mm, seed 1001).
+                    r.subtle = true;
+                    r.next_test = Some(("contact_offset", "strip@200"));
+                }
             }
             name => {
                 let (name, subtle) = match name.strip_suffix("@subtle") {
@@ -199,23 +212,9 @@ pub fn run_rig(scenario: &str, seed: u64, noise: f64) -> Result<(Trial, Diagnosi
     let mut want = s.expected.clone();
     want.sort();
     let outcome = outcome_of(&d);
-    let confident_right = d.verdict == Verdict::Cause && named == want;
-    let correct = if want.is_empty() {
-        d.verdict != Verdict::Cause
-    } else if s.subtle {
-        // Subtle: named, or honestly not a confident cause; never a confident wrong one. An
-        // effect the layout cannot see must come with the next test that would show it.
-        let pointed = s.next_test.is_none_or(|(effect, test)| {
-            d.next_tests
-                .iter()
-                .any(|r| r.rival.contains(effect) && r.proposals.first().is_some_and(|p| p.experiment.contains(test)))
-        });
-        confident_right || (d.verdict != Verdict::Cause && pointed)
-    } else {
-        confident_right
-    };
-    // The first hidden effect's fitted strength, in the form it was hidden in, from the final fit.
-    let fitted = s.strengths.first().and_then(|(name, form, _)| {
+    // Each hidden effect's fitted strength, in the form it was hidden in: from the final fit,
+    // else from its own candidate.
+    let fitted_of = |name: &str, form: &Form| -> Option<(f64, f64)> {
         let e = effects::find(name)?;
         let want = match form {
             Form::Value => None,
@@ -226,13 +225,35 @@ pub fn run_rig(scenario: &str, seed: u64, noise: f64) -> Result<(Trial, Diagnosi
             d.candidates.iter().find(|c| c.effect == e.name && c.form == *form).and_then(|c| c.value_of(e.param, *form))
         })?;
         Some((p.value, p.std))
+    };
+    // Named: a confident cause or weak evidence for exactly the hidden effects, each fitted
+    // within 3 sigma of its hidden strength.
+    let strengths_right = s.strengths.iter().all(|(name, form, v)| {
+        fitted_of(name, form).is_some_and(|(f, sd)| sd.is_finite() && (f - v).abs() <= 3.0 * sd)
     });
+    let named_right = matches!(d.verdict, Verdict::Cause | Verdict::Weak) && named == want && strengths_right;
+    let correct = if want.is_empty() {
+        d.verdict != Verdict::Cause
+    } else if s.subtle {
+        // Subtle: named, or honestly not a confident cause; never a confident wrong one. An
+        // effect the layout cannot see must come with the next test that would show it.
+        let pointed = s.next_test.is_none_or(|(effect, test)| {
+            d.next_tests
+                .iter()
+                .any(|r| r.rival.contains(effect) && r.proposals.first().is_some_and(|p| p.experiment.contains(test)))
+        });
+        named_right || (d.verdict != Verdict::Cause && pointed)
+    } else {
+        named_right
+    };
+    let fitted = s.strengths.first().and_then(|(name, form, _)| fitted_of(name, form));
     Ok((Trial::of(scenario, seed, s.strengths.first().map(|x| x.2), fitted, &d, outcome, correct), d))
 }
 
 fn outcome_of(d: &Diagnosis) -> String {
     match d.verdict {
         Verdict::Cause => d.named.join("+"),
+        Verdict::Weak => format!("weak:{}", d.named.join("+")),
         Verdict::Partial => format!("partial:{}", d.named.join("+")),
         Verdict::Ambiguous => "ambiguous".into(),
         Verdict::NothingMissing => "nothing".into(),
@@ -348,8 +369,20 @@ pub fn trial_line(trial: &Trial, d: &Diagnosis, seconds: f64) -> String {
     let mut ranked: Vec<_> = d.candidates.iter().filter(|c| c.fitted.is_some()).collect();
     ranked.sort_by(|x, y| y.gain_aicc.total_cmp(&x.gain_aicc));
     let top: Vec<String> = ranked.iter().take(3).map(|c| format!("{} {:.1}", c.effect, c.gain_aicc)).collect();
+    // Which experiments the calibrated baseline leaves beyond their noise: whether the data
+    // asked for an effect at all.
+    let misfits: Vec<String> = d.calibrated.misfits().iter().map(|e| format!("{} {:.1}", e.kind, e.rms)).collect();
+    // Where the final model's gain comes from: each experiment's chi2 drop.
+    let drops: Vec<String> = d
+        .calibrated
+        .experiments
+        .iter()
+        .zip(&d.final_fit.experiments)
+        .map(|(c, f)| format!("{} {:.1}", c.kind, c.chi2 - f.chi2))
+        .collect();
     format!(
-        "{:<18} seed {:>3} hidden {:>11} fitted {:>24} -> {:<26} {} ({:.1} s) chi2 {:.0} -> {:.0} calibrated, n {} [{}]",
+        "{:<18} seed {:>3} hidden {:>11} fitted {:>24} -> {:<26} {} ({:.1} s) chi2 {:.0} -> {:.0} calibrated, n {}, \
+         misfit {{{}}}, drop {{{}}} [{}]",
         trial.scenario,
         trial.seed,
         trial.strength.map_or("-".into(), |v| format!("{v:.4e}")),
@@ -360,6 +393,8 @@ pub fn trial_line(trial: &Trial, d: &Diagnosis, seconds: f64) -> String {
         d.baseline.chi2,
         d.calibrated.chi2,
         d.calibrated.n,
+        misfits.join(", "),
+        drops.join(", "),
         top.join(", ")
     )
 }
