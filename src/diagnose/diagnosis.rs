@@ -704,8 +704,8 @@ pub enum Verdict {
     /// One cause, or two (forward selection), that explain the data to the noise.
     Cause,
     /// A best effect the data favour (named, fitted) but do not require: the calibrated
-    /// baseline already agrees with them to the noise, and the gain is below
-    /// [`STRONG_GAIN_AICC`].
+    /// baseline (for a second effect, the first alone) already agrees with them to the noise,
+    /// and the gain over it is below [`STRONG_GAIN_AICC`].
     Weak,
     Ambiguous,
     Partial,

@@ -148,15 +148,11 @@ pub fn setup_rig(scenario: &str, seed: u64) -> Result<RigSetup> {
                     "stated-gamma" => ("gamma", "plate_stiffness", StatedForm::Factor, rng.random_range(0.55..0.8)),
                     _ => ("a_mm", "contact_offset", StatedForm::Offset, sign * rng.random_range(8.0..20.0)),
                 };
+                let name = effects::find(effect).expect("catalogue").name;
                 r.actual.push(Stated { key, form, value: v });
-                r.strengths.push((effects::find(effect).expect("catalogue").name, Form::Stated(form), v));
-                r.expected.push(effects::find(effect).expect("catalogue").name);
-                if key == "a_mm" {
-                    // As for a hidden offset: every row states a_mm, the FRF is at the contact
-                    // point, and the runs hardly see it (chi2 335 -> 333 for +11 mm, seed 1001).
-                    r.subtle = true;
-                    r.next_test = Some(("contact_offset", "strip@200"));
-                }
+                r.strengths.push((name, Form::Stated(form), v));
+                r.expected.push(name);
+                r.judge_offset_as_invisible(key);
             }
             name => {
                 let (name, subtle) = match name.strip_suffix("@subtle") {
@@ -173,12 +169,7 @@ pub fn setup_rig(scenario: &str, seed: u64) -> Result<RigSetup> {
                     v *= sign;
                 }
                 r.subtle |= subtle;
-                if e.name == "contact_offset" {
-                    // Every rig campaign row states a_mm and the FRF is at the contact point: an
-                    // offset the stated values do not include shows only off the joint line.
-                    r.subtle = true;
-                    r.next_test = Some((e.name, "strip@200"));
-                }
+                r.judge_offset_as_invisible(e.param);
                 r.baseline = effects::remove(&r.baseline, e).map_err(anyhow::Error::msg)?;
                 r.truth = effects::apply(&r.truth, e, v).map_err(anyhow::Error::msg)?;
                 r.strengths.push((e.name, Form::Value, v));
@@ -187,6 +178,19 @@ pub fn setup_rig(scenario: &str, seed: u64) -> Result<RigSetup> {
         }
     }
     Ok(r)
+}
+
+impl RigSetup {
+    /// A contact offset, hidden or mis-stated, is invisible in this layout: every campaign row
+    /// states a_mm and the FRF is at the contact point, so an offset the stated values do not
+    /// include shows only off the joint line (+11.2 mm mis-stated, seed 1001: chi2 335 -> 333).
+    /// Right when nothing confident is named and the next test points there.
+    fn judge_offset_as_invisible(&mut self, param: &str) {
+        if param == "a_mm" {
+            self.subtle = true;
+            self.next_test = Some(("contact_offset", "strip@200"));
+        }
+    }
 }
 
 /// Run one rig-layout trial.
