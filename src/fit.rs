@@ -7,6 +7,9 @@
 use levenberg_marquardt::{LeastSquaresProblem, LevenbergMarquardt};
 use nalgebra::{DMatrix, DVector, Dyn, Owned};
 
+/// Relative tolerance on the sum of squares and on the step (MINPACK's default).
+pub const FIT_TOL: f64 = 1.49012e-8;
+
 /// The outcome of a fit.
 #[derive(Debug, Clone)]
 pub struct Fit {
@@ -141,7 +144,12 @@ pub fn least_squares_with(
     let x = DVector::from_row_slice(x0);
     let mut problem = Problem { f: residuals, jac: jacobian, x: x.clone(), r: DVector::zeros(0) };
     problem.set_params(&x);
-    let (problem, report) = LevenbergMarquardt::new().with_patience(200).minimize(problem);
+    // MINPACK's tolerances (sqrt of machine epsilon) rather than the crate's 30 epsilon: the
+    // residuals of ensemble features are not smooth below that, and every step LM shrinks
+    // towards 30 epsilon is another residual evaluation (a batch of time histories) that
+    // changes no chi2 a decision reads.
+    let (problem, report) =
+        LevenbergMarquardt::new().with_ftol(FIT_TOL).with_xtol(FIT_TOL).with_patience(200).minimize(problem);
     let r = &problem.r;
     let m = r.len();
     let n = problem.x.len();

@@ -312,7 +312,8 @@ pub fn chi2_999(nu: f64) -> f64 {
     nu * (1.0 - a + 3.0902 * a.sqrt()).powi(3)
 }
 
-fn criteria(chi2: f64, n: usize, k: usize) -> (f64, f64, bool) {
+/// AICc, BIC and whether chi2 lies within its 99.9 % point, for `n` residuals and `k` parameters.
+pub fn criteria(chi2: f64, n: usize, k: usize) -> (f64, f64, bool) {
     let (nf, kf) = (n as f64, k as f64);
     let aicc = chi2 + 2.0 * kf + if n > k + 1 { 2.0 * kf * (kf + 1.0) / (nf - kf - 1.0) } else { f64::INFINITY };
     let bic = chi2 + kf * nf.ln();

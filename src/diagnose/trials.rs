@@ -33,9 +33,16 @@
 //!
 //! A rig trial is right, as the issue's goals read: a visible effect (or two) is *named* (a
 //! confident cause or weak evidence for exactly the hidden effects, each fitted within 3 sigma
-//! of its hidden strength); a subtle one is named so, or gets no confident cause (with the
-//! next test where the layout cannot see it); null data and effects outside the catalogue get
-//! no confident cause. The full layout keeps its stricter rule: a confident cause.
+//! of its hidden strength); a subtle one is named so, or gets no confident cause while each
+//! hidden effect is either fitted within 3 sigma (the data bound it, rightly small) or left
+//! open with a next test that would show it (the one test that shows it where the layout
+//! cannot); null data and effects outside the catalogue get no confident cause. "Visible" is
+//! asked of the data, not of the strength: where the data's own model (the truth, scored with
+//! one parameter per hidden effect) gains less than the evidence bar over the calibrated
+//! baseline, no method could name the effect and the trial is judged as subtle (`truth gains`
+//! on the bench line; histories only, contact damping 684, seed 1001: -5.1, a calibration
+//! within its priors reproduces the three runs). The full layout keeps its stricter rule: a
+//! confident cause.
 
 use anyhow::Result;
 use rand::{Rng, SeedableRng};
@@ -43,7 +50,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use super::dataset;
-use super::diagnosis::{diagnose, Diagnosis, Form, Options, Verdict};
+use super::diagnosis::{criteria, diagnose, Diagnosis, Form, Options, Verdict, MIN_GAIN_AICC};
 use super::effects::{self, CATALOGUE};
 use super::objective::{Objective, Stated, StatedForm};
 use super::synth::{self, Layout, RigParts};
@@ -232,26 +239,55 @@ pub fn run_rig(scenario: &str, seed: u64, noise: f64) -> Result<(Trial, Diagnosi
     };
     // Named: a confident cause or weak evidence for exactly the hidden effects, each fitted
     // within 3 sigma of its hidden strength.
-    let strengths_right = s.strengths.iter().all(|(name, form, v)| {
+    let within = |(name, form, v): &(&str, Form, f64)| {
         fitted_of(name, form).is_some_and(|(f, sd)| sd.is_finite() && (f - v).abs() <= 3.0 * sd)
-    });
+    };
+    let strengths_right = s.strengths.iter().all(within);
     let named_right = matches!(d.verdict, Verdict::Cause | Verdict::Weak) && named == want && strengths_right;
+    // Whether these data can show the hidden effects at all: the truth itself, scored like a
+    // fit with one parameter per hidden effect on top of the calibration, against the
+    // calibrated baseline. Below the evidence bar no method could name them: a calibration
+    // inside its priors reproduces the data as well (histories only, contact damping 684,
+    // seed 1001: head mass +0.5 and suspension -0.7 prior sigmas fit the three runs to chi2
+    // 4.7 for 19). A poor calibration fit makes the truth look better, never worse, so this
+    // cannot excuse a diagnosis that misses what it could have seen.
+    let truth_gain = (!want.is_empty()).then(|| truth_gain(&obj, &s, &d)).transpose()?;
+    let visible = truth_gain.is_none_or(|g| g >= MIN_GAIN_AICC);
     let correct = if want.is_empty() {
         d.verdict != Verdict::Cause
-    } else if s.subtle {
-        // Subtle: named, or honestly not a confident cause; never a confident wrong one. An
-        // effect the layout cannot see must come with the next test that would show it.
-        let pointed = s.next_test.is_none_or(|(effect, test)| {
-            d.next_tests
-                .iter()
-                .any(|r| r.rival.contains(effect) && r.proposals.first().is_some_and(|p| p.experiment.contains(test)))
-        });
+    } else if s.subtle || !visible {
+        // Subtle or invisible: named, or honestly not a confident cause where each hidden
+        // effect is either fitted within 3 sigma of its strength (the data bound it, rightly
+        // small) or left open with a next test that would show it (at the one test that shows
+        // it where the layout cannot); never a confident wrong one.
+        let pointed = s
+            .strengths
+            .iter()
+            .all(|h| within(h) || d.next_tests.iter().any(|r| r.rival.contains(h.0) && !r.proposals.is_empty()))
+            && s.next_test.is_none_or(|(effect, test)| {
+                d.next_tests.iter().any(|r| {
+                    r.rival.contains(effect) && r.proposals.first().is_some_and(|p| p.experiment.contains(test))
+                })
+            });
         named_right || (d.verdict != Verdict::Cause && pointed)
     } else {
         named_right
     };
     let fitted = s.strengths.first().and_then(|(name, form, _)| fitted_of(name, form));
-    Ok((Trial::of(scenario, seed, s.strengths.first().map(|x| x.2), fitted, &d, outcome, correct), d))
+    let mut trial = Trial::of(scenario, seed, s.strengths.first().map(|x| x.2), fitted, &d, outcome, correct);
+    trial.truth_gain = truth_gain;
+    Ok((trial, d))
+}
+
+/// AICc gain of the data's own model (the truth, its calibration at the preset's values, one
+/// parameter per hidden effect) over the calibrated baseline.
+fn truth_gain(obj: &Objective, s: &RigSetup, d: &Diagnosis) -> Result<f64> {
+    let r = obj.try_residuals(&s.truth, &s.actual).map_err(anyhow::Error::msg)?;
+    let chi2: f64 = r.iter().map(|x| x * x).sum();
+    // Its prior terms are zero (calibration at the preset's values) but count as residuals.
+    let priors = d.calibrated.params.iter().filter(|p| p.prior.is_some()).count();
+    let (aicc, _, _) = criteria(chi2, r.len() + priors, d.calibrated.k + s.strengths.len());
+    Ok(d.calibrated.aicc - aicc)
 }
 
 fn outcome_of(d: &Diagnosis) -> String {
@@ -295,6 +331,10 @@ pub struct Trial {
     /// The column of the confusion matrix: the effect named as cause, else the verdict.
     pub outcome: String,
     pub correct: bool,
+    /// Rig trials: the AICc gain of the data's own model over the calibrated baseline, i.e.
+    /// whether these data could show the hidden effects at all (below the evidence bar they
+    /// are judged like a subtle strength).
+    pub truth_gain: Option<f64>,
 }
 
 impl Trial {
@@ -316,6 +356,7 @@ impl Trial {
             named: d.named.clone(),
             outcome,
             correct,
+            truth_gain: None,
         }
     }
 }
@@ -386,7 +427,7 @@ pub fn trial_line(trial: &Trial, d: &Diagnosis, seconds: f64) -> String {
         .collect();
     format!(
         "{:<18} seed {:>3} hidden {:>11} fitted {:>24} -> {:<26} {} ({:.1} s) chi2 {:.0} -> {:.0} calibrated, n {}, \
-         misfit {{{}}}, drop {{{}}} [{}]",
+         misfit {{{}}}, drop {{{}}}{} [{}]",
         trial.scenario,
         trial.seed,
         trial.strength.map_or("-".into(), |v| format!("{v:.4e}")),
@@ -399,6 +440,7 @@ pub fn trial_line(trial: &Trial, d: &Diagnosis, seconds: f64) -> String {
         d.calibrated.n,
         misfits.join(", "),
         drops.join(", "),
+        trial.truth_gain.map_or(String::new(), |g| format!(", truth gains {g:.1}")),
         top.join(", ")
     )
 }

@@ -136,7 +136,40 @@ fn rhs<T: Real, const L: usize>(
 }
 
 /// Accelerations q'' of every lane of a state in the given contact states (for histories).
+///
+/// Called from a recording closure, which is compiled for the baseline target even inside a
+/// SIMD entry of the kernel: there `mul_add` is a library call, and a rig diagnosis spent 12 %
+/// of its time in it. So this dispatches to an FMA build of its own (same arithmetic, same
+/// correctly rounded `mul_add`, same bits).
 pub fn accelerations<T: Real, const L: usize>(
+    s: &BlockSys<T, L>,
+    v: &BlockVar<T, L>,
+    t: T,
+    x: &State<T, L>,
+    modes: &[u8; L],
+) -> Vn<T, L> {
+    #[cfg(target_arch = "x86_64")]
+    if super::SimdLevel::detect() != super::SimdLevel::Baseline {
+        // SAFETY: the CPU supports AVX2 and FMA (SimdLevel::detect).
+        return unsafe { accelerations_fma(s, v, t, x, modes) };
+    }
+    accelerations_generic(s, v, t, x, modes)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn accelerations_fma<T: Real, const L: usize>(
+    s: &BlockSys<T, L>,
+    v: &BlockVar<T, L>,
+    t: T,
+    x: &State<T, L>,
+    modes: &[u8; L],
+) -> Vn<T, L> {
+    accelerations_generic(s, v, t, x, modes)
+}
+
+#[inline(always)]
+fn accelerations_generic<T: Real, const L: usize>(
     s: &BlockSys<T, L>,
     v: &BlockVar<T, L>,
     t: T,
