@@ -1097,7 +1097,22 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
     };
     let all: Vec<&Candidate> = candidates.iter().chain(&pairs).collect();
     let weights = akaike_weights(&calibrated, &all);
-    let next_tests = next_tests(obj, chosen, &all, &final_fit);
+    // Weak evidence is confirmed or dropped by the test that best separates the final model
+    // from the one without the weakly supported effect(s).
+    let mut weak_refs: Vec<(String, &Fitted)> = Vec::new();
+    if verdict == Verdict::Weak {
+        let first = chosen_pair.and(single.best).map(|b| &candidates[b]);
+        if let Some(f) = first.and_then(|c| c.fitted.as_ref().map(|f| (c, f))) {
+            weak_refs.push((
+                format!("{} alone (without the weakly supported {})", f.0.label(), named[1..].join(" and ")),
+                f.1,
+            ));
+        }
+        if first.is_none() || single.verdict == Verdict::Weak {
+            weak_refs.push((format!("the calibrated baseline (without {})", named.join(" and ")), &calibrated));
+        }
+    }
+    let next_tests = next_tests(obj, chosen, &all, &final_fit, &weak_refs);
     let baseline_kb_error = kb_boundary_error(obj, baseline);
     let calibrated_kb_error = kb_boundary_error(obj, &calibrated.model);
     Ok(Diagnosis {
@@ -1122,18 +1137,26 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
     })
 }
 
-/// The next tests: the final model (or the calibrated baseline) against its best rival with
-/// other effects, against the effects the data cannot exclude at a typical strength, and
-/// against itself with each undetermined effect number moved.
+/// The next tests: for weak evidence, the final model against the model without the weakly
+/// supported effect(s) (`weak_refs`: label, fit); the final model (or the calibrated baseline)
+/// against its best rival with other effects, against the effects the data cannot exclude at
+/// a typical strength, and against itself with each undetermined effect number moved.
 fn next_tests(
     obj: &Objective,
     chosen: Option<&Candidate>,
     all: &[&Candidate],
     final_fit: &Fitted,
+    weak_refs: &[(String, &Fitted)],
 ) -> Vec<super::next_test::Recommendation> {
     use super::next_test::recommend;
     let final_label = chosen.map_or("the calibrated baseline".to_string(), |c| c.label());
     let mut out = Vec::new();
+    for (label, f) in weak_refs {
+        let a = (final_label.as_str(), &final_fit.model, final_fit.stated.as_slice());
+        if let Some(rec) = recommend(obj, a, (label, &f.model, &f.stated)) {
+            out.push(rec);
+        }
+    }
     let own: Vec<&str> = chosen.map(|c| c.effects()).unwrap_or_default();
     let mut rivals: Vec<&&Candidate> = all
         .iter()

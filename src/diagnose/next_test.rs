@@ -40,6 +40,15 @@ pub struct Recommendation {
 }
 
 impl Recommendation {
+    /// How many independent repeats of the best experiment reach an expected chi2 difference
+    /// of 10 (noise independent between repeats, so the expectation adds), where one falls
+    /// short; None where one suffices, none tells anything, or it would take more than 20.
+    pub fn repeats(&self) -> Option<u32> {
+        let d = self.proposals.first()?.expected_delta_chi2;
+        let n = (10.0 / d).ceil();
+        (d > 0.0 && d < 10.0 && n <= 20.0).then_some(n as u32)
+    }
+
     pub fn text(&self) -> String {
         match self.proposals.first() {
             Some(p) if p.expected_delta_chi2 >= 10.0 => format!(
@@ -47,8 +56,12 @@ impl Recommendation {
                 p.experiment, self.final_model, self.rival, p.expected_delta_chi2
             ),
             Some(p) => format!(
-                "no standard test separates {} from {} well: the best, {}, gives an expected chi2 difference of {:.1}",
-                self.final_model, self.rival, p.experiment, p.expected_delta_chi2
+                "no standard test separates {} from {} well: the best, {}, gives an expected chi2 difference of {:.1}{}",
+                self.final_model,
+                self.rival,
+                p.experiment,
+                p.expected_delta_chi2,
+                self.repeats().map_or(String::new(), |n| format!(" ({n} repeats of it would reach 10)"))
             ),
             None => format!("no standard test could be evaluated for {} against {}", self.final_model, self.rival),
         }
@@ -200,4 +213,28 @@ pub fn recommend(
         .collect();
     proposals.sort_by(|x, y| y.expected_delta_chi2.total_cmp(&x.expected_delta_chi2));
     Some(Recommendation { final_model: a.0.to_string(), rival: b.0.to_string(), proposals })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rec(d: f64) -> Recommendation {
+        Recommendation {
+            final_model: "a".into(),
+            rival: "b".into(),
+            proposals: vec![Proposal { experiment: "x".into(), expected_delta_chi2: d }],
+        }
+    }
+
+    #[test]
+    fn repeats_reach_the_evidence_bar_or_are_not_offered() {
+        assert_eq!(rec(8.3).repeats(), Some(2));
+        assert_eq!(rec(0.6).repeats(), Some(17));
+        assert_eq!(rec(12.0).repeats(), None);
+        assert_eq!(rec(0.2).repeats(), None);
+        assert_eq!(rec(0.0).repeats(), None);
+        assert!(rec(8.3).text().contains("2 repeats of it would reach 10"));
+        assert!(!rec(12.0).text().contains("repeats"));
+    }
 }
