@@ -153,23 +153,12 @@ pub fn accelerations<T: Real, const L: usize>(
         // SAFETY: the CPU supports AVX2 and FMA (SimdLevel::detect).
         return unsafe { accelerations_fma(s, v, t, x, modes) };
     }
-    accelerations_generic(s, v, t, x, modes)
+    rhs(s, v, t, x, &contact_factor(modes)).qd
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn accelerations_fma<T: Real, const L: usize>(
-    s: &BlockSys<T, L>,
-    v: &BlockVar<T, L>,
-    t: T,
-    x: &State<T, L>,
-    modes: &[u8; L],
-) -> Vn<T, L> {
-    accelerations_generic(s, v, t, x, modes)
-}
-
-#[inline(always)]
-fn accelerations_generic<T: Real, const L: usize>(
     s: &BlockSys<T, L>,
     v: &BlockVar<T, L>,
     t: T,
