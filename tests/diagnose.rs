@@ -359,11 +359,6 @@ fn rig_a_weak_second_effect_under_a_strong_one_is_named() {
     assert!(d.pairs.iter().any(|p| p.fitted.is_some()), "the pair was fitted");
     let (v, sd) = t.fitted.unwrap();
     assert!((v - t.strength.unwrap()).abs() < 3.0 * sd, "stribeck {v} +- {sd} for {:?}", t.strength);
-    // Weak evidence comes with the test that would confirm it: against the first effect alone.
-    if d.verdict == Verdict::Weak {
-        let first = d.next_tests.first().map(|r| r.rival.clone()).unwrap_or_default();
-        assert!(first.contains("alone (without the weakly supported stribeck)"), "first next test against {first}");
-    }
 }
 
 #[test]

@@ -1102,11 +1102,9 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
     let mut weak_refs: Vec<(String, &Fitted)> = Vec::new();
     if verdict == Verdict::Weak {
         let first = chosen_pair.and(single.best).map(|b| &candidates[b]);
-        if let Some(f) = first.and_then(|c| c.fitted.as_ref().map(|f| (c, f))) {
-            weak_refs.push((
-                format!("{} alone (without the weakly supported {})", f.0.label(), named[1..].join(" and ")),
-                f.1,
-            ));
+        if let Some((c, f)) = first.and_then(|c| Some((c, c.fitted.as_ref()?))) {
+            weak_refs
+                .push((format!("{} alone (without the weakly supported {})", c.label(), named[1..].join(" and ")), f));
         }
         if first.is_none() || single.verdict == Verdict::Weak {
             weak_refs.push((format!("the calibrated baseline (without {})", named.join(" and ")), &calibrated));

@@ -15,6 +15,7 @@
 use serde::Serialize;
 
 use super::dataset::{Condition, Excitation, Frf, Location, Quantity};
+use super::diagnosis::MIN_GAIN_AICC;
 use super::features::{self, Record};
 use super::objective::{adjusted, Objective, Stated};
 use super::replay::model_frf;
@@ -41,17 +42,17 @@ pub struct Recommendation {
 
 impl Recommendation {
     /// How many independent repeats of the best experiment reach an expected chi2 difference
-    /// of 10 (noise independent between repeats, so the expectation adds), where one falls
+    /// of [`MIN_GAIN_AICC`] (noise independent between repeats, so the expectation adds), where one falls
     /// short; None where one suffices, none tells anything, or it would take more than 20.
     pub fn repeats(&self) -> Option<u32> {
         let d = self.proposals.first()?.expected_delta_chi2;
-        let n = (10.0 / d).ceil();
-        (d > 0.0 && d < 10.0 && n <= 20.0).then_some(n as u32)
+        let n = (MIN_GAIN_AICC / d).ceil();
+        (d > 0.0 && d < MIN_GAIN_AICC && n <= 20.0).then_some(n as u32)
     }
 
     pub fn text(&self) -> String {
         match self.proposals.first() {
-            Some(p) if p.expected_delta_chi2 >= 10.0 => format!(
+            Some(p) if p.expected_delta_chi2 >= MIN_GAIN_AICC => format!(
                 "next test: {} would separate {} from {} by an expected chi2 difference of {:.0} at this noise",
                 p.experiment, self.final_model, self.rival, p.expected_delta_chi2
             ),
@@ -61,7 +62,7 @@ impl Recommendation {
                 self.rival,
                 p.experiment,
                 p.expected_delta_chi2,
-                self.repeats().map_or(String::new(), |n| format!(" ({n} repeats of it would reach 10)"))
+                self.repeats().map_or(String::new(), |n| format!(" ({n} repeats of it would reach {MIN_GAIN_AICC})"))
             ),
             None => format!("no standard test could be evaluated for {} against {}", self.final_model, self.rival),
         }

@@ -188,10 +188,12 @@ pub fn setup_rig(scenario: &str, seed: u64) -> Result<RigSetup> {
 }
 
 impl RigSetup {
-    /// A contact offset, hidden or mis-stated, is invisible in this layout: every campaign row
-    /// states a_mm and the FRF is at the contact point, so an offset the stated values do not
-    /// include shows only off the joint line (+11.2 mm mis-stated, seed 1001: chi2 335 -> 333).
-    /// Right when nothing confident is named and the next test points there.
+    /// A contact offset, hidden or mis-stated, is mostly invisible in this layout: every
+    /// campaign row states a_mm and the FRF is at the contact point, so an offset the stated
+    /// values do not include shows mainly off the joint line (+11.2 mm mis-stated, seed 1001:
+    /// chi2 335 -> 333; on seed 1002 the free FRF does see -13 mm, chi2 drop 28, and it is
+    /// named). Right when named, or when nothing confident is named and the next test points
+    /// off the joint line.
     fn judge_offset_as_invisible(&mut self, param: &str) {
         if param == "a_mm" {
             self.subtle = true;
