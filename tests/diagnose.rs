@@ -362,6 +362,42 @@ fn rig_a_weak_second_effect_under_a_strong_one_is_named() {
 }
 
 #[test]
+#[ignore = "slow rig trial (1-2 min): cargo test --release -- --include-ignored runs it, as .ci/run does"]
+fn rig_a_strong_second_effect_is_bounded_by_its_chi2_profile() {
+    // Installed shaft supports at 0.66 of the stated values and contact damping 1744 N s/m,
+    // seen only in the run at mu -0.9: both named. The contact-loss fraction saturates with
+    // damping, so the fit (3162 +- 433 by the delta method, 3.3 sigma from the truth) is as
+    // good as the truth; the chi2 profile says so, and the truth lies inside its 3-sigma
+    // interval.
+    let (t, d) = rig_trial("contact_damping+stated-ks", 206);
+    let mut named = d.named.clone();
+    named.sort();
+    assert_eq!(named, vec!["contact_damping", "shaft_compliance"], "{}", d.summary);
+    let beta = d.final_fit.params.iter().find(|p| p.key == "beta_n_s_per_m").unwrap();
+    let (lo, hi) = beta.interval_3sigma.unwrap();
+    let truth = t.strength.unwrap();
+    assert!(lo <= truth && truth <= hi, "{truth} outside [{lo}, {hi}]");
+    assert!(lo < beta.value - 3.0 * beta.std, "the profile is wider than the delta method on the low side");
+    let (a, b) = beta.interval_68.unwrap();
+    assert!(lo < a && a < beta.value && beta.value < b && b <= hi, "68 % [{a}, {b}] inside [{lo}, {hi}]");
+}
+
+#[test]
+#[ignore = "slow rig trial (1-2 min): cargo test --release -- --include-ignored runs it, as .ci/run does"]
+fn rig_weak_evidence_comes_with_the_test_that_would_confirm_it() {
+    // Installed shaft supports softer than stated explain every experiment; a contact damping
+    // of 297 N s/m on top gains less than a confident second cause needs (weak, measured). The
+    // first next test separates the final model from the first effect alone.
+    let (_, d) = rig_trial("contact_damping+stated-ks", 208);
+    assert_eq!(d.verdict, Verdict::Weak, "{}", d.summary);
+    let first = d.next_tests.first().expect("a next test");
+    assert!(first.rival.contains("alone (without the weakly supported contact_damping)"), "{}", first.text());
+    let best = first.proposals.first().expect("a proposal");
+    assert!(best.expected_delta_chi2 > 0.0, "{}", first.text());
+    assert!(first.text().contains(&best.experiment), "{}", first.text());
+}
+
+#[test]
 #[ignore = "slow rig trial (2-4 min): cargo test --release -- --include-ignored runs it, as .ci/run does"]
 fn rig_a_softer_contact_outside_the_catalogue_gets_no_confident_cause() {
     // Contact stiffness at 0.3 of the preset's: contact damping can mimic part of it, on a

@@ -14,15 +14,18 @@
 //!    stated" (stated + offset for `a_mm`), applied to the model and every row. From two starts
 //!    (the preset's and the calibrated values) a coarse scan of the effect's number picks the
 //!    start, then Levenberg-Marquardt ([`crate::fit`]; time-history features differentiated by
-//!    central secants over one batch); the lower chi2 is kept. An effect whose parameter the
-//!    model kind lacks is not applicable, except the elastic frame of a vertical lumped model:
-//!    that extension is the articulated-frame kind, with the frame geometry, arm masses and
-//!    shaft support of a template preset (the bundled `frame-flutter` unless stated) and the
-//!    lumped model's contact, friction and operation.
+//!    central secants over one batch); the lower chi2 is kept. An effect's number comes with a
+//!    delta-method sigma and with its chi2 profile's 68 % and 3-sigma intervals
+//!    ([`FittedParam::interval_68`]: time-history features saturate, so the two can differ
+//!    widely). An effect whose parameter the model kind lacks is not applicable, except the
+//!    elastic frame of a vertical lumped model: that extension is the articulated-frame kind,
+//!    with the frame geometry, arm masses and shaft support of a template preset (the bundled
+//!    `frame-flutter` unless stated) and the lumped model's contact, friction and operation.
 //! 3. Forward selection: where the best single effect gains enough but still leaves an
 //!    experiment beyond its noise, the [`PAIR_CANDIDATES`] next-best other effects are each
-//!    fitted on top of it; where it agrees with every experiment, every other effect is
-//!    screened by a scan on top of it and fitted only where the scan gains [`MIN_GAIN_AICC`].
+//!    fitted on top of it and the rest screened; where it agrees with every experiment, every
+//!    other effect is screened. Screening is a scan on top of the first, and a screened effect
+//!    is fitted only where the scan gains [`MIN_GAIN_AICC`].
 //!    A pair is chosen only if it gains another [`MIN_GAIN_AICC`]; on top of a first effect
 //!    that already agrees with every experiment, a second gaining less than
 //!    [`STRONG_GAIN_AICC`] is weak evidence.
@@ -82,7 +85,8 @@ const SCREEN_POINTS: usize = 5;
 /// Step of the central secants that differentiate time-history features, in the fit's
 /// logistic coordinate (about 6 % of a parameter's range at its centre).
 pub const SECANT_STEP: f64 = 0.25;
-/// Second effects tried on top of the best single one: the best-ranked others.
+/// Second effects fitted on top of a best single one that leaves a misfit: the best-ranked
+/// others (the rest are screened first).
 pub const PAIR_CANDIDATES: usize = 4;
 /// Residual of every point when a model cannot be assembled at a trial point.
 const FAILED: f64 = 1e3;
@@ -185,9 +189,25 @@ pub struct FittedParam {
     /// in prior sigmas (signed).
     pub prior: Option<f64>,
     pub prior_sigmas: Option<f64>,
+    /// An effect's number: where chi2 rises by 1 (68 %) and by 9 (3 sigma) along it, the
+    /// others following it ([`profile`]); a bound where it does not rise that far. Time-history
+    /// features saturate, so the delta-method sigma can be far too small on one side (rig,
+    /// seed 206: contact damping 1744 hidden, fitted 3162 +- 433, while the truth fits as well
+    /// as the fit, chi2 1.3 higher).
+    pub interval_68: Option<(f64, f64)>,
+    pub interval_3sigma: Option<(f64, f64)>,
 }
 
 impl FittedParam {
+    /// Whether `v` lies within 3 sigma of the fitted number: inside its profile interval
+    /// where there is one, else within 3 delta-method sigmas.
+    pub fn within_3sigma(&self, v: f64) -> bool {
+        match self.interval_3sigma {
+            Some((lo, hi)) => (lo..=hi).contains(&v),
+            None => self.std.is_finite() && (self.value - v).abs() <= 3.0 * self.std,
+        }
+    }
+
     /// Its 1-sigma column in a report: the number, or why there is none.
     pub fn sigma_text(&self, sig: impl Fn(f64) -> String) -> String {
         if !self.determined {
@@ -401,6 +421,20 @@ fn fit(obj: &Objective, base: &Model, frees: &[Free], start: &[f64]) -> Fitted {
     let vals = values(&fit.params);
     let (model, stated) = set_all(base, frees, &vals).unwrap_or_else(|_| (base.clone(), Vec::new()));
     let std_u = fit.std_errors();
+    // Residuals at many points, in `full`'s order; the time histories in one batch.
+    let full_many = |us: &[Vec<f64>]| -> Vec<Vec<f64>> {
+        let hs = if nh > 0 { hist_many(us) } else { vec![Vec::new(); us.len()] };
+        us.iter()
+            .zip(hs)
+            .map(|(u, h)| {
+                let lp = lin_prior(u);
+                let mut r = lp[..nl].to_vec();
+                r.extend(h);
+                r.extend_from_slice(&lp[nl..]);
+                r
+            })
+            .collect()
+    };
     // The data determine a number when their rows of the Jacobian carry at least 1 % of the
     // information its prior row does (any information at all, without a prior).
     let mut prior_row = nl + nh;
@@ -418,16 +452,31 @@ fn fit(obj: &Objective, base: &Model, frees: &[Free], start: &[f64]) -> Fitted {
             data.is_finite() && data > (0.01 * prior).max(1e-300)
         })
         .collect();
+    let profiles: Vec<Option<[(f64, f64); 2]>> = frees
+        .iter()
+        .enumerate()
+        .map(|(c, f)| {
+            let ok = f.prior.is_none() && data_determined[c] && std_u[c].is_finite() && std_u[c] > 0.0;
+            ok.then(|| profile(&fit.params, &fit.jacobian, c, std_u[c], &full_many))
+        })
+        .collect();
     let params = frees
         .iter()
+        .enumerate()
         .zip(&fit.params)
         .zip(&std_u)
         .zip(&data_determined)
-        .map(|(((f, u), su), by_data)| {
+        .map(|((((c, f), u), su), by_data)| {
             let v = f.value(*u);
             let t = f.t(v);
             let at_bound = !(0.01..=0.99).contains(&t);
+            let interval = |level: usize| {
+                let (lo, hi) = profiles[c].as_ref()?[level];
+                Some((f.value(lo), f.value(hi)))
+            };
             FittedParam {
+                interval_68: interval(0),
+                interval_3sigma: interval(1),
                 key: f.key(),
                 stated: match f.target {
                     Target::Stated(_, form) => Some(form),
@@ -449,6 +498,74 @@ fn fit(obj: &Objective, base: &Model, frees: &[Free], start: &[f64]) -> Fitted {
     let r = full(&fit.params);
     let (data, prior) = r.split_at(nl + nh);
     Fitted::new(obj, model, params, stated, data, prior, fit.evaluations)
+}
+
+/// Fitted numbers' coordinate (logistic, [`Free::value`]) is scanned no further than this:
+/// t = 0.0025..0.9975 of the bound range.
+const PROFILE_U_MAX: f64 = 6.0;
+/// Profile points, in delta-method sigmas from the optimum, either side.
+const PROFILE_STEPS: [f64; 9] = [0.5, 1.0, 1.5, 2.0, 3.0, 4.5, 7.0, 11.0, 17.0];
+
+/// The chi2 profile along fitted number `c` about the optimum `u` (logistic coordinates):
+/// where it rises by 1 and by 9, as `[(lo, hi); 2]` in `u`. The other numbers follow by one
+/// Gauss-Newton step from the optimum's Jacobian (chi2 of the residual projected off their
+/// columns), so the whole profile costs one batch of time histories, not a fit per point. A
+/// side that does not rise that far within [`PROFILE_U_MAX`] reaches the bound.
+fn profile(
+    u: &[f64],
+    jac: &DMatrix<f64>,
+    c: usize,
+    sigma_u: f64,
+    residuals_many: &impl Fn(&[Vec<f64>]) -> Vec<Vec<f64>>,
+) -> [(f64, f64); 2] {
+    let others = jac.clone().remove_column(c);
+    let pinv = if others.ncols() == 0 {
+        DMatrix::zeros(0, others.nrows())
+    } else {
+        others.clone().pseudo_inverse(1e-12).unwrap_or_else(|_| DMatrix::zeros(others.ncols(), others.nrows()))
+    };
+    let projected_chi2 = |r: &[f64]| -> f64 {
+        let r = nalgebra::DVector::from_column_slice(r);
+        let rest = &r - &others * (&pinv * &r);
+        rest.norm_squared()
+    };
+    let mut at: Vec<f64> = vec![u[c]];
+    for k in PROFILE_STEPS {
+        for sign in [-1.0, 1.0] {
+            at.push((u[c] + sign * k * sigma_u).clamp(-PROFILE_U_MAX, PROFILE_U_MAX));
+        }
+    }
+    at.sort_by(f64::total_cmp);
+    at.dedup();
+    let points: Vec<Vec<f64>> = at
+        .iter()
+        .map(|&x| {
+            let mut p = u.to_vec();
+            p[c] = x;
+            p
+        })
+        .collect();
+    let chi2: Vec<f64> = residuals_many(&points).iter().map(|r| projected_chi2(r)).collect();
+    let centre = at.iter().position(|&x| x == u[c]).expect("the optimum is a point");
+    let min = chi2.iter().copied().fold(f64::INFINITY, f64::min);
+    [1.0, 9.0].map(|rise| {
+        // Outward from the optimum to the first point beyond the rise, interpolated linearly.
+        let crossing = |idx: &mut dyn Iterator<Item = usize>, edge: f64| -> f64 {
+            let mut prev = centre;
+            for i in idx {
+                if chi2[i] - min > rise {
+                    let (a, b) = (chi2[prev] - min, chi2[i] - min);
+                    let w = if b > a { ((rise - a) / (b - a)).clamp(0.0, 1.0) } else { 1.0 };
+                    return at[prev] + w * (at[i] - at[prev]);
+                }
+                prev = i;
+            }
+            edge
+        };
+        let lo = crossing(&mut (0..centre).rev(), f64::NEG_INFINITY);
+        let hi = crossing(&mut (centre + 1..at.len()), f64::INFINITY);
+        (lo, hi)
+    })
 }
 
 /// The unfitted model scored like a fit (k = 0, no priors).
@@ -932,23 +1049,29 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
     let order = ranked(&candidates);
     let mut pairs: Vec<Candidate> = Vec::new();
     // Where the best single effect still leaves an experiment beyond its noise, the
-    // PAIR_CANDIDATES next-best others are fitted on top of it. Where it explains every
-    // measurement, a second effect can still hide under the first one's large gain (a weak
-    // Stribeck effect beside a strong joint damping gains nothing alone): every other effect is
-    // screened by a scan on top of it, and only those the scan shows gaining are fitted.
+    // PAIR_CANDIDATES next-best others are fitted on top of it and the rest screened. Where it
+    // explains every measurement, a second effect can still hide under the first one's large
+    // gain (a weak Stribeck effect beside a strong joint damping gains nothing alone): every
+    // other effect is screened. Screening is a scan on top of the first; only those the scan
+    // shows gaining are fitted. Alone, an effect seen only in a time history ranks low beside
+    // one the first effect already explains (rig, seed 1002: contact damping ranked 7th, gain
+    // 21, under a mis-stated k_s that gains 2314 and leaves a run 65 chi2 beyond its noise).
     let consistent = |c: &Candidate| c.fitted.as_ref().is_some_and(|f| f.consistent_with_noise);
     if let Some(&b) = order.first().filter(|&&b| opts.pairs && candidates[b].gain_aicc >= MIN_GAIN_AICC) {
         let first = &candidates[b];
         let screen = consistent(first);
-        let others: Vec<(&'static Effect, Form)> = order[1..]
+        let others: Vec<(&'static Effect, Form, bool)> = order[1..]
             .iter()
             .map(|&i| &candidates[i])
             .filter(|c| c.effect != first.effect)
             .filter_map(|c| Some((effects::find(c.effect)?, c.form)))
-            .take(if screen { usize::MAX } else { PAIR_CANDIDATES })
+            .enumerate()
+            .map(|(rank, (e, f))| (e, f, screen || rank >= PAIR_CANDIDATES))
             .collect();
-        pairs =
-            others.par_iter().filter_map(|(e, f)| try_pair(obj, baseline, &template, first, e, *f, screen)).collect();
+        pairs = others
+            .par_iter()
+            .filter_map(|(e, f, screened)| try_pair(obj, baseline, &template, first, e, *f, *screened))
+            .collect();
         for p in &mut pairs {
             if let Some(f) = &p.fitted {
                 p.gain_aicc = calibrated.aicc - f.aicc;
@@ -1249,6 +1372,40 @@ pub fn extended_preset(d: &Diagnosis, base: &Model) -> Model {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn profile_of_a_linear_problem_is_the_marginal_sigma() {
+        // r = A u - y with correlated columns: the profile with the other number following is
+        // exact here, and rises by 1 at the marginal sigma (not the conditional one).
+        let a = DMatrix::from_row_slice(4, 2, &[1.0, 0.5, 1.0, 1.0, 1.0, 2.0, 0.5, 1.5]);
+        let y = [0.3, -0.2, 0.4, 0.1];
+        let res = |u: &[f64]| -> Vec<f64> { (0..4).map(|i| a[(i, 0)] * u[0] + a[(i, 1)] * u[1] - y[i]).collect() };
+        let cov = (a.transpose() * &a).try_inverse().unwrap();
+        let ls = (&cov * a.transpose()) * nalgebra::DVector::from_column_slice(&y);
+        let u = [ls[0], ls[1]];
+        let sd = cov[(0, 0)].sqrt();
+        let [one, three] = profile(&u, &a, 0, sd, &|us: &[Vec<f64>]| us.iter().map(|p| res(p)).collect());
+        for (got, want) in
+            [(one.0, u[0] - sd), (one.1, u[0] + sd), (three.0, u[0] - 3.0 * sd), (three.1, u[0] + 3.0 * sd)]
+        {
+            assert!((got - want).abs() < 1e-6 * sd, "{got} against {want} (sigma {sd})");
+        }
+        // The conditional sigma (the other held) is smaller: the profile is not that.
+        assert!(1.0 / (a.column(0).norm_squared()).sqrt() < 0.9 * sd);
+    }
+
+    #[test]
+    fn profile_of_a_saturating_feature_is_asymmetric() {
+        // r = (tanh u - tanh 1.5) / 0.05: chi2 rises by 1 where tanh u = tanh 1.5 -+ 0.05,
+        // u = 1.275 and 1.887, where the delta method says 1.5 -+ 0.277.
+        let res = |u: &[f64]| vec![(u[0].tanh() - 1.5f64.tanh()) / 0.05];
+        let jac = DMatrix::from_element(1, 1, (1.0 / 1.5f64.cosh().powi(2)) / 0.05);
+        let sd = 1.0 / jac[(0, 0)];
+        let [one, _] = profile(&[1.5], &jac, 0, sd, &|us: &[Vec<f64>]| us.iter().map(|p| res(p)).collect());
+        let (lo, hi) = ((1.5f64.tanh() - 0.05).atanh(), (1.5f64.tanh() + 0.05).atanh());
+        assert!((one.0 - lo).abs() < 0.02 && (one.1 - hi).abs() < 0.03, "{one:?} against [{lo}, {hi}]");
+        assert!(one.1 - 1.5 > 1.3 * sd, "the upper side is wider than the delta method's {sd}");
+    }
 
     fn fitted(chi2: f64, k: usize) -> Fitted {
         let n = 400;

@@ -10,7 +10,7 @@ use anyhow::Result;
 use serde_json::json;
 
 use super::dataset::{self, Dataset};
-use super::diagnosis::{self, Diagnosis, Fitted, Options};
+use super::diagnosis::{self, Diagnosis, Fitted, FittedParam, Options};
 use super::objective::Objective;
 use super::{effects, replay};
 use crate::io::{write_atomic, write_json};
@@ -325,17 +325,24 @@ fn gains(before: &Replays, after: &Replays) -> (Vec<[String; 4]>, serde_json::Va
 }
 
 fn param_table(f: &Fitted, preset_model: &Model) -> String {
-    let mut md = "| parameter | preset | fitted | +- 1 sigma | from the prior | bounds |\n|---|---|---|---|---|---|\n"
-        .to_string();
+    let mut md =
+        "| parameter | preset | fitted | +- 1 sigma | 68 % / 3-sigma interval (chi2 profile) | from the prior | \
+                  bounds |\n|---|---|---|---|---|---|---|\n"
+            .to_string();
+    let interval = |p: &FittedParam| match (p.interval_68, p.interval_3sigma) {
+        (Some((a, b)), Some((c, d))) => format!("[{}, {}] / [{}, {}]", sig(a), sig(b), sig(c), sig(d)),
+        _ => "-".into(),
+    };
     for p in &f.params {
         let was =
             preset_model.params.index(p.key).filter(|_| p.stated.is_none()).map(|_| preset_model.params.get(p.key));
         md += &format!(
-            "| {} | {} | {} | {} | {} | [{}, {}]{} |\n",
+            "| {} | {} | {} | {} | {} | {} | [{}, {}]{} |\n",
             p.label(),
             was.map_or("-".into(), sig),
             sig(p.value),
             p.sigma_text(sig),
+            interval(p),
             p.prior_sigmas.map_or("-".into(), |z| format!("{z:+.1} sigma")),
             sig(p.bounds.0),
             sig(p.bounds.1),

@@ -20,14 +20,13 @@
 //! prefix that keeps one kind of experiment (`frf-only`, `campaign-only`, `histories-only`):
 //! - a catalogue effect by name (hidden at a strength drawn from its range), or `NAME@subtle`
 //!   (at its catalogue `subtle` strength, near the layout's detection threshold: it may
-//!   honestly stay undetermined). A contact offset
-//!   is invisible in this layout (every campaign row states a_mm, the FRF is at the contact
-//!   point): it counts as right when nothing confident is named and a next test points off the
-//!   joint line (`strip@200`);
+//!   honestly stay undetermined). A contact offset is often invisible in this layout (every
+//!   campaign row states a_mm, the FRF is at the contact point): +12.6 mm on seed 1001 fits to
+//!   5.5 +- 4.8, -13.1 mm on seed 1002 shows in the free FRF (chi2 drop 28) and is named; the
+//!   general visibility rule below tells the two apart;
 //! - `stated-ks`, `stated-gamma`: the installed shaft supports / plates are a factor 0.6-0.85 /
 //!   0.55-0.8 of every stated value (campaign rows and preset); `stated-a`: the actual contact
-//!   offset is the stated one plus 8-20 mm (either sign), as invisible here as a hidden offset
-//!   and judged the same way;
+//!   offset is the stated one plus 8-20 mm (either sign);
 //! - `null` (optionally `null@LEVEL`, another noise level), `outside` (kappa +0.1) and
 //!   `outside-alpha` (the contact stiffness at 0.3 of the preset's, in no catalogue entry).
 //!
@@ -35,8 +34,7 @@
 //! confident cause or weak evidence for exactly the hidden effects, each fitted within 3 sigma
 //! of its hidden strength); a subtle one is named so, or gets no confident cause while each
 //! hidden effect is either fitted within 3 sigma (the data bound it, rightly small) or left
-//! open with a next test that would show it (the one test that shows it where the layout
-//! cannot); null data and effects outside the catalogue get no confident cause. "Visible" is
+//! open with a next test that would show it; null data and effects outside the catalogue get no confident cause. "Visible" is
 //! asked of the data, not of the strength: where the data's own model (the truth, scored with
 //! one parameter per hidden effect) gains less than the evidence bar over the calibrated
 //! baseline, no method could name the effect and the trial is judged as subtle (`truth gains`
@@ -50,7 +48,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use super::dataset;
-use super::diagnosis::{criteria, diagnose, Diagnosis, Form, Options, Verdict, MIN_GAIN_AICC};
+use super::diagnosis::{criteria, diagnose, Diagnosis, FittedParam, Form, Options, Verdict, MIN_GAIN_AICC};
 use super::effects::{self, CATALOGUE};
 use super::objective::{Objective, Stated, StatedForm};
 use super::synth::{self, Layout, RigParts};
@@ -112,8 +110,6 @@ pub struct RigSetup {
     pub noise: Option<f64>,
     pub expected: Vec<&'static str>,
     pub subtle: bool,
-    /// For an effect this layout cannot see: the experiment a next test must name for it.
-    pub next_test: Option<(&'static str, &'static str)>,
 }
 
 /// Set up a rig scenario at a seed.
@@ -136,7 +132,6 @@ pub fn setup_rig(scenario: &str, seed: u64) -> Result<RigSetup> {
         noise: None,
         expected: Vec::new(),
         subtle: false,
-        next_test: None,
     };
     let msg = anyhow::Error::msg;
     for atom in spec.split('+') {
@@ -159,7 +154,6 @@ pub fn setup_rig(scenario: &str, seed: u64) -> Result<RigSetup> {
                 r.actual.push(Stated { key, form, value: v });
                 r.strengths.push((name, Form::Stated(form), v));
                 r.expected.push(name);
-                r.judge_offset_as_invisible(key);
             }
             name => {
                 let (name, subtle) = match name.strip_suffix("@subtle") {
@@ -176,7 +170,6 @@ pub fn setup_rig(scenario: &str, seed: u64) -> Result<RigSetup> {
                     v *= sign;
                 }
                 r.subtle |= subtle;
-                r.judge_offset_as_invisible(e.param);
                 r.baseline = effects::remove(&r.baseline, e).map_err(anyhow::Error::msg)?;
                 r.truth = effects::apply(&r.truth, e, v).map_err(anyhow::Error::msg)?;
                 r.strengths.push((e.name, Form::Value, v));
@@ -185,21 +178,6 @@ pub fn setup_rig(scenario: &str, seed: u64) -> Result<RigSetup> {
         }
     }
     Ok(r)
-}
-
-impl RigSetup {
-    /// A contact offset, hidden or mis-stated, is mostly invisible in this layout: every
-    /// campaign row states a_mm and the FRF is at the contact point, so an offset the stated
-    /// values do not include shows mainly off the joint line (+11.2 mm mis-stated, seed 1001:
-    /// chi2 335 -> 333; on seed 1002 the free FRF does see -13 mm, chi2 drop 28, and it is
-    /// named). Right when named, or when nothing confident is named and the next test points
-    /// off the joint line.
-    fn judge_offset_as_invisible(&mut self, param: &str) {
-        if param == "a_mm" {
-            self.subtle = true;
-            self.next_test = Some(("contact_offset", "strip@200"));
-        }
-    }
 }
 
 /// Run one rig-layout trial.
@@ -227,7 +205,7 @@ pub fn run_rig(scenario: &str, seed: u64, noise: f64) -> Result<(Trial, Diagnosi
     let outcome = outcome_of(&d);
     // Each hidden effect's fitted strength, in the form it was hidden in: from the final fit,
     // else from its own candidate.
-    let fitted_of = |name: &str, form: &Form| -> Option<(f64, f64)> {
+    let fitted_of = |name: &str, form: &Form| -> Option<&FittedParam> {
         let e = effects::find(name)?;
         let want = match form {
             Form::Value => None,
@@ -236,14 +214,12 @@ pub fn run_rig(scenario: &str, seed: u64, noise: f64) -> Result<(Trial, Diagnosi
         let from_final = d.final_fit.params.iter().find(|p| p.key == e.param && p.stated == want);
         let p = from_final.or_else(|| {
             d.candidates.iter().find(|c| c.effect == e.name && c.form == *form).and_then(|c| c.value_of(e.param, *form))
-        })?;
-        Some((p.value, p.std))
+        });
+        p
     };
     // Named: a confident cause or weak evidence for exactly the hidden effects, each fitted
-    // within 3 sigma of its hidden strength.
-    let within = |(name, form, v): &(&str, Form, f64)| {
-        fitted_of(name, form).is_some_and(|(f, sd)| sd.is_finite() && (f - v).abs() <= 3.0 * sd)
-    };
+    // within 3 sigma of its hidden strength (inside its chi2 profile's 3-sigma interval).
+    let within = |(name, form, v): &(&str, Form, f64)| fitted_of(name, form).is_some_and(|p| p.within_3sigma(*v));
     let strengths_right = s.strengths.iter().all(within);
     let named_right = matches!(d.verdict, Verdict::Cause | Verdict::Weak) && named == want && strengths_right;
     // Whether these data can show the hidden effects at all: the truth itself, scored like a
@@ -260,24 +236,23 @@ pub fn run_rig(scenario: &str, seed: u64, noise: f64) -> Result<(Trial, Diagnosi
     } else if s.subtle || !visible {
         // Subtle or invisible: named, or honestly not a confident cause where each hidden
         // effect is either fitted within 3 sigma of its strength (the data bound it, rightly
-        // small) or left open with a next test that would show it (at the one test that shows
-        // it where the layout cannot); never a confident wrong one.
-        let pointed = s
-            .strengths
-            .iter()
-            .all(|h| within(h) || d.next_tests.iter().any(|r| r.rival.contains(h.0) && !r.proposals.is_empty()))
-            && s.next_test.is_none_or(|(effect, test)| {
-                d.next_tests.iter().any(|r| {
-                    r.rival.contains(effect) && r.proposals.first().is_some_and(|p| p.experiment.contains(test))
-                })
-            });
+        // small) or left open with a next test that would show it (its best proposal reaching
+        // the evidence bar); never a confident wrong one.
+        let shown_by_next_test = |name: &str| {
+            d.next_tests.iter().any(|r| {
+                r.rival.contains(name) && r.proposals.first().is_some_and(|p| p.expected_delta_chi2 >= MIN_GAIN_AICC)
+            })
+        };
+        let pointed = s.strengths.iter().all(|h| within(h) || shown_by_next_test(h.0));
         named_right || (d.verdict != Verdict::Cause && pointed)
     } else {
         named_right
     };
-    let fitted = s.strengths.first().and_then(|(name, form, _)| fitted_of(name, form));
+    let first = s.strengths.first().and_then(|(name, form, _)| fitted_of(name, form));
+    let fitted = first.map(|p| (p.value, p.std));
     let mut trial = Trial::of(scenario, seed, s.strengths.first().map(|x| x.2), fitted, &d, outcome, correct);
     trial.truth_gain = truth_gain;
+    trial.interval_3sigma = first.and_then(|p| p.interval_3sigma);
     Ok((trial, d))
 }
 
@@ -337,6 +312,8 @@ pub struct Trial {
     /// whether these data could show the hidden effects at all (below the evidence bar they
     /// are judged like a subtle strength).
     pub truth_gain: Option<f64>,
+    /// Rig trials: the expected effect's 3-sigma interval from its chi2 profile.
+    pub interval_3sigma: Option<(f64, f64)>,
 }
 
 impl Trial {
@@ -359,6 +336,7 @@ impl Trial {
             outcome,
             correct,
             truth_gain: None,
+            interval_3sigma: None,
         }
     }
 }
@@ -428,13 +406,14 @@ pub fn trial_line(trial: &Trial, d: &Diagnosis, seconds: f64) -> String {
         .map(|(c, f)| format!("{} {:.1}", c.kind, c.chi2 - f.chi2))
         .collect();
     format!(
-        "{:<18} seed {:>3} hidden {:>11} fitted {:>24} -> {:<26} {} ({:.1} s) chi2 {:.0} -> {:.0} calibrated, n {}, \
+        "{:<18} seed {:>3} hidden {:>11} fitted {:>24} -> {:<26}{} {} ({:.1} s) chi2 {:.0} -> {:.0} calibrated, n {}, \
          misfit {{{}}}, drop {{{}}}{} [{}]",
         trial.scenario,
         trial.seed,
         trial.strength.map_or("-".into(), |v| format!("{v:.4e}")),
         trial.fitted.map_or("-".into(), |(v, sd)| format!("{v:.4e} +- {sd:.1e}")),
         trial.outcome,
+        trial.interval_3sigma.map_or(String::new(), |(lo, hi)| format!(" 3-sigma [{lo:.3e}, {hi:.3e}]")),
         if trial.correct { "ok" } else { "WRONG" },
         seconds,
         d.baseline.chi2,
