@@ -190,10 +190,10 @@ pub struct FittedParam {
     pub prior: Option<f64>,
     pub prior_sigmas: Option<f64>,
     /// An effect's number: where chi2 rises by 1 (68 %) and by 9 (3 sigma) along it, the
-    /// others following it ([`profile`]); a bound where it does not rise that far. Time-history
-    /// features saturate, so the delta-method sigma can be far too small on one side (rig,
-    /// seed 206: contact damping 1744 hidden, fitted 3162 +- 433, while the truth fits as well
-    /// as the fit, chi2 1.3 higher).
+    /// others following it by one Gauss-Newton step; a bound where it does not rise that far.
+    /// Time-history features saturate, so the delta-method sigma can be far too small on one
+    /// side (rig, seed 206: contact damping 1744 hidden, fitted 3162 +- 433, while the truth
+    /// fits as well as the fit, chi2 1.3 higher).
     pub interval_68: Option<(f64, f64)>,
     pub interval_3sigma: Option<(f64, f64)>,
 }
