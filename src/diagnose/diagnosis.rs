@@ -15,9 +15,9 @@
 //!    (the preset's and the calibrated values) a coarse scan of the effect's number picks the
 //!    start, then Levenberg-Marquardt ([`crate::fit`]; time-history features differentiated by
 //!    central secants over one batch); the lower chi2 is kept. An effect's number comes with a
-//!    delta-method sigma and with its chi2 profile's 68 % and 3-sigma intervals
-//!    ([`FittedParam::interval_68`]: time-history features saturate, so the two can differ
-//!    widely). An effect whose parameter the model kind lacks is not applicable, except the
+//!    delta-method sigma and, in the chosen model, with its chi2 profile's 68 % and 3-sigma
+//!    intervals ([`FittedParam::interval_68`]: time-history features saturate, so the two can
+//!    differ widely). An effect whose parameter the model kind lacks is not applicable, except the
 //!    elastic frame of a vertical lumped model: that extension is the articulated-frame kind,
 //!    with the frame geometry, arm masses and shaft support of a template preset (the bundled
 //!    `frame-flutter` unless stated) and the lumped model's contact, friction and operation.
@@ -189,7 +189,8 @@ pub struct FittedParam {
     /// in prior sigmas (signed).
     pub prior: Option<f64>,
     pub prior_sigmas: Option<f64>,
-    /// An effect's number: where chi2 rises by 1 (68 %) and by 9 (3 sigma) along it, the
+    /// An effect's number in the chosen model (None elsewhere: each profile is another batch
+    /// of time histories): where chi2 rises by 1 (68 %) and by 9 (3 sigma) along it, the
     /// others following it by one Gauss-Newton step; a bound where it does not rise that far.
     /// Time-history features saturate, so the delta-method sigma can be far too small on one
     /// side (rig, seed 206: contact damping 1744 hidden, fitted 3162 +- 433, while the truth
@@ -357,6 +358,12 @@ fn set_all(base: &Model, frees: &[Free], values: &[f64]) -> Result<(Model, Vec<S
 /// forward differences, that of the time-history features by central secants of
 /// [`SECANT_STEP`] over one batch of every shifted model.
 fn fit(obj: &Objective, base: &Model, frees: &[Free], start: &[f64]) -> Fitted {
+    fit_with(obj, base, frees, start, false)
+}
+
+/// As [`fit`], with the chi2 profiles of the effect numbers ([`profile`]): each is another
+/// batch of time histories, so only the chosen model gets them.
+fn fit_with(obj: &Objective, base: &Model, frees: &[Free], start: &[f64], profiles: bool) -> Fitted {
     let (nl, nh) = (obj.counts.linear(), obj.counts.history);
     let np = frees.iter().filter(|f| f.prior.is_some()).count();
     // Starts a little inside the bounds: at a bound the map has no gradient to leave it by.
@@ -456,7 +463,7 @@ fn fit(obj: &Objective, base: &Model, frees: &[Free], start: &[f64]) -> Fitted {
         .iter()
         .enumerate()
         .map(|(c, f)| {
-            let ok = f.prior.is_none() && data_determined[c] && std_u[c].is_finite() && std_u[c] > 0.0;
+            let ok = profiles && f.prior.is_none() && data_determined[c] && std_u[c].is_finite() && std_u[c] > 0.0;
             ok.then(|| profile(&fit.params, &fit.jacobian, c, std_u[c], &full_many))
         })
         .collect();
@@ -626,6 +633,9 @@ pub struct Candidate {
     /// Mean |model - observed| KB boundary of the fitted candidate over the campaigns'
     /// condition sets: how far it leaves the predicted boundary from the observed onset.
     pub kb_boundary_error: Option<f64>,
+    /// The model and numbers it was fitted on, to refit the chosen one with its profiles.
+    #[serde(skip)]
+    setup: Option<(Model, Vec<Free>)>,
 }
 
 impl Candidate {
@@ -641,6 +651,7 @@ impl Candidate {
             fitted: None,
             gain_aicc: f64::NEG_INFINITY,
             kb_boundary_error: None,
+            setup: None,
         }
     }
 
@@ -745,6 +756,7 @@ fn try_effect(
     let mut frees = calibration_frees(&base);
     let keys = calibration_keys(&base);
     frees.push(free);
+    c.setup = Some((base.clone(), frees.clone()));
     c.fitted = cal_starts
         .iter()
         .filter_map(|from| {
@@ -812,6 +824,7 @@ fn try_pair(
         return None;
     }
     c.fitted = Some(fit(obj, &base, &frees, &start));
+    c.setup = Some((base, frees));
     Some(c)
 }
 
@@ -1110,7 +1123,16 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
     let (verdict, named, explained) = (decision.verdict, decision.named.clone(), decision.explained_fraction);
     let chosen_gain = chosen.map_or(f64::NAN, |c| c.gain_aicc);
     let chosen_label = chosen.map(|c| c.label());
-    let final_fit = chosen.and_then(|c| c.fitted.clone()).unwrap_or_else(|| calibrated.clone());
+    let mut final_fit = chosen.and_then(|c| c.fitted.clone()).unwrap_or_else(|| calibrated.clone());
+    // The chosen model's effect numbers get their chi2 profiles, from a refit that starts at
+    // its optimum (the fit itself is kept).
+    if let Some((base, frees)) = chosen.and_then(|c| c.setup.as_ref()) {
+        let at: Vec<f64> = final_fit.params.iter().map(|p| p.value).collect();
+        let refit = fit_with(obj, base, frees, &at, true);
+        for (p, q) in final_fit.params.iter_mut().zip(&refit.params) {
+            (p.interval_68, p.interval_3sigma) = (q.interval_68, q.interval_3sigma);
+        }
+    }
     // A value no residual depends on is whatever the optimiser left: the preset's stays.
     let undetermined: Vec<&'static str> = final_fit.params.iter().filter(|p| !p.determined).map(|p| p.key).collect();
     let mut final_model = adjusted(&final_fit.model, &final_fit.stated)?;
@@ -1439,6 +1461,7 @@ mod tests {
             gain_aicc: fitted.as_ref().map_or(f64::NEG_INFINITY, |f| calibrated.aicc - f.aicc),
             fitted,
             kb_boundary_error: None,
+            setup: None,
         }
     }
 
