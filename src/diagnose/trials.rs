@@ -34,12 +34,12 @@
 //! confident cause or weak evidence for exactly the hidden effects, each fitted within 3 sigma
 //! of its hidden strength); a subtle one is named so, or gets no confident cause while each
 //! hidden effect is either fitted within 3 sigma (the data bound it, rightly small) or left
-//! open with a next test that would show it; null data and effects outside the catalogue get no confident cause. "Visible" is
-//! asked of the data, not of the strength: where the data's own model (the truth, scored with
-//! one parameter per hidden effect) gains less than the evidence bar over the calibrated
-//! baseline, no method could name the effect and the trial is judged as subtle (`truth gains`
-//! on the bench line; histories only, contact damping 684, seed 1001: -5.1, a calibration
-//! within its priors reproduces the three runs). The full layout keeps its stricter rule: a
+//! open with a next test that would show it; null data and effects outside the catalogue get
+//! no confident cause. "Visible" is asked of the data, not of the strength: where the data's
+//! own model (the truth, scored with one parameter per hidden effect) gains less than the
+//! evidence bar over the calibrated baseline, no method could name the effect and the trial is
+//! judged as subtle (`truth gains` on the bench line; histories only, contact damping 684,
+//! seed 1001: -5.1, a calibration within its priors reproduces the three runs). The full layout keeps its stricter rule: a
 //! confident cause.
 
 use anyhow::Result;
@@ -212,10 +212,9 @@ pub fn run_rig(scenario: &str, seed: u64, noise: f64) -> Result<(Trial, Diagnosi
             Form::Stated(f) => Some(*f),
         };
         let from_final = d.final_fit.params.iter().find(|p| p.key == e.param && p.stated == want);
-        let p = from_final.or_else(|| {
+        from_final.or_else(|| {
             d.candidates.iter().find(|c| c.effect == e.name && c.form == *form).and_then(|c| c.value_of(e.param, *form))
-        });
-        p
+        })
     };
     // Named: a confident cause or weak evidence for exactly the hidden effects, each fitted
     // within 3 sigma of its hidden strength (inside its chi2 profile's 3-sigma interval).
