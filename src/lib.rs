@@ -40,6 +40,8 @@
 //! - [`trigger`]: beyond the linear boundary: trigger-amplitude maps (wire-dip ladders as one
 //!   ensemble) and the criticality of the onset (slow mu ramps, hysteresis);
 //! - [`tolerance`]: manufacturing tolerances: P(unstable) per design or cell, Sobol indices;
+//! - [`validation`]: how the diagnosis is judged (hidden-effect trials, their rules,
+//!   confusion matrices), apart from the product;
 //! - [`precision`], [`error`], [`resources`], [`fit`], [`signal`], [`io`], [`render`]: shared tools;
 //! - [`mod@bench`]: the throughput benchmarks behind `pantoscope bench` and `rail-bench`.
 
@@ -60,6 +62,7 @@ pub mod signal;
 pub mod sim;
 pub mod tolerance;
 pub mod trigger;
+pub mod validation;
 
 pub use atlas::spec::{load_any as load_sweep, AnySweep};
 pub use atlas::{write_atlas, AtlasRun, Shard, SweepKind};

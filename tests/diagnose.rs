@@ -2,11 +2,17 @@
 //! catalogue effect at a seeded random strength under typical rig noise, the double-mass model
 //! against the articulated frame's data, the null case, a mis-set stiffness that calibration
 //! must absorb, and an effect outside the catalogue that must not get a confident cause.
+//!
+//! CI runs one representative trial per class (each visible effect on the full layout; on the
+//! rig layout one stated, one pair, one subtle, one null, one outside), at seeds below 1000.
+//! The matrix over many seeds is `pantoscope diagnose-bench`, run for a change's note, not by
+//! CI; the frozen held-out set and its matrix are `docs/held-out.md`.
 
 use std::process::Command;
 
-use pantoscope::diagnose::diagnosis::Verdict;
-use pantoscope::diagnose::{effects, trials};
+use pantoscope::diagnose::diagnosis::{Form, Verdict};
+use pantoscope::diagnose::effects;
+use pantoscope::validation::{strengths, trials};
 
 /// Seeds differ per effect, so the strengths drawn spread over each range.
 fn named_with_large_gain(effect: &str, seed: u64) {
@@ -85,17 +91,14 @@ fn double_mass_lacks_the_elastic_frame() {
 #[test]
 #[ignore = "slow hidden-effect trial (5-20 s): cargo test --release -- --include-ignored runs it, as .ci/run does"]
 fn baseline_against_its_own_data_names_nothing() {
-    for seed in [21, 22] {
-        let (t, d) = trials::run("null", seed, 1.0).unwrap();
-        if seed == 21 {
-            // Same inputs, same diagnosis, to the bit (rayon over candidates, each fitted alone).
-            let (_, again) = trials::run("null", seed, 1.0).unwrap();
-            assert_eq!(serde_json::to_string(&d).unwrap(), serde_json::to_string(&again).unwrap());
-        }
-        assert_eq!(d.verdict, Verdict::NothingMissing, "seed {seed}: {}", d.summary);
-        assert!(t.correct);
-        assert!(d.candidates.iter().all(|c| c.gain_aicc < 10.0));
-    }
+    let seed = 21;
+    let (t, d) = trials::run("null", seed, 1.0).unwrap();
+    // Same inputs, same diagnosis, to the bit (rayon over candidates, each fitted alone).
+    let (_, again) = trials::run("null", seed, 1.0).unwrap();
+    assert_eq!(serde_json::to_string(&d).unwrap(), serde_json::to_string(&again).unwrap());
+    assert_eq!(d.verdict, Verdict::NothingMissing, "seed {seed}: {}", d.summary);
+    assert!(t.correct);
+    assert!(d.candidates.iter().all(|c| c.gain_aicc < 10.0));
 }
 
 #[test]
@@ -322,43 +325,9 @@ fn rig_installed_shaft_supports_softer_than_stated_are_measured() {
 
 #[test]
 #[ignore = "slow rig trial (1-3 min): cargo test --release -- --include-ignored runs it, as .ci/run does"]
-fn rig_time_histories_alone_are_diagnosable() {
-    // Three dip-excited runs and nothing else: diagnosed, not refused, every residual from the
-    // runs, and no confident wrong cause (contact damping shows only in the limit cycle; at
-    // this seed's strength the runs may not see it, which must then not become another cause).
-    let (t, d) = trials::run_rig("histories-only:contact_damping", 202, 1.0).unwrap();
-    assert_eq!(d.calibrated.experiments.len(), 3, "{:?}", d.calibrated.experiments);
-    assert!(d.calibrated.experiments.iter().all(|e| e.kind == "history" && e.n >= 3));
-    assert!(
-        d.verdict != Verdict::Cause || d.named == vec!["contact_damping"],
-        "hidden {:?}: {} -- {}",
-        t.strength,
-        t.outcome,
-        d.summary
-    );
-    let c = d.candidates.iter().find(|c| c.effect == "contact_damping").unwrap();
-    assert!(c.fitted.is_some(), "contact damping is fitted from the runs alone");
-}
-
-#[test]
-#[ignore = "slow rig trial (1-3 min): cargo test --release -- --include-ignored runs it, as .ci/run does"]
 fn rig_null_data_get_no_cause() {
     let (_, d) = rig_trial("null", 203);
     assert!(d.final_fit.experiments.iter().all(|e| e.consistent), "{:?}", d.final_fit.experiments);
-}
-
-#[test]
-#[ignore = "slow rig trial (2-4 min): cargo test --release -- --include-ignored runs it, as .ci/run does"]
-fn rig_a_weak_second_effect_under_a_strong_one_is_named() {
-    // Joint damping gains thousands; a full-strength Stribeck effect beside it only ~15 more,
-    // and nothing alone: the screen on top of the adequate first fit must still find it.
-    let (t, d) = rig_trial("stribeck+joint_damping", 204);
-    let mut named = d.named.clone();
-    named.sort();
-    assert_eq!(named, vec!["joint_damping", "stribeck"], "{}", d.summary);
-    assert!(d.pairs.iter().any(|p| p.fitted.is_some()), "the pair was fitted");
-    let (v, sd) = t.fitted.unwrap();
-    assert!((v - t.strength.unwrap()).abs() < 3.0 * sd, "stribeck {v} +- {sd} for {:?}", t.strength);
 }
 
 #[test]
@@ -435,9 +404,10 @@ fn rig_visibility(effect: &effects::Effect, value: f64) -> f64 {
 fn subtle_strengths_sit_near_the_rig_detection_threshold() {
     for e in effects::CATALOGUE {
         // The end of the range farthest from "absent": the strongest a trial draws.
-        let strong = if e.switch.is_some() || e.off > e.range.0 { e.range.0 } else { e.range.1 };
-        let (subtle, visible) = (rig_visibility(e, e.subtle), rig_visibility(e, strong));
-        assert!(subtle < 300.0, "{} at its subtle strength {}: chi2 excess {subtle}", e.name, e.subtle);
+        let s = strengths::of(e);
+        let strong = if e.switch.is_some() || e.off > s.range.0 { s.range.0 } else { s.range.1 };
+        let (subtle, visible) = (rig_visibility(e, s.subtle), rig_visibility(e, strong));
+        assert!(subtle < 300.0, "{} at its subtle strength {}: chi2 excess {subtle}", e.name, s.subtle);
         assert!(visible > 2.0 * subtle + 10.0, "{}: chi2 excess {subtle} subtle, {visible} at {strong}", e.name);
     }
 }
@@ -485,4 +455,46 @@ fn synth_writes_the_rig_layout_with_installed_hardware_and_refuses_what_it_canno
         assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
         assert!(err.contains(says), "{extra:?}: {err}");
     }
+}
+
+/// Seed 000's own rig results as its text states them (Sect. 2, Fig. 14): KB unstable above
+/// |mu| ~ 0.7 with a stable 7 Hz collisional vibration, KF stable up to mu ~ 1.0; 14 points,
+/// mu scatter 0.05, frequency scatter 0.5 Hz. The reference model's boundary (-0.70) agrees;
+/// its ~10 Hz does not. A frame soft enough to flutter at 7 Hz would contradict the FRFs the
+/// seed's authors validated their frame against: no confident cause, and the miss is shown.
+#[test]
+fn seed_000s_campaign_gets_no_confident_cause_from_an_implausible_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut csv = String::from("mu,observed,frequency_hz\n");
+    for mu in [-0.3, -0.4, -0.5, -0.6, -0.65] {
+        csv += &format!("{mu},stable,\n");
+    }
+    for mu in [-0.75, -0.8, -0.85, -0.9, -1.0] {
+        csv += &format!("{mu},unstable,7.0\n");
+    }
+    for mu in [0.3, 0.5, 0.8, 1.0] {
+        csv += &format!("{mu},stable,\n");
+    }
+    std::fs::write(dir.path().join("campaign.csv"), csv).unwrap();
+    std::fs::write(
+        dir.path().join("dataset.toml"),
+        "[dataset]\nname = \"seed-000-fig14\"\npreset = \"frame-flutter\"\n\n[noise]\nmu = 0.05\nfrequency_hz = 0.5\n\n[[campaign]]\nfile = \"campaign.csv\"\n",
+    )
+    .unwrap();
+    let ds = pantoscope::diagnose::dataset::load(dir.path()).unwrap();
+    let obj = pantoscope::diagnose::objective::Objective::new(&ds);
+    let ff = pantoscope::model::preset::load("frame-flutter").unwrap();
+    let d = pantoscope::diagnose::diagnosis::diagnose(&obj, &ff, &Default::default()).unwrap();
+    assert_ne!(d.verdict, Verdict::Cause, "{}", d.summary);
+    // The frequency miss is what the user must see: the calibrated baseline is beyond its noise
+    // in the flutter frequencies, and nothing plausible in the catalogue explains it.
+    assert!(!d.calibrated.consistent_with_noise, "{}", d.summary);
+    assert_eq!(d.verdict, Verdict::Unexplained, "{}", d.summary);
+    assert!(d.summary.contains("(flutter frequencies)"), "{}", d.summary);
+    // The frame that would flutter at 7 Hz is reported with its implausibility, not named.
+    let frame = d.candidates.iter().find(|c| c.effect == "elastic_frame" && c.form == Form::Value).unwrap();
+    let kw = frame.value_of("kw_n_per_m", Form::Value).unwrap().value;
+    assert!(kw < 3e4, "kw {kw}");
+    assert!(frame.implausible.is_some() && d.summary.contains("kw_n_per_m = "), "{}", d.summary);
+    assert!(d.named.is_empty(), "{:?}", d.named);
 }

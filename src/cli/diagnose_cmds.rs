@@ -6,8 +6,9 @@ use serde_json::json;
 
 use super::{DiagnoseArgs, DiagnoseBenchArgs};
 use pantoscope::diagnose::diagnosis::Options;
-use pantoscope::diagnose::{dataset, report, trials};
+use pantoscope::diagnose::{dataset, report};
 use pantoscope::model::preset;
+use pantoscope::validation::trials;
 
 pub(super) fn diagnose(a: DiagnoseArgs) -> Result<()> {
     let (ds, mut base) = match &a.preset {
@@ -44,6 +45,9 @@ pub(super) fn diagnose(a: DiagnoseArgs) -> Result<()> {
 }
 
 pub(super) fn bench(a: DiagnoseBenchArgs) -> Result<()> {
+    if a.seeds == 0 {
+        return Err(pantoscope::InputError("--seeds 0: expected at least one seed per scenario".into()).into());
+    }
     let quiet = a.json;
     let b = trials::bench(
         a.layout,

@@ -44,14 +44,18 @@
 //!    - `none`: no candidate gains enough; the calibrated baseline either agrees with the data
 //!      to the noise or leaves a residual that nothing in the catalogue explains.
 
-use nalgebra::DMatrix;
 use rayon::prelude::*;
 use serde::Serialize;
 
+use super::checks::{cause_checks, not_excluded, CauseChecks, NotExcluded};
 use super::effects::{self, Effect, CATALOGUE};
+pub use super::fitting::{
+    calibration, chi2_999, criteria, ExperimentFit, Fitted, FittedParam, LeftOut, CALIBRATION_PRIOR, CALIBRATION_RANGE,
+    CROSS_CHECK_INFORMATION, SECANT_STEP,
+};
+use super::fitting::{calibration_frees, calibration_keys, fit, score, set_all, Free, Problem, Target};
 use super::objective::{adjusted, Objective, Stated, StatedForm};
 use super::DiagnoseError;
-use crate::fit::{forward_jacobian, least_squares_with};
 use crate::model::ParamError;
 use crate::model::{params::COMMON_PARAMS, preset, Model, ModelKind};
 
@@ -59,21 +63,15 @@ use crate::model::{params::COMMON_PARAMS, preset, Model, ModelKind};
 /// Burnham and Anderson's scale); a second effect must gain as much over the best single one.
 pub const MIN_GAIN_AICC: f64 = 10.0;
 /// Gain a cause needs where the calibrated baseline already agrees with every experiment to its
-/// noise. The data then do not reject the baseline, and the whole case for an effect is the
-/// AICc comparison, which an effect outside the catalogue inflates wherever a catalogue effect
-/// can mimic it (rig layout, seed 1001: a contact stiffness at 0.3 of the preset's made contact
-/// damping gain 14.9 on a baseline at chi2 353 for 363 residuals; a real Stribeck effect at
-/// full strength gained 17.2 on one at 358 for 364, indistinguishable by any global number).
-/// Below it, such an effect is reported as weak evidence, not as a cause.
+/// noise: twice [`MIN_GAIN_AICC`]. Burnham and Anderson's scale reads an AICc difference of 10
+/// as "essentially no support" for the worse model *given that one of the models compared is
+/// adequate*. Where the baseline itself already fits to the noise, that premise is the weak
+/// point: an effect outside the catalogue that a catalogue effect partly mimics also gains,
+/// and the data offer no misfit to tell a real effect from a mimic. The bar is doubled there
+/// (a likelihood ratio of e^10 instead of e^5 at equal parameter counts), and the cause must also pass the cross-check of [`super::checks`].
 pub const STRONG_GAIN_AICC: f64 = 20.0;
 /// Candidates closer than this in AICc are not told apart (Akaike weight ratio below e^2).
 pub const DISTINCT_AICC: f64 = 4.0;
-/// 1-sigma of a calibration parameter's prior, relative (log-normal about the preset's value):
-/// what a preset's head mass or suspension stiffness is usually known to.
-pub const CALIBRATION_PRIOR: f64 = 0.10;
-/// Hard bounds of calibration parameters, a factor either way of the preset's value: only to
-/// keep a fit inside physical values; the prior does the constraining.
-pub const CALIBRATION_RANGE: f64 = 2.5;
 /// A calibration value further than this many prior sigmas from the preset's is reported as a
 /// finding (the data push it: a mis-stated preset, or a missing effect it stands in for).
 pub const PRIOR_FINDING_SIGMAS: f64 = 2.5;
@@ -82,513 +80,9 @@ const SCAN_POINTS: usize = 9;
 /// Points of the scan that screens a second effect on top of an adequate first one: every
 /// other effect is screened, so fewer (a subtle effect's chi2 is broad in its number).
 const SCREEN_POINTS: usize = 5;
-/// Step of the central secants that differentiate time-history features, in the fit's
-/// logistic coordinate (about 6 % of a parameter's range at its centre).
-pub const SECANT_STEP: f64 = 0.25;
 /// Second effects fitted on top of a best single one that leaves a misfit: the best-ranked
 /// others (the rest are screened first).
 pub const PAIR_CANDIDATES: usize = 4;
-/// Residual of every point when a model cannot be assembled at a trial point.
-const FAILED: f64 = 1e3;
-
-/// Parameters calibrated before any effect is tried, by model kind.
-pub fn calibration(kind: ModelKind) -> &'static [&'static str] {
-    match kind {
-        ModelKind::ArticulatedFrame => &["mh_kg", "kh_n_per_m", "kth_n_m_per_rad"],
-        ModelKind::TwoMass => {
-            &["m_head_kg", "k_head_n_per_m", "c_head_n_s_per_m", "m_frame_kg", "k_frame_n_per_m", "c_frame_n_s_per_m"]
-        }
-        ModelKind::SingleMass => &["m_kg", "k_n_per_m", "c_n_s_per_m"],
-    }
-}
-
-/// What a fitted number sets: a model parameter, or how a stated condition relates to the actual.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Target {
-    Param(&'static str),
-    Stated(&'static str, StatedForm),
-}
-
-/// A fitted parameter's bounds, scale and prior; the fit runs on `u`, mapped into the bounds
-/// by a logistic function, so bounds hold without a constrained solver.
-#[derive(Debug, Clone, Copy)]
-struct Free {
-    target: Target,
-    lo: f64,
-    hi: f64,
-    log: bool,
-    /// Calibration prior: the preset's value (log-normal, sigma [`CALIBRATION_PRIOR`]).
-    prior: Option<f64>,
-}
-
-impl Free {
-    fn calibration(key: &'static str, v: f64) -> Free {
-        let (a, b) = (v / CALIBRATION_RANGE, v * CALIBRATION_RANGE);
-        let (lo, hi) = (a.min(b), a.max(b));
-        Free { target: Target::Param(key), lo, hi, log: lo > 0.0, prior: Some(v) }
-    }
-
-    fn key(&self) -> &'static str {
-        match self.target {
-            Target::Param(k) | Target::Stated(k, _) => k,
-        }
-    }
-
-    fn t(&self, v: f64) -> f64 {
-        let t =
-            if self.log { (v / self.lo).ln() / (self.hi / self.lo).ln() } else { (v - self.lo) / (self.hi - self.lo) };
-        t.clamp(1e-6, 1.0 - 1e-6)
-    }
-
-    fn value_at_t(&self, t: f64) -> f64 {
-        effects::scale(self.lo, self.hi, self.log, t)
-    }
-
-    fn u_of(&self, v: f64) -> f64 {
-        let t = self.t(v);
-        (t / (1.0 - t)).ln()
-    }
-
-    fn value(&self, u: f64) -> f64 {
-        self.value_at_t(1.0 / (1.0 + (-u).exp()))
-    }
-
-    /// d value / d u.
-    fn slope(&self, u: f64) -> f64 {
-        let t = 1.0 / (1.0 + (-u).exp());
-        let dt = t * (1.0 - t);
-        if self.log {
-            self.value(u) * (self.hi / self.lo).ln() * dt
-        } else {
-            (self.hi - self.lo) * dt
-        }
-    }
-
-    /// The prior's residual at `v` (signed sigmas from the preset's value).
-    fn prior_residual(&self, v: f64) -> Option<f64> {
-        self.prior.map(|p| (v / p).abs().ln() / CALIBRATION_PRIOR)
-    }
-}
-
-#[derive(Debug, Clone, Serialize)]
-pub struct FittedParam {
-    pub key: &'static str,
-    /// Set where the number is a stated-versus-actual relation of `key`, not its value.
-    pub stated: Option<StatedForm>,
-    pub value: f64,
-    /// One-sigma uncertainty (delta method through the bound transform; NaN if unknown).
-    pub std: f64,
-    pub bounds: (f64, f64),
-    /// Within 1 % of the bound range of a bound: the data push it further than allowed.
-    pub at_bound: bool,
-    /// Whether the data determine it (false: no data residual depends on it, e.g. every
-    /// campaign row states it as a condition; its value is then arbitrary, or only its
-    /// prior's).
-    pub determined: bool,
-    /// A calibration parameter's prior centre (the preset's value) and its distance from it
-    /// in prior sigmas (signed).
-    pub prior: Option<f64>,
-    pub prior_sigmas: Option<f64>,
-    /// An effect's number in the chosen model (None elsewhere: each profile is another batch
-    /// of time histories): where chi2 rises by 1 (68 %) and by 9 (3 sigma) along it, the
-    /// others following it by one Gauss-Newton step; a bound where it does not rise that far.
-    /// Time-history features saturate, so the delta-method sigma can be far too small on one
-    /// side (rig, seed 206: contact damping 1744 hidden, fitted 3162 +- 433, while the truth
-    /// fits as well as the fit, chi2 1.3 higher).
-    pub interval_68: Option<(f64, f64)>,
-    pub interval_3sigma: Option<(f64, f64)>,
-}
-
-impl FittedParam {
-    /// Whether `v` lies within 3 sigma of the fitted number: inside its profile interval
-    /// where there is one, else within 3 delta-method sigmas.
-    pub fn within_3sigma(&self, v: f64) -> bool {
-        match self.interval_3sigma {
-            Some((lo, hi)) => (lo..=hi).contains(&v),
-            None => self.std.is_finite() && (self.value - v).abs() <= 3.0 * self.std,
-        }
-    }
-
-    /// Its 1-sigma column in a report: the number, or why there is none.
-    pub fn sigma_text(&self, sig: impl Fn(f64) -> String) -> String {
-        if !self.determined {
-            if self.prior.is_some() {
-                "not determined by these data (held by its prior)".into()
-            } else {
-                "not determined by these data".into()
-            }
-        } else if self.std.is_finite() {
-            sig(self.std)
-        } else {
-            "none (at a bound)".into()
-        }
-    }
-
-    /// How a report names it: `ks_n_per_m`, or `ks_n_per_m (actual / stated)`.
-    pub fn label(&self) -> String {
-        match self.stated {
-            None => self.key.to_string(),
-            Some(StatedForm::Factor) => format!("{} (actual / stated)", self.key),
-            Some(StatedForm::Offset) => format!("{} (actual - stated)", self.key),
-        }
-    }
-}
-
-/// How one measurement fares under a fitted model: its chi2 against its own noise.
-#[derive(Debug, Clone, Serialize)]
-pub struct ExperimentFit {
-    pub label: String,
-    pub kind: &'static str,
-    pub n: usize,
-    pub chi2: f64,
-    /// RMS residual in units of the noise.
-    pub rms: f64,
-    /// chi2 within the 99.9 % point of chi2 with n degrees of freedom.
-    pub consistent: bool,
-}
-
-/// A model fitted to the data and how well it does.
-#[derive(Debug, Clone, Serialize)]
-pub struct Fitted {
-    #[serde(skip)]
-    pub model: Model,
-    pub params: Vec<FittedParam>,
-    /// Stated-versus-actual relations the fit carries.
-    pub stated: Vec<Stated>,
-    /// Data chi2 plus the calibration priors' terms.
-    pub chi2: f64,
-    pub prior_chi2: f64,
-    /// Data residuals plus prior terms.
-    pub n: usize,
-    pub k: usize,
-    pub aicc: f64,
-    pub bic: f64,
-    /// Every experiment, and the whole, within their 99.9 % points.
-    pub consistent_with_noise: bool,
-    pub experiments: Vec<ExperimentFit>,
-    pub evaluations: usize,
-}
-
-impl Fitted {
-    /// A fit of `params.len()` parameters with data residuals `r` and prior residuals `prior`.
-    fn new(
-        obj: &Objective,
-        model: Model,
-        params: Vec<FittedParam>,
-        stated: Vec<Stated>,
-        r: &[f64],
-        prior: &[f64],
-        evaluations: usize,
-    ) -> Fitted {
-        let k = params.len();
-        let data: f64 = r.iter().map(|x| x * x).sum();
-        let prior_chi2: f64 = prior.iter().map(|x| x * x).sum();
-        let n = r.len() + prior.len();
-        let (aicc, bic, whole) = criteria(data + prior_chi2, n, k);
-        let experiments: Vec<ExperimentFit> = obj
-            .experiments
-            .iter()
-            .filter(|e| !e.indices.is_empty())
-            .map(|e| {
-                let chi2: f64 = e.indices.iter().map(|&i| r[i] * r[i]).sum();
-                let n = e.indices.len();
-                ExperimentFit {
-                    label: e.label.clone(),
-                    kind: e.kind,
-                    n,
-                    chi2,
-                    rms: (chi2 / n as f64).sqrt(),
-                    consistent: chi2 <= chi2_999(n as f64),
-                }
-            })
-            .collect();
-        let consistent_with_noise = whole && experiments.iter().all(|e| e.consistent);
-        Fitted {
-            model,
-            params,
-            stated,
-            chi2: data + prior_chi2,
-            prior_chi2,
-            n,
-            k,
-            aicc,
-            bic,
-            consistent_with_noise,
-            experiments,
-            evaluations,
-        }
-    }
-
-    /// The experiments still beyond their noise.
-    pub fn misfits(&self) -> Vec<&ExperimentFit> {
-        self.experiments.iter().filter(|e| !e.consistent).collect()
-    }
-}
-
-/// The 99.9 % point of chi2 with `nu` degrees of freedom (Wilson-Hilferty: within 2 % of the
-/// exact point from nu = 3, where the normal approximation is 35 % low).
-pub fn chi2_999(nu: f64) -> f64 {
-    let nu = nu.max(1.0);
-    let a = 2.0 / (9.0 * nu);
-    nu * (1.0 - a + 3.0902 * a.sqrt()).powi(3)
-}
-
-/// AICc, BIC and whether chi2 lies within its 99.9 % point, for `n` residuals and `k` parameters.
-pub fn criteria(chi2: f64, n: usize, k: usize) -> (f64, f64, bool) {
-    let (nf, kf) = (n as f64, k as f64);
-    let aicc = chi2 + 2.0 * kf + if n > k + 1 { 2.0 * kf * (kf + 1.0) / (nf - kf - 1.0) } else { f64::INFINITY };
-    let bic = chi2 + kf * nf.ln();
-    (aicc, bic, chi2 <= chi2_999(nf - kf))
-}
-
-fn set_all(base: &Model, frees: &[Free], values: &[f64]) -> Result<(Model, Vec<Stated>), ParamError> {
-    let mut m = base.clone();
-    let mut stated = Vec::new();
-    for (f, v) in frees.iter().zip(values) {
-        match f.target {
-            Target::Param(k) => m.params.set(k, *v)?,
-            Target::Stated(key, form) => stated.push(Stated { key, form, value: *v }),
-        }
-    }
-    Ok((m, stated))
-}
-
-/// Fit `frees` of `base` from `start` (parameter units). The residuals are the objective's
-/// and the calibration priors'; the Jacobian of the linear experiments and priors is taken by
-/// forward differences, that of the time-history features by central secants of
-/// [`SECANT_STEP`] over one batch of every shifted model.
-fn fit(obj: &Objective, base: &Model, frees: &[Free], start: &[f64]) -> Fitted {
-    fit_with(obj, base, frees, start, false)
-}
-
-/// As [`fit`], with the chi2 profiles of the effect numbers ([`profile`]): each is another
-/// batch of time histories, so only the chosen model gets them.
-fn fit_with(obj: &Objective, base: &Model, frees: &[Free], start: &[f64], profiles: bool) -> Fitted {
-    let (nl, nh) = (obj.counts.linear(), obj.counts.history);
-    let np = frees.iter().filter(|f| f.prior.is_some()).count();
-    // Starts a little inside the bounds: at a bound the map has no gradient to leave it by.
-    let u0: Vec<f64> = frees.iter().zip(start).map(|(f, v)| f.u_of(*v).clamp(-4.0, 4.0)).collect();
-    let values = |u: &[f64]| -> Vec<f64> { frees.iter().zip(u).map(|(f, u)| f.value(*u)).collect() };
-    let priors =
-        |u: &[f64]| -> Vec<f64> { frees.iter().zip(values(u)).filter_map(|(f, v)| f.prior_residual(v)).collect() };
-    // Linear residuals then priors: what forward differences can take.
-    let lin_prior = |u: &[f64]| -> Vec<f64> {
-        let mut r = match set_all(base, frees, &values(u)) {
-            Ok((m, st)) => obj.linear_residuals(&m, &st).unwrap_or_else(|_| vec![FAILED; nl]),
-            Err(_) => vec![FAILED; nl],
-        };
-        r.extend(priors(u));
-        r
-    };
-    let hist_many = |us: &[Vec<f64>]| -> Vec<Vec<f64>> {
-        let set: Vec<Option<(Model, Vec<Stated>)>> = us.iter().map(|u| set_all(base, frees, &values(u)).ok()).collect();
-        let ok: Vec<(&Model, &[Stated])> = set.iter().flatten().map(|(m, s)| (m, s.as_slice())).collect();
-        let mut h = obj.history_residuals_many(&ok).into_iter();
-        set.iter().map(|s| if s.is_some() { h.next().expect("one per model") } else { vec![FAILED; nh] }).collect()
-    };
-    let full = |u: &[f64]| -> Vec<f64> {
-        let lp = lin_prior(u);
-        let mut r = lp[..nl].to_vec();
-        if nh > 0 {
-            r.extend(hist_many(&[u.to_vec()]).pop().expect("one"));
-        }
-        r.extend_from_slice(&lp[nl..]);
-        r
-    };
-    let jacobian = |u: &[f64], r: &[f64]| -> DMatrix<f64> {
-        let r_lp: Vec<f64> = r[..nl].iter().chain(&r[nl + nh..]).copied().collect();
-        let jl = forward_jacobian(lin_prior, u, &r_lp);
-        let mut j = DMatrix::zeros(r.len(), u.len());
-        for i in 0..nl {
-            j.set_row(i, &jl.row(i));
-        }
-        for i in 0..np {
-            j.set_row(nl + nh + i, &jl.row(nl + i));
-        }
-        if nh > 0 {
-            let shifted: Vec<Vec<f64>> = (0..u.len())
-                .flat_map(|c| {
-                    [1.0, -1.0].map(|s| {
-                        let mut x = u.to_vec();
-                        x[c] += s * SECANT_STEP;
-                        x
-                    })
-                })
-                .collect();
-            let h = hist_many(&shifted);
-            for c in 0..u.len() {
-                for i in 0..nh {
-                    j[(nl + i, c)] = (h[2 * c][i] - h[2 * c + 1][i]) / (2.0 * SECANT_STEP);
-                }
-            }
-        }
-        j
-    };
-    let fit = least_squares_with(full, jacobian, &u0);
-    let vals = values(&fit.params);
-    let (model, stated) = set_all(base, frees, &vals).unwrap_or_else(|_| (base.clone(), Vec::new()));
-    let std_u = fit.std_errors();
-    // Residuals at many points, in `full`'s order; the time histories in one batch.
-    let full_many = |us: &[Vec<f64>]| -> Vec<Vec<f64>> {
-        let hs = if nh > 0 { hist_many(us) } else { vec![Vec::new(); us.len()] };
-        us.iter()
-            .zip(hs)
-            .map(|(u, h)| {
-                let lp = lin_prior(u);
-                let mut r = lp[..nl].to_vec();
-                r.extend(h);
-                r.extend_from_slice(&lp[nl..]);
-                r
-            })
-            .collect()
-    };
-    // The data determine a number when their rows of the Jacobian carry at least 1 % of the
-    // information its prior row does (any information at all, without a prior).
-    let mut prior_row = nl + nh;
-    let data_determined: Vec<bool> = frees
-        .iter()
-        .enumerate()
-        .map(|(c, f)| {
-            let data: f64 = (0..nl + nh).map(|i| fit.jacobian[(i, c)].powi(2)).sum();
-            let prior = if f.prior.is_some() {
-                prior_row += 1;
-                fit.jacobian[(prior_row - 1, c)].powi(2)
-            } else {
-                0.0
-            };
-            data.is_finite() && data > (0.01 * prior).max(1e-300)
-        })
-        .collect();
-    let profiles: Vec<Option<[(f64, f64); 2]>> = frees
-        .iter()
-        .enumerate()
-        .map(|(c, f)| {
-            let ok = profiles && f.prior.is_none() && data_determined[c] && std_u[c].is_finite() && std_u[c] > 0.0;
-            ok.then(|| profile(&fit.params, &fit.jacobian, c, std_u[c], &full_many))
-        })
-        .collect();
-    let params = frees
-        .iter()
-        .enumerate()
-        .zip(&fit.params)
-        .zip(&std_u)
-        .zip(&data_determined)
-        .map(|((((c, f), u), su), by_data)| {
-            let v = f.value(*u);
-            let t = f.t(v);
-            let at_bound = !(0.01..=0.99).contains(&t);
-            let interval = |level: usize| {
-                let (lo, hi) = profiles[c].as_ref()?[level];
-                Some((f.value(lo), f.value(hi)))
-            };
-            FittedParam {
-                interval_68: interval(0),
-                interval_3sigma: interval(1),
-                key: f.key(),
-                stated: match f.target {
-                    Target::Stated(_, form) => Some(form),
-                    Target::Param(_) => None,
-                },
-                value: v,
-                // At a bound the data push past it: no uncertainty describes that.
-                std: if at_bound { f64::NAN } else { su * f.slope(*u).abs() },
-                bounds: (f.lo, f.hi),
-                at_bound,
-                // At a bound the bound map's slope vanishes and so does the Jacobian column:
-                // that is the data pushing, not the data silent.
-                determined: (!su.is_nan() && *by_data) || at_bound,
-                prior: f.prior,
-                prior_sigmas: f.prior_residual(v),
-            }
-        })
-        .collect();
-    let r = full(&fit.params);
-    let (data, prior) = r.split_at(nl + nh);
-    Fitted::new(obj, model, params, stated, data, prior, fit.evaluations)
-}
-
-/// Fitted numbers' coordinate (logistic, [`Free::value`]) is scanned no further than this:
-/// t = 0.0025..0.9975 of the bound range.
-const PROFILE_U_MAX: f64 = 6.0;
-/// Profile points, in delta-method sigmas from the optimum, either side.
-const PROFILE_STEPS: [f64; 9] = [0.5, 1.0, 1.5, 2.0, 3.0, 4.5, 7.0, 11.0, 17.0];
-
-/// The chi2 profile along fitted number `c` about the optimum `u` (logistic coordinates):
-/// where it rises by 1 and by 9, as `[(lo, hi); 2]` in `u`. The other numbers follow by one
-/// Gauss-Newton step from the optimum's Jacobian (chi2 of the residual projected off their
-/// columns), so the whole profile costs one batch of time histories, not a fit per point. A
-/// side that does not rise that far within [`PROFILE_U_MAX`] reaches the bound.
-fn profile(
-    u: &[f64],
-    jac: &DMatrix<f64>,
-    c: usize,
-    sigma_u: f64,
-    residuals_many: &impl Fn(&[Vec<f64>]) -> Vec<Vec<f64>>,
-) -> [(f64, f64); 2] {
-    let others = jac.clone().remove_column(c);
-    let pinv = if others.ncols() == 0 {
-        DMatrix::zeros(0, others.nrows())
-    } else {
-        others.clone().pseudo_inverse(1e-12).unwrap_or_else(|_| DMatrix::zeros(others.ncols(), others.nrows()))
-    };
-    let projected_chi2 = |r: &[f64]| -> f64 {
-        let r = nalgebra::DVector::from_column_slice(r);
-        let rest = &r - &others * (&pinv * &r);
-        rest.norm_squared()
-    };
-    let mut at: Vec<f64> = vec![u[c]];
-    for k in PROFILE_STEPS {
-        for sign in [-1.0, 1.0] {
-            at.push((u[c] + sign * k * sigma_u).clamp(-PROFILE_U_MAX, PROFILE_U_MAX));
-        }
-    }
-    at.sort_by(f64::total_cmp);
-    at.dedup();
-    let points: Vec<Vec<f64>> = at
-        .iter()
-        .map(|&x| {
-            let mut p = u.to_vec();
-            p[c] = x;
-            p
-        })
-        .collect();
-    let chi2: Vec<f64> = residuals_many(&points).iter().map(|r| projected_chi2(r)).collect();
-    let centre = at.iter().position(|&x| x == u[c]).expect("the optimum is a point");
-    let min = chi2.iter().copied().fold(f64::INFINITY, f64::min);
-    [1.0, 9.0].map(|rise| {
-        // Outward from the optimum to the first point beyond the rise, interpolated linearly.
-        let crossing = |idx: &mut dyn Iterator<Item = usize>, edge: f64| -> f64 {
-            let mut prev = centre;
-            for i in idx {
-                if chi2[i] - min > rise {
-                    let (a, b) = (chi2[prev] - min, chi2[i] - min);
-                    let w = if b > a { ((rise - a) / (b - a)).clamp(0.0, 1.0) } else { 1.0 };
-                    return at[prev] + w * (at[i] - at[prev]);
-                }
-                prev = i;
-            }
-            edge
-        };
-        let lo = crossing(&mut (0..centre).rev(), f64::NEG_INFINITY);
-        let hi = crossing(&mut (centre + 1..at.len()), f64::INFINITY);
-        (lo, hi)
-    })
-}
-
-/// The unfitted model scored like a fit (k = 0, no priors).
-fn score(obj: &Objective, model: &Model) -> Fitted {
-    let r = obj.residuals(model, &[]);
-    Fitted::new(obj, model.clone(), Vec::new(), Vec::new(), &r, &[], 1)
-}
-
-/// A parameter at zero has no relative bound to scale: it is left out (and stays zero).
-fn calibration_frees(model: &Model) -> Vec<Free> {
-    calibration_keys(model).into_iter().map(|k| Free::calibration(k, model.params.get(k))).collect()
-}
-
-fn calibration_keys(model: &Model) -> Vec<&'static str> {
-    calibration(model.kind).iter().copied().filter(|k| model.params.get(k) != 0.0).collect()
-}
 
 /// The articulated-frame model a vertical lumped model becomes with an elastic frame: the
 /// template's frame, the lumped model's contact, friction and operation.
@@ -633,6 +127,9 @@ pub struct Candidate {
     /// Mean |model - observed| KB boundary of the fitted candidate over the campaigns'
     /// condition sets: how far it leaves the predicted boundary from the observed onset.
     pub kb_boundary_error: Option<f64>,
+    /// Why its fitted strength is implausible (far outside the catalogue's plausible range,
+    /// [`Effect::far_outside`]), if it is: such a candidate is reported, never chosen.
+    pub implausible: Option<String>,
     /// The model and numbers it was fitted on, to refit the chosen one with its profiles.
     #[serde(skip)]
     setup: Option<(Model, Vec<Free>)>,
@@ -651,6 +148,7 @@ impl Candidate {
             fitted: None,
             gain_aicc: f64::NEG_INFINITY,
             kb_boundary_error: None,
+            implausible: None,
             setup: None,
         }
     }
@@ -668,6 +166,11 @@ impl Candidate {
         }
     }
 
+    /// The model and numbers it was fitted on.
+    pub(super) fn setup(&self) -> Option<(&Model, &[Free])> {
+        self.setup.as_ref().map(|(m, f)| (m, f.as_slice()))
+    }
+
     /// The effect names it stands for.
     pub fn effects(&self) -> Vec<&'static str> {
         std::iter::once(self.effect).chain(self.with.map(|w| w.0)).collect()
@@ -681,6 +184,30 @@ impl Candidate {
         };
         self.fitted.as_ref()?.params.iter().find(|p| p.key == param && p.stated == want)
     }
+}
+
+/// Why a fitted candidate's strengths are implausible: each effect number in value form far
+/// outside its plausible range.
+fn implausibility(c: &Candidate) -> Option<String> {
+    let f = c.fitted.as_ref()?;
+    let far: Vec<String> = f
+        .params
+        .iter()
+        .filter(|p| p.prior.is_none() && p.stated.is_none())
+        .filter_map(|p| {
+            let e = CATALOGUE.iter().find(|e| e.param == p.key)?;
+            e.far_outside(p.value).then(|| {
+                format!(
+                    "{} = {} lies far outside what real pantographs have ({} to {})",
+                    p.key,
+                    crate::io::sig4(p.value),
+                    crate::io::sig4(e.plausible.0),
+                    crate::io::sig4(e.plausible.1)
+                )
+            })
+        })
+        .collect();
+    (!far.is_empty()).then(|| far.join(", "))
 }
 
 /// The free number of an effect in a form.
@@ -766,6 +293,67 @@ fn try_effect(
         })
         .min_by(|a, b| a.chi2.total_cmp(&b.chi2));
     c
+}
+
+/// A catalogue effect that explains the data without the calibration's shift: where the
+/// calibration itself gains the evidence bar over the preset's values, its shift is an
+/// explanation too, and one that another experiment could check.
+#[derive(Debug, Clone, Serialize)]
+pub struct CalibrationRival {
+    /// The candidate's label, e.g. `plate_stiffness (stated x factor)`.
+    pub label: String,
+    pub effect: &'static str,
+    /// Its number, fitted with the calibration held at the preset's values.
+    pub param: &'static str,
+    pub value: f64,
+    pub std: f64,
+    /// Its AICc and the calibrated baseline's (same residuals, the priors' counted for both).
+    pub aicc: f64,
+    pub calibrated_aicc: f64,
+    #[serde(skip)]
+    fitted: Fitted,
+}
+
+/// Each catalogue effect fitted alone with the calibration at the preset's values, kept where
+/// it agrees with every experiment and comes within [`DISTINCT_AICC`] of the calibrated
+/// baseline (or beats it).
+fn calibration_rivals(
+    obj: &Objective,
+    baseline: &Model,
+    calibrated: &Fitted,
+    template: &Model,
+    tried: &[(&'static Effect, Form)],
+) -> Vec<CalibrationRival> {
+    let priors = calibrated.params.iter().filter(|p| p.prior.is_some()).count();
+    let mut rivals: Vec<CalibrationRival> = tried
+        .par_iter()
+        .filter_map(|&(e, form)| {
+            let (base, _, promoted) = carrier(baseline, baseline, template, e).ok()?;
+            if promoted.is_some() {
+                return None;
+            }
+            let frees = vec![effect_free(e, form)];
+            let f0 = frees[0];
+            let scan: Vec<f64> =
+                (0..SCAN_POINTS).map(|i| f0.value_at_t((i as f64 + 0.5) / SCAN_POINTS as f64)).collect();
+            let (start, _) = best_of_scan(obj, &base, &frees, &[], &scan)?;
+            let f = fit(obj, &base, &frees, &start);
+            let p = f.params.first()?;
+            let (aicc, _, _) = criteria(f.chi2, f.n + priors, f.k);
+            (f.consistent_with_noise && aicc <= calibrated.aicc + DISTINCT_AICC).then(|| CalibrationRival {
+                label: Candidate::new(e, form).label(),
+                effect: e.name,
+                param: e.param,
+                value: p.value,
+                std: p.std,
+                aicc,
+                calibrated_aicc: calibrated.aicc,
+                fitted: f.clone(),
+            })
+        })
+        .collect();
+    rivals.sort_by(|a, b| a.aicc.total_cmp(&b.aicc));
+    rivals
 }
 
 /// The start `fixed ++ [v]` with the scan value `v` of the last free number that gives the
@@ -888,6 +476,14 @@ pub struct Diagnosis {
     /// Which standard experiment would separate the final model from its top rival, and pin
     /// down the numbers the data leave undetermined.
     pub next_tests: Vec<super::next_test::Recommendation>,
+    /// What the chosen model had to pass to be a cause: each effect number's interval against
+    /// "no effect" and its plausible range, and the leave-one-experiment-out predictions.
+    pub checks: Option<CauseChecks>,
+    /// Effects not named that these data cannot exclude at a typical strength.
+    pub not_excluded: Vec<NotExcluded>,
+    /// Effects that explain the data without the calibration's shift, where the calibration
+    /// itself gains the evidence bar over the preset's values.
+    pub calibration_rivals: Vec<CalibrationRival>,
     #[serde(skip)]
     pub final_model: Model,
     /// The final fit (the chosen candidate's, else the calibrated baseline's).
@@ -932,7 +528,9 @@ pub struct Decision {
 
 /// Ranked fitted candidates, best first.
 fn ranked(candidates: &[Candidate]) -> Vec<usize> {
-    let mut r: Vec<usize> = (0..candidates.len()).filter(|&i| candidates[i].fitted.is_some()).collect();
+    let mut r: Vec<usize> = (0..candidates.len())
+        .filter(|&i| candidates[i].fitted.is_some() && candidates[i].implausible.is_none())
+        .collect();
     r.sort_by(|&a, &b| candidates[b].gain_aicc.total_cmp(&candidates[a].gain_aicc));
     r
 }
@@ -1056,6 +654,7 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
     for c in &mut candidates {
         if let Some(f) = &c.fitted {
             c.gain_aicc = calibrated.aicc - f.aicc;
+            c.implausible = implausibility(c);
         }
     }
     // Forward selection: a second effect on top of the best single one.
@@ -1088,6 +687,7 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
         for p in &mut pairs {
             if let Some(f) = &p.fitted {
                 p.gain_aicc = calibrated.aicc - f.aicc;
+                p.implausible = implausibility(p);
             }
         }
     }
@@ -1120,18 +720,45 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
             (single.clone(), c.map(|i| &candidates[i]))
         }
     };
-    let (verdict, named, explained) = (decision.verdict, decision.named.clone(), decision.explained_fraction);
+    let (mut verdict, named, explained) = (decision.verdict, decision.named.clone(), decision.explained_fraction);
     let chosen_gain = chosen.map_or(f64::NAN, |c| c.gain_aicc);
     let chosen_label = chosen.map(|c| c.label());
     let mut final_fit = chosen.and_then(|c| c.fitted.clone()).unwrap_or_else(|| calibrated.clone());
-    // The chosen model's effect numbers get their chi2 profiles, from a refit that starts at
-    // its optimum (the fit itself is kept).
+    // The chosen model's effect numbers get their chi2 profiles about its own optimum (a
+    // profile that finds a lower point sends the fit on from there first), so every value and
+    // its intervals come from one optimum.
     if let Some((base, frees)) = chosen.and_then(|c| c.setup.as_ref()) {
-        let at: Vec<f64> = final_fit.params.iter().map(|p| p.value).collect();
-        let refit = fit_with(obj, base, frees, &at, true);
-        for (p, q) in final_fit.params.iter_mut().zip(&refit.params) {
-            (p.interval_68, p.interval_3sigma) = (q.interval_68, q.interval_3sigma);
-        }
+        final_fit = Problem::new(obj, base, frees).with_profiles(final_fit);
+    }
+    let calibrated_problem = Problem::new(obj, baseline, &frees);
+    let checks = chosen.map(|c| {
+        let first = chosen_pair.and(single.best).map(|b| &candidates[b]);
+        cause_checks(obj, baseline, c, &final_fit, (&calibrated_problem, &calibrated), first)
+    });
+    let own: Vec<&'static str> = chosen.map(|c| c.effects()).unwrap_or_default();
+    let not_excluded = not_excluded(obj, baseline, &candidates, &own);
+    // A cause must pass its checks; one that fails any is weak evidence at most.
+    let doubts: Vec<String> = checks.as_ref().map(|c| c.doubts.clone()).unwrap_or_default();
+    let lowered = verdict == Verdict::Cause && !doubts.is_empty();
+    if lowered {
+        verdict = Verdict::Weak;
+    }
+    // Where no cause is named but the calibration itself explains a misfit of the preset's
+    // values, the shift is an explanation as well: rivals that explain the data without it.
+    let calibration_gain = before.chi2 - calibrated.chi2;
+    let calibration_rivals = if matches!(verdict, Verdict::NothingMissing | Verdict::Weak)
+        && !before.consistent_with_noise
+        && calibration_gain >= MIN_GAIN_AICC
+    {
+        calibration_rivals(obj, baseline, &calibrated, &template, &tried)
+    } else {
+        Vec::new()
+    };
+    let mut named = named;
+    if verdict == Verdict::NothingMissing && !calibration_rivals.is_empty() {
+        verdict = Verdict::Ambiguous;
+        named = calibration_rivals.iter().map(|r| r.effect).collect();
+        named.dedup();
     }
     // A value no residual depends on is whatever the optimiser left: the preset's stays.
     let undetermined: Vec<&'static str> = final_fit.params.iter().filter(|p| !p.determined).map(|p| p.key).collect();
@@ -1186,7 +813,17 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
             )
         }
     };
+    let doubts_text =
+        if doubts.is_empty() { String::new() } else { format!("; not established as a cause: {}", doubts.join("; ")) };
     let summary = match verdict {
+        _ if lowered => format!(
+            "weak evidence: {} (AICc gain {:.1} over the calibrated baseline) fits the data but fails what a cause must \
+             pass: {}; an effect outside the catalogue that it partly mimics would look the same{}",
+            named.join(" and "),
+            chosen_gain,
+            doubts.join("; "),
+            chosen.map(stated_text).unwrap_or_default()
+        ),
         Verdict::Cause => format!(
             "{}: {} (AICc gain {:.1} over the calibrated baseline; the extended model agrees with every experiment to \
              its noise){}",
@@ -1204,7 +841,7 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
             named[1..].join(" and "),
             chosen_gain - best_single_gain,
             chosen.map(stated_text).unwrap_or_default()
-        ),
+        ) + &doubts_text,
         Verdict::Weak => format!(
             "weak evidence: {} (AICc gain {:.1} over the calibrated baseline) improves the fit, but the calibrated \
              baseline already agrees with every experiment to its noise: the data favour it without requiring it (a \
@@ -1213,7 +850,29 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
             named.join(" and "),
             chosen_gain,
             chosen.map(stated_text).unwrap_or_default()
-        ),
+        ) + &doubts_text,
+        Verdict::Ambiguous if !calibration_rivals.is_empty() => {
+            let shifts: Vec<String> = calibrated
+                .params
+                .iter()
+                .filter_map(|p| {
+                    let (z, c) = (p.prior_sigmas?, p.prior?);
+                    (z.abs() >= 1.0).then(|| format!("{} {:+.0} % ({z:+.1} prior sigmas)", p.key, 100.0 * (p.value / c - 1.0)))
+                })
+                .collect();
+            let rivals: Vec<String> = calibration_rivals
+                .iter()
+                .map(|r| format!("{} with {} = {} (AICc {:.1})", r.label, r.param, crate::io::sig4(r.value), r.aicc))
+                .collect();
+            format!(
+                "ambiguous: the calibration's shift from the preset's values ({}; calibrated AICc {:.1}, a chi2 drop of \
+                 {calibration_gain:.1}) or {} explain the data about equally well: calibration alone cannot be told from \
+                 missing or mis-stated physics here",
+                if shifts.is_empty() { "several small shifts".to_string() } else { shifts.join(", ") },
+                calibrated.aicc,
+                rivals.join(" or ")
+            )
+        }
         Verdict::Ambiguous => format!(
             "ambiguous: {} explain the data about equally well (AICc within {DISTINCT_AICC}); the data cannot tell them apart",
             named.join(" and ")
@@ -1226,7 +885,7 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
             chosen_gain,
             chosen.map(stated_text).unwrap_or_default(),
             misfit_text(&final_fit)
-        ),
+        ) + &doubts_text,
         Verdict::NothingMissing => {
             "nothing missing: the calibrated baseline agrees with every experiment to its noise; no extension gains \
              enough"
@@ -1234,11 +893,34 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
         }
         Verdict::Unexplained => format!(
             "unexplained: the calibrated baseline leaves chi2 {:.0} for {} residuals, and no catalogue effect gains \
-             {MIN_GAIN_AICC} in AICc{}",
+             {MIN_GAIN_AICC} in AICc at a strength real pantographs have{}",
             calibrated.chi2,
             calibrated.n,
             misfit_text(&calibrated)
         ),
+    };
+    let implausible: Vec<String> = candidates
+        .iter()
+        .filter(|c| c.gain_aicc >= MIN_GAIN_AICC)
+        .filter_map(|c| Some(format!("{} (AICc gain {:.1}): {}", c.label(), c.gain_aicc, c.implausible.as_ref()?)))
+        .collect();
+    let summary = if implausible.is_empty() {
+        summary
+    } else {
+        format!(
+            "{summary}; fits that would explain more need strengths far outside what real pantographs have, so an effect \
+             outside the catalogue is more likely: {}",
+            implausible.join("; ")
+        )
+    };
+    let summary = if not_excluded.is_empty() {
+        summary
+    } else {
+        let list: Vec<String> = not_excluded
+            .iter()
+            .map(|n| format!("{} ({} up to {} is consistent with them)", n.effect, n.param, crate::io::sig4(n.up_to)))
+            .collect();
+        format!("{summary}; not excluded by these data: {}", list.join(", "))
     };
     let all: Vec<&Candidate> = candidates.iter().chain(&pairs).collect();
     let weights = akaike_weights(&calibrated, &all);
@@ -1255,7 +937,14 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
             weak_refs.push((format!("the calibrated baseline (without {})", named.join(" and ")), &calibrated));
         }
     }
-    let next_tests = next_tests(obj, chosen, &all, &final_fit, &weak_refs);
+    let mut next_tests = next_tests(obj, chosen, &all, &final_fit, &weak_refs, &not_excluded);
+    for r in &calibration_rivals {
+        let a = ("the calibrated baseline", &calibrated.model, calibrated.stated.as_slice());
+        let label = format!("{} (calibration at the preset's values)", r.label);
+        if let Some(rec) = super::next_test::recommend(obj, a, (&label, &r.fitted.model, &r.fitted.stated)) {
+            next_tests.insert(0, rec);
+        }
+    }
     let baseline_kb_error = kb_boundary_error(obj, baseline);
     let calibrated_kb_error = kb_boundary_error(obj, &calibrated.model);
     Ok(Diagnosis {
@@ -1275,6 +964,9 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
         undetermined,
         runs_skipped: obj.runs_skipped.clone(),
         next_tests,
+        checks,
+        not_excluded,
+        calibration_rivals,
         final_model,
         final_fit,
     })
@@ -1290,6 +982,7 @@ fn next_tests(
     all: &[&Candidate],
     final_fit: &Fitted,
     weak_refs: &[(String, &Fitted)],
+    not_excluded: &[NotExcluded],
 ) -> Vec<super::next_test::Recommendation> {
     use super::next_test::recommend;
     let final_label = chosen.map_or("the calibrated baseline".to_string(), |c| c.label());
@@ -1317,44 +1010,20 @@ fn next_tests(
             out.push(rec);
         }
     }
-    // Effects the data cannot exclude: not chosen, no clear gain, and a number whose 2-sigma
-    // interval spans a fifth of the catalogue's strength range or more (or is unknown). The
-    // test that would show each at a typical strength (the middle of its range, on the side it
-    // was fitted) is recommended for each, least constrained first.
-    let mut open: Vec<(f64, &Candidate, &FittedParam, f64)> = Vec::new();
-    for c in all.iter().filter(|c| c.with.is_none() && c.form == Form::Value && c.gain_aicc < MIN_GAIN_AICC) {
-        if own.contains(&c.effect) {
-            continue;
-        }
-        let (Some(e), Some(p)) = (effects::find(c.effect), c.value_of(c.param, c.form)) else { continue };
-        let span = if e.log { (e.range.1 / e.range.0).ln() } else { e.range.1 - e.range.0 };
-        let width = if !p.std.is_finite() {
-            f64::INFINITY
-        } else if e.log {
-            4.0 * p.std / p.value.abs().max(1e-300)
-        } else {
-            4.0 * p.std
-        };
-        if width >= 0.2 * span {
-            let mid = effects::scale(e.range.0, e.range.1, e.log, 0.5);
-            let typical = if e.fit.0 < 0.0 && p.value < 0.0 { -mid } else { mid };
-            open.push((width / span, c, p, typical));
-        }
-    }
-    open.sort_by(|a, b| b.0.total_cmp(&a.0));
-    for (_, c, p, typical) in open {
-        let Some(f) = c.fitted.as_ref() else { continue };
-        let Ok(m) = f.model.with(c.param, typical) else { continue };
+    // Effects the data cannot exclude at a typical strength: the test that would show each,
+    // as the final model with the effect added against the final model.
+    for n in not_excluded {
+        let Some(e) = effects::find(n.effect) else { continue };
+        let Ok(m) = effects::apply(&final_fit.model, e, n.typical) else { continue };
         let label = format!(
-            "{} at {} = {} (not excluded by these data: fitted {} +- {})",
-            c.effect,
-            c.param,
-            crate::io::sig4(typical),
-            crate::io::sig4(p.value),
-            if p.std.is_finite() { crate::io::sig4(p.std) } else { "?".into() }
+            "{final_label} plus {} at {} = {} (not excluded by these data: up to {} at 3 sigma)",
+            n.effect,
+            n.param,
+            crate::io::sig4(n.typical),
+            crate::io::sig4(n.up_to)
         );
         let a = (final_label.as_str(), &final_fit.model, final_fit.stated.as_slice());
-        if let Some(rec) = recommend(obj, a, (&label, &m, &f.stated)) {
+        if let Some(rec) = recommend(obj, a, (&label, &m, &final_fit.stated)) {
             out.push(rec);
         }
     }
@@ -1395,40 +1064,6 @@ pub fn extended_preset(d: &Diagnosis, base: &Model) -> Model {
 mod tests {
     use super::*;
 
-    #[test]
-    fn profile_of_a_linear_problem_is_the_marginal_sigma() {
-        // r = A u - y with correlated columns: the profile with the other number following is
-        // exact here, and rises by 1 at the marginal sigma (not the conditional one).
-        let a = DMatrix::from_row_slice(4, 2, &[1.0, 0.5, 1.0, 1.0, 1.0, 2.0, 0.5, 1.5]);
-        let y = [0.3, -0.2, 0.4, 0.1];
-        let res = |u: &[f64]| -> Vec<f64> { (0..4).map(|i| a[(i, 0)] * u[0] + a[(i, 1)] * u[1] - y[i]).collect() };
-        let cov = (a.transpose() * &a).try_inverse().unwrap();
-        let ls = (&cov * a.transpose()) * nalgebra::DVector::from_column_slice(&y);
-        let u = [ls[0], ls[1]];
-        let sd = cov[(0, 0)].sqrt();
-        let [one, three] = profile(&u, &a, 0, sd, &|us: &[Vec<f64>]| us.iter().map(|p| res(p)).collect());
-        for (got, want) in
-            [(one.0, u[0] - sd), (one.1, u[0] + sd), (three.0, u[0] - 3.0 * sd), (three.1, u[0] + 3.0 * sd)]
-        {
-            assert!((got - want).abs() < 1e-6 * sd, "{got} against {want} (sigma {sd})");
-        }
-        // The conditional sigma (the other held) is smaller: the profile is not that.
-        assert!(1.0 / (a.column(0).norm_squared()).sqrt() < 0.9 * sd);
-    }
-
-    #[test]
-    fn profile_of_a_saturating_feature_is_asymmetric() {
-        // r = (tanh u - tanh 1.5) / 0.05: chi2 rises by 1 where tanh u = tanh 1.5 -+ 0.05,
-        // u = 1.275 and 1.887, where the delta method says 1.5 -+ 0.277.
-        let res = |u: &[f64]| vec![(u[0].tanh() - 1.5f64.tanh()) / 0.05];
-        let jac = DMatrix::from_element(1, 1, (1.0 / 1.5f64.cosh().powi(2)) / 0.05);
-        let sd = 1.0 / jac[(0, 0)];
-        let [one, _] = profile(&[1.5], &jac, 0, sd, &|us: &[Vec<f64>]| us.iter().map(|p| res(p)).collect());
-        let (lo, hi) = ((1.5f64.tanh() - 0.05).atanh(), (1.5f64.tanh() + 0.05).atanh());
-        assert!((one.0 - lo).abs() < 0.02 && (one.1 - hi).abs() < 0.03, "{one:?} against [{lo}, {hi}]");
-        assert!(one.1 - 1.5 > 1.3 * sd, "the upper side is wider than the delta method's {sd}");
-    }
-
     fn fitted(chi2: f64, k: usize) -> Fitted {
         let n = 400;
         let (aicc, bic, consistent) = criteria(chi2, n, k);
@@ -1445,6 +1080,7 @@ mod tests {
             consistent_with_noise: consistent,
             experiments: Vec::new(),
             evaluations: 0,
+            optimum: None,
         }
     }
 
@@ -1461,6 +1097,7 @@ mod tests {
             gain_aicc: fitted.as_ref().map_or(f64::NEG_INFINITY, |f| calibrated.aicc - f.aicc),
             fitted,
             kb_boundary_error: None,
+            implausible: None,
             setup: None,
         }
     }

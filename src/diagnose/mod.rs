@@ -4,13 +4,16 @@
 //! every experiment with a model ([`replay`]), time-history features ([`features`]) and the
 //! ensemble replays that fit them ([`runs`]), the noise-weighted misfit a fit minimises
 //! ([`objective`]), the diagnosis itself: calibration, the catalogue fitted, the cause named
-//! ([`diagnosis`]), the next test that would separate its rivals ([`next_test`]), the replay and diagnosis output sets ([`report`]), and the hidden-effect
-//! trials the tests and `diagnose-bench` run ([`trials`]).
+//! ([`diagnosis`]), the next test that would separate its rivals ([`next_test`]), and the
+//! replay and diagnosis output sets ([`report`]). How the diagnosis is judged (hidden-effect
+//! trials, their scenarios and rules) lives apart, in `crate::validation`.
 
+pub mod checks;
 pub mod dataset;
 pub mod diagnosis;
 pub mod effects;
 pub mod features;
+pub mod fitting;
 pub mod mu;
 pub mod next_test;
 pub mod objective;
@@ -18,7 +21,6 @@ pub mod replay;
 pub mod report;
 pub mod runs;
 pub mod synth;
-pub mod trials;
 
 use thiserror::Error;
 

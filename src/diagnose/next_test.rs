@@ -28,6 +28,9 @@ use crate::model::Model;
 pub struct Proposal {
     pub experiment: String,
     pub expected_delta_chi2: f64,
+    /// The dataset already holds this experiment: what it adds is another of it, and the
+    /// advice is how many more.
+    pub already_held: bool,
 }
 
 /// The recommendation for one pair of models.
@@ -52,6 +55,27 @@ impl Recommendation {
 
     pub fn text(&self) -> String {
         match self.proposals.first() {
+            // The data in hand already hold it and did not separate the two: only more of it can.
+            Some(p) if p.already_held => {
+                let n = (MIN_GAIN_AICC / p.expected_delta_chi2.max(1e-300)).ceil().max(1.0);
+                if p.expected_delta_chi2 > 0.0 && n <= 20.0 {
+                    format!(
+                        "next test: {} more of {} (the dataset holds one already) would separate {} from {} by an \
+                         expected chi2 difference of {:.0} at this noise",
+                        n as u32,
+                        p.experiment,
+                        self.final_model,
+                        self.rival,
+                        n * p.expected_delta_chi2
+                    )
+                } else {
+                    format!(
+                        "no standard test separates {} from {}: the best, {}, is one the dataset holds already (expected \
+                         chi2 difference {:.1} per repeat)",
+                        self.final_model, self.rival, p.experiment, p.expected_delta_chi2
+                    )
+                }
+            }
             Some(p) if p.expected_delta_chi2 >= MIN_GAIN_AICC => format!(
                 "next test: {} would separate {} from {} by an expected chi2 difference of {:.0} at this noise",
                 p.experiment, self.final_model, self.rival, p.expected_delta_chi2
@@ -195,6 +219,30 @@ fn score(obj: &Objective, a: &Model, b: &Model, plan: &Planned) -> Option<f64> {
     }
 }
 
+/// Whether the dataset already holds a planned experiment: an FRF with the same response
+/// point and condition, a campaign (at the preset's speed: the dataset's campaigns are run at
+/// it unless a row states another), a dip-excited run within 0.1 of the planned friction.
+fn held(obj: &Objective, plan: &Planned) -> bool {
+    let ds = obj.ds;
+    match *plan {
+        Planned::Frf { output, condition, .. } => {
+            let out = Location::parse(output);
+            ds.frfs.iter().any(|f| Some(f.output) == out && f.condition == condition)
+        }
+        Planned::Campaign { creep, .. } => {
+            !creep
+                && ds
+                    .campaigns
+                    .iter()
+                    .any(|c| c.points.iter().all(|p| p.conditions.iter().all(|(k, _)| k != "speed_m_per_s")))
+        }
+        Planned::Run { mu, .. } => ds
+            .histories
+            .iter()
+            .any(|h| matches!(h.excitation, Excitation::Dip { .. }) && h.mu.is_some_and(|m| (m - mu).abs() <= 0.1)),
+    }
+}
+
 /// Score every standard experiment for separating model `a` (taken as true) from `b`.
 pub fn recommend(
     obj: &Objective,
@@ -209,7 +257,8 @@ pub fn recommend(
                 Planned::Frf { label, .. } | Planned::Campaign { label, .. } | Planned::Run { label, .. } => *label,
             };
             let s = score(obj, &ma, &mb, p)?;
-            s.is_finite().then(|| Proposal { experiment: label.to_string(), expected_delta_chi2: s })
+            let already_held = held(obj, p);
+            s.is_finite().then(|| Proposal { experiment: label.to_string(), expected_delta_chi2: s, already_held })
         })
         .collect();
     proposals.sort_by(|x, y| y.expected_delta_chi2.total_cmp(&x.expected_delta_chi2));
@@ -224,7 +273,7 @@ mod tests {
         Recommendation {
             final_model: "a".into(),
             rival: "b".into(),
-            proposals: vec![Proposal { experiment: "x".into(), expected_delta_chi2: d }],
+            proposals: vec![Proposal { experiment: "x".into(), expected_delta_chi2: d, already_held: false }],
         }
     }
 
@@ -237,5 +286,18 @@ mod tests {
         assert_eq!(rec(0.0).repeats(), None);
         assert!(rec(8.3).text().contains("2 repeats of it would reach 10"));
         assert!(!rec(12.0).text().contains("repeats"));
+    }
+
+    #[test]
+    fn an_experiment_the_dataset_holds_is_advised_as_more_of_it() {
+        let mut r = rec(3.0);
+        r.proposals[0].already_held = true;
+        assert!(r.text().starts_with("next test: 4 more of x (the dataset holds one already)"), "{}", r.text());
+        r.proposals[0].expected_delta_chi2 = 0.1;
+        assert!(
+            r.text().starts_with("no standard test separates a from b: the best, x, is one the dataset holds"),
+            "{}",
+            r.text()
+        );
     }
 }

@@ -426,6 +426,47 @@ fn feature_table(obj: &Objective, base: &Model, d: &Diagnosis) -> (String, serde
     (md, serde_json::Value::Array(js))
 }
 
+/// What the chosen model had to pass to be called a cause (`diagnose::checks`).
+fn checks_md(c: &crate::diagnose::checks::CauseChecks) -> String {
+    let yes = |b: bool| if b { "yes" } else { "**no**" };
+    let mut md = "## What a cause must pass\n\n| number | fitted | moved off its start | no effect | 3-sigma interval | excludes no effect | plausible range | within reach of it |\n|---|---|---|---|---|---|---|---|\n".to_string();
+    for n in &c.numbers {
+        md += &format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            n.label,
+            sig(n.value),
+            yes(n.moved),
+            sig(n.no_effect),
+            n.interval_3sigma.map_or("-".into(), |(a, b)| format!("[{}, {}]", sig(a), sig(b))),
+            yes(n.excludes_no_effect),
+            n.plausible.map_or("-".into(), |(a, b)| format!("[{}, {}]", sig(a), sig(b))),
+            if n.plausible.is_some() { yes(!n.far_outside_plausible) } else { "-" }
+        );
+    }
+    for x in &c.cross_checks {
+        md += &format!(
+            "\nLeft-out predictions, {} against {} (each experiment left out in turn, both refitted to the others; \
+             left-out chi2, lower is better): gain {:+.1} over {} experiments that test it.\n\n| left out | {} | {} | tests it |\n|---|---|---|---|\n",
+            x.extension, x.reference, x.gain, x.counted, x.reference, x.extension
+        );
+        for e in &x.experiments {
+            md += &format!(
+                "| {} | {:.1} | {:.1} | {} |\n",
+                short(&e.label),
+                e.chi2_reference,
+                e.chi2_extended,
+                if e.determines_alone { "no (it alone determines an effect number)" } else { "yes" }
+            );
+        }
+    }
+    if c.doubts.is_empty() {
+        md += "\nEvery check passes.\n\n";
+    } else {
+        md += &format!("\nNot established as a cause: {}.\n\n", c.doubts.join("; "));
+    }
+    md
+}
+
 fn fit_line(f: &Fitted) -> String {
     format!(
         "chi2 {:.1} for {} residuals and {} parameters (AICc {:.1}, BIC {:.1}){}",
@@ -451,6 +492,9 @@ fn report_md(ds: &dataset::Dataset, base: &Model, d: &Diagnosis, gain_rows: &[[S
         md += "\n";
     }
     md += &format!("The extended model is `extended.toml` (preset `{ext_name}`); `atlas-extended.toml` maps it.\n\n");
+    if let Some(c) = &d.checks {
+        md += &checks_md(c);
+    }
     md += "## Gain per experiment\n\n| experiment | measure | baseline | extended |\n|---|---|---|---|\n";
     for r in gain_rows {
         md += &format!("| {} | {} | {} | {} |\n", r[0], r[1], r[2], r[3]);
@@ -629,6 +673,9 @@ pub fn write_diagnosis(
         "akaike_weights": d.weights,
         "findings": d.findings,
         "next_tests": d.next_tests,
+        "cause_checks": d.checks,
+        "not_excluded": d.not_excluded,
+        "calibration_rivals": d.calibration_rivals,
         "experiments": exp_js,
         "history_features": feat_js,
         "histories_not_fitted": d.runs_skipped,

@@ -5,7 +5,7 @@
 //! Scenarios, all on the reference model `frame-flutter`:
 //! - one per catalogue effect: the baseline is the reference with the effect absent
 //!   ([`effects::remove`]), the data come from the reference with the effect at a strength
-//!   drawn from the effect's range (log-uniform for log-scale effects), seeded;
+//!   drawn from the effect's trial range ([`strengths`], log-uniform for log-scale effects), seeded;
 //! - `double-mass`: the double-mass baseline against data from `frame-flutter` (the seed's
 //!   story: it lacks the elastic frame);
 //! - `null`: the reference against its own data;
@@ -19,7 +19,7 @@
 //! list ([`RIG_SCENARIOS`]), built from atoms joined by `+`, optionally after a `KIND-only:`
 //! prefix that keeps one kind of experiment (`frf-only`, `campaign-only`, `histories-only`):
 //! - a catalogue effect by name (hidden at a strength drawn from its range), or `NAME@subtle`
-//!   (at its catalogue `subtle` strength, near the layout's detection threshold: it may
+//!   (at its `subtle` strength ([`strengths`]), near the layout's detection threshold: it may
 //!   honestly stay undetermined). A contact offset is often invisible in this layout (every
 //!   campaign row states a_mm, the FRF is at the contact point): +12.6 mm on seed 1001 fits to
 //!   5.5 +- 4.8, -13.1 mm on seed 1002 shows in the free FRF (chi2 drop 28) and is named; the
@@ -47,11 +47,12 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
-use super::dataset;
-use super::diagnosis::{criteria, diagnose, Diagnosis, FittedParam, Form, Options, Verdict, MIN_GAIN_AICC};
-use super::effects::{self, CATALOGUE};
-use super::objective::{Objective, Stated, StatedForm};
-use super::synth::{self, Layout, RigParts};
+use super::strengths;
+use crate::diagnose::dataset;
+use crate::diagnose::diagnosis::{criteria, diagnose, Diagnosis, FittedParam, Form, Options, Verdict, MIN_GAIN_AICC};
+use crate::diagnose::effects::{self, CATALOGUE};
+use crate::diagnose::objective::{Objective, Stated, StatedForm};
+use crate::diagnose::synth::{self, Layout, RigParts};
 use crate::model::{preset, Model};
 
 /// Scenarios of the rig layout (see the module doc).
@@ -161,11 +162,8 @@ pub fn setup_rig(scenario: &str, seed: u64) -> Result<RigSetup> {
                     None => (name, false),
                 };
                 let e = effects::find(name).ok_or_else(|| anyhow::anyhow!("unknown scenario atom `{name}`"))?;
-                let mut v = if subtle {
-                    e.subtle
-                } else {
-                    effects::scale(e.range.0, e.range.1, e.log, rng.random_range(0.0..1.0))
-                };
+                let mut v =
+                    if subtle { strengths::of(e).subtle } else { strengths::draw(e, rng.random_range(0.0..1.0)) };
                 if e.fit.0 < 0.0 {
                     v *= sign;
                 }
@@ -356,7 +354,7 @@ pub fn setup(scenario: &str, seed: u64) -> Result<(Model, Model, Option<f64>)> {
         name => {
             let e = effects::find(name).ok_or_else(|| anyhow::anyhow!("unknown scenario `{name}`"))?;
             let t: f64 = rng.random_range(0.0..1.0);
-            let mut v = effects::scale(e.range.0, e.range.1, e.log, t);
+            let mut v = strengths::draw(e, t);
             if e.fit.0 < 0.0 && rng.random::<bool>() {
                 v = -v;
             }
