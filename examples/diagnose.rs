@@ -10,7 +10,13 @@ fn main() -> anyhow::Result<()> {
     let out = std::path::Path::new("out/example-diagnose");
     let reference = load_preset("frame-flutter")?;
     let data = out.join("data");
-    let how = synth::Written { layout: synth::Layout::Full, installed: &[], level: 1.0, seed: 7 };
+    let how = synth::Written {
+        layout: synth::Layout::Full,
+        installed: &[],
+        level: 1.0,
+        seed: 7,
+        accelerometer: pantoscope::model::Point::Strip,
+    };
     synth::write_with_effects(&reference, "frame-flutter", &[], &["plate_stiffness=0.5".into()], &how, None, &data)?;
     let ds = load_dataset(&data)?;
     let run = write_diagnosis(&ds, &reference, &[], &DiagnoseOptions::default(), &out.join("report"))?;

@@ -55,6 +55,8 @@ fn hoffmann(mu: f64, c: f64) -> System {
         joint_z: DVector::zeros(2),
         pitch: DVector::zeros(2),
         contact_offset_m: 0.0,
+        head_cg: [DVector::zeros(2), DVector::zeros(2)],
+        joint_point: [DVector::zeros(2), DVector::zeros(2)],
         contact: Contact { alpha, beta: 0.0, f0: 10.0, beta_in_linear: false },
         // v_eps tiny so the regularised sign is exactly +-1 here.
         friction: Friction { mu, speed: 1.0, v_eps: 1e-9, stribeck_a: 0.0, stribeck_v: 1.0 },

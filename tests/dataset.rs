@@ -440,7 +440,7 @@ fn batched_traces_equal_the_single_run_recorder() {
         [-0.9, -0.5, 0.6, -1.2, -0.3].iter().map(|mu| ff.with("mu", *mu).unwrap().system().unwrap()).collect();
     let cfg = RunConfig::new(1.0, 1e-4);
     let batch = Batch::from_systems(&systems, &cfg).unwrap();
-    let (t, traces) = record_batch(&batch, &cfg, 10, false);
+    let (t, traces) = record_batch(&batch, &cfg, 10, None);
     assert_eq!(traces.len(), 5);
     for (k, sys) in systems.iter().enumerate() {
         let one = record(sys, &cfg, Recording { every: 1, accelerations: false }).unwrap();

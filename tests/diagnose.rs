@@ -288,7 +288,7 @@ fn the_next_test_is_the_one_that_sees_the_difference() {
     use pantoscope::diagnose::{dataset, next_test, objective::Objective, synth};
     let ff = pantoscope::model::preset::load("frame-flutter").unwrap();
     let dir = tempfile::tempdir().unwrap();
-    let parts = synth::RigParts { frf: true, campaign: false, runs: 0 };
+    let parts = synth::RigParts { frf: true, campaign: false, runs: 0, ..Default::default() };
     synth::write_rig(&ff, &ff, &[], "frame-flutter", 1.0, 5, parts, dir.path()).unwrap();
     let ds = dataset::load(dir.path()).unwrap();
     let obj = Objective::new(&ds);
@@ -317,6 +317,7 @@ fn rig_trial(scenario: &str, seed: u64) -> (trials::Trial, pantoscope::diagnose:
 #[ignore = "slow rig trial (1-3 min): cargo test --release -- --include-ignored runs it, as .ci/run does"]
 fn rig_installed_shaft_supports_softer_than_stated_are_measured() {
     let (t, d) = rig_trial("stated-ks", 201);
+    every_value_lies_inside_its_own_intervals(&d);
     let (v, sd) = t.fitted.unwrap();
     let truth = t.strength.unwrap();
     assert!((v - truth).abs() < 3.0 * sd.max(1e-3), "factor {v} +- {sd} for {truth}");
@@ -349,6 +350,26 @@ fn rig_a_strong_second_effect_is_bounded_by_its_chi2_profile() {
     assert!(lo < beta.value - 3.0 * beta.std, "the profile is wider than the delta method on the low side");
     let (a, b) = beta.interval_68.unwrap();
     assert!(lo < a && a < beta.value && beta.value < b && b <= hi, "68 % [{a}, {b}] inside [{lo}, {hi}]");
+    every_value_lies_inside_its_own_intervals(&d);
+    // Both effects passed what a cause must: moved, clear of "no effect", predictive.
+    let checks = d.checks.as_ref().expect("checks of the chosen pair");
+    assert!(checks.numbers.iter().all(|n| n.moved && n.excludes_no_effect), "{:?}", checks.numbers);
+    assert!(!checks.cross_checks.is_empty(), "left-out predictions were made");
+}
+
+/// Values and their intervals come from one optimum: each reported value lies inside its own
+/// 68 % and 3-sigma intervals, and the 68 % inside the 3-sigma.
+fn every_value_lies_inside_its_own_intervals(d: &pantoscope::diagnose::diagnosis::Diagnosis) {
+    for p in &d.final_fit.params {
+        if let (Some((a, b)), Some((lo, hi))) = (p.interval_68, p.interval_3sigma) {
+            assert!(
+                lo <= a && a <= p.value && p.value <= b && b <= hi,
+                "{}: {} with [{a}, {b}] / [{lo}, {hi}]",
+                p.key,
+                p.value
+            );
+        }
+    }
 }
 
 #[test]
@@ -497,4 +518,86 @@ fn seed_000s_campaign_gets_no_confident_cause_from_an_implausible_frame() {
     assert!(kw < 3e4, "kw {kw}");
     assert!(frame.implausible.is_some() && d.summary.contains("kw_n_per_m = "), "{}", d.summary);
     assert!(d.named.is_empty(), "{:?}", d.named);
+}
+
+/// A campaign-only dataset whose installed plates are 0.8 of the stated gamma: calibration
+/// alone (the head suspension 15 % softer, 1.5 prior sigmas) explains the campaign as well as
+/// the stated factor does, and nothing pins the calibration. That is reported as an ambiguity
+/// with the test that tells the two apart, not as "nothing missing".
+#[test]
+fn a_calibration_shift_that_mimics_a_stated_factor_is_reported_as_a_rival() {
+    let dir = tempfile::tempdir().unwrap();
+    let rig = dir.path().join("rig");
+    let o = Command::new(env!("CARGO_BIN_EXE_pantoscope"))
+        .args([
+            "synth",
+            "--preset",
+            "frame-flutter",
+            "--layout",
+            "rig",
+            "--installed",
+            "gamma=0.8",
+            "--seed",
+            "11",
+            "--out",
+        ])
+        .arg(&rig)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let toml = std::fs::read_to_string(rig.join("dataset.toml")).unwrap();
+    let head = &toml[..toml.find("[[frf]]").unwrap()];
+    std::fs::write(rig.join("dataset.toml"), format!("{head}[[campaign]]\nfile = \"campaign.csv\"\n")).unwrap();
+    let ds = pantoscope::diagnose::dataset::load(&rig).unwrap();
+    let obj = pantoscope::diagnose::objective::Objective::new(&ds);
+    let ff = pantoscope::model::preset::load("frame-flutter").unwrap();
+    let d = pantoscope::diagnose::diagnosis::diagnose(&obj, &ff, &Default::default()).unwrap();
+    assert_eq!(d.verdict, Verdict::Ambiguous, "{}", d.summary);
+    let r = d.calibration_rivals.iter().find(|r| r.effect == "plate_stiffness").expect("the stated gamma as a rival");
+    assert!(r.form != Form::Value && (r.value - 0.8).abs() < 3.0 * r.std.max(0.01), "{} +- {}", r.value, r.std);
+    assert!(d.summary.contains("the calibration's shift") && d.summary.contains("kh_n_per_m"), "{}", d.summary);
+    let first = d.next_tests.first().expect("a next test");
+    assert!(first.rival.contains("calibration at the preset's values"), "{}", first.text());
+    assert!(first.proposals[0].expected_delta_chi2 >= 10.0 && !first.proposals[0].already_held, "{}", first.text());
+}
+
+/// Runs measured with the accelerometers at the pan-head body's centre of gravity: the dataset
+/// says so, the model reads its accelerations there, and the reference model then fits the
+/// horizontal acceleration RMS; read at the strip instead, the same model misfits it.
+#[test]
+fn accelerometers_at_the_head_cg_are_modelled_there() {
+    use pantoscope::diagnose::{dataset, objective::Objective};
+    let dir = tempfile::tempdir().unwrap();
+    let rig = dir.path().join("rig");
+    let o = Command::new(env!("CARGO_BIN_EXE_pantoscope"))
+        .args(["synth", "--preset", "frame-flutter", "--layout", "rig", "--accelerometer", "head-cg", "--seed", "12"])
+        .arg("--out")
+        .arg(&rig)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let toml = std::fs::read_to_string(rig.join("dataset.toml")).unwrap();
+    assert_eq!(toml.matches("accelerometer = \"head_cg\"").count(), 3, "{toml}");
+    let ff = pantoscope::model::preset::load("frame-flutter").unwrap();
+    let history_chi2 = |dir: &std::path::Path| -> f64 {
+        let ds = dataset::load(dir).unwrap();
+        let obj = Objective::new(&ds);
+        let r = obj.residuals(&ff, &[]);
+        r[obj.counts.linear()..].iter().map(|x| x * x).sum()
+    };
+    let ds = dataset::load(&rig).unwrap();
+    assert!(ds.histories.iter().all(|h| h.accelerometer == pantoscope::model::Point::HeadCg));
+    let right = history_chi2(&rig);
+    std::fs::write(rig.join("dataset.toml"), toml.replace("accelerometer = \"head_cg\"\n", "")).unwrap();
+    let wrong = history_chi2(&rig);
+    eprintln!("history chi2 {right:.1} read at the head's CG, {wrong:.1} read at the strip");
+    assert!(wrong > right + 10.0, "history chi2 {right} at the head's CG, {wrong} read at the strip");
+    // A bad location is an input error naming the key.
+    std::fs::write(
+        rig.join("dataset.toml"),
+        toml.replacen("accelerometer = \"head_cg\"", "accelerometer = \"roof\"", 1),
+    )
+    .unwrap();
+    let err = dataset::load(&rig).unwrap_err().to_string();
+    assert!(err.contains("roof") && err.contains("dataset.toml"), "{err}");
 }

@@ -97,6 +97,10 @@ pub struct SynthArgs {
     /// ks_n_per_m=0.8 or gamma=0.6 (actual = factor x stated), a_mm=12 (actual = stated + 12 mm).
     #[arg(long = "installed", value_name = "KEY=VALUE", allow_hyphen_values = true)]
     pub installed: Vec<String>,
+    /// Rig layout: where the runs' accelerometers sit (`strip`, `head-cg`: the pan-head body's
+    /// centre of gravity, `joint`: the pan-head joint); stated in dataset.toml.
+    #[arg(long, value_enum, default_value_t = AccelAt::Strip)]
+    pub accelerometer: AccelAt,
     /// Output dataset folder (created).
     #[arg(long)]
     pub out: PathBuf,
@@ -580,4 +584,22 @@ pub struct CriticalityArgs {
     pub out: PathBuf,
     #[arg(long)]
     pub json: bool,
+}
+
+/// Where an accelerometer sits, as typed on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum AccelAt {
+    Strip,
+    HeadCg,
+    Joint,
+}
+
+impl From<AccelAt> for pantoscope::model::Point {
+    fn from(a: AccelAt) -> Self {
+        match a {
+            AccelAt::Strip => pantoscope::model::Point::Strip,
+            AccelAt::HeadCg => pantoscope::model::Point::HeadCg,
+            AccelAt::Joint => pantoscope::model::Point::Joint,
+        }
+    }
 }

@@ -45,7 +45,13 @@ pub(super) fn synth(a: SynthArgs) -> Result<()> {
         &a.model.preset,
         &a.model.overrides,
         &a.effects,
-        &synth::Written { layout: a.layout, installed: &a.installed, level: a.noise, seed: a.seed },
+        &synth::Written {
+            layout: a.layout,
+            installed: &a.installed,
+            level: a.noise,
+            seed: a.seed,
+            accelerometer: a.accelerometer.into(),
+        },
         a.compare_with.as_deref(),
         &a.out,
     )?;

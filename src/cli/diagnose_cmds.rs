@@ -24,7 +24,10 @@ pub(super) fn diagnose(a: DiagnoseArgs) -> Result<()> {
         }
     };
     preset::apply_overrides(&mut base, &a.overrides)?;
-    let opts = Options { frame_template: a.frame_template.clone(), ..Default::default() };
+    // Stage lines on stderr as the diagnosis goes (a rig dataset takes a minute or more).
+    let progress: pantoscope::diagnose::diagnosis::Progress =
+        std::sync::Arc::new(|what: &str, secs: f64| eprintln!("diagnose: {what} ({secs:.1} s)"));
+    let opts = Options { frame_template: a.frame_template.clone(), progress: Some(progress), ..Default::default() };
     let r = report::write_diagnosis(&ds, &base, &a.overrides, &opts, &a.out)?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&r.meta)?);

@@ -24,7 +24,7 @@ use rayon::prelude::*;
 
 use super::diagnosis::{Candidate, Form, MIN_GAIN_AICC};
 use super::effects;
-use super::fitting::{Fitted, LeftOut, Problem};
+use super::fitting::{Fitted, FittedParam, LeftOut, Problem};
 use super::objective::{Objective, StatedForm};
 use crate::io::sig4;
 use crate::model::Model;
@@ -152,6 +152,49 @@ fn no_effect(baseline: &Model, param: &str, stated: Option<StatedForm>) -> f64 {
     }
 }
 
+/// One effect number against "no effect" and its plausible range; failures go to `doubts`.
+fn number_check(baseline: &Model, p: &FittedParam, doubts: &mut Vec<String>) -> NumberCheck {
+    let none = no_effect(baseline, p.key, p.stated);
+    let excludes = match p.interval_3sigma {
+        Some((lo, hi)) => !(lo..=hi).contains(&none),
+        None => p.std.is_finite() && (p.value - none).abs() > 3.0 * p.std,
+    };
+    let e = effects::CATALOGUE.iter().find(|e| e.param == p.key).filter(|_| p.stated.is_none());
+    let far = e.is_some_and(|e| e.far_outside(p.value));
+    let label = p.label();
+    if !p.moved {
+        doubts.push(format!("the fit of {label} never moved off its start ({})", sig4(p.value)));
+    } else if !excludes {
+        let (lo, hi) = p.interval_3sigma.unwrap_or((f64::NAN, f64::NAN));
+        doubts.push(format!(
+            "{label} = {}, whose 3-sigma interval [{}, {}] includes no effect ({})",
+            sig4(p.value),
+            sig4(lo),
+            sig4(hi),
+            sig4(none)
+        ));
+    }
+    if let Some(e) = e.filter(|_| far) {
+        doubts.push(format!(
+            "{label} = {} lies far outside what real pantographs have ({} to {}: {})",
+            sig4(p.value),
+            sig4(e.plausible.0),
+            sig4(e.plausible.1),
+            e.name
+        ));
+    }
+    NumberCheck {
+        label,
+        value: p.value,
+        moved: p.moved,
+        no_effect: none,
+        interval_3sigma: p.interval_3sigma,
+        excludes_no_effect: excludes,
+        plausible: e.map(|e| e.plausible),
+        far_outside_plausible: far,
+    }
+}
+
 /// The checks of the chosen candidate `c` with its final fit `f` (profiled); `reference` the
 /// calibrated baseline's problem and fit, `first` the first effect alone where `c` is a pair.
 pub(super) fn cause_checks(
@@ -167,47 +210,7 @@ pub(super) fn cause_checks(
         .params
         .iter()
         .filter(|p| p.prior.is_none() && p.determined)
-        .map(|p| {
-            let none = no_effect(baseline, p.key, p.stated);
-            let excludes = match p.interval_3sigma {
-                Some((lo, hi)) => !(lo..=hi).contains(&none),
-                None => p.std.is_finite() && (p.value - none).abs() > 3.0 * p.std,
-            };
-            let e = effects::CATALOGUE.iter().find(|e| e.param == p.key).filter(|_| p.stated.is_none());
-            let far = e.is_some_and(|e| e.far_outside(p.value));
-            let label = p.label();
-            if !p.moved {
-                doubts.push(format!("the fit of {label} never moved off its start ({})", sig4(p.value)));
-            } else if !excludes {
-                let (lo, hi) = p.interval_3sigma.unwrap_or((f64::NAN, f64::NAN));
-                doubts.push(format!(
-                    "{label} = {}, whose 3-sigma interval [{}, {}] includes no effect ({})",
-                    sig4(p.value),
-                    sig4(lo),
-                    sig4(hi),
-                    sig4(none)
-                ));
-            }
-            if let Some(e) = e.filter(|_| far) {
-                doubts.push(format!(
-                    "{label} = {} lies far outside what real pantographs have ({} to {}: {})",
-                    sig4(p.value),
-                    sig4(e.plausible.0),
-                    sig4(e.plausible.1),
-                    e.name
-                ));
-            }
-            NumberCheck {
-                label,
-                value: p.value,
-                moved: p.moved,
-                no_effect: none,
-                interval_3sigma: p.interval_3sigma,
-                excludes_no_effect: excludes,
-                plausible: e.map(|e| e.plausible),
-                far_outside_plausible: far,
-            }
-        })
+        .map(|p| number_check(baseline, p, &mut doubts))
         .collect();
     let mut cross_checks = Vec::new();
     let check = |ext: (&Candidate, &Fitted), refr: (&str, &Problem, &Fitted)| -> Option<CrossCheck> {
@@ -241,4 +244,54 @@ pub(super) fn cause_checks(
         }
     }
     CauseChecks { numbers, cross_checks, doubts }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::preset;
+
+    fn param(key: &'static str, value: f64, interval: (f64, f64), moved: bool) -> FittedParam {
+        FittedParam {
+            key,
+            stated: None,
+            value,
+            std: 9.0,
+            bounds: (0.0, 5000.0),
+            at_bound: false,
+            determined: true,
+            prior: None,
+            prior_sigmas: None,
+            interval_68: Some(interval),
+            interval_3sigma: Some(interval),
+            moved,
+        }
+    }
+
+    #[test]
+    fn a_stalled_fit_or_an_interval_over_no_effect_is_doubted() {
+        // The failure seen on independent data: contact damping 2499.9 +- 9 (the scan's middle
+        // point), its 3-sigma profile the whole range, the preset's 1500 inside it.
+        let ff = preset::load("frame-flutter").unwrap();
+        let mut doubts = Vec::new();
+        let n = number_check(&ff, &param("beta_n_s_per_m", 2499.9, (0.0, 5000.0), true), &mut doubts);
+        assert_eq!(n.no_effect, 1500.0);
+        assert!(
+            !n.excludes_no_effect && doubts.len() == 1 && doubts[0].contains("includes no effect (1500"),
+            "{doubts:?}"
+        );
+        let mut doubts = Vec::new();
+        number_check(&ff, &param("beta_n_s_per_m", 2499.9, (2480.0, 2520.0), false), &mut doubts);
+        assert!(doubts.len() == 1 && doubts[0].contains("never moved off its start"), "{doubts:?}");
+        let mut doubts = Vec::new();
+        let n = number_check(&ff, &param("beta_n_s_per_m", 2600.0, (2100.0, 3100.0), true), &mut doubts);
+        assert!(n.excludes_no_effect && doubts.is_empty(), "{doubts:?}");
+        // A switched-off frame is absent at its rigid end; a fitted frame far too soft is doubted.
+        let mut rigid = ff.clone();
+        rigid.params.set_effect("frame_elastic", false).unwrap();
+        let mut doubts = Vec::new();
+        let n = number_check(&rigid, &param("kw_n_per_m", 2.1e4, (2.0e4, 2.2e4), true), &mut doubts);
+        assert_eq!(n.no_effect, 1e7);
+        assert!(n.far_outside_plausible && doubts.iter().any(|d| d.contains("far outside")), "{doubts:?}");
+    }
 }

@@ -173,6 +173,8 @@ pub struct History {
     pub accel_x_m_per_s2: Option<Vec<f64>>,
     /// (f_x, f_z) of the joint force transducers.
     pub joint_forces_n: Option<(Vec<f64>, Vec<f64>)>,
+    /// Where the accelerometers sit (`accelerometer` in dataset.toml; the strip by default).
+    pub accelerometer: crate::model::Point,
 }
 
 impl History {
@@ -259,6 +261,7 @@ struct RawHistory {
     mu: Option<f64>,
     mu_sigma: Option<f64>,
     excitation: Option<RawExcitation>,
+    accelerometer: Option<crate::model::Point>,
 }
 
 #[derive(Deserialize)]
@@ -459,6 +462,7 @@ pub fn load_with(dir: &Path, model: Option<&Model>) -> Result<Dataset, DataError
         }
         hist.mu = h.mu;
         hist.mu_sigma = h.mu_sigma;
+        hist.accelerometer = h.accelerometer.unwrap_or_default();
         hist.excitation = match &h.excitation {
             None | Some(RawExcitation::Standard) => Excitation::Standard,
             Some(RawExcitation::Dip { at_s, depth_mm, duration_s }) => {
@@ -848,5 +852,6 @@ pub fn parse_history(file: &str, text: &str) -> Result<History, DataError> {
         accel_z_m_per_s2: accel_z,
         accel_x_m_per_s2: accel_x,
         joint_forces_n: joint,
+        accelerometer: Default::default(),
     })
 }

@@ -75,6 +75,8 @@ pub const DISTINCT_AICC: f64 = 4.0;
 /// A calibration value further than this many prior sigmas from the preset's is reported as a
 /// finding (the data push it: a mis-stated preset, or a missing effect it stands in for).
 pub const PRIOR_FINDING_SIGMAS: f64 = 2.5;
+/// Calibration values within this many prior sigmas of the preset's are one start, not two.
+const START_SIGMAS: f64 = 0.5;
 /// Points of the coarse scan that starts each candidate's fit.
 const SCAN_POINTS: usize = 9;
 /// Points of the scan that screens a second effect on top of an adequate first one: every
@@ -251,8 +253,9 @@ fn carrier(
 }
 
 /// Fit one candidate: the effect's number with the calibration parameters (priors about the
-/// preset's values). Two starts, the preset's calibration values and the calibrated ones,
-/// each with its own scan of the effect's number (one batch); the lower chi2 is kept.
+/// preset's values). Two starts, the preset's calibration values and the calibrated ones
+/// (one where they lie within [`START_SIGMAS`] prior sigmas), each with its own scan of the
+/// effect's number (one batch); the lower chi2 is kept.
 fn try_effect(
     obj: &Objective,
     baseline: &Model,
@@ -284,13 +287,30 @@ fn try_effect(
     let keys = calibration_keys(&base);
     frees.push(free);
     c.setup = Some((base.clone(), frees.clone()));
-    c.fitted = cal_starts
-        .iter()
+    // The second start is there to leave a calibration that absorbed the effect: where the
+    // calibration stayed within half a prior sigma of the preset's values, both starts lie
+    // within the prior's resolution of each other and one fit does (half the candidate's time).
+    let close = |a: &Model, b: &Model| {
+        keys.iter().all(|k| (a.params.get(k) / b.params.get(k)).abs().ln().abs() < START_SIGMAS * CALIBRATION_PRIOR)
+    };
+    let starts: Vec<&Model> = match cal_starts.as_slice() {
+        [preset, calibrated] if close(preset, calibrated) => vec![calibrated],
+        all => all.iter().collect(),
+    };
+    let scanned: Vec<(Vec<f64>, f64)> = starts
+        .into_iter()
         .filter_map(|from| {
             let cal: Vec<f64> = keys.iter().map(|k| from.params.get(k)).collect();
-            let (start, _) = best_of_scan(obj, &base, &frees, &cal, &scan)?;
-            Some(fit(obj, &base, &frees, &start))
+            best_of_scan(obj, &base, &frees, &cal, &scan)
         })
+        .collect();
+    // A start whose best scan point lies the evidence bar above the other's is not pursued:
+    // its fit would have to gain that much just to tie.
+    let best_scan = scanned.iter().map(|s| s.1).fold(f64::INFINITY, f64::min);
+    c.fitted = scanned
+        .iter()
+        .filter(|(_, chi2)| chi2.is_nan() || *chi2 <= best_scan + MIN_GAIN_AICC)
+        .map(|(start, _)| fit(obj, &base, &frees, start))
         .min_by(|a, b| a.chi2.total_cmp(&b.chi2));
     c
 }
@@ -303,6 +323,7 @@ pub struct CalibrationRival {
     /// The candidate's label, e.g. `plate_stiffness (stated x factor)`.
     pub label: String,
     pub effect: &'static str,
+    pub form: Form,
     /// Its number, fitted with the calibration held at the preset's values.
     pub param: &'static str,
     pub value: f64,
@@ -343,6 +364,7 @@ fn calibration_rivals(
             (f.consistent_with_noise && aicc <= calibrated.aicc + DISTINCT_AICC).then(|| CalibrationRival {
                 label: Candidate::new(e, form).label(),
                 effect: e.name,
+                form,
                 param: e.param,
                 value: p.value,
                 std: p.std,
@@ -491,17 +513,32 @@ pub struct Diagnosis {
     pub final_fit: Fitted,
 }
 
-#[derive(Debug, Clone)]
+/// Told each stage of a diagnosis as it ends: its name and the seconds since the start.
+pub type Progress = std::sync::Arc<dyn Fn(&str, f64) + Send + Sync>;
+
+#[derive(Clone)]
 pub struct Options {
     /// Preset of the frame an elastic-frame extension of a lumped model takes.
     pub frame_template: String,
     /// Try a second effect on top of the best single one.
     pub pairs: bool,
+    /// Stage reports (calibration, candidates, pairs, profiles, checks, next tests).
+    pub progress: Option<Progress>,
+}
+
+impl std::fmt::Debug for Options {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Options")
+            .field("frame_template", &self.frame_template)
+            .field("pairs", &self.pairs)
+            .field("progress", &self.progress.is_some())
+            .finish()
+    }
 }
 
 impl Default for Options {
     fn default() -> Self {
-        Options { frame_template: "frame-flutter".into(), pairs: true }
+        Options { frame_template: "frame-flutter".into(), pairs: true, progress: None }
     }
 }
 
@@ -643,6 +680,12 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
             template.kind.key()
         )));
     }
+    let t0 = std::time::Instant::now();
+    let stage = |what: &str| {
+        if let Some(p) = &opts.progress {
+            p(what, t0.elapsed().as_secs_f64());
+        }
+    };
     let before = score(obj, baseline);
     let frees = calibration_frees(baseline);
     let start: Vec<f64> = frees.iter().map(|f| baseline.params.get(f.key())).collect();
@@ -657,6 +700,7 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
             c.implausible = implausibility(c);
         }
     }
+    stage(&format!("calibration and {} candidates fitted", candidates.iter().filter(|c| c.fitted.is_some()).count()));
     // Forward selection: a second effect on top of the best single one.
     let order = ranked(&candidates);
     let mut pairs: Vec<Candidate> = Vec::new();
@@ -691,6 +735,7 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
             }
         }
     }
+    stage(&format!("{} second effects fitted on top of the best", pairs.iter().filter(|c| c.fitted.is_some()).count()));
     for c in candidates.iter_mut().chain(pairs.iter_mut()) {
         c.kb_boundary_error =
             c.fitted.as_ref().and_then(|f| kb_boundary_error(obj, &adjusted(&f.model, &f.stated).ok()?));
@@ -730,30 +775,32 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
     if let Some((base, frees)) = chosen.and_then(|c| c.setup.as_ref()) {
         final_fit = Problem::new(obj, base, frees).with_profiles(final_fit);
     }
+    stage("chi2 profiles of the chosen model");
     let calibrated_problem = Problem::new(obj, baseline, &frees);
     let checks = chosen.map(|c| {
         let first = chosen_pair.and(single.best).map(|b| &candidates[b]);
         cause_checks(obj, baseline, c, &final_fit, (&calibrated_problem, &calibrated), first)
     });
+    stage("checks of the chosen model (left-out experiments)");
     let own: Vec<&'static str> = chosen.map(|c| c.effects()).unwrap_or_default();
     let not_excluded = not_excluded(obj, baseline, &candidates, &own);
+    stage("effects the data cannot exclude");
     // A cause must pass its checks; one that fails any is weak evidence at most.
     let doubts: Vec<String> = checks.as_ref().map(|c| c.doubts.clone()).unwrap_or_default();
     let lowered = verdict == Verdict::Cause && !doubts.is_empty();
     if lowered {
         verdict = Verdict::Weak;
     }
-    // Where no cause is named but the calibration itself explains a misfit of the preset's
-    // values, the shift is an explanation as well: rivals that explain the data without it.
+    // Where no cause is named but the calibration itself gains the evidence bar over the
+    // preset's values, its shift is an explanation as well (with no FRF to pin them, the
+    // calibration's 10 % priors are cheap): rivals that explain the data without it.
     let calibration_gain = before.chi2 - calibrated.chi2;
-    let calibration_rivals = if matches!(verdict, Verdict::NothingMissing | Verdict::Weak)
-        && !before.consistent_with_noise
-        && calibration_gain >= MIN_GAIN_AICC
-    {
-        calibration_rivals(obj, baseline, &calibrated, &template, &tried)
-    } else {
-        Vec::new()
-    };
+    let calibration_rivals =
+        if matches!(verdict, Verdict::NothingMissing | Verdict::Weak) && calibration_gain >= MIN_GAIN_AICC {
+            calibration_rivals(obj, baseline, &calibrated, &template, &tried)
+        } else {
+            Vec::new()
+        };
     let mut named = named;
     if verdict == Verdict::NothingMissing && !calibration_rivals.is_empty() {
         verdict = Verdict::Ambiguous;
@@ -866,8 +913,8 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
                 .collect();
             format!(
                 "ambiguous: the calibration's shift from the preset's values ({}; calibrated AICc {:.1}, a chi2 drop of \
-                 {calibration_gain:.1}) or {} explain the data about equally well: calibration alone cannot be told from \
-                 missing or mis-stated physics here",
+                 {calibration_gain:.1}) or {} explain the data as well: with nothing to pin the calibration, a shift of it \
+                 cannot be told from missing or mis-stated physics here",
                 if shifts.is_empty() { "several small shifts".to_string() } else { shifts.join(", ") },
                 calibrated.aicc,
                 rivals.join(" or ")
@@ -918,7 +965,10 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
     } else {
         let list: Vec<String> = not_excluded
             .iter()
-            .map(|n| format!("{} ({} up to {} is consistent with them)", n.effect, n.param, crate::io::sig4(n.up_to)))
+            .map(|n| {
+                let how = if n.up_to < n.typical { "as low as" } else { "as high as" };
+                format!("{} ({} {how} {} is consistent with them)", n.effect, n.param, crate::io::sig4(n.up_to))
+            })
             .collect();
         format!("{summary}; not excluded by these data: {}", list.join(", "))
     };
@@ -937,6 +987,7 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
             weak_refs.push((format!("the calibrated baseline (without {})", named.join(" and ")), &calibrated));
         }
     }
+    stage("calibration rivals");
     let mut next_tests = next_tests(obj, chosen, &all, &final_fit, &weak_refs, &not_excluded);
     for r in &calibration_rivals {
         let a = ("the calibrated baseline", &calibrated.model, calibrated.stated.as_slice());
@@ -945,6 +996,7 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
             next_tests.insert(0, rec);
         }
     }
+    stage("next tests");
     let baseline_kb_error = kb_boundary_error(obj, baseline);
     let calibrated_kb_error = kb_boundary_error(obj, &calibrated.model);
     Ok(Diagnosis {
@@ -1016,10 +1068,11 @@ fn next_tests(
         let Some(e) = effects::find(n.effect) else { continue };
         let Ok(m) = effects::apply(&final_fit.model, e, n.typical) else { continue };
         let label = format!(
-            "{final_label} plus {} at {} = {} (not excluded by these data: up to {} at 3 sigma)",
+            "{final_label} plus {} at {} = {} (not excluded by these data: {} {} at 3 sigma)",
             n.effect,
             n.param,
             crate::io::sig4(n.typical),
+            if n.up_to < n.typical { "as low as" } else { "as high as" },
             crate::io::sig4(n.up_to)
         );
         let a = (final_label.as_str(), &final_fit.model, final_fit.stated.as_slice());

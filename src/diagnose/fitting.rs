@@ -458,11 +458,27 @@ impl<'o, 'd> Problem<'o, 'd> {
         fitted
     }
 
-    /// Fit from `start` (parameter units).
+    /// Fit from `start` (parameter units). A fit that did not move any number off its start
+    /// stopped at its first step: the linearisation there predicted a descent that the
+    /// residuals did not give (a kink at that very point, e.g. where the least-stable mode of
+    /// a campaign's condition set changes; seen on a mis-set head suspension, chi2 2564 left
+    /// where it was, while a start 3e-6 away in k_h fitted to 409). It is restarted from
+    /// points [`RESTART_U`] either side of the start along every number, and the best kept.
     pub(super) fn fit(&self, start: &[f64]) -> Fitted {
         // Starts a little inside the bounds: at a bound the map has no gradient to leave it by.
         let u0: Vec<f64> = self.frees.iter().zip(start).map(|(f, v)| f.u_of(*v).clamp(-4.0, 4.0)).collect();
-        self.fit_u(&u0, u0.clone())
+        let mut best = self.fit_u(&u0, u0.clone());
+        if best.params.iter().any(|p| p.moved) {
+            return best;
+        }
+        for sign in [1.0, -1.0] {
+            let shifted: Vec<f64> = u0.iter().map(|u| u + sign * RESTART_U).collect();
+            let f = self.fit_u(&shifted, u0.clone());
+            if f.chi2 < best.chi2 {
+                best = f;
+            }
+        }
+        best
     }
 
     /// The chi2 profiles of `fitted`'s effect numbers (those without a prior that the data
@@ -583,6 +599,9 @@ pub(super) fn fit(obj: &Objective, base: &Model, frees: &[Free], start: &[f64]) 
 /// A fit whose number ends within this of its start (logistic coordinate) never moved: its
 /// sigma describes the start, not an optimum.
 const MOVED_U: f64 = 1e-6;
+/// How far from a stalled start its restarts lie, in the logistic coordinate (for a
+/// calibration number about 1 % of its value).
+const RESTART_U: f64 = 0.02;
 /// A chi2 profile point this much below the optimum sends the fit on from there.
 const PROFILE_RESTART_CHI2: f64 = 0.5;
 /// The share of the whole dataset's information (inverse marginal variance) on an effect

@@ -184,7 +184,7 @@ fn score(obj: &Objective, a: &Model, b: &Model, plan: &Planned) -> Option<f64> {
         Planned::Run { mu, .. } => {
             let dip = Excitation::Dip { at_s: 0.2, depth_mm: 0.5, duration_s: 0.05 };
             let (dt, samples) = (5e-4, 6000);
-            let (t, tr) = runs::record_run(a, mu, None, dip, dt, samples).ok()?;
+            let (t, tr) = runs::record_run(a, mu, None, dip, dt, samples, crate::model::Point::Strip).ok()?;
             let rec = Record {
                 t_s: &t,
                 force_n: Some(&tr.contact_force_n),
@@ -209,6 +209,7 @@ fn score(obj: &Objective, a: &Model, b: &Model, plan: &Planned) -> Option<f64> {
                 sample_dt: dt,
                 samples,
                 measured,
+                accelerometer: crate::model::Point::Strip,
             };
             let terms = [term];
             let v = runs::evaluate(&terms, &[a, b]);

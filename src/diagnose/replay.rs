@@ -356,8 +356,15 @@ pub fn replay_history(
     let dt = h.dt();
     let sample_dt = if dt.is_finite() && dt > 0.0 { dt.min(1e-3) } else { 1e-3 };
     let samples = (length / sample_dt).round() as usize;
-    let (tm, run) =
-        super::runs::record_run(model, mu.clamp(-5.0, 5.0), h.speed_m_per_s, h.excitation, sample_dt, samples)?;
+    let (tm, run) = super::runs::record_run(
+        model,
+        mu.clamp(-5.0, 5.0),
+        h.speed_m_per_s,
+        h.excitation,
+        sample_dt,
+        samples,
+        h.accelerometer,
+    )?;
     let fm = run.contact_force_n;
     let lm = run.lost;
     let measured = features(&h.t_s, force, &lost, force_noise_n.unwrap_or(0.0));

@@ -23,8 +23,9 @@ use serde::Serialize;
 use super::dataset::{Dataset, Direction, Excitation, History};
 use super::features::{self, Measured, Record, Sensors};
 use super::DiagnoseError;
-use crate::model::Model;
-use crate::sim::history::record_batch;
+use crate::model::{Model, Point};
+use crate::sim::batch::pad;
+use crate::sim::history::{record_batch, AccelRows};
 use crate::sim::{Batch, BatchBuilder, RunConfig};
 
 /// Standard-normal quantiles of the ensemble members (the midpoints of five equal-probability
@@ -49,6 +50,8 @@ pub struct RunTerm {
     pub sample_dt: f64,
     pub samples: usize,
     pub measured: Vec<Measured>,
+    /// Where the run's accelerometers sit (the strip unless the dataset says otherwise).
+    pub accelerometer: Point,
 }
 
 impl RunTerm {
@@ -138,12 +141,14 @@ pub fn term(h: &History, model: &Model, sensors: Sensors, mu_noise: f64) -> Resu
         sample_dt: dt,
         samples: n - 1,
         measured,
+        accelerometer: h.accelerometer,
     })
 }
 
 /// One run of `model` under stated conditions, recorded every `sample_dt` for `samples`
 /// samples (after t = 0) the way a replay records it: what `synth` measures. Returns the
 /// sample times and the trace (with accelerations).
+#[allow(clippy::too_many_arguments)]
 pub fn record_run(
     model: &Model,
     mu: f64,
@@ -151,6 +156,7 @@ pub fn record_run(
     excitation: Excitation,
     sample_dt: f64,
     samples: usize,
+    accelerometer: Point,
 ) -> Result<(Vec<f64>, crate::sim::history::Trace), DiagnoseError> {
     let t = RunTerm {
         file: String::new(),
@@ -162,15 +168,18 @@ pub fn record_run(
         sample_dt,
         samples,
         measured: Vec::new(),
+        accelerometer,
     };
     let mut m = model.with("mu", mu)?;
     if let Some(v) = speed_m_per_s {
         m = m.with("speed_m_per_s", v)?;
     }
     let cfg = t.config();
-    let mut b = Batch::from_systems(&[m.system()?], &cfg)?;
+    let sys = m.system()?;
+    let rows = [point_rows(&sys, accelerometer)];
+    let mut b = Batch::from_systems(&[sys], &cfg)?;
     excite(&mut b, &excitation);
-    let (times, mut traces) = record_batch(&b, &cfg, t.substeps(), true);
+    let (times, mut traces) = record_batch(&b, &cfg, t.substeps(), Some(&rows));
     Ok((times, traces.pop().expect("one variant")))
 }
 
@@ -191,6 +200,12 @@ pub fn terms(ds: &Dataset, sensors: Sensors, mu_noise: f64) -> (Vec<RunTerm>, Ve
 pub struct ModelValue {
     pub mean: f64,
     pub sd: f64,
+}
+
+/// The padded (horizontal, vertical) rows of an accelerometer at `point` of `sys`.
+fn point_rows(sys: &crate::model::System, point: Point) -> AccelRows {
+    let (x, z) = sys.point_rows(point);
+    [pad(x), pad(z)]
 }
 
 /// The member systems of one model for one term.
@@ -231,6 +246,7 @@ pub fn evaluate(terms: &[RunTerm], models: &[&Model]) -> Vec<Option<Vec<Vec<Mode
     for (cfg, every, idx) in &groups {
         // (model, term) of each block of MEMBERS variants, in batch order.
         let mut order = Vec::new();
+        let mut rows: Vec<AccelRows> = Vec::new();
         let mut builder = BatchBuilder::default();
         for (mi, model) in models.iter().enumerate() {
             if out[mi].is_none() {
@@ -239,10 +255,15 @@ pub fn evaluate(terms: &[RunTerm], models: &[&Model]) -> Vec<Option<Vec<Vec<Mode
             let mut pieces = Vec::new();
             let mut ok = true;
             for &ti in idx {
-                match member_systems(model, &terms[ti]).ok().and_then(|s| Batch::from_systems(&s, cfg).ok()) {
-                    Some(mut b) => {
+                let systems = member_systems(model, &terms[ti]).ok();
+                let built = systems.and_then(|s| {
+                    let r: Vec<AccelRows> = s.iter().map(|x| point_rows(x, terms[ti].accelerometer)).collect();
+                    Some((Batch::from_systems(&s, cfg).ok()?, r))
+                });
+                match built {
+                    Some((mut b, r)) => {
                         excite(&mut b, &terms[ti].excitation);
-                        pieces.push((ti, b));
+                        pieces.push((ti, b, r));
                     }
                     None => ok = false,
                 }
@@ -251,8 +272,9 @@ pub fn evaluate(terms: &[RunTerm], models: &[&Model]) -> Vec<Option<Vec<Vec<Mode
                 out[mi] = None;
                 continue;
             }
-            for (ti, b) in pieces {
+            for (ti, b, r) in pieces {
                 builder.append(b);
+                rows.extend(r);
                 order.push((mi, ti));
             }
         }
@@ -261,7 +283,7 @@ pub fn evaluate(terms: &[RunTerm], models: &[&Model]) -> Vec<Option<Vec<Vec<Mode
         }
         let batch = builder.finish();
         let accel = idx.iter().any(|&ti| terms[ti].measured.iter().any(|m| features::needs_accelerations(m.kind)));
-        let (times, traces) = record_batch(&batch, cfg, *every, accel);
+        let (times, traces) = record_batch(&batch, cfg, *every, accel.then_some(&rows[..]));
         for (slot, &(mi, ti)) in order.iter().enumerate() {
             let t = &terms[ti];
             let stride = (t.substeps() / every) as usize;

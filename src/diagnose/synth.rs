@@ -234,11 +234,13 @@ pub struct RigParts {
     pub frf: bool,
     pub campaign: bool,
     pub runs: usize,
+    /// Where the runs' accelerometers sit (stated in dataset.toml unless at the strip).
+    pub accelerometer: crate::model::Point,
 }
 
 impl Default for RigParts {
     fn default() -> Self {
-        RigParts { frf: true, campaign: true, runs: RIG_RUNS.len() }
+        RigParts { frf: true, campaign: true, runs: RIG_RUNS.len(), accelerometer: crate::model::Point::Strip }
     }
 }
 
@@ -343,8 +345,8 @@ pub fn write_rig(
     for (i, &(mu, rate)) in RIG_RUNS.iter().take(parts.runs).enumerate() {
         let dt = 1.0 / rate;
         let samples = (3.0 * rate).round() as usize;
-        let (times, tr) =
-            super::runs::record_run(&actual_model, mu, None, dip, dt, samples).map_err(anyhow::Error::msg)?;
+        let (times, tr) = super::runs::record_run(&actual_model, mu, None, dip, dt, samples, parts.accelerometer)
+            .map_err(anyhow::Error::msg)?;
         let mut hist = Csv::new(&[
             "t_s",
             "contact_force_n",
@@ -372,9 +374,14 @@ pub fn write_rig(
         let stated_mu = mu + gauss(&mut rng, 0.02 * level);
         toml += &format!(
             "[[history]]\nfile = {file:?}\nspeed_m_per_s = {:?}\ndirection = {:?}\nmu = {stated_mu:.4}\nmu_sigma = {mu_sd:?}\n\
-             excitation = {{ kind = \"dip\", at_s = 0.2, depth_mm = 0.5, duration_s = 0.05 }}\n\n",
+             excitation = {{ kind = \"dip\", at_s = 0.2, depth_mm = 0.5, duration_s = 0.05 }}\n{}\n",
             model.params.get("speed_m_per_s"),
             if mu < 0.0 { "KB" } else { "KF" },
+            match parts.accelerometer {
+                crate::model::Point::Strip => "",
+                crate::model::Point::HeadCg => "accelerometer = \"head_cg\"\n",
+                crate::model::Point::Joint => "accelerometer = \"joint\"\n",
+            },
         );
     }
     write_atomic(&dir.join("dataset.toml"), toml.as_bytes())?;
@@ -389,6 +396,8 @@ pub struct Written<'a> {
     pub installed: &'a [String],
     pub level: f64,
     pub seed: u64,
+    /// Rig layout: where the runs' accelerometers sit.
+    pub accelerometer: crate::model::Point,
 }
 
 /// A `--installed KEY=VALUE` argument: actual = VALUE x stated for `ks_n_per_m` and `gamma`,
@@ -434,6 +443,11 @@ pub fn write_with_effects(
     if let Some(d) = installed.iter().enumerate().find(|(i, s)| installed[..*i].iter().any(|p| p.key == s.key)) {
         anyhow::bail!(InputError(format!("--installed {}: given twice (one relation per condition)", d.1.key)));
     }
+    if how.accelerometer != crate::model::Point::Strip && how.layout != Layout::Rig {
+        anyhow::bail!(InputError(
+            "--accelerometer: only the rig layout places the runs' accelerometers (add --layout rig)".into()
+        ));
+    }
     if !installed.is_empty() && how.layout != Layout::Rig {
         anyhow::bail!(InputError(
             "--installed: only the rig layout states campaign conditions (add --layout rig)".into()
@@ -461,7 +475,10 @@ pub fn write_with_effects(
     let dir = set.dir();
     match how.layout {
         Layout::Full => write(&model, &preset_ref, level, seed, dir)?,
-        Layout::Rig => write_rig(&model, &nominal, &installed, &preset_ref, level, seed, RigParts::default(), dir)?,
+        Layout::Rig => {
+            let parts = RigParts { accelerometer: how.accelerometer, ..Default::default() };
+            write_rig(&model, &nominal, &installed, &preset_ref, level, seed, parts, dir)?
+        }
     }
     crate::io::write_json(
         &dir.join("synth.json"),

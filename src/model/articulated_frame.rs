@@ -131,6 +131,8 @@ pub(crate) fn assemble(p: &Params) -> Result<System, ModelError> {
         joint_z,
         pitch: e(4),
         contact_offset_m: a,
+        head_cg: [head_x.clone(), head_z.clone()],
+        joint_point: [row([1.0, 0.0, kappa, 1.0, 0.0, 0.0, 0.0]), head_z.clone()],
         contact,
         friction,
         wire,

@@ -204,14 +204,41 @@ pub struct System {
     pub pitch: DVector<f64>,
     /// X offset of the contact point from the pan-head joint line, m (the `a` in `g`).
     pub contact_offset_m: f64,
+    /// Horizontal and vertical displacement rows of the pan-head body's centre of gravity and
+    /// of the pan-head joint: where else than the strip an accelerometer may sit.
+    pub head_cg: [DVector<f64>; 2],
+    pub joint_point: [DVector<f64>; 2],
     pub contact: Contact,
     pub friction: Friction,
     pub wire: Wire,
 }
 
+/// Where an accelerometer sits on the pan-head.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Point {
+    /// At the contact point on the strips (vertical: the strip; horizontal: rigid with the head).
+    #[default]
+    Strip,
+    /// At the pan-head body's centre of gravity (h_h above the joint).
+    HeadCg,
+    /// At the pan-head joint J.
+    Joint,
+}
+
 impl System {
     pub fn ndof(&self) -> usize {
         self.dof_names.len()
+    }
+
+    /// The (horizontal, vertical) displacement rows of `point`: an accelerometer there reads
+    /// `row . q''`.
+    pub fn point_rows(&self, point: Point) -> (&DVector<f64>, &DVector<f64>) {
+        match point {
+            Point::Strip => (&self.h, &self.g),
+            Point::HeadCg => (&self.head_cg[0], &self.head_cg[1]),
+            Point::Joint => (&self.joint_point[0], &self.joint_point[1]),
+        }
     }
 
     /// Vertical displacement row of the strip point `x_m` along X from the pan-head joint line
@@ -250,6 +277,8 @@ impl System {
         self.joint_x = pick_v(&self.joint_x);
         self.joint_z = pick_v(&self.joint_z);
         self.pitch = pick_v(&self.pitch);
+        self.head_cg = [pick_v(&self.head_cg[0]), pick_v(&self.head_cg[1])];
+        self.joint_point = [pick_v(&self.joint_point[0]), pick_v(&self.joint_point[1])];
         self.dof_names = idx.iter().map(|&i| self.dof_names[i]).collect();
         self.dof_units = idx.iter().map(|&i| self.dof_units[i]).collect();
         self

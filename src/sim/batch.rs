@@ -149,7 +149,7 @@ impl BatchError {
     }
 }
 
-fn pad(v: &DVector<f64>) -> Vec8 {
+pub fn pad(v: &DVector<f64>) -> Vec8 {
     let mut out = [0.0; MAX_DOF];
     out[..v.len()].copy_from_slice(v.as_slice());
     out

@@ -66,20 +66,35 @@ pub struct Trace {
 /// Lanes of a block of [`record_batch`] (one 256-bit vector of f64).
 const TRACE_LANES: usize = 4;
 
+/// Where a recording reads its accelerations: per variant, the (horizontal, vertical)
+/// displacement rows of the accelerometer's point, padded like the batch's systems
+/// ([`crate::model::System::point_rows`], [`crate::sim::batch::pad`]).
+pub type AccelRows = [crate::sim::batch::Vec8; 2];
+
+/// The strip rows (the contact point's `h` and `g`) of every variant of `batch`.
+pub fn strip_rows(batch: &Batch) -> Vec<AccelRows> {
+    batch.variants.iter().map(|v| [batch.systems[v.sys as usize].h, batch.systems[v.sys as usize].g]).collect()
+}
+
 /// Record every variant of `batch`, keeping every `every`-th step's end: the batched form of
 /// [`record`], on the CPU kernel in f64 (blocks of 4 SIMD lanes, spread over all cores), which
 /// the diagnosis runs its time-history features on. Returns the sample times (s, shared by all
 /// variants: `j * every * dt` for `j = 1..`) and one trace per variant, in order. A lane's
 /// arithmetic does not depend on its block, so a trace does not depend on the batch it ran in.
-pub fn record_batch(batch: &Batch, cfg: &RunConfig, every: u32, with_accelerations: bool) -> (Vec<f64>, Vec<Trace>) {
+/// With `accel`, one [`AccelRows`] per variant, the traces carry accelerations read there.
+pub fn record_batch(batch: &Batch, cfg: &RunConfig, every: u32, accel: Option<&[AccelRows]>) -> (Vec<f64>, Vec<Trace>) {
     use rayon::prelude::*;
     let every = every.max(1);
     let kept = (cfg.steps / every) as usize;
     let times: Vec<f64> = (1..=kept).map(|j| (j as u64 * every as u64) as f64 * cfg.dt).collect();
+    if let Some(rows) = accel {
+        assert_eq!(rows.len(), batch.variants.len(), "one accelerometer row pair per variant");
+    }
     let traces = batch
         .variants
         .par_chunks(TRACE_LANES)
-        .flat_map_iter(|chunk| {
+        .enumerate()
+        .flat_map_iter(|(ci, chunk)| {
             let vars: [&crate::sim::VarData; TRACE_LANES] = std::array::from_fn(|l| &chunk[l.min(chunk.len() - 1)]);
             let systems: [&crate::sim::SysData; TRACE_LANES] =
                 std::array::from_fn(|l| &batch.systems[vars[l].sys as usize]);
@@ -98,10 +113,10 @@ pub fn record_batch(batch: &Batch, cfg: &RunConfig, every: u32, with_acceleratio
                 if (k + 1) % every != 0 {
                     return;
                 }
-                if with_accelerations {
+                if let Some(rows) = accel {
                     let qdd = accelerations(s, v, smp.t, x, &smp.mode);
                     for (l, tr) in out.iter_mut().enumerate() {
-                        let (g, h) = (&systems[l].g, &systems[l].h);
+                        let [h, g] = &rows[(ci * TRACE_LANES + l).min(batch.variants.len() - 1)];
                         tr.accel_z_m_per_s2.push((0..8).map(|i| g[i] * qdd[i][l]).sum());
                         tr.accel_x_m_per_s2.push((0..8).map(|i| h[i] * qdd[i][l]).sum());
                     }

@@ -118,9 +118,9 @@ pub fn setup_rig(scenario: &str, seed: u64) -> Result<RigSetup> {
     let reference = preset::load("frame-flutter")?;
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x0719_5eed);
     let (parts, spec) = match scenario.split_once(':') {
-        Some(("frf-only", s)) => (RigParts { frf: true, campaign: false, runs: 0 }, s),
-        Some(("campaign-only", s)) => (RigParts { frf: false, campaign: true, runs: 0 }, s),
-        Some(("histories-only", s)) => (RigParts { frf: false, campaign: false, runs: 3 }, s),
+        Some(("frf-only", s)) => (RigParts { frf: true, campaign: false, runs: 0, ..Default::default() }, s),
+        Some(("campaign-only", s)) => (RigParts { frf: false, campaign: true, runs: 0, ..Default::default() }, s),
+        Some(("histories-only", s)) => (RigParts { frf: false, campaign: false, runs: 3, ..Default::default() }, s),
         Some((k, _)) => anyhow::bail!("unknown experiment kind `{k}` in scenario `{scenario}`"),
         None => (RigParts::default(), scenario),
     };
@@ -218,7 +218,20 @@ pub fn run_rig(scenario: &str, seed: u64, noise: f64) -> Result<(Trial, Diagnosi
     // within 3 sigma of its hidden strength (inside its chi2 profile's 3-sigma interval).
     let within = |(name, form, v): &(&str, Form, f64)| fitted_of(name, form).is_some_and(|p| p.within_3sigma(*v));
     let strengths_right = s.strengths.iter().all(within);
-    let named_right = matches!(d.verdict, Verdict::Cause | Verdict::Weak) && named == want && strengths_right;
+    // Ambiguous between the calibration's shift and exactly the hidden effects (each fitted,
+    // without the calibration, within 3 sigma of its strength) is also right: with no
+    // experiment that pins the calibration, the data cannot tell them apart.
+    let rival_right = |(name, form, v): &(&str, Form, f64)| {
+        d.calibration_rivals
+            .iter()
+            .any(|r| r.effect == *name && r.form == *form && r.std.is_finite() && (r.value - v).abs() <= 3.0 * r.std)
+    };
+    let ambiguous_with_calibration = d.verdict == Verdict::Ambiguous
+        && !d.calibration_rivals.is_empty()
+        && named == want
+        && s.strengths.iter().all(rival_right);
+    let named_right = (matches!(d.verdict, Verdict::Cause | Verdict::Weak) && named == want && strengths_right)
+        || ambiguous_with_calibration;
     // Whether these data can show the hidden effects at all: the truth itself, scored like a
     // fit with one parameter per hidden effect on top of the calibration, against the
     // calibrated baseline. Below the evidence bar no method could name them: a calibration
