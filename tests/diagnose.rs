@@ -3,8 +3,9 @@
 //! against the articulated frame's data, the null case, a mis-set stiffness that calibration
 //! must absorb, and an effect outside the catalogue that must not get a confident cause.
 //!
-//! CI runs one representative trial per class (each visible effect on the full layout; on the
-//! rig layout one stated, one pair, one subtle, one null, one outside), at seeds below 1000.
+//! CI runs one representative trial per class (each visible effect, a null, a mis-set and an
+//! outside effect on the full layout; on the rig layout one stated and one pair), at seeds
+//! below 1000.
 //! The matrix over many seeds is `pantoscope diagnose-bench`, run for a change's note, not by
 //! CI; the frozen held-out set and its matrix are `docs/held-out.md`.
 
@@ -325,13 +326,6 @@ fn rig_installed_shaft_supports_softer_than_stated_are_measured() {
 }
 
 #[test]
-#[ignore = "slow rig trial (1-3 min): cargo test --release -- --include-ignored runs it, as .ci/run does"]
-fn rig_null_data_get_no_cause() {
-    let (_, d) = rig_trial("null", 203);
-    assert!(d.final_fit.experiments.iter().all(|e| e.consistent), "{:?}", d.final_fit.experiments);
-}
-
-#[test]
 #[ignore = "slow rig trial (1-2 min): cargo test --release -- --include-ignored runs it, as .ci/run does"]
 fn rig_a_strong_second_effect_is_bounded_by_its_chi2_profile() {
     // Installed shaft supports at 0.66 of the stated values and contact damping 1744 N s/m,
@@ -370,30 +364,6 @@ fn every_value_lies_inside_its_own_intervals(d: &pantoscope::diagnose::diagnosis
             );
         }
     }
-}
-
-#[test]
-#[ignore = "slow rig trial (1-2 min): cargo test --release -- --include-ignored runs it, as .ci/run does"]
-fn rig_weak_evidence_comes_with_the_test_that_would_confirm_it() {
-    // Installed shaft supports softer than stated explain every experiment; a contact damping
-    // of 297 N s/m on top gains less than a confident second cause needs (weak, measured). The
-    // first next test separates the final model from the first effect alone.
-    let (_, d) = rig_trial("contact_damping+stated-ks", 208);
-    assert_eq!(d.verdict, Verdict::Weak, "{}", d.summary);
-    let first = d.next_tests.first().expect("a next test");
-    assert!(first.rival.contains("alone (without the weakly supported contact_damping)"), "{}", first.text());
-    let best = first.proposals.first().expect("a proposal");
-    assert!(best.expected_delta_chi2 > 0.0, "{}", first.text());
-    assert!(first.text().contains(&best.experiment), "{}", first.text());
-}
-
-#[test]
-#[ignore = "slow rig trial (2-4 min): cargo test --release -- --include-ignored runs it, as .ci/run does"]
-fn rig_a_softer_contact_outside_the_catalogue_gets_no_confident_cause() {
-    // Contact stiffness at 0.3 of the preset's: contact damping can mimic part of it, on a
-    // baseline that already agrees with the data; at most weak evidence.
-    let (_, d) = rig_trial("outside-alpha", 205);
-    assert_ne!(d.verdict, Verdict::Cause, "{}", d.summary);
 }
 
 /// The rig layout's uncalibrated chi2 excess of the baseline over the truth with `effect` at

@@ -75,8 +75,6 @@ pub const DISTINCT_AICC: f64 = 4.0;
 /// A calibration value further than this many prior sigmas from the preset's is reported as a
 /// finding (the data push it: a mis-stated preset, or a missing effect it stands in for).
 pub const PRIOR_FINDING_SIGMAS: f64 = 2.5;
-/// Calibration values within this many prior sigmas of the preset's are one start, not two.
-const START_SIGMAS: f64 = 0.5;
 /// Points of the coarse scan that starts each candidate's fit.
 const SCAN_POINTS: usize = 9;
 /// Points of the scan that screens a second effect on top of an adequate first one: every
@@ -253,9 +251,8 @@ fn carrier(
 }
 
 /// Fit one candidate: the effect's number with the calibration parameters (priors about the
-/// preset's values). Two starts, the preset's calibration values and the calibrated ones
-/// (one where they lie within [`START_SIGMAS`] prior sigmas), each with its own scan of the
-/// effect's number (one batch); the lower chi2 is kept.
+/// preset's values). Two starts, the preset's calibration values and the calibrated ones,
+/// each with its own scan of the effect's number (one batch); the lower chi2 is kept.
 fn try_effect(
     obj: &Objective,
     baseline: &Model,
@@ -287,30 +284,17 @@ fn try_effect(
     let keys = calibration_keys(&base);
     frees.push(free);
     c.setup = Some((base.clone(), frees.clone()));
-    // The second start is there to leave a calibration that absorbed the effect: where the
-    // calibration stayed within half a prior sigma of the preset's values, both starts lie
-    // within the prior's resolution of each other and one fit does (half the candidate's time).
-    let close = |a: &Model, b: &Model| {
-        keys.iter().all(|k| (a.params.get(k) / b.params.get(k)).abs().ln().abs() < START_SIGMAS * CALIBRATION_PRIOR)
-    };
-    let starts: Vec<&Model> = match cal_starts.as_slice() {
-        [preset, calibrated] if close(preset, calibrated) => vec![calibrated],
-        all => all.iter().collect(),
-    };
-    let scanned: Vec<(Vec<f64>, f64)> = starts
-        .into_iter()
+    // Both starts are fitted, each from its own scan: the start whose scan looks worse can
+    // still fit better once the calibration moves (pruning starts by their scans, or keeping
+    // one where the calibration barely moved, lost a full-strength Stribeck effect, 4.00 for
+    // 3.80, 12 sigma off: measured, reverted).
+    c.fitted = cal_starts
+        .iter()
         .filter_map(|from| {
             let cal: Vec<f64> = keys.iter().map(|k| from.params.get(k)).collect();
-            best_of_scan(obj, &base, &frees, &cal, &scan)
+            let (start, _) = best_of_scan(obj, &base, &frees, &cal, &scan)?;
+            Some(fit(obj, &base, &frees, &start))
         })
-        .collect();
-    // A start whose best scan point lies the evidence bar above the other's is not pursued:
-    // its fit would have to gain that much just to tie.
-    let best_scan = scanned.iter().map(|s| s.1).fold(f64::INFINITY, f64::min);
-    c.fitted = scanned
-        .iter()
-        .filter(|(_, chi2)| chi2.is_nan() || *chi2 <= best_scan + MIN_GAIN_AICC)
-        .map(|(start, _)| fit(obj, &base, &frees, start))
         .min_by(|a, b| a.chi2.total_cmp(&b.chi2));
     c
 }
@@ -795,12 +779,15 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
     // preset's values, its shift is an explanation as well (with no FRF to pin them, the
     // calibration's 10 % priors are cheap): rivals that explain the data without it.
     let calibration_gain = before.chi2 - calibrated.chi2;
-    let calibration_rivals =
-        if matches!(verdict, Verdict::NothingMissing | Verdict::Weak) && calibration_gain >= MIN_GAIN_AICC {
-            calibration_rivals(obj, baseline, &calibrated, &template, &tried)
-        } else {
-            Vec::new()
-        };
+    // Only where nothing is named as a cause: a named first effect (a pair with a weak second
+    // one) already explains what the calibration moved for.
+    let nothing_confident =
+        verdict == Verdict::NothingMissing || (verdict == Verdict::Weak && named.len() == 1 && !lowered);
+    let calibration_rivals = if nothing_confident && calibration_gain >= MIN_GAIN_AICC {
+        calibration_rivals(obj, baseline, &calibrated, &template, &tried)
+    } else {
+        Vec::new()
+    };
     let mut named = named;
     if verdict == Verdict::NothingMissing && !calibration_rivals.is_empty() {
         verdict = Verdict::Ambiguous;
@@ -945,6 +932,16 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
             calibrated.n,
             misfit_text(&calibrated)
         ),
+    };
+    let summary = if verdict == Verdict::Weak && !calibration_rivals.is_empty() {
+        let rivals: Vec<String> = calibration_rivals.iter().map(|r| r.label.clone()).collect();
+        format!(
+            "{summary}; the calibration's shift from the preset's values (a chi2 drop of {calibration_gain:.1}) or {} \
+             explain the data as well",
+            rivals.join(" or ")
+        )
+    } else {
+        summary
     };
     let implausible: Vec<String> = candidates
         .iter()
@@ -1133,6 +1130,7 @@ mod tests {
             consistent_with_noise: consistent,
             experiments: Vec::new(),
             evaluations: 0,
+            log_evidence: -0.5 * chi2,
             optimum: None,
         }
     }

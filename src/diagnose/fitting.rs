@@ -205,6 +205,12 @@ pub struct Fitted {
     pub consistent_with_noise: bool,
     pub experiments: Vec<ExperimentFit>,
     pub evaluations: usize,
+    /// Laplace approximation of the log evidence, ln p(data | model), up to a constant that
+    /// is the same for every model of one dataset: the stated priors on the calibration
+    /// numbers (log-normal, [`CALIBRATION_PRIOR`]), a prior uniform over its fit bounds
+    /// (in the fit's scale) on every other number (`Problem::log_evidence`). An unfitted
+    /// model has -chi2/2.
+    pub log_evidence: f64,
     /// Where the fit ended (None for a scored, unfitted model).
     #[serde(skip)]
     pub optimum: Option<Optimum>,
@@ -257,6 +263,7 @@ impl Fitted {
             consistent_with_noise,
             experiments,
             evaluations,
+            log_evidence: -0.5 * (data + prior_chi2),
             optimum: None,
         }
     }
@@ -454,8 +461,41 @@ impl<'o, 'd> Problem<'o, 'd> {
         let r = self.full(&fit.params);
         let (data, prior) = r.split_at(nl + nh);
         let mut fitted = Fitted::new(self.obj, model, params, stated, data, prior, fit.evaluations);
+        fitted.log_evidence = self.log_evidence(&fit.params, fitted.chi2, &fit.jacobian);
         fitted.optimum = Some(Optimum { u: fit.params.clone(), start_u, std_u, jacobian: fit.jacobian, residuals: r });
         fitted
+    }
+
+    /// The Laplace approximation of the log evidence at optimum `u` (total chi2 `chi2`,
+    /// Jacobian `jac` of every residual, priors' rows included), in the logistic coordinates:
+    /// `-chi2/2 + ln p0(u) + (k/2) ln 2 pi - ln det(J^T J)/2`, where `p0` is what the priors'
+    /// residual rows leave out: for a calibration number the log-normal's normalisation and
+    /// the Jacobian of `ln v` in `u`, for an effect number the logistic density `t (1 - t)` of a
+    /// prior uniform over its bounds. Burnham and Anderson's AICc and this evidence answer the
+    /// same question with different penalties (AICc: 2 per number; the evidence: the prior's
+    /// width against the data's), so the report gives both and says where they disagree.
+    fn log_evidence(&self, u: &[f64], chi2: f64, jac: &DMatrix<f64>) -> f64 {
+        let k = u.len();
+        let mut ln_p0 = 0.0;
+        for (f, &x) in self.frees.iter().zip(u) {
+            let t = 1.0 / (1.0 + (-x).exp());
+            let dt = t * (1.0 - t);
+            match f.prior {
+                Some(_) => {
+                    // d ln v / d u for the log-scale map; a linear map's at the value.
+                    let v = f.value(x);
+                    let dlnv = (f.slope(x) / v).abs();
+                    ln_p0 += dlnv.max(1e-300).ln() - (CALIBRATION_PRIOR * (2.0 * std::f64::consts::PI).sqrt()).ln();
+                }
+                None => ln_p0 += dt.max(1e-300).ln(),
+            }
+        }
+        let info = jac.transpose() * jac;
+        let det = info.determinant();
+        if !(det.is_finite() && det > 0.0) {
+            return f64::NAN;
+        }
+        -0.5 * chi2 + ln_p0 + 0.5 * k as f64 * (2.0 * std::f64::consts::PI).ln() - 0.5 * det.ln()
     }
 
     /// Fit from `start` (parameter units). A fit that did not move any number off its start
@@ -468,7 +508,7 @@ impl<'o, 'd> Problem<'o, 'd> {
         // Starts a little inside the bounds: at a bound the map has no gradient to leave it by.
         let u0: Vec<f64> = self.frees.iter().zip(start).map(|(f, v)| f.u_of(*v).clamp(-4.0, 4.0)).collect();
         let mut best = self.fit_u(&u0, u0.clone());
-        if best.params.iter().any(|p| p.moved) {
+        if best.params.iter().any(|p| p.moved) || !promises_descent(&best) {
             return best;
         }
         for sign in [1.0, -1.0] {
@@ -589,6 +629,17 @@ impl<'o, 'd> Problem<'o, 'd> {
                 .collect(),
         )
     }
+}
+
+/// Whether a fit that stayed at its start had a descent to find there: the Gauss-Newton
+/// model at the start predicts a chi2 drop of at least 1. A number the data do not see (a flat
+/// direction) stays put rightly and is not restarted.
+fn promises_descent(f: &Fitted) -> bool {
+    let Some(o) = f.optimum.as_ref() else { return false };
+    let r = nalgebra::DVector::from_column_slice(&o.residuals);
+    let Ok(pinv) = o.jacobian.clone().pseudo_inverse(1e-12) else { return false };
+    let explained = &o.jacobian * (pinv * &r);
+    explained.norm_squared() >= 1.0
 }
 
 /// Fit `frees` of `base` from `start` (parameter units): [`Problem::fit`].

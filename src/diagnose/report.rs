@@ -467,14 +467,45 @@ fn checks_md(c: &crate::diagnose::checks::CauseChecks) -> String {
     md
 }
 
+/// The final model against the calibrated baseline by AICc and by the Laplace evidence:
+/// `(aicc gain, 2 ln B, whether both clear the evidence bar or both fall short)`.
+fn evidence(d: &Diagnosis) -> Option<(f64, f64, bool)> {
+    d.chosen.as_ref()?;
+    let gain = d.calibrated.aicc - d.final_fit.aicc;
+    let two_ln_b = 2.0 * (d.final_fit.log_evidence - d.calibrated.log_evidence);
+    let bar = diagnosis::MIN_GAIN_AICC;
+    two_ln_b.is_finite().then_some((gain, two_ln_b, (gain >= bar) == (two_ln_b >= bar)))
+}
+
+fn evidence_md(d: &Diagnosis) -> String {
+    match evidence(d) {
+        Some((gain, b, agree)) => format!(
+            "Evidence beside AICc (Laplace approximation; calibration under its stated priors, effect numbers uniform \
+             over their fit bounds): 2 ln B = {b:.1} for the final model against the calibrated baseline, AICc gain \
+             {gain:.1}; {}.\n\n",
+            if agree {
+                "the two agree on the evidence bar of 10 (Kass and Raftery's 'very strong')".to_string()
+            } else if b < gain {
+                "they disagree: the evidence falls short where AICc clears the bar (the fit bounds are wide against what \
+                 the data pin down: Lindley's penalty on a vague prior)"
+                    .to_string()
+            } else {
+                "they disagree: the evidence clears the bar where AICc falls short".to_string()
+            }
+        ),
+        None => String::new(),
+    }
+}
+
 fn fit_line(f: &Fitted) -> String {
     format!(
-        "chi2 {:.1} for {} residuals and {} parameters (AICc {:.1}, BIC {:.1}){}",
+        "chi2 {:.1} for {} residuals and {} parameters (AICc {:.1}, BIC {:.1}, log evidence {:.1}){}",
         f.chi2,
         f.n,
         f.k,
         f.aicc,
         f.bic,
+        f.log_evidence,
         if f.consistent_with_noise { ", consistent with the noise" } else { ", beyond the noise" }
     )
 }
@@ -507,6 +538,7 @@ fn report_md(ds: &dataset::Dataset, base: &Model, d: &Diagnosis, gain_rows: &[[S
         fit_line(&d.calibrated),
         kb(d.calibrated_kb_error)
     );
+    md += &evidence_md(d);
     md += &format!(
         "Calibration (priors log-normal about the preset's values, sigma {:.0} %, counted in the criteria; bounds a \
          factor {} either way):\n\n",
@@ -674,6 +706,7 @@ pub fn write_diagnosis(
         "findings": d.findings,
         "next_tests": d.next_tests,
         "cause_checks": d.checks,
+        "evidence": evidence(&d).map(|(gain, b, agree)| json!({"aicc_gain": gain, "two_ln_bayes_factor": b, "agree": agree})),
         "not_excluded": d.not_excluded,
         "calibration_rivals": d.calibration_rivals,
         "experiments": exp_js,
