@@ -585,19 +585,9 @@ impl<'o, 'd> Problem<'o, 'd> {
             let du = -(&pinv * r);
             let u: Vec<f64> =
                 o.u.iter().zip(du.iter()).map(|(u, d)| (u + d).clamp(-LEFT_OUT_U_MAX, LEFT_OUT_U_MAX)).collect();
-            let var: Vec<f64> = {
-                let info = j.transpose() * &j;
-                let cov = info.pseudo_inverse(1e-12).unwrap_or_else(|_| DMatrix::zeros(j.ncols(), j.ncols()));
-                (0..j.ncols()).map(|c| cov[(c, c)]).collect()
-            };
-            (u, var)
+            (u, marginal_variances(&j))
         };
-        let full_var: Vec<f64> = {
-            let info = opt.jacobian.transpose() * &opt.jacobian;
-            let n = info.ncols();
-            let cov = info.pseudo_inverse(1e-12).unwrap_or_else(|_| DMatrix::zeros(n, n));
-            (0..cov.ncols()).map(|c| cov[(c, c)]).collect()
-        };
+        let full_var = marginal_variances(&opt.jacobian);
         let mut ours = Vec::new();
         let mut theirs = Vec::new();
         let mut alone = Vec::new();
@@ -640,6 +630,15 @@ fn promises_descent(f: &Fitted) -> bool {
     let Ok(pinv) = o.jacobian.clone().pseudo_inverse(1e-12) else { return false };
     let explained = &o.jacobian * (pinv * &r);
     explained.norm_squared() >= 1.0
+}
+
+/// Each number's marginal variance under Jacobian `j` at unit noise ([`crate::fit::covariance_of`]:
+/// NaN where `j` does not determine it).
+fn marginal_variances(j: &DMatrix<f64>) -> Vec<f64> {
+    match crate::fit::covariance_of(j, 1.0) {
+        Some(cov) => (0..j.ncols()).map(|c| cov[(c, c)]).collect(),
+        None => vec![f64::NAN; j.ncols()],
+    }
 }
 
 /// Fit `frees` of `base` from `start` (parameter units): [`Problem::fit`].
