@@ -488,6 +488,15 @@ fn seed_000s_campaign_gets_no_confident_cause_from_an_implausible_frame() {
     assert!(kw < 3e4, "kw {kw}");
     assert!(frame.implausible.is_some() && d.summary.contains("kw_n_per_m = "), "{}", d.summary);
     assert!(d.named.is_empty(), "{:?}", d.named);
+    // The rig saw a developed collisional cycle; the model's own developed cycle at those
+    // points (not only its onset) is what the 7 Hz is held against, and it misses too.
+    let c = d.cycles.as_ref().expect("five unstable points with frequencies");
+    assert_eq!(c.points.len(), 5);
+    assert_eq!(c.collisional_points, 5, "{c:?}");
+    // The calibration pulls the onset down towards 7 Hz as far as its priors let it (~8.4 Hz);
+    // the developed cycle runs within a few tenths of a hertz of that onset.
+    assert!(c.points.iter().all(|p| !p.failed && p.cycle_hz > 7.8 && (p.cycle_hz - p.onset_hz).abs() < 0.5), "{c:?}");
+    assert!(c.misses() && d.summary.contains("developed collisional cycle runs at"), "{}", d.summary);
 }
 
 /// A campaign-only dataset whose installed plates are 0.8 of the stated gamma: calibration

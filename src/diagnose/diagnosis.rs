@@ -490,6 +490,9 @@ pub struct Diagnosis {
     /// Effects that explain the data without the calibration's shift, where the calibration
     /// itself gains the evidence bar over the preset's values.
     pub calibration_rivals: Vec<CalibrationRival>,
+    /// The final model's vibration at the observed-unstable campaign points (its developed
+    /// cycle where collisional) against their observed frequencies.
+    pub cycles: Option<super::cycles::CycleCheck>,
     #[serde(skip)]
     pub final_model: Model,
     /// The final fit (the chosen candidate's, else the calibrated baseline's).
@@ -969,6 +972,16 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
             .collect();
         format!("{summary}; not excluded by these data: {}", list.join(", "))
     };
+    // A frequency miss is shown whatever the verdict: a fit of the onset frequency cannot say
+    // whether the developed cycle, which is what a rig sees, runs elsewhere.
+    let cycles = super::cycles::check(obj.ds, &final_fit.model, &final_fit.stated, obj.sigmas.frequency_hz)?;
+    stage("developed cycles");
+    let summary = match &cycles {
+        Some(c) if c.misses() => {
+            format!("{summary}; the final model's vibration frequency misses the campaign's: {}", c.sentence())
+        }
+        _ => summary,
+    };
     let all: Vec<&Candidate> = candidates.iter().chain(&pairs).collect();
     let weights = akaike_weights(&calibrated, &all);
     // Weak evidence is confirmed or dropped by the test that best separates the final model
@@ -1016,6 +1029,7 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
         checks,
         not_excluded,
         calibration_rivals,
+        cycles,
         final_model,
         final_fit,
     })

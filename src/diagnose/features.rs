@@ -38,6 +38,9 @@ pub const TRANSIENT_SPAN_S: f64 = 1.0;
 pub const MIN_TRANSIENT_WINDOWS: usize = 4;
 
 /// Floors of the measured uncertainties.
+/// A spectral peak read off a window of T s (bins 1/T apart, refined by a parabola) is good to
+/// about this over T, Hz: the reading's own uncertainty, beside the sensor's.
+pub const FREQUENCY_READING_HZ_S: f64 = 0.3;
 const LOSS_SIGMA_FLOOR: f64 = 0.02;
 const RMS_SIGMA_FLOOR_N: f64 = 0.1;
 const RMS_SIGMA_REL: f64 = 0.03;
@@ -245,7 +248,7 @@ pub fn measure(rec: &Record, excitation_end_s: Option<f64>, sensors: Sensors) ->
                 out.push(Measured {
                     kind: Kind::Frequency,
                     value: fr,
-                    sigma: (0.3 / t_win).hypot(frequency_sigma_hz),
+                    sigma: (FREQUENCY_READING_HZ_S / t_win).hypot(frequency_sigma_hz),
                     span_s: None,
                 });
             }

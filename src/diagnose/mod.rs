@@ -3,12 +3,13 @@
 //! catalogue of candidate effects ([`effects`]), synthetic datasets ([`synth`]), the replay of
 //! every experiment with a model ([`replay`]), time-history features ([`features`]) and the
 //! ensemble replays that fit them ([`runs`]), the noise-weighted misfit a fit minimises
-//! ([`objective`]), the diagnosis itself: calibration, the catalogue fitted, the cause named
+//! ([`objective`]), the model's developed cycle at unstable campaign points ([`cycles`]), the diagnosis itself: calibration, the catalogue fitted, the cause named
 //! ([`diagnosis`]), the next test that would separate its rivals ([`next_test`]), and the
 //! replay and diagnosis output sets ([`report`]). How the diagnosis is judged (hidden-effect
 //! trials, their scenarios and rules) lives apart, in `crate::validation`.
 
 pub mod checks;
+pub mod cycles;
 pub mod dataset;
 pub mod diagnosis;
 pub mod effects;

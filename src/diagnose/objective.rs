@@ -52,6 +52,17 @@ pub struct Sigmas {
     pub frequency_hz: f64,
 }
 
+impl Sigmas {
+    /// The dataset's stated sigmas, the defaults where it states none, floored.
+    pub fn of(ds: &Dataset) -> Sigmas {
+        Sigmas {
+            frf_db: ds.noise.frf_db.unwrap_or(0.5).max(MIN_SIGMA_DB),
+            mu: ds.noise.mu.unwrap_or(0.03).max(MIN_SIGMA_MU),
+            frequency_hz: ds.noise.frequency_hz.unwrap_or(0.2).max(MIN_SIGMA_HZ),
+        }
+    }
+}
+
 /// Residual counts by experiment kind.
 #[derive(Debug, Clone, Copy, Default, serde::Serialize)]
 pub struct Counts {
@@ -172,11 +183,7 @@ fn ln_phi(x: f64) -> f64 {
 
 impl<'a> Objective<'a> {
     pub fn new(ds: &'a Dataset) -> Self {
-        let sigmas = Sigmas {
-            frf_db: ds.noise.frf_db.unwrap_or(0.5).max(MIN_SIGMA_DB),
-            mu: ds.noise.mu.unwrap_or(0.03).max(MIN_SIGMA_MU),
-            frequency_hz: ds.noise.frequency_hz.unwrap_or(0.2).max(MIN_SIGMA_HZ),
-        };
+        let sigmas = Sigmas::of(ds);
         let mut map: BTreeMap<String, Group> = BTreeMap::new();
         let mut mu_max: f64 = 0.0;
         let mut counts = Counts { frf: ds.frfs.iter().map(|f| f.frequency_hz.len()).sum(), ..Default::default() };

@@ -22,6 +22,8 @@ pub struct Replays {
     pub frfs: Vec<replay::FrfReplay>,
     pub camps: Vec<replay::CampaignReplay>,
     pub hists: Vec<replay::HistoryReplay>,
+    /// The model's vibration at the observed-unstable campaign points.
+    pub cycles: Option<super::cycles::CycleCheck>,
 }
 
 pub fn replay_all(ds: &dataset::Dataset, model: &crate::model::Model) -> Result<Replays> {
@@ -35,13 +37,16 @@ pub fn replay_all(ds: &dataset::Dataset, model: &crate::model::Model) -> Result<
         .into_iter()
         .flatten()
         .collect();
-    Ok(Replays { frfs, camps, hists })
+    let sigma_hz = super::objective::Sigmas::of(ds).frequency_hz;
+    let cycles = super::cycles::check(ds, model, &[], sigma_hz)?;
+    Ok(Replays { frfs, camps, hists, cycles })
 }
 
 pub fn replay_json(r: &Replays) -> serde_json::Value {
     json!({
         "frf": r.frfs,
         "campaigns": r.camps,
+        "vibration_frequency": r.cycles,
         "histories": r.hists.iter().map(|h| json!({"file": h.file, "mu": h.mu, "mu_source": h.mu_source, "measured": h.measured, "model": h.model})).collect::<Vec<_>>(),
     })
 }
@@ -188,7 +193,6 @@ pub fn write_replay(model: &crate::model::Model, r: &Replays, out: &std::path::P
                 &format!("| {cond} | {} | {} | {} |\n", f(g.observed_kb_onset), f(g.model_kb_boundary), f(g.kb_offset));
         }
         md += "\n";
-        // The model's growth rate along mu at the campaign's first conditions, and the points on it.
         // The model's growth rate along mu, one curve per set of conditions, and the points on it.
         let mut curves = Vec::new();
         for (j, g) in c.conditions.iter().enumerate() {
@@ -239,6 +243,40 @@ pub fn write_replay(model: &crate::model::Model, r: &Replays, out: &std::path::P
             }],
         };
         write_atomic(&out.join(format!("{prefix}campaign-{i}.png")), &render::render_png(&fig)?)?;
+    }
+    if let Some(c) = &r.cycles {
+        md += &format!(
+            "## Vibration frequency at the unstable campaign points
+
+{} (frequency sigma {} Hz). The model is run {} s              from a kick of its least-stable mode at each point (just past its own boundary where it is stable at the              point's friction); a collisional cycle's frequency is its contact force's spectral peak over the last              third.
+
+| campaign | line | mu | model mu | observed Hz | onset Hz | developed cycle Hz | contact loss |
+             |---|---|---|---|---|---|---|---|
+",
+            c.sentence(),
+            c.sigma_hz,
+            super::cycles::CYCLE_RUN_S
+        );
+        for p in &c.points {
+            let cycle = if p.failed {
+                "run failed".to_string()
+            } else if p.cycle_hz.is_finite() {
+                format!("{:.2}", p.cycle_hz)
+            } else {
+                "no vibration".to_string()
+            };
+            md += &format!(
+                "| `{}` | {} | {:.3} | {:.3} | {:.2} | {:.2} | {cycle} | {:.3} |\n",
+                file_name(&p.file),
+                p.line,
+                p.mu,
+                p.model_mu,
+                p.observed_hz,
+                p.onset_hz,
+                p.contact_loss_fraction
+            );
+        }
+        md += "\n";
     }
     Ok(md)
 }
