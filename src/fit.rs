@@ -130,16 +130,19 @@ pub fn covariance_of(jac: &DMatrix<f64>, s2: f64) -> Option<DMatrix<f64>> {
 
 /// Minimise the sum of squares of `residuals(x)` from `x0` (Jacobian by forward differences).
 pub fn least_squares(residuals: impl Fn(&[f64]) -> Vec<f64>, x0: &[f64]) -> Fit {
-    least_squares_with(&residuals, |x, r| forward_jacobian(&residuals, x, r), x0)
+    least_squares_with(&residuals, |x, r| forward_jacobian(&residuals, x, r), x0, FIT_TOL)
 }
 
 /// As [`least_squares`], with the Jacobian `jacobian(x, r)` given (`r`: the residuals at `x`):
 /// for residuals whose derivative a tiny step cannot take (ensemble features of collisional
-/// runs, differentiated by secants over a batch).
+/// runs, differentiated by secants over a batch). `tol`: the relative tolerance on the sum of
+/// squares and on the step ([`FIT_TOL`] for MINPACK's), for a caller that knows how precisely
+/// its decisions read the cost.
 pub fn least_squares_with(
     residuals: impl Fn(&[f64]) -> Vec<f64>,
     jacobian: impl Fn(&[f64], &[f64]) -> DMatrix<f64>,
     x0: &[f64],
+    tol: f64,
 ) -> Fit {
     let x = DVector::from_row_slice(x0);
     let mut problem = Problem { f: residuals, jac: jacobian, x: x.clone(), r: DVector::zeros(0) };
@@ -149,7 +152,7 @@ pub fn least_squares_with(
     // towards 30 epsilon is another residual evaluation (a batch of time histories) that
     // changes no chi2 a decision reads.
     let (problem, report) =
-        LevenbergMarquardt::new().with_ftol(FIT_TOL).with_xtol(FIT_TOL).with_patience(200).minimize(problem);
+        LevenbergMarquardt::new().with_ftol(tol).with_xtol(tol).with_patience(200).minimize(problem);
     let r = &problem.r;
     let m = r.len();
     let n = problem.x.len();

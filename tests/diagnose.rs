@@ -21,12 +21,15 @@ fn named_with_large_gain(effect: &str, seed: u64) {
     let best = d.candidates.iter().find(|c| c.effect == effect).unwrap();
     assert!(t.correct, "{effect} hidden at {:?} (seed {seed}): diagnosed {} ({})", t.strength, t.outcome, d.summary);
     assert!(best.gain_aicc > 30.0, "{effect}: AICc gain {}", best.gain_aicc);
-    // The fitted strength is the hidden one, to within 4 sigma (or 3 %).
+    // The reported strength (the chosen model's, about the optimum its profile confirms) is the
+    // hidden one: inside its own 3-sigma profile interval, and within 4 sigma (or 3 %).
     let e = effects::find(effect).unwrap();
-    let fitted = best.fitted.as_ref().unwrap();
+    let fitted = &d.final_fit;
     assert!(d.calibrated.chi2 > fitted.chi2 + 30.0, "{effect}: chi2 {} -> {}", d.calibrated.chi2, fitted.chi2);
-    let p = fitted.params.iter().find(|p| p.key == e.param).unwrap();
+    let p = fitted.params.iter().find(|p| p.key == e.param && p.stated.is_none()).unwrap();
     let truth = t.strength.unwrap();
+    let (lo, hi) = p.interval_3sigma.expect("the chosen effect's number has a profile");
+    assert!(lo <= truth && truth <= hi, "{effect}: fitted {} with 3-sigma [{lo}, {hi}] for {truth}", p.value);
     let tol = (4.0 * p.std).max(0.03 * truth.abs());
     assert!((p.value - truth).abs() < tol, "{effect}: fitted {} +- {} for {truth}", p.value, p.std);
     assert!(fitted.consistent_with_noise, "{effect}: chi2 {} for {}", fitted.chi2, fitted.n);
@@ -579,4 +582,18 @@ fn accelerometers_at_the_head_cg_are_modelled_there() {
     .unwrap();
     let err = dataset::load(&rig).unwrap_err().to_string();
     assert!(err.contains("roof") && err.contains("dataset.toml"), "{err}");
+}
+
+/// A subtle Stribeck effect (A = 0.6, near the rig layout's detection threshold): named, or no
+/// confident cause with the effect either bounded by its fit or reported as not excluded by
+/// these data with the test that would show it; never "nothing missing" left at that.
+#[test]
+#[ignore = "slow rig trial (about 1 min): cargo test --release -- --include-ignored runs it, as .ci/run does"]
+fn rig_a_subtle_stribeck_effect_is_named_bounded_or_not_excluded() {
+    let (_, d) = rig_trial("stribeck@subtle", 211);
+    every_value_lies_inside_its_own_intervals(&d);
+    let said = d.named.contains(&"stribeck")
+        || d.not_excluded.iter().any(|n| n.effect == "stribeck")
+        || d.next_tests.iter().any(|r| r.rival.contains("stribeck"));
+    assert!(said || d.verdict != Verdict::NothingMissing, "{}", d.summary);
 }

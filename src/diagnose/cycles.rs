@@ -133,6 +133,10 @@ pub fn check(
     sigma_hz: f64,
 ) -> Result<Option<CycleCheck>, DiagnoseError> {
     let model = adjusted(model, stated)?;
+    // Named by the path inside the dataset, so a report does not depend on where it lies.
+    let rel = |f: &str| -> String {
+        std::path::Path::new(f).strip_prefix(&ds.dir).map_or(f.to_string(), |p| p.to_string_lossy().into_owned())
+    };
     let mut points = Vec::new();
     let mut systems = Vec::new();
     for c in &ds.campaigns {
@@ -156,7 +160,7 @@ pub fn check(
             let onset_hz = linear::modes(&sys)?.least_stable().frequency_hz();
             systems.push(sys);
             points.push(PointCycle {
-                file: c.file.clone(),
+                file: rel(&c.file),
                 line: p.line,
                 mu: p.mu,
                 model_mu,

@@ -307,7 +307,8 @@ pub fn load_with(dir: &Path, model: Option<&Model>) -> Result<Dataset, DataError
     let toml_path = dir.join("dataset.toml");
     let origin = toml_path.display().to_string();
     let err = |line: usize, message: String| DataError { file: origin.clone(), line, column: None, message };
-    let text = std::fs::read_to_string(&toml_path).map_err(|e| err(0, format!("cannot read the dataset: {e}")))?;
+    let text = crate::io::read_input(&toml_path, crate::io::TOML_INPUT_LIMIT)
+        .map_err(|e| err(0, format!("cannot read the dataset: {e}")))?;
     let raw: RawDataset = toml::from_str(&text).map_err(|e| {
         let line = e.span().map_or(0, |s| line_of(&text, s.start));
         err(line, e.message().trim().to_string())
@@ -367,7 +368,7 @@ pub fn load_with(dir: &Path, model: Option<&Model>) -> Result<Dataset, DataError
         if !real.starts_with(&root) {
             return Err(outside());
         }
-        std::fs::read_to_string(&real)
+        crate::io::read_input(&real, crate::io::DATA_INPUT_LIMIT)
             .map(|t| (name, t))
             .map_err(|e| err(at(s), format!("cannot read \"{}\": {e}", s.get_ref())))
     };

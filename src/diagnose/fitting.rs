@@ -23,6 +23,17 @@ pub const CALIBRATION_RANGE: f64 = 2.5;
 /// Step of the central secants that differentiate time-history features, in the fit's
 /// logistic coordinate (about 6 % of a parameter's range at its centre).
 pub const SECANT_STEP: f64 = 0.25;
+/// A diagnosis fit ends when a step lowers chi2 by less than this share of it, or moves the
+/// coordinates by less than this share of their norm. With chi2 near the residual count
+/// (hundreds) that is a few hundredths: a hundredth of the smallest AICc difference a rule
+/// reads (`DISTINCT_AICC` = 4). MINPACK's 1.5e-8 costs a third more time-history batches (a
+/// rig dataset: 879 M against 618 M variant-steps, 76 s against 54 s; measured). Where a fit
+/// crawls along a flat direction (saturating ensemble features: a full-layout Stribeck A =
+/// 3.80, seed 103, stopped at 4.00 where MINPACK's tolerance walks on to 3.80) the reported
+/// numbers are still right: the chosen model's profile finds the lower point and sends the
+/// fit on from it (3.84, 3-sigma [3.49, 4.40]), and a rival's gain is short by about that
+/// crawl, well below the AICc differences a rule reads.
+pub const DECISION_TOL: f64 = 1e-4;
 /// Residual of every point when a model cannot be assembled at a trial point.
 const FAILED: f64 = 1e3;
 
@@ -402,7 +413,7 @@ impl<'o, 'd> Problem<'o, 'd> {
     /// Fit from logistic coordinates `u0`; `start_u` is recorded as where the fit began (the
     /// scan's point, kept through a restart).
     fn fit_u(&self, u0: &[f64], start_u: Vec<f64>) -> Fitted {
-        let fit = least_squares_with(|u| self.full(u), |u, r| self.jacobian(u, r), u0);
+        let fit = least_squares_with(|u| self.full(u), |u, r| self.jacobian(u, r), u0, DECISION_TOL);
         let vals = self.values(&fit.params);
         let (model, stated) = set_all(self.base, self.frees, &vals).unwrap_or_else(|_| (self.base.clone(), Vec::new()));
         let std_u = fit.std_errors();

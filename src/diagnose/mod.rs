@@ -3,10 +3,14 @@
 //! catalogue of candidate effects ([`effects`]), synthetic datasets ([`synth`]), the replay of
 //! every experiment with a model ([`replay`]), time-history features ([`features`]) and the
 //! ensemble replays that fit them ([`runs`]), the noise-weighted misfit a fit minimises
-//! ([`objective`]), the model's developed cycle at unstable campaign points ([`cycles`]), the diagnosis itself: calibration, the catalogue fitted, the cause named
-//! ([`diagnosis`]), the next test that would separate its rivals ([`next_test`]), and the
-//! replay and diagnosis output sets ([`report`]). How the diagnosis is judged (hidden-effect
-//! trials, their scenarios and rules) lives apart, in `crate::validation`.
+//! ([`objective`]), and the diagnosis by stage: fits with their profiles, cross-checks and
+//! evidence ([`fitting`]), the catalogue searched and second effects tried ([`search`]), the
+//! verdict chosen on an evidence scale ([`selection`]), what a cause must pass and what the data
+//! cannot exclude ([`checks`]), the model's developed cycle at unstable campaign points
+//! ([`cycles`]), the next test that would separate the rivals ([`next_test`]), all of it put
+//! together in [`diagnosis`], and the replay and diagnosis output sets ([`report`]). How the
+//! diagnosis is judged (hidden-effect trials, their scenarios and rules) lives apart, in
+//! `crate::validation`.
 
 pub mod checks;
 pub mod cycles;
@@ -21,6 +25,8 @@ pub mod objective;
 pub mod replay;
 pub mod report;
 pub mod runs;
+pub mod search;
+pub mod selection;
 pub mod synth;
 
 use thiserror::Error;
