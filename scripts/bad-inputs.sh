@@ -50,8 +50,30 @@ printf 'x' > afile
 printf '[atlas]\nname = "rf"\npreset = "rail-thesis-1dof"\n[[axis]]\nparam = "speed_m_per_s"\nfrom = 10\nto = 20\ncount = 2\n[[axis]]\nparam = "k_support_n_per_m"\nfrom = 1e11\nto = 2e11\ncount = 2\n' > railfail.toml
 printf '[tolerance]\nname = "b"\ndesign = "frame-flutter"\n[[param]]\nparam = "ks"\ndist = "normal"\nsigma = -1\n' > badtol.toml
 printf '[tolerance]\nname = "c"\ndesign = "frame-flutter"\n[[param]]\nparam = "ks"\ndist = "normal"\npercent = 5\n[[param]]\nparam = "kw"\ndist = "normal"\npercent = 5\n[[correlation]]\nparams = ["ks", "kw"]\nrho = 0.5\n' > corrtol.toml
+# Issue 28: a pipe and a sparse 2 GB file in a dataset, a foreign file as a spec, a pair
+# correlated twice, too few base points, zero spreads, a spread that fails every unit, a dangling --out link.
+cp -r ds ds_fifo; rm ds_fifo/campaign.csv; mkfifo ds_fifo/campaign.csv
+cp -r ds ds_big; rm ds_big/campaign.csv; truncate -s 2G ds_big/campaign.csv
+mkfifo fifo.toml
+printf 'root:x:0:0:root:/root:/bin/bash\n' > passwd
+tolspec() { printf '[tolerance]\nname = "t"\ndesign = "frame-flutter:mu=-0.62"\nsamples = %s\n[[param]]\nparam = "ks_n_per_m"\ndist = "normal"\n%s\n[[param]]\nparam = "gamma"\ndist = "normal"\npercent = %s\n%b' "$1" "$2" "$3" "$4" > "$5"; }
+tolspec 64 'percent = 5' 5 '[[correlation]]\nparams = ["ks_n_per_m", "gamma"]\nrho = 0.5\n[[correlation]]\nparams = ["gamma", "ks_n_per_m"]\nrho = -0.5\n' twice.toml
+tolspec 2 'percent = 5' 5 '' few.toml
+tolspec 64 'percent = 0' 0 '' zerospread.toml
+tolspec 64 'sigma = 1e300' 5 '' hugespread.toml
+ln -s nowhere dangling
 
 INPUTS=(
+"diagnose --data ds_fifo --out o"
+"diagnose --data ds_big --out o"
+"atlas fifo.toml --out o"
+"atlas passwd --out o"
+"tolerance twice.toml --out o"
+"sensitivity few.toml --out o"
+"sensitivity zerospread.toml --out o"
+"tolerance hugespread.toml --out o"
+"frf --preset frame-flutter --points 16 --out dangling"
+"diagnose-bench --seeds 0"
 "tolerance nonexistent.toml --out o"
 "tolerance broken.toml --out o"
 "tolerance badtol.toml --out o"

@@ -554,7 +554,7 @@ fn a_rail_atlas_with_no_finite_statistic_renders_and_finishes() {
     assert!(p.join("o/filtered_std.png").exists());
 }
 
-/// The bad-input campaign of `scripts/bad-inputs.sh` (112 inputs over every command): each
+/// The bad-input campaign of `scripts/bad-inputs.sh` (122 inputs over every command): each
 /// refused clearly, none accepted, panicking, hanging or leaving outputs.
 #[test]
 fn the_bad_input_campaign_is_refused_in_full() {
@@ -566,6 +566,180 @@ fn the_bad_input_campaign_is_refused_in_full() {
     let out = String::from_utf8_lossy(&o.stdout);
     let last = out.lines().last().unwrap_or("");
     let n: usize = last.split_whitespace().nth(1).and_then(|v| v.trim_end_matches(':').parse().ok()).unwrap_or(0);
-    assert!(n >= 90, "{out}");
+    assert!(n >= 122, "{out}");
     assert!(last.contains(&format!("refused clearly {n},")), "{out}");
+}
+
+// ---- Issue 28: the second outside round's hangs, leaks and silent acceptances. ----
+
+/// Run `args` in `cwd`, killed after `limit_s` (a hang guard, not a timing claim). Its output
+/// goes to files, not pipes: a pipe nobody reads blocks a child that writes more than 64 KB.
+#[track_caller]
+fn finishes(cwd: &Path, args: &[&str], limit_s: u64) -> Output {
+    let logs = tempfile::tempdir().unwrap();
+    let (out, err) = (logs.path().join("stdout"), logs.path().join("stderr"));
+    let mut child = bin()
+        .args(args)
+        .current_dir(cwd)
+        .stdout(std::fs::File::create(&out).unwrap())
+        .stderr(std::fs::File::create(&err).unwrap())
+        .spawn()
+        .unwrap();
+    let t = Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if t.elapsed() > Duration::from_secs(limit_s) {
+            child.kill().unwrap();
+            panic!("{args:?} still running after {limit_s} s");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    Output { status: child.wait().unwrap(), stdout: std::fs::read(&out).unwrap(), stderr: std::fs::read(&err).unwrap() }
+}
+
+fn preset_text() -> String {
+    std::fs::read_to_string(format!("{}/presets/frame-flutter.toml", env!("CARGO_MANIFEST_DIR"))).unwrap()
+}
+
+#[test]
+fn a_100000_character_model_name_is_laid_out_at_once() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    let name = "frame flutter ".repeat(7200);
+    write(p, "long.toml", &preset_text().replace("name = \"frame-flutter\"", &format!("name = \"{name}\"")));
+    let o = finishes(p, &["frf", "--preset", "long.toml", "--points", "64", "--out", "o"], 60);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(p.join("o").read_dir().unwrap().flatten().any(|e| e.path().extension().is_some_and(|x| x == "png")));
+}
+
+#[cfg(unix)]
+#[test]
+fn a_pipe_or_an_oversized_file_in_a_dataset_is_refused_before_it_is_read() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    ok(p, &["synth", "--preset", "frame-flutter", "--layout", "rig", "--seed", "3", "--out", "ds"]);
+    let run = p.join("ds/run_1.csv");
+    std::fs::remove_file(&run).unwrap();
+    assert!(Command::new("mkfifo").arg(&run).status().unwrap().success());
+    let o = finishes(p, &["diagnose", "--data", "ds", "--out", "o"], 30);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("run_1.csv") && stderr(&o).contains("not a regular file"), "{}", stderr(&o));
+    // A sparse 2 GB CSV: refused by its size, not read whole.
+    std::fs::remove_file(&run).unwrap();
+    let f = std::fs::File::create(&run).unwrap();
+    f.set_len(2 << 30).unwrap();
+    let o = finishes(p, &["diagnose", "--data", "ds", "--out", "o"], 30);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("run_1.csv") && stderr(&o).contains("larger than"), "{}", stderr(&o));
+    assert!(!p.join("o").exists());
+    // The spec loaders refuse a pipe too.
+    let fifo = p.join("spec.toml");
+    assert!(Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+    let o = finishes(p, &["atlas", "spec.toml", "--out", "o2"], 30);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("not a regular file"), "{}", stderr(&o));
+}
+
+#[test]
+fn diagnose_bench_with_no_seeds_is_refused() {
+    let d = tempfile::tempdir().unwrap();
+    refused(d.path(), &["diagnose-bench", "--seeds", "0"], &["--seeds 0", "at least one seed"]);
+}
+
+#[test]
+fn data_in_a_page_cannot_open_a_comment_or_a_script() {
+    // `<!--<script` in JSON inside a script element puts the HTML parser in its escaped state,
+    // where a later `</script>` no longer ends the block: the viewer's own script is swallowed.
+    let json = serde_json::to_string(&serde_json::json!({"design": "/p/<!--<script>.toml & \u{2028}"})).unwrap();
+    let safe = pantoscope::render::viewer::script_json(&json);
+    for bad in ["<", ">", "&", "\u{2028}"] {
+        assert!(!safe.contains(bad), "{safe}");
+    }
+    let back: serde_json::Value = serde_json::from_str(&safe).unwrap();
+    assert_eq!(back["design"], "/p/<!--<script>.toml & \u{2028}");
+}
+
+#[test]
+fn a_foreign_file_named_as_a_spec_is_not_quoted() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    let secret = "root:x:0:0:root:/root:/bin/bash\ndaemon:x:1:1::/usr/sbin:/usr/sbin/nologin\n";
+    write(p, "passwd", secret);
+    let e = refused(p, &["atlas", "passwd", "--out", "o"], &["passwd", "line 1"]);
+    assert!(!e.contains("root:x"), "{e}");
+    write(p, "tol.toml", "[tolerance]\nname = \"t\"\nsweep = \"passwd\"\nsamples = 256\n");
+    let e = run(p, &["tolerance", "tol.toml", "--out", "o"]);
+    assert_eq!(e.status.code(), Some(2), "{}", stderr(&e));
+    assert!(!stderr(&e).contains("root:x"), "{}", stderr(&e));
+    write(p, "tol2.toml", "root:x:0:0\n");
+    let e = run(p, &["tolerance", "tol2.toml", "--out", "o"]);
+    assert_eq!(e.status.code(), Some(2), "{}", stderr(&e));
+    assert!(!stderr(&e).contains("root:x") && stderr(&e).contains("line 1, column"), "{}", stderr(&e));
+}
+
+#[cfg(unix)]
+#[test]
+fn an_out_link_is_followed_and_a_users_file_stays_where_it_was() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    ok(p, &["frf", "--preset", "frame-flutter", "--points", "16", "--out", "real"]);
+    write(p, "real/NOTES.txt", "mine\n");
+    let lines = || std::fs::read_to_string(p.join("real/frf.csv")).unwrap().lines().count();
+    let before = lines();
+    std::os::unix::fs::symlink("real", p.join("link")).unwrap();
+    ok(p, &["frf", "--preset", "frame-flutter", "--points", "32", "--out", "link"]);
+    assert!(std::fs::symlink_metadata(p.join("link")).unwrap().file_type().is_symlink(), "the link was replaced");
+    assert_eq!(std::fs::read_to_string(p.join("real/NOTES.txt")).unwrap(), "mine\n");
+    assert!(lines() > before, "the new set (32 points, not 16) is in real/");
+    assert!(std::fs::read_dir(p).unwrap().flatten().all(|e| !e.file_name().to_string_lossy().contains(".old-")));
+    // A link that resolves nowhere is refused.
+    std::os::unix::fs::symlink("nowhere", p.join("dangling")).unwrap();
+    let o = run(p, &["frf", "--preset", "frame-flutter", "--points", "16", "--out", "dangling"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("does not resolve"), "{}", stderr(&o));
+}
+
+fn tolerance_spec(samples: u32, params: &str, extra: &str) -> String {
+    format!("[tolerance]\nname = \"t\"\ndesign = \"frame-flutter:mu=-0.62\"\nsamples = {samples}\nseed = 1\n{params}{extra}")
+}
+
+const TWO_PARAMS: &str = "[[param]]\nparam = \"ks_n_per_m\"\ndist = \"normal\"\npercent = 5\n\n[[param]]\nparam = \"gamma\"\ndist = \"normal\"\npercent = 5\n";
+
+#[test]
+fn tolerance_and_sensitivity_refuse_what_they_cannot_estimate() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    // The same pair correlated twice: refused, not the last one taken.
+    let twice = "[[correlation]]\nparams = [\"ks_n_per_m\", \"gamma\"]\nrho = 0.5\n\n[[correlation]]\nparams = [\"gamma\", \"ks_n_per_m\"]\nrho = -0.5\n";
+    write(p, "twice.toml", &tolerance_spec(64, TWO_PARAMS, twice));
+    refused(p, &["tolerance", "twice.toml", "--out", "o"], &["twice.toml:", "correlated twice", "line"]);
+    // Too few base points for Sobol indices.
+    for n in [1, 2, 16] {
+        write(p, "few.toml", &tolerance_spec(n, TWO_PARAMS, ""));
+        refused(p, &["sensitivity", "few.toml", "--out", "o"], &[&format!("samples = {n}"), "at least 64"]);
+    }
+    // Zero spreads everywhere: the indices are 0/0.
+    write(p, "zero.toml", &tolerance_spec(64, &TWO_PARAMS.replace("percent = 5", "percent = 0"), ""));
+    refused(p, &["sensitivity", "zero.toml", "--out", "o"], &["zero spread", "undefined"]);
+    // A spread that fails every unit gives no probability (not P = NaN with exit 0).
+    write(p, "huge.toml", &tolerance_spec(64, &TWO_PARAMS.replacen("percent = 5", "sigma = 1e300", 1), ""));
+    refused(p, &["tolerance", "huge.toml", "--out", "o"], &["every one of the 64 units failed"]);
+}
+
+#[test]
+fn frequency_ranges_beyond_any_pantograph_are_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    refused(
+        p,
+        &["frf", "--preset", "frame-flutter", "--fmin", "1e-300", "--fmax", "1e300", "--out", "o"],
+        &["--fmin 1e-300"],
+    );
+    refused(p, &["frf", "--preset", "frame-flutter", "--fmax", "1e6", "--out", "o"], &["expected 0.001 <= fmin"]);
+    for bad in ["-5", "nan", "inf"] {
+        refused(
+            p,
+            &["track", "--preset", "frame-flutter", "--from=-1", "--to=0", &format!("--plot-fmax={bad}"), "--out", "o"],
+            &["--plot-fmax"],
+        );
+    }
 }

@@ -213,7 +213,7 @@ pub fn merge<K: SweepKind>(sweep: &K, shards: &[PathBuf], out: &Path) -> Result<
     for d in shards {
         // A shard that is not there, or not readable, is an input to fix.
         let read = |f: &str| {
-            std::fs::read_to_string(d.join(f)).map_err(|e| {
+            crate::io::read_input(&d.join(f), crate::io::DATA_INPUT_LIMIT).map_err(|e| {
                 InputError(format!("cannot read {}/{f}: {e} (expected a shard folder from atlas --shard)", d.display()))
             })
         };

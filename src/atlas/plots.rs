@@ -236,7 +236,8 @@ pub fn render(
 /// Read measured stability points for an overlay: a CSV with a column per sweep axis (named as
 /// the axis parameter) and `observed` = `stable` or `unstable`. Errors name line and column.
 pub fn read_measured(sweep: &Sweep, path: &Path) -> Result<Vec<(f64, f64, bool)>> {
-    let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("{}: cannot read: {e}", path.display()))?;
+    let text = crate::io::read_input(path, crate::io::DATA_INPUT_LIMIT)
+        .map_err(|e| anyhow::anyhow!("{}: cannot read: {e}", path.display()))?;
     let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
     let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty() && !l.starts_with('#'));
     let (hline, header) = lines.next().ok_or_else(|| anyhow::anyhow!("{}: empty file", path.display()))?;

@@ -236,8 +236,8 @@ fn line_of(text: &str, offset: usize) -> usize {
 /// Read a sweep spec file.
 pub fn load(path: &Path) -> Result<Sweep, SpecError> {
     let origin = path.display().to_string();
-    let text =
-        std::fs::read_to_string(path).map_err(|e| SpecError::Io { origin: origin.clone(), message: e.to_string() })?;
+    let text = crate::io::read_input(path, crate::io::TOML_INPUT_LIMIT)
+        .map_err(|e| SpecError::Io { origin: origin.clone(), message: e.to_string() })?;
     parse(&text, &origin, path.parent())
 }
 
@@ -304,8 +304,8 @@ impl RailSweep {
 /// Read a sweep spec of either kind.
 pub fn load_any(path: &Path) -> Result<AnySweep, SpecError> {
     let origin = path.display().to_string();
-    let text =
-        std::fs::read_to_string(path).map_err(|e| SpecError::Io { origin: origin.clone(), message: e.to_string() })?;
+    let text = crate::io::read_input(path, crate::io::TOML_INPUT_LIMIT)
+        .map_err(|e| SpecError::Io { origin: origin.clone(), message: e.to_string() })?;
     parse_any(&text, &origin, path.parent())
 }
 
@@ -323,10 +323,8 @@ pub fn parse(text: &str, origin: &str, dir: Option<&Path>) -> Result<Sweep, Spec
 
 /// Parse and validate a sweep spec of either kind.
 pub fn parse_any(text: &str, origin: &str, dir: Option<&Path>) -> Result<AnySweep, SpecError> {
-    let raw: RawSpec = toml::from_str(text).map_err(|e| SpecError::Toml {
-        origin: origin.to_string(),
-        message: e.to_string().trim_end().replace('\n', " "),
-    })?;
+    let raw: RawSpec = toml::from_str(text)
+        .map_err(|e| SpecError::Toml { origin: origin.to_string(), message: crate::io::toml_message(text, &e) })?;
     let file = SpecFile {
         atlas: SpecHeader {
             name: raw.atlas.name.clone(),

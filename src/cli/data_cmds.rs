@@ -11,7 +11,8 @@ pub(super) fn mu_estimate(a: MuEstimateArgs) -> Result<()> {
         (Some(dir), _) => dataset::load(dir)?.histories,
         (_, Some(path)) => {
             let name = path.display().to_string();
-            let text = std::fs::read_to_string(path).map_err(|e| InputError(format!("{name}: cannot read: {e}")))?;
+            let text = pantoscope::io::read_input(path, pantoscope::io::DATA_INPUT_LIMIT)
+                .map_err(|e| InputError(format!("{name}: cannot read: {e}")))?;
             vec![dataset::parse_history(&name, &text)?]
         }
         _ => unreachable!("clap requires one source"),

@@ -99,10 +99,21 @@ pub(super) fn boundary(a: BoundaryArgs) -> Result<()> {
     Ok(())
 }
 
+/// The frequency range `frf` accepts, Hz.
+const FRF_MIN_HZ: f64 = 1e-3;
+const FRF_MAX_HZ: f64 = 1e5;
+
 pub(super) fn frf(a: FrfArgs) -> Result<()> {
     let model = a.model.load()?;
-    if !(a.fmin > 0.0 && a.fmax > a.fmin) {
-        return Err(InputError(format!("--fmin {} --fmax {}: expected 0 < fmin < fmax", a.fmin, a.fmax)).into());
+    // A pantograph's dynamics lie far inside 1 mHz..100 kHz; a range beyond it only finds the
+    // numerical floor's peaks (1e-300..1e300 "found" one at 3.3e9 Hz).
+    if !(a.fmin >= FRF_MIN_HZ && a.fmax > a.fmin && a.fmax <= FRF_MAX_HZ) {
+        return Err(InputError(format!(
+            "--fmin {} --fmax {}: expected {FRF_MIN_HZ} <= fmin < fmax <= {FRF_MAX_HZ} Hz",
+            pantoscope::io::num(a.fmin),
+            pantoscope::io::num(a.fmax)
+        ))
+        .into());
     }
     if a.points < 16 {
         return Err(InputError(format!("--points {}: expected at least 16", a.points)).into());
@@ -133,6 +144,13 @@ pub(super) fn track(a: TrackArgs) -> Result<()> {
     let key = model.params.spec(pi).key;
     if a.steps == 0 || a.steps > 100_000 {
         return Err(InputError(format!("--steps {}: expected 1..=100000", a.steps)).into());
+    }
+    if !(a.plot_fmax.is_finite() && a.plot_fmax > 0.0 && a.plot_fmax <= FRF_MAX_HZ) {
+        return Err(InputError(format!(
+            "--plot-fmax {}: expected a frequency in (0, {FRF_MAX_HZ}] Hz",
+            pantoscope::io::num(a.plot_fmax)
+        ))
+        .into());
     }
     let r = outputs::write_track(&model, key, (a.path.from, a.path.to), a.steps, a.plot_fmax, &a.out)?;
     if a.json {

@@ -1,7 +1,8 @@
-//! Output files: written whole or not at all.
-//!
-//! Every file goes to a temporary sibling first and is renamed into place, so a run that fails
-//! (or is killed) midway never leaves a half-written CSV or PNG that looks complete.
+//! Files in and out. Outputs are written whole or not at all: every file goes to a temporary
+//! sibling first and is renamed into place, so a run that fails (or is killed) midway never
+//! leaves a half-written CSV or PNG that looks complete. Inputs are read by [`read_input`]:
+//! only regular files, and none beyond a stated size, so a pipe cannot hang a command and a
+//! huge file is refused before it fills memory.
 
 use std::fmt::Write as _;
 use std::io::Write as _;
@@ -11,6 +12,47 @@ use anyhow::{Context, Result};
 
 mod output_set;
 pub use output_set::{manifest_files, OutputSet, MANIFEST};
+
+/// Largest TOML input (preset, sweep, tolerance or dataset spec) read, bytes: the bundled ones
+/// are a few kilobytes; a spec a thousand times larger is not a spec.
+pub const TOML_INPUT_LIMIT: u64 = 4 << 20;
+/// Largest measured-data file (FRF, campaign, history CSV) read, bytes: a 30-column history
+/// sampled at 10 kHz for 60 s is about 200 MB.
+pub const DATA_INPUT_LIMIT: u64 = 512 << 20;
+
+/// Read a user's input file as text: refused (an `InvalidInput` error saying why) when it is not
+/// a regular file (a pipe would block the read forever, a device never end) or is larger than
+/// `limit` bytes, before a byte of it is read; a file that grows while it is read stops at the
+/// limit and is refused too.
+pub fn read_input(path: &Path, limit: u64) -> std::io::Result<String> {
+    use std::io::Read as _;
+    let invalid = |m: String| std::io::Error::new(std::io::ErrorKind::InvalidInput, m);
+    let meta = std::fs::metadata(path)?;
+    if !meta.is_file() {
+        let what = if meta.is_dir() { "a folder" } else { "not a regular file (a pipe, socket or device)" };
+        return Err(invalid(format!("it is {what}: expected a regular file")));
+    }
+    let too_large = |n: u64| invalid(format!("it is {n} bytes, larger than the {limit}-byte limit for this input"));
+    if meta.len() > limit {
+        return Err(too_large(meta.len()));
+    }
+    let mut text = String::new();
+    std::fs::File::open(path)?.take(limit + 1).read_to_string(&mut text)?;
+    if text.len() as u64 > limit {
+        return Err(too_large(text.len() as u64));
+    }
+    Ok(text)
+}
+
+/// A TOML parse error as a message: `line L, column C: what`, never the offending line's text
+/// (the toml crate quotes it, and a foreign file named as a spec must not be shown).
+pub fn toml_message(text: &str, e: &toml::de::Error) -> String {
+    let Some(span) = e.span() else { return e.message().trim().to_string() };
+    let before = text.get(..span.start).unwrap_or(text);
+    let line = before.matches('\n').count() + 1;
+    let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    format!("line {line}, column {column}: {}", e.message().trim())
+}
 
 /// A number as messages print it: plain where that reads well (1e-4 <= |v| < 1e6, and 0),
 /// else scientific, both in the shortest form that reads back to the same value.

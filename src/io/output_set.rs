@@ -97,6 +97,15 @@ impl OutputSet {
     pub fn begin(out: &Path) -> Result<OutputSet> {
         let abs = std::path::absolute(out).with_context(|| format!("{}: not a usable path", out.display()))?;
         let abs = normalise(&abs);
+        // A link is followed: the set is written where it points and the link stays a link
+        // (swapping the link itself for a folder would strand the old set and a user's files
+        // behind it).
+        let abs = match std::fs::symlink_metadata(&abs) {
+            Ok(m) if m.file_type().is_symlink() => std::fs::canonicalize(&abs).map_err(|e| {
+                InputError(format!("--out {}: a link that does not resolve ({e}): expected a folder", out.display()))
+            })?,
+            _ => abs,
+        };
         let (Some(parent), Some(name)) = (abs.parent(), abs.file_name()) else {
             bail!(InputError(format!("--out {}: expected a folder of its own, not a root", out.display())));
         };
@@ -110,6 +119,21 @@ impl OutputSet {
         }
         if abs.exists() && !abs.is_dir() {
             bail!(InputError(format!("--out {}: exists and is not a folder", out.display())));
+        }
+        if abs.is_dir() {
+            // A folder this user cannot write would be swapped away and its old set left
+            // behind undeletable: refused before anything is written.
+            let probe = abs.join(format!(".pantoscope-probe-{}", std::process::id()));
+            match std::fs::File::create(&probe) {
+                Ok(_) => {
+                    let _ = std::fs::remove_file(&probe);
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::PermissionDenied => bail!(InputError(format!(
+                    "--out {}: the folder is not writable by this user ({e}): expected a folder you can write, or a new name",
+                    out.display()
+                ))),
+                Err(_) => {}
+            }
         }
         let name = name.to_string_lossy().into_owned();
         std::fs::create_dir_all(parent).with_context(|| format!("cannot create {}", parent.display()))?;

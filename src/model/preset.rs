@@ -59,7 +59,7 @@ pub enum PresetError {
 pub fn load(spec: &str) -> Result<Model, PresetError> {
     let path = Path::new(spec);
     if path.exists() {
-        let text = std::fs::read_to_string(path)
+        let text = crate::io::read_input(path, crate::io::TOML_INPUT_LIMIT)
             .map_err(|e| PresetError::Io { origin: spec.to_string(), message: e.to_string() })?;
         return parse(&text, spec);
     }

@@ -291,7 +291,7 @@ pub fn is_rail_preset(spec: &str) -> bool {
     if BUNDLED.iter().any(|(n, _)| *n == spec) {
         return true;
     }
-    std::fs::read_to_string(spec)
+    crate::io::read_input(Path::new(spec), crate::io::TOML_INPUT_LIMIT)
         .ok()
         .and_then(|t| DeTable::parse(&t).ok().map(|r| r.get_ref().contains_key("rail")))
         .unwrap_or(false)
@@ -301,7 +301,7 @@ pub fn is_rail_preset(spec: &str) -> bool {
 pub fn load(spec: &str) -> Result<RailModel, PresetError> {
     let path = Path::new(spec);
     if path.exists() {
-        let text = std::fs::read_to_string(path)
+        let text = crate::io::read_input(path, crate::io::TOML_INPUT_LIMIT)
             .map_err(|e| PresetError::Io { origin: spec.to_string(), message: e.to_string() })?;
         return parse(&text, spec, path.parent());
     }

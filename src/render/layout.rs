@@ -305,11 +305,29 @@ pub(crate) fn encode_png_with_layout(buf: &[u8], w: u32, h: u32, layout: &Layout
     Ok(out)
 }
 
+/// Longest label laid out, characters: two lines at the smallest size on the widest figure
+/// hold fewer; a longer one (a 100,000-character model name) is shortened in the middle first,
+/// so that layout costs the same for any input.
+pub(crate) const MAX_LABEL_CHARS: usize = 600;
+
+/// `text` shortened in the middle to `keep` characters with an ellipsis (whole if it is that short).
+fn middle_ellipsis(chars: &[char], keep: usize) -> String {
+    if chars.len() <= keep {
+        return chars.iter().collect();
+    }
+    let head: String = chars[..keep / 2].iter().collect();
+    let tail: String = chars[chars.len() - (keep - keep / 2)..].iter().collect();
+    format!("{head}…{tail}")
+}
+
 /// Text fitted to a width: the largest font size in `sizes` at which it fits on one line, else
 /// two lines at the smallest size broken at a space, else one line shortened in the middle with
 /// an ellipsis. Returns the lines, the size and each line's pixel size.
 pub(crate) fn fit_text(text: &str, max_w: u32, sizes: (u32, u32)) -> (Vec<String>, u32, Vec<(u32, u32)>) {
     let measure = |s: &str, size: u32| super::text_size(s, size);
+    let chars: Vec<char> = text.chars().collect();
+    let bounded = middle_ellipsis(&chars, MAX_LABEL_CHARS);
+    let text = bounded.as_str();
     for size in (sizes.1..=sizes.0).rev() {
         let m = measure(text, size);
         if m.0 <= max_w {
@@ -335,19 +353,19 @@ pub(crate) fn fit_text(text: &str, max_w: u32, sizes: (u32, u32)) -> (Vec<String
         let sz = lines.iter().map(|l| measure(l, size)).collect();
         return (lines, size, sz);
     }
+    // The longest middle-shortened form that fits, by bisection on the characters kept (the
+    // width grows with them): a handful of measurements, not one per character.
     let chars: Vec<char> = text.chars().collect();
-    let mut keep = chars.len();
-    while keep > 4 {
-        keep -= 1;
-        let head: String = chars[..keep / 2].iter().collect();
-        let tail: String = chars[chars.len() - (keep - keep / 2)..].iter().collect();
-        let s = format!("{head}…{tail}");
-        let m = measure(&s, size);
-        if m.0 <= max_w {
-            return (vec![s], size, vec![m]);
+    let (mut lo, mut hi) = (0usize, chars.len());
+    while hi - lo > 1 {
+        let mid = (lo + hi) / 2;
+        if measure(&middle_ellipsis(&chars, mid), size).0 <= max_w {
+            lo = mid;
+        } else {
+            hi = mid;
         }
     }
-    let s = "…".to_string();
+    let s = if lo >= 4 { middle_ellipsis(&chars, lo) } else { "…".to_string() };
     let m = measure(&s, size);
     (vec![s], size, vec![m])
 }

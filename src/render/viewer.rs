@@ -211,6 +211,25 @@ fn text_block(name: &str, text: &str) -> String {
 }
 
 /// The page as HTML; `dir` holds the files it lists (read for tables and text).
+/// JSON made safe inside a script element: `<`, `>` and `&` as JSON escapes (so neither `</`
+/// nor `<!--`, which puts the HTML parser into its script-data-escaped state and lets a later
+/// `<script` swallow the viewer's own script, can occur), and U+2028/2029 escaped for older
+/// JavaScript parsers. The JSON's meaning is unchanged.
+pub fn script_json(json: &str) -> String {
+    let mut out = String::with_capacity(json.len());
+    for c in json.chars() {
+        match c {
+            '<' => out.push_str("\\u003c"),
+            '>' => out.push_str("\\u003e"),
+            '&' => out.push_str("\\u0026"),
+            '\u{2028}' => out.push_str("\\u2028"),
+            '\u{2029}' => out.push_str("\\u2029"),
+            c => out.push(c),
+        }
+    }
+    out
+}
+
 pub fn html(page: &Page, dir: &Path) -> String {
     let data = json!({
         "maps": page.maps.iter().map(map_json).collect::<Vec<_>>(),
@@ -218,8 +237,7 @@ pub fn html(page: &Page, dir: &Path) -> String {
                   "viridis": VIRIDIS.iter().map(|c| [c.0, c.1, c.2]).collect::<Vec<_>>()},
         "missing": [super::heatmap::MISSING.0, super::heatmap::MISSING.1, super::heatmap::MISSING.2],
     });
-    // JSON inside a script element: "</" would end it.
-    let data = serde_json::to_string(&data).expect("page data serialises").replace("</", "<\\/");
+    let data = script_json(&serde_json::to_string(&data).expect("page data serialises"));
     let mut h = String::with_capacity(data.len() + 20_000);
     h += "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\n";
     // Nothing but this file and its sibling images may load: no network, by the browser's rules.

@@ -38,6 +38,11 @@ pub fn growth_at(model: &crate::model::Model, tol: &Tolerance, u: &[f64]) -> Opt
     crate::linear::modes::max_growth_rate(&m.system().ok()?).ok()
 }
 
+/// Fewest Saltelli base points a sensitivity run takes: the estimators' scatter falls as
+/// 1/sqrt(N), and below 64 points an index's bootstrap interval is wider than the index's own
+/// range [0, 1] for typical spreads (2 points gave a first-order index of 1.64).
+pub const MIN_SOBOL_BASE_POINTS: u32 = 64;
+
 /// What a sensitivity run wrote and found.
 #[derive(Debug)]
 pub struct SensitivityRun {
@@ -61,6 +66,22 @@ pub fn write_sensitivity(tol: &Tolerance, bootstrap: usize, out: &Path) -> Resul
     if tol.correlated() {
         return Err(crate::InputError(format!(
             "{}: [[correlation]]: Sobol indices need independent inputs (with correlation they do not split the variance)",
+            tol.origin
+        ))
+        .into());
+    }
+    if tol.samples < MIN_SOBOL_BASE_POINTS {
+        return Err(crate::InputError(format!(
+            "{}: samples = {}: Sobol indices need at least {MIN_SOBOL_BASE_POINTS} base points (fewer give indices \
+             whose scatter exceeds their range)",
+            tol.origin, tol.samples
+        ))
+        .into());
+    }
+    if tol.params.iter().all(|p| p.dist.is_zero()) {
+        return Err(crate::InputError(format!(
+            "{}: every toleranced parameter has zero spread: the growth rate does not vary, and its Sobol indices \
+             (a share of zero variance) are undefined",
             tol.origin
         ))
         .into());

@@ -320,6 +320,16 @@ pub fn write_tolerance(
     match &tol.nominal {
         Nominal::Design { text, model } => {
             let (units, e) = design(model, tol, backend)?;
+            if e.linear.failed == e.linear.units {
+                // No valid unit: there is no probability to report, and NaN is not one.
+                let first = units.iter().find_map(|u| u.error.clone()).unwrap_or_default();
+                return Err(crate::InputError(format!(
+                    "{}: every one of the {} units failed (the first: {first}): no probability to estimate; expected \
+                     tolerances the model accepts",
+                    tol.origin, e.linear.units
+                ))
+                .into());
+            }
             let set = OutputSet::begin(out)?;
             let dir = set.dir();
             let mut header: Vec<String> = vec!["unit".into()];

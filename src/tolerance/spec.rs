@@ -200,17 +200,15 @@ fn line_of(text: &str, offset: usize) -> usize {
 /// Read a tolerance spec file.
 pub fn load(path: &Path) -> Result<Tolerance, ToleranceError> {
     let origin = path.display().to_string();
-    let text = std::fs::read_to_string(path)
+    let text = crate::io::read_input(path, crate::io::TOML_INPUT_LIMIT)
         .map_err(|e| ToleranceError::Io { origin: origin.clone(), message: e.to_string() })?;
     parse(&text, &origin, path.parent())
 }
 
 /// Parse and validate a tolerance spec; `dir` resolves a relative `sweep` path.
 pub fn parse(text: &str, origin: &str, dir: Option<&Path>) -> Result<Tolerance, ToleranceError> {
-    let raw: Raw = toml::from_str(text).map_err(|e| ToleranceError::Toml {
-        origin: origin.to_string(),
-        message: e.to_string().trim_end().replace('\n', " "),
-    })?;
+    let raw: Raw = toml::from_str(text)
+        .map_err(|e| ToleranceError::Toml { origin: origin.to_string(), message: crate::io::toml_message(text, &e) })?;
     let at = |offset: usize, message: String| ToleranceError::Invalid {
         origin: origin.to_string(),
         line: line_of(text, offset),
@@ -330,6 +328,7 @@ pub fn parse(text: &str, origin: &str, dir: Option<&Path>) -> Result<Tolerance, 
     let k = params.len();
     let mut correlation: Vec<Vec<f64>> =
         (0..k).map(|i| (0..k).map(|j| if i == j { 1.0 } else { 0.0 }).collect()).collect();
+    let mut seen: Vec<((usize, usize), usize)> = Vec::new();
     for c in &raw.correlation {
         let names = c.params.get_ref();
         let idx: Vec<usize> = names
@@ -351,6 +350,17 @@ pub fn parse(text: &str, origin: &str, dir: Option<&Path>) -> Result<Tolerance, 
         if !(rho.is_finite() && rho.abs() < 1.0) {
             return Err(at(c.rho.span().start, format!("rho = {rho}: expected -1 < rho < 1")));
         }
+        if let Some(line) = seen.iter().find(|(pair, _)| *pair == (idx[0].min(idx[1]), idx[0].max(idx[1]))).map(|s| s.1)
+        {
+            return Err(at(
+                c.params.span().start,
+                format!(
+                    "correlation: {} and {} are correlated twice (first at line {line}): expected one rho per pair",
+                    names[0], names[1]
+                ),
+            ));
+        }
+        seen.push(((idx[0].min(idx[1]), idx[0].max(idx[1])), line_of(text, c.params.span().start)));
         correlation[idx[0]][idx[1]] = rho;
         correlation[idx[1]][idx[0]] = rho;
     }
