@@ -74,6 +74,7 @@ INPUTS=(
 "tolerance hugespread.toml --out o"
 "frf --preset frame-flutter --points 16 --out dangling"
 "diagnose-bench --seeds 0"
+"trigger $P/atlas-trigger-mu-ks.toml --from-mm 1e-300 --to-mm 1e-299 --out o"
 "tolerance nonexistent.toml --out o"
 "tolerance broken.toml --out o"
 "tolerance badtol.toml --out o"

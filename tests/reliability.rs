@@ -554,7 +554,7 @@ fn a_rail_atlas_with_no_finite_statistic_renders_and_finishes() {
     assert!(p.join("o/filtered_std.png").exists());
 }
 
-/// The bad-input campaign of `scripts/bad-inputs.sh` (122 inputs over every command): each
+/// The bad-input campaign of `scripts/bad-inputs.sh` (123 inputs over every command): each
 /// refused clearly, none accepted, panicking, hanging or leaving outputs.
 #[test]
 fn the_bad_input_campaign_is_refused_in_full() {
@@ -566,7 +566,7 @@ fn the_bad_input_campaign_is_refused_in_full() {
     let out = String::from_utf8_lossy(&o.stdout);
     let last = out.lines().last().unwrap_or("");
     let n: usize = last.split_whitespace().nth(1).and_then(|v| v.trim_end_matches(':').parse().ok()).unwrap_or(0);
-    assert!(n >= 122, "{out}");
+    assert!(n >= 123, "{out}");
     assert!(last.contains(&format!("refused clearly {n},")), "{out}");
 }
 
@@ -742,4 +742,13 @@ fn frequency_ranges_beyond_any_pantograph_are_refused() {
             &["--plot-fmax"],
         );
     }
+}
+
+#[test]
+fn a_trigger_ladder_below_any_wire_roughness_is_refused_in_plain_numbers() {
+    let d = tempfile::tempdir().unwrap();
+    let spec = format!("{}/presets/atlas-trigger-mu-ks.toml", env!("CARGO_MANIFEST_DIR"));
+    let e =
+        refused(d.path(), &["trigger", &spec, "--from-mm", "1e-300", "--to-mm", "1e-299", "--out", "o"], &["1e-300"]);
+    assert!(!e.contains("0000000000"), "{e}");
 }

@@ -122,7 +122,8 @@ fn bad_ladders_are_refused_with_what_fits() {
     let s = sweep();
     let cpu = CpuBackend::new(Precision::F32);
     for (o, what) in [
-        (TriggerOptions { from_mm: 0.0, ..opts() }, "0 < from < to"),
+        (TriggerOptions { from_mm: 0.0, ..opts() }, "0.0001 <= from < to"),
+        (TriggerOptions { from_mm: 1e-300, to_mm: 1e-299, ..opts() }, "1e-300 to 1e-299 mm"),
         (TriggerOptions { rungs: 1, ..opts() }, "2..=64 rungs"),
         (TriggerOptions { dip_at_s: 3.5, ..opts() }, "before the evaluation window"),
     ] {

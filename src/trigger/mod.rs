@@ -60,13 +60,19 @@ impl Default for TriggerOptions {
     }
 }
 
+/// Smallest dip amplitude a trigger ladder may start at, mm (0.1 um).
+pub const MIN_DIP_MM: f64 = 1e-4;
+
 impl TriggerOptions {
     /// Check against a run of `t_s` seconds; the message says what fits.
     pub fn check(&self, t_s: f64) -> Result<(), String> {
-        if !(self.from_mm > 0.0 && self.to_mm > self.from_mm && self.to_mm <= 1000.0) {
+        // Below 0.1 um a dip is far beneath any contact wire's surface roughness: no trigger
+        // amplitude lives there, and 1e-300 mm only printed 300-digit numbers.
+        if !(self.from_mm >= MIN_DIP_MM && self.to_mm > self.from_mm && self.to_mm <= 1000.0) {
             return Err(format!(
-                "dip amplitudes {} to {} mm: expected 0 < from < to <= 1000 mm",
-                self.from_mm, self.to_mm
+                "dip amplitudes {} to {} mm: expected {MIN_DIP_MM} <= from < to <= 1000 mm",
+                crate::io::num(self.from_mm),
+                crate::io::num(self.to_mm)
             ));
         }
         if !(2..=64).contains(&self.rungs) || self.bisect > 20 {
