@@ -18,7 +18,7 @@ use serde::Serialize;
 
 use super::dataset::Dataset;
 use super::features::FREQUENCY_READING_HZ_S;
-use super::objective::{adjusted, Stated};
+use super::objective::{actual_conditions, adjusted, Stated};
 use super::replay::{features, with_conditions};
 use super::DiagnoseError;
 use crate::linear::{self, boundary, Side};
@@ -133,21 +133,12 @@ pub fn check(
     sigma_hz: f64,
 ) -> Result<Option<CycleCheck>, DiagnoseError> {
     let model = adjusted(model, stated)?;
-    // Named by the path inside the dataset, so a report does not depend on where it lies.
-    let rel = |f: &str| -> String {
-        std::path::Path::new(f).strip_prefix(&ds.dir).map_or(f.to_string(), |p| p.to_string_lossy().into_owned())
-    };
     let mut points = Vec::new();
     let mut systems = Vec::new();
     for c in &ds.campaigns {
         for p in c.points.iter().filter(|p| p.unstable) {
             let Some(observed_hz) = p.frequency_hz else { continue };
-            let actual: Vec<(String, f64)> = p
-                .conditions
-                .iter()
-                .map(|(k, v)| (k.clone(), stated.iter().find(|s| s.key == k).map_or(*v, |s| s.apply(*v))))
-                .collect();
-            let at = with_conditions(&model, &actual)?;
+            let at = with_conditions(&model, &actual_conditions(&p.conditions, stated))?;
             let side = if p.mu < 0.0 { Side::Kb } else { Side::Kf };
             // Where the model is stable at the point's friction, it is run just past its own
             // boundary (as the objective takes the flutter mode there); a model stable to 5 has
@@ -160,7 +151,7 @@ pub fn check(
             let onset_hz = linear::modes(&sys)?.least_stable().frequency_hz();
             systems.push(sys);
             points.push(PointCycle {
-                file: rel(&c.file),
+                file: ds.relative(&c.file),
                 line: p.line,
                 mu: p.mu,
                 model_mu,

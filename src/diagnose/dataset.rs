@@ -213,6 +213,14 @@ pub struct Dataset {
     pub histories: Vec<History>,
 }
 
+impl Dataset {
+    /// A file of the dataset named by its path inside the dataset's folder, so a report does not
+    /// depend on where the dataset lies.
+    pub fn relative(&self, file: &str) -> String {
+        Path::new(file).strip_prefix(&self.dir).map_or(file.to_string(), |p| p.to_string_lossy().into_owned())
+    }
+}
+
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawDataset {

@@ -124,6 +124,14 @@ impl Stated {
     }
 }
 
+/// A campaign row's conditions as actually run: each stated value through its adjustment.
+pub fn actual_conditions(conditions: &[(String, f64)], stated: &[Stated]) -> Vec<(String, f64)> {
+    conditions
+        .iter()
+        .map(|(k, v)| (k.clone(), stated.iter().find(|s| s.key == k).map_or(*v, |s| s.apply(*v))))
+        .collect()
+}
+
 /// The model with stated adjustments applied to its own values.
 pub fn adjusted(model: &Model, stated: &[Stated]) -> Result<Model, DiagnoseError> {
     let mut m = model.clone();
@@ -208,9 +216,7 @@ impl<'a> Objective<'a> {
         counts.history = runs.iter().map(|r| r.measured.len()).sum();
         // Which residual belongs to which measurement, in the layout of `try_residuals`; named
         // by their path inside the dataset, so a report does not depend on where it lies.
-        let rel = |f: &str| -> String {
-            std::path::Path::new(f).strip_prefix(&ds.dir).map_or(f.to_string(), |p| p.to_string_lossy().into_owned())
-        };
+        let rel = |f: &str| ds.relative(f);
         let runs_skipped: Vec<(String, String)> = runs_skipped.into_iter().map(|(f, w)| (rel(&f), w)).collect();
         let mut experiments = Vec::new();
         let mut at = 0;
@@ -329,11 +335,7 @@ impl<'a> Objective<'a> {
         let opts = boundary::BoundaryOptions { mu_max: self.mu_max, ..Default::default() };
         let mut freq = Vec::new();
         for (conditions, points) in &self.groups {
-            let actual: Vec<(String, f64)> = conditions
-                .iter()
-                .map(|(k, v)| (k.clone(), stated.iter().find(|s| s.key == k).map_or(*v, |s| s.apply(*v))))
-                .collect();
-            let at = with_conditions(model, &actual)?;
+            let at = with_conditions(model, &actual_conditions(conditions, stated))?;
             let mut b = [None, None];
             for (i, side) in [Side::Kb, Side::Kf].into_iter().enumerate() {
                 if points.iter().any(|p| (p.0 < 0.0) == (side == Side::Kb)) {

@@ -246,13 +246,11 @@ pub fn write_replay(model: &crate::model::Model, r: &Replays, out: &std::path::P
     }
     if let Some(c) = &r.cycles {
         md += &format!(
-            "## Vibration frequency at the unstable campaign points
-
-{} (frequency sigma {} Hz). The model is run {} s              from a kick of its least-stable mode at each point (just past its own boundary where it is stable at the              point's friction); a collisional cycle's frequency is its contact force's spectral peak over the last              third.
-
-| campaign | line | mu | model mu | observed Hz | onset Hz | developed cycle Hz | contact loss |
-             |---|---|---|---|---|---|---|---|
-",
+            "## Vibration frequency at the unstable campaign points\n\n{} (frequency sigma {} Hz). The model is run \
+             {} s from a kick of its least-stable mode at each point (just past its own boundary where it is \
+             stable at the point's friction); a collisional cycle's frequency is its contact force's spectral peak \
+             over the last third.\n\n| campaign | line | mu | model mu | observed Hz | onset Hz | developed cycle Hz \
+             | contact loss |\n|---|---|---|---|---|---|---|---|\n",
             c.sentence(),
             c.sigma_hz,
             super::cycles::CYCLE_RUN_S
