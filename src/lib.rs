@@ -55,6 +55,7 @@ pub mod io;
 pub mod linear;
 pub mod model;
 pub mod precision;
+pub mod progress;
 pub mod rail;
 pub mod render;
 pub mod resources;

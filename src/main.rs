@@ -5,6 +5,7 @@ mod cli;
 use clap::Parser;
 
 fn main() {
+    quiet_headless_vulkan();
     let cli = cli::Cli::parse();
     if let Err(err) = cli::run(cli) {
         eprintln!("error: {err}");
@@ -12,5 +13,17 @@ fn main() {
             eprintln!("  caused by: {cause}");
         }
         std::process::exit(pantoscope::error::exit_code(&err));
+    }
+}
+
+/// Mesa's implicit Vulkan layer `VK_LAYER_MESA_device_select` connects to a Wayland display while
+/// adapters are enumerated, and libwayland prints "error: XDG_RUNTIME_DIR is invalid or not set"
+/// on every headless machine (twice per backend probe) though nothing is wrong. With no display
+/// there is no default device for the layer to pick, so it is switched off (`NODEVICE_SELECT`,
+/// Mesa's own switch; pantoscope ranks adapters itself). Set here, before any thread exists.
+fn quiet_headless_vulkan() {
+    let headless = std::env::var_os("WAYLAND_DISPLAY").is_none() && std::env::var_os("DISPLAY").is_none();
+    if headless && std::env::var_os("NODEVICE_SELECT").is_none() {
+        std::env::set_var("NODEVICE_SELECT", "1");
     }
 }

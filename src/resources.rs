@@ -1,7 +1,10 @@
 //! What a run will cost, estimated before it starts: memory (refused beyond what the machine
-//! can hold, unless `--allow-large`) and work (variant-steps, with a rough time on the CPU
-//! backend). Every command that can be asked for more than a machine holds checks here first:
-//! a 1000 x 1000 x 50 grid, `frf --points 1e8`, `bench --variants 1e8`, a rail run of hours.
+//! can hold, unless `--allow-large`) and work (variant-steps, cells analysed on the host). Every
+//! command that can be asked for more than a machine holds checks here first: a 1000 x 1000 x
+//! 50 grid, `frf --points 1e8`, `bench --variants 1e8`, a rail run of hours.
+//!
+//! Times are never guessed from a constant: a [`Rate`] is measured on this run's own backend
+//! and cells (a short probe, [`crate::atlas::SweepKind::rate`]) and the estimate scales it.
 
 use crate::error::InputError;
 
@@ -16,11 +19,6 @@ pub const FRF_POINT_BYTES: f64 = 400.0;
 /// Bytes a rail history sample takes (`rail::kernel::Sample` and its share of the figure).
 pub const RAIL_SAMPLE_BYTES: f64 = 100.0;
 
-/// Variant-steps per second per core of the CPU backend on the 7-DOF reference model in f32
-/// (measured: an atlas of 2037 cells x 30,000 steps in 2.2 s on 2 cores). Rough: a time
-/// estimate, never a limit.
-pub const CPU_VARIANT_STEPS_PER_CORE_S: f64 = 1.4e7;
-
 /// What a run will take.
 #[derive(Debug, Clone)]
 pub struct Estimate {
@@ -29,6 +27,38 @@ pub struct Estimate {
     pub bytes: f64,
     /// Integration work, 0 for none.
     pub variant_steps: f64,
+}
+
+/// Rates measured on this machine and backend, for the cells of this run.
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+pub struct Rate {
+    /// Wall seconds of host work (model, linear analysis, batch) per cell, all cores busy.
+    pub host_s_per_cell: f64,
+    /// Integrated variant-steps per wall second (0 where nothing was integrated).
+    pub variant_steps_per_s: f64,
+}
+
+impl Rate {
+    /// Seconds for `cells` cells and `variant_steps` of integration at this rate.
+    pub fn seconds(&self, cells: f64, variant_steps: f64) -> f64 {
+        let integrate = if variant_steps > 0.0 && self.variant_steps_per_s > 0.0 {
+            variant_steps / self.variant_steps_per_s
+        } else {
+            0.0
+        };
+        cells * self.host_s_per_cell + integrate
+    }
+}
+
+/// `0.8 s`, `13 s`, `4.2 min`, `3.1 h`.
+pub fn duration(s: f64) -> String {
+    match s {
+        s if !s.is_finite() => "an unknown time".to_string(),
+        s if s < 10.0 => format!("{s:.1} s"),
+        s if s < 120.0 => format!("{s:.0} s"),
+        s if s < 7200.0 => format!("{:.1} min", s / 60.0),
+        s => format!("{:.1} h", s / 3600.0),
+    }
 }
 
 /// Memory this process may plan to use: half of what the system reports available (Linux
@@ -44,8 +74,16 @@ pub fn memory_budget() -> f64 {
     0.5 * avail.unwrap_or(8.0 * (1u64 << 30) as f64)
 }
 
-fn gib(b: f64) -> String {
-    format!("{:.2} GiB", b / (1u64 << 30) as f64)
+/// Bytes in the unit that shows them (`740 KiB`, `38 MiB`, `2.41 GiB`), never `0.00 GiB`.
+pub fn bytes(b: f64) -> String {
+    const K: f64 = 1024.0;
+    match b {
+        b if !b.is_finite() => format!("{b}"),
+        b if b < K => format!("{b:.0} B"),
+        b if b < K * K => format!("{:.0} KiB", b / K),
+        b if b < K * K * K => format!("{:.0} MiB", b / (K * K)),
+        b => format!("{:.2} GiB", b / (K * K * K)),
+    }
 }
 
 impl Estimate {
@@ -58,24 +96,32 @@ impl Estimate {
                 "{}: needs about {} of memory, more than this machine can give ({} of it available to one run): \
                  make it smaller (an atlas can also be split with --shard i/n), or pass --allow-large to try anyway",
                 self.what,
-                gib(self.bytes),
-                gib(budget)
+                bytes(self.bytes),
+                bytes(budget)
             )));
         }
         Ok(())
     }
 
-    /// One line for stderr: memory and work, with a time on `cores` CPU cores.
-    pub fn describe(&self, cores: usize) -> String {
-        let mut s = format!("{}: about {}", self.what, gib(self.bytes));
+    /// One line for stderr: memory and work.
+    pub fn describe(&self) -> String {
+        let mut s = format!("{}: about {} of memory", self.what, bytes(self.bytes));
         if self.variant_steps > 0.0 {
-            let t = self.variant_steps / (CPU_VARIANT_STEPS_PER_CORE_S * cores.max(1) as f64);
-            s += &format!(
-                ", {} variant-steps (on the CPU about {})",
-                crate::io::sig4(self.variant_steps),
-                if t < 120.0 { format!("{t:.0} s") } else { format!("{:.0} min", t / 60.0) }
-            );
+            s += &format!(", {} variant-steps", crate::io::sig4(self.variant_steps));
         }
         s
+    }
+
+    /// The time of `cells` cells and this estimate's integration at a measured `rate` on
+    /// `backend`: one line for stderr.
+    pub fn describe_time(&self, cells: f64, rate: &Rate, backend: &str) -> String {
+        let mut how = format!("{:.2} ms of host work per cell", rate.host_s_per_cell * 1e3);
+        if self.variant_steps > 0.0 && rate.variant_steps_per_s > 0.0 {
+            how += &format!(", {} variant-steps/s", crate::io::sig4(rate.variant_steps_per_s));
+        }
+        format!(
+            "expected time about {} on {backend} (rates measured on this run's cells just now: {how})",
+            duration(rate.seconds(cells, self.variant_steps))
+        )
     }
 }

@@ -130,19 +130,31 @@ fn diagnose_command_writes_report_and_an_extended_preset_atlas_and_compare_accep
     let data = dir.path().join("data");
     let out = dir.path().join("diag");
     let bin = env!("CARGO_BIN_EXE_pantoscope");
-    let run = |args: &[&str]| {
+    let run_told = |args: &[&str]| {
         let o = Command::new(bin).args(args).output().unwrap();
         assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
-        String::from_utf8_lossy(&o.stdout).into_owned()
+        (String::from_utf8_lossy(&o.stdout).into_owned(), String::from_utf8_lossy(&o.stderr).into_owned())
     };
+    let run = |args: &[&str]| run_told(args).0;
     let (data_s, out_s) = (data.to_str().unwrap(), out.to_str().unwrap());
     run(&["synth", "--preset", "frame-flutter", "--effect", "plate_stiffness=0.5", "--seed", "3", "--out", data_s]);
-    let stdout = run(&["diagnose", "--preset", "frame-flutter", "--data", data_s, "--out", out_s]);
+    let (stdout, stderr) = run_told(&["diagnose", "--preset", "frame-flutter", "--data", data_s, "--out", out_s]);
     assert!(stdout.starts_with("cause: plate_stiffness"), "{stdout}");
     for f in ["report.md", "report.json", "extended.toml", "atlas-extended.toml", "before-frf-0.png", "after-frf-0.png"]
     {
         assert!(out.join(f).is_file(), "{f} missing");
     }
+    // Never silent for minutes: every stage as it begins (candidates with their count) and ends
+    // with its time, in order; the wrote list names index.html.
+    let stages =
+        ["calibrating the baseline", "fitting every catalogue effect (", "chi2 profiles", "writing the report"];
+    let at: Vec<usize> = stages
+        .iter()
+        .map(|s| stderr.find(&format!("diagnose: {s}")).unwrap_or_else(|| panic!("no stage `{s}`: {stderr}")))
+        .collect();
+    assert!(at.windows(2).all(|w| w[0] < w[1]), "{stderr}");
+    assert!(stderr.contains("diagnose: calibrating the baseline done in "), "{stderr}");
+    assert!(stdout.contains("index.html") && stdout.contains("report.md"), "{stdout}");
     let js: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
     assert_eq!(js["verdict"], "cause");

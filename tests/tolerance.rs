@@ -9,6 +9,7 @@ use pantoscope::atlas::Shard;
 use pantoscope::backend::cpu::CpuBackend;
 use pantoscope::backend::{Backend, Precision};
 use pantoscope::linear::{boundary, BoundaryOptions, Side};
+use pantoscope::progress::Silent;
 use pantoscope::tolerance::run::{design, sweep_cells};
 use pantoscope::tolerance::sampling::{normals, phi};
 use pantoscope::tolerance::spec::{parse, Nominal};
@@ -63,7 +64,7 @@ half_width = 0
     let (dir, tol) = with_sweep(text, SWEEP);
     let Nominal::Sweep(sweep) = &tol.nominal else { panic!() };
     let cpu = CpuBackend::new(Precision::F32);
-    let cells = sweep_cells(sweep, &tol, Some(&cpu as &dyn Backend), Shard::WHOLE).unwrap();
+    let cells = sweep_cells(sweep, &tol, Some(&cpu as &dyn Backend), Shard::WHOLE, &Silent).unwrap();
     // The atlas of the same sweep, on the same backend.
     let AnySweep::Friction(s) = pantoscope::load_sweep(&dir.path().join("sweep.toml")).unwrap() else { panic!() };
     let (atlas, _) = pantoscope::atlas::friction::run(&s, Some(&cpu as &dyn Backend), Shard::WHOLE, |_, _| {}).unwrap();
@@ -162,13 +163,13 @@ sigma = 0.05
 "#;
     let (_dir, tol) = with_sweep(text, SWEEP);
     let Nominal::Sweep(sweep) = &tol.nominal else { panic!() };
-    let whole = sweep_cells(sweep, &tol, None, Shard::WHOLE).unwrap();
+    let whole = sweep_cells(sweep, &tol, None, Shard::WHOLE, &Silent).unwrap();
     let csv = |c: &[pantoscope::tolerance::run::CellEstimate]| pantoscope::tolerance::run::csv(sweep, c, false);
     let text_whole = csv(&whole).as_str().to_string();
-    assert_eq!(text_whole, csv(&sweep_cells(sweep, &tol, None, Shard::WHOLE).unwrap()).as_str());
+    assert_eq!(text_whole, csv(&sweep_cells(sweep, &tol, None, Shard::WHOLE, &Silent).unwrap()).as_str());
     let mut joined = Vec::new();
     for i in 0..3 {
-        joined.extend(sweep_cells(sweep, &tol, None, Shard { index: i, count: 3 }).unwrap());
+        joined.extend(sweep_cells(sweep, &tol, None, Shard { index: i, count: 3 }, &Silent).unwrap());
     }
     assert_eq!(text_whole, csv(&joined).as_str());
     // And P is a real estimate here: between 0 and 1 somewhere near the boundary.

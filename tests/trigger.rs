@@ -63,7 +63,7 @@ fn trigger_maps_hold_their_invariants() {
     let s = sweep();
     let cpu = CpuBackend::new(Precision::F32);
     let o = opts();
-    let cells = run(&s, &cpu, &o, Shard::WHOLE).unwrap();
+    let cells = run(&s, &cpu, &o, Shard::WHOLE, &pantoscope::progress::Silent).unwrap();
     // Rung 0 is the atlas' own run: the same class in every cell.
     let (atlas, _) = pantoscope::atlas::friction::run(&s, Some(&cpu as &dyn Backend), Shard::WHOLE, |_, _| {}).unwrap();
     for (t, a) in cells.iter().zip(&atlas) {
@@ -109,11 +109,11 @@ fn trigger_maps_hold_their_invariants() {
         }
     }
     // Deterministic, and independent of the split.
-    let again = run(&s, &cpu, &o, Shard::WHOLE).unwrap();
+    let again = run(&s, &cpu, &o, Shard::WHOLE, &pantoscope::progress::Silent).unwrap();
     let csv = |c: &[pantoscope::trigger::TriggerCell]| pantoscope::trigger::csv(&s, c).as_str().to_string();
     assert_eq!(csv(&cells), csv(&again));
-    let mut joined = run(&s, &cpu, &o, Shard { index: 0, count: 2 }).unwrap();
-    joined.extend(run(&s, &cpu, &o, Shard { index: 1, count: 2 }).unwrap());
+    let mut joined = run(&s, &cpu, &o, Shard { index: 0, count: 2 }, &pantoscope::progress::Silent).unwrap();
+    joined.extend(run(&s, &cpu, &o, Shard { index: 1, count: 2 }, &pantoscope::progress::Silent).unwrap());
     assert_eq!(csv(&cells), csv(&joined));
 }
 
@@ -127,7 +127,7 @@ fn bad_ladders_are_refused_with_what_fits() {
         (TriggerOptions { rungs: 1, ..opts() }, "2..=64 rungs"),
         (TriggerOptions { dip_at_s: 3.5, ..opts() }, "before the evaluation window"),
     ] {
-        let e = run(&s, &cpu, &o, Shard::WHOLE).unwrap_err();
+        let e = run(&s, &cpu, &o, Shard::WHOLE, &pantoscope::progress::Silent).unwrap_err();
         assert!(e.to_string().contains(what), "{e}");
         assert_eq!(pantoscope::exit_code(&e), 2);
     }
@@ -231,7 +231,14 @@ t_s = 6.0
 dt_s = 2e-4
 "#;
     let AnySweep::Friction(s) = pantoscope::atlas::spec::parse_any(spec, "band.toml", None).unwrap() else { panic!() };
-    let cells = run(&s, &CpuBackend::new(Precision::F32), &TriggerOptions::default(), Shard::WHOLE).unwrap();
+    let cells = run(
+        &s,
+        &CpuBackend::new(Precision::F32),
+        &TriggerOptions::default(),
+        Shard::WHOLE,
+        &pantoscope::progress::Silent,
+    )
+    .unwrap();
     let started: Vec<_> =
         cells.iter().filter(|c| c.linear_re < 0.0 && !c.slow_transient && c.trigger_mm.is_finite()).collect();
     assert!(!started.is_empty(), "{cells:?}");

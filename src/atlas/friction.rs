@@ -278,6 +278,7 @@ pub fn run(
     let mut out = Vec::with_capacity(total);
     let mut timings = Timings::default();
     let cells: Vec<usize> = range.collect();
+    progress(0, total);
     let chunk = backend.map_or(CHUNK, |b| b.chunk_hint().max(1));
     let chunks: Vec<&[usize]> = cells.chunks(chunk).collect();
     let integrating = backend.is_some();
@@ -358,6 +359,7 @@ fn run_refined(
     timings.linear_s += t.elapsed().as_secs_f64();
     let mut outcomes: std::collections::HashMap<usize, Outcome> = std::collections::HashMap::new();
     let total = need.len();
+    progress(0, total);
     let mut resolved = 0usize;
     let done = refine::refine(&dims, levels, &need, &LinearSigns(&linear), |_, cells| {
         // Integrate the cells that can be; the others keep their error, never a class.
@@ -726,6 +728,30 @@ impl SweepKind for Sweep {
             cells.len(),
             t("stall_s").unwrap_or(0.0)
         )
+    }
+
+    fn rate(&self, backend: Option<&dyn Backend>, shard: Shard) -> Result<crate::resources::Rate> {
+        let cells = super::probe_cells(shard.range(self.cells()));
+        let backend = backend.filter(|_| self.run.nonlinear);
+        let dt = self.run.dt_s;
+        let full = RunConfig::new(self.run.t_s, dt);
+        let t = Instant::now();
+        let p = prepare(self, &cells, backend.is_some(), &full)?;
+        let host_s_per_cell = t.elapsed().as_secs_f64() / cells.len().max(1) as f64;
+        let mut variant_steps_per_s = 0.0;
+        if let (Some(b), false) = (backend, p.batch.is_empty()) {
+            let mut batch = p.batch;
+            let in_run = shard.range(self.cells()).len();
+            let variants = b.chunk_hint().min(in_run).clamp(1, super::PROBE_VARIANTS);
+            let pattern = batch.variants.clone();
+            batch.variants = pattern.iter().cycle().take(variants).cloned().collect();
+            variant_steps_per_s = super::measure_rate(full.steps as usize, |steps| {
+                let cfg = RunConfig::new(steps as f64 * dt, dt);
+                b.run(&batch, &cfg)?;
+                Ok(variants * cfg.steps as usize)
+            })?;
+        }
+        Ok(crate::resources::Rate { host_s_per_cell, variant_steps_per_s })
     }
 
     fn estimate(&self, shard: Shard) -> crate::resources::Estimate {

@@ -16,8 +16,8 @@ pub mod spec;
 pub mod view;
 
 use std::fmt::Write as _;
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
+
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
@@ -106,6 +106,10 @@ pub trait SweepKind: Clone + Sized {
     fn with_design(&self, design: &str) -> Result<Self>;
     /// What computing the cells of `shard` will take (memory, variant-steps).
     fn estimate(&self, shard: Shard) -> crate::resources::Estimate;
+    /// Rates measured on up to [`PROBE_CELLS`] cells of `shard`, spread over it, on `backend`
+    /// (a few hundred steps each after a warm-up): what [`Self::estimate`]'s time scales. A
+    /// fraction of a second.
+    fn rate(&self, backend: Option<&dyn Backend>, shard: Shard) -> Result<crate::resources::Rate>;
     /// The viewer's per-cell columns and boundary curves of one design's cells.
     fn view_panel(&self, title: &str, cells: &[Self::Cell]) -> crate::render::viewer::MapPanel;
     /// The viewer's selectable quantities, each on one scale over every panel of the page.
@@ -379,26 +383,34 @@ fn append_columns(path: &Path, extra: &[(String, Vec<f64>)]) -> Result<()> {
     write_atomic(path, out.as_bytes())
 }
 
-/// A progress reporter: a bar on a terminal, plain lines otherwise, nothing when quiet.
-pub fn progress_reporter(quiet: bool, label: String) -> impl FnMut(usize, usize) {
-    let tty = std::io::stderr().is_terminal();
-    let start = Instant::now();
-    move |done, total| {
-        if quiet {
-            return;
+/// Cells a rate probe analyses ([`SweepKind::rate`]).
+pub const PROBE_CELLS: usize = 256;
+/// Variants a friction rate probe integrates at most: enough to fill a GPU's chunk (its rate
+/// depends on occupancy).
+pub const PROBE_VARIANTS: usize = 16_384;
+/// Wall seconds of the timed probe run: long enough to hide a dispatch, short beside a run.
+pub const PROBE_S: f64 = 0.05;
+
+/// Units per second of `run(steps)` (which returns the units it did), with steps growing
+/// fourfold from 10 until a run lasts [`PROBE_S`] or reaches `max_steps`; the first, short
+/// runs are the warm-up (pipeline creation, thread pool, caches).
+pub(crate) fn measure_rate(max_steps: usize, mut run: impl FnMut(usize) -> Result<usize>) -> Result<f64> {
+    let mut steps = 10usize.min(max_steps.max(1));
+    loop {
+        let t = Instant::now();
+        let units = run(steps)?;
+        let el = t.elapsed().as_secs_f64();
+        if el >= PROBE_S || steps >= max_steps {
+            return Ok(units as f64 / el.max(1e-9));
         }
-        let pct = 100.0 * done as f64 / total.max(1) as f64;
-        let el = start.elapsed().as_secs_f64();
-        if tty {
-            let bar: String = (0..30).map(|i| if (i as f64) < pct * 0.3 { '#' } else { '.' }).collect();
-            eprint!("\r{label} [{bar}] {pct:5.1} % ({done}/{total} cells, {el:.1} s)");
-            if done == total {
-                eprintln!();
-            }
-        } else {
-            eprintln!("{label}: {done}/{total} cells ({pct:.1} %, {el:.1} s)");
-        }
+        steps = (steps * 4).min(max_steps);
     }
+}
+
+/// `PROBE_CELLS` cells spread evenly over `range`.
+pub(crate) fn probe_cells(range: std::ops::Range<usize>) -> Vec<usize> {
+    let n = range.len().min(PROBE_CELLS);
+    (0..n).map(|i| range.start + i * range.len() / n).collect()
 }
 
 /// Join shard CSVs (same header, rows led by their cell index) into one covering cells

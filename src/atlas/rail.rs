@@ -39,6 +39,7 @@ pub fn run(
     let t = Instant::now();
     let mut out = Vec::with_capacity(total);
     let cells: Vec<usize> = range.collect();
+    progress(0, total);
     for chunk in cells.chunks(CHUNK) {
         let built: Vec<Result<RailSetup, String>> = chunk
             .iter()
@@ -337,15 +338,51 @@ impl SweepKind for RailSweep {
         )
     }
 
+    fn rate(&self, backend: Option<&dyn Backend>, shard: Shard) -> Result<crate::resources::Rate> {
+        let cells = super::probe_cells(shard.range(self.cells()));
+        let t = Instant::now();
+        let setups: Vec<RailSetup> =
+            cells.iter().filter_map(|&c| RailSetup::new(&self.model(c).ok()?, self.dt_s).ok()).collect();
+        let host_s_per_cell = t.elapsed().as_secs_f64() / cells.len().max(1) as f64;
+        let mut variant_steps_per_s = 0.0;
+        if let (Some(b), false) = (backend, setups.is_empty()) {
+            // Shortened runs: a rail cell at creep speed is millions of steps.
+            let longest = setups.iter().map(|s| s.steps).max().unwrap_or(1) as usize;
+            variant_steps_per_s = super::measure_rate(longest, |steps| {
+                let short: Vec<RailSetup> = setups
+                    .iter()
+                    .map(|s| {
+                        let mut s = s.clone();
+                        s.steps = s.steps.min(steps as u64);
+                        s.window = (s.window.0.min(s.steps / 2), s.steps);
+                        s
+                    })
+                    .collect();
+                b.run_rail(&short)?;
+                Ok(short.iter().map(|s| s.steps as usize).sum())
+            })?;
+        }
+        Ok(crate::resources::Rate { host_s_per_cell, variant_steps_per_s })
+    }
+
     fn estimate(&self, shard: Shard) -> crate::resources::Estimate {
         let cells = shard.range(self.cells()).len() as f64;
         // A run's state is 2 values per mode in 3 slots, per variant of a chunk.
         let modes = self.base.geometry().n_modes as f64;
-        let steps = RailSetup::new(&self.base, self.dt_s).map_or(0.0, |s| s.steps as f64);
+        // Each cell's own run length: a speed axis changes it cell by cell.
+        let steps: f64 = shard
+            .range(self.cells())
+            .map(|c| {
+                self.model(c).map_or(0.0, |m| {
+                    let (_, x_to) = m.window_m();
+                    (x_to / (m.speed() * self.dt_s)).floor()
+                })
+            })
+            .sum();
         crate::resources::Estimate {
             what: format!("rail atlas {}, {} cells", self.name, cells),
             bytes: cells * 400.0 + cells.min(CHUNK as f64) * (3.0 * 2.0 * 8.0 * modes + 2048.0),
-            variant_steps: cells * steps,
+            variant_steps: steps,
         }
     }
 

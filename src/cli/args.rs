@@ -198,8 +198,6 @@ pub struct CompareArgs {
     pub backend: BackendArgs,
     #[arg(long)]
     pub linear_only: bool,
-    #[arg(long)]
-    pub quiet: bool,
     /// Run even where the memory estimate exceeds what this machine can give.
     #[arg(long)]
     pub allow_large: bool,
@@ -229,9 +227,6 @@ pub struct AtlasArgs {
     /// Overlay measured stability points: CSV with the two axis columns and observed = stable|unstable.
     #[arg(long)]
     pub measured: Option<PathBuf>,
-    /// No progress output.
-    #[arg(long)]
-    pub quiet: bool,
     /// Run even where the memory estimate exceeds what this machine can give.
     #[arg(long)]
     pub allow_large: bool,
@@ -492,8 +487,6 @@ pub struct ToleranceArgs {
     #[arg(long, allow_hyphen_values = true)]
     pub samples: Option<i64>,
     #[arg(long)]
-    pub quiet: bool,
-    #[arg(long)]
     pub json: bool,
 }
 
@@ -543,8 +536,6 @@ pub struct TriggerArgs {
     /// Time the dip starts (s).
     #[arg(long, allow_hyphen_values = true, default_value_t = 0.5)]
     pub dip_at_s: f64,
-    #[arg(long)]
-    pub quiet: bool,
     #[arg(long)]
     pub json: bool,
 }

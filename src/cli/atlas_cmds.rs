@@ -2,7 +2,8 @@
 
 use anyhow::Result;
 
-use super::{AtlasArgs, CompareArgs, InputError, MergeArgs};
+use super::progress::{note, Reporter};
+use super::{wrote, AtlasArgs, CompareArgs, InputError, MergeArgs};
 use pantoscope::atlas::{self, plots, spec, Shard, SweepKind};
 
 pub(super) fn atlas(a: AtlasArgs) -> Result<()> {
@@ -57,32 +58,30 @@ fn refine_option(sweep: &mut pantoscope::atlas::Sweep, levels: Option<u32>) -> R
 fn run_atlas<K: SweepKind>(sweep: &K, a: &AtlasArgs, shard: Shard, measured: &[(f64, f64, bool)]) -> Result<()> {
     let estimate = sweep.estimate(shard);
     estimate.check(a.allow_large)?;
-    if !a.quiet {
-        eprintln!("pantoscope: {}", estimate.describe(rayon::current_num_threads()));
-    }
+    note(estimate.describe());
     let backend = if sweep.needs_backend() { Some(a.backend.select()?) } else { None };
-    if !a.quiet {
-        eprintln!(
-            "pantoscope: {} {} — {} of {} cells{}, {}",
-            sweep.kind(),
-            sweep.name(),
-            shard.range(sweep.cells()).len(),
-            sweep.cells(),
-            if shard.count > 1 { format!(" (shard {}/{})", shard.index, shard.count) } else { String::new() },
-            backend.as_ref().map_or("linear only".to_string(), |b| format!("on {}", b.name()))
-        );
+    if !super::progress::quiet() {
+        let rate = sweep.rate(backend.as_deref(), shard)?;
+        let on = backend.as_ref().map_or("the host (linear only)".to_string(), |b| b.name());
+        note(estimate.describe_time(shard.range(sweep.cells()).len() as f64, &rate, &on));
     }
-    let progress = atlas::progress_reporter(a.quiet, sweep.kind().into());
-    let r = atlas::write_atlas(sweep, backend.as_deref(), shard, measured, &a.out, progress)?;
+    note(format!(
+        "{} {} — {} of {} cells{}, {}",
+        sweep.kind(),
+        sweep.name(),
+        shard.range(sweep.cells()).len(),
+        sweep.cells(),
+        if shard.count > 1 { format!(" (shard {}/{})", shard.index, shard.count) } else { String::new() },
+        backend.as_ref().map_or("linear only".to_string(), |b| format!("on {}", b.name()))
+    ));
+    let reporter = Reporter::new(sweep.kind());
+    let r = atlas::write_atlas(sweep, backend.as_deref(), shard, measured, &a.out, reporter.counter("cells"))?;
+    drop(reporter);
     for l in &r.summary {
         println!("{l}");
     }
-    println!("{}; wrote {}/atlas.csv{}", r.timing, a.out.display(), files(&r.files));
+    println!("{}; {}", r.timing, wrote(&a.out));
     Ok(())
-}
-
-fn files(f: &[String]) -> String {
-    f.iter().map(|f| format!(", {f}")).collect()
 }
 
 pub(super) fn merge(a: MergeArgs) -> Result<()> {
@@ -90,13 +89,7 @@ pub(super) fn merge(a: MergeArgs) -> Result<()> {
         spec::AnySweep::Friction(s) => atlas::merge(&s, &a.shards, &a.out)?,
         spec::AnySweep::Rail(s) => atlas::merge(&s, &a.shards, &a.out)?,
     };
-    println!(
-        "merged {} shards, {} cells, into {}/atlas.csv{}",
-        a.shards.len(),
-        r.cells,
-        a.out.display(),
-        files(&r.files)
-    );
+    println!("merged {} shards, {} cells; {}", a.shards.len(), r.cells, wrote(&a.out));
     Ok(())
 }
 
@@ -115,7 +108,7 @@ pub(super) fn compare(a: CompareArgs) -> Result<()> {
     for l in &c.lines {
         println!("{l}");
     }
-    println!("wrote {}/{}", a.out.display(), c.files.join(", "));
+    println!("{}", wrote(&a.out));
     Ok(())
 }
 
@@ -125,17 +118,21 @@ fn compare_on<K: SweepKind>(sweep: &K, designs: &[String], a: &CompareArgs) -> R
     estimate.bytes *= designs.len() as f64;
     estimate.variant_steps *= designs.len() as f64;
     estimate.check(a.allow_large)?;
+    note(estimate.describe());
     let backend = if sweep.needs_backend() { Some(a.backend.select()?) } else { None };
-    let quiet = a.quiet;
-    let mut reporters = std::collections::HashMap::new();
+    if !super::progress::quiet() {
+        let rate = sweep.rate(backend.as_deref(), Shard::WHOLE)?;
+        let on = backend.as_ref().map_or("the host (linear only)".to_string(), |b| b.name());
+        let cells = (designs.len() * sweep.cells()) as f64;
+        note(estimate.describe_time(cells, &rate, &on) + " (rates of the first design)");
+    }
+    let reporter = Reporter::new("compare");
     let extra = match &a.tolerance {
         Some(p) => tolerance_columns(p, designs)?,
         None => Vec::new(),
     };
     atlas::compare(sweep, designs, backend.as_deref(), &extra, &a.out, |design, done, total| {
-        reporters
-            .entry(design.to_string())
-            .or_insert_with(|| atlas::progress_reporter(quiet, format!("compare {design}")))(done, total)
+        reporter.set(&format!("{design}: cells"), done, total)
     })
     .map_err(|e| match e.downcast_ref::<InputError>() {
         Some(_) => e.context(format!("{}", a.sweep.display())),
@@ -155,12 +152,12 @@ fn tolerance_columns(path: &std::path::Path, designs: &[String]) -> Result<Vec<(
         .into());
     };
     let (_, point) = pantoscope::model::preset::split_design(text);
-    eprintln!(
-        "pantoscope: P(unstable) per design under tolerance {} ({} units, at {}), linear, 95 % Wilson interval",
+    note(format!(
+        "P(unstable) per design under tolerance {} ({} units, at {}), linear, 95 % Wilson interval",
         tol.name,
         tol.samples,
         if point.is_empty() { "each design's own parameters".to_string() } else { point.join(", ") }
-    );
+    ));
     let mut cols: Vec<(String, Vec<f64>)> =
         ["p_unstable", "p_unstable_lo", "p_unstable_hi"].iter().map(|n| (n.to_string(), Vec::new())).collect();
     for d in designs {

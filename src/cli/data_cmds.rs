@@ -2,7 +2,7 @@
 
 use anyhow::Result;
 
-use super::{InputError, MuEstimateArgs, ReplayArgs, SynthArgs};
+use super::{wrote, InputError, MuEstimateArgs, ReplayArgs, SynthArgs};
 use pantoscope::diagnose::dataset::{self, History};
 use pantoscope::diagnose::{mu, report, synth};
 
@@ -36,6 +36,9 @@ pub(super) fn mu_estimate(a: MuEstimateArgs) -> Result<()> {
             println!("  {:>7.2} - {:>7.2} s   mu {:>8.4} (sd {:.4})", t.t_start_s, t.t_end_s, t.mean, t.std);
         }
     }
+    if let Some(out) = &a.out {
+        println!("{}", wrote(out));
+    }
     Ok(())
 }
 
@@ -56,17 +59,7 @@ pub(super) fn synth(a: SynthArgs) -> Result<()> {
         a.compare_with.as_deref(),
         &a.out,
     )?;
-    let files = match a.layout {
-        synth::Layout::Full => "frf.csv, frf_contact.csv, frf_pitch.csv, campaign.csv, run_kb.csv",
-        synth::Layout::Rig => "frf.csv, campaign.csv, run_1.csv, run_2.csv, run_3.csv",
-    };
-    println!(
-        "wrote {}/{{dataset.toml, {files}, truth.toml, synth.json}} ({} effects, noise level {}, seed {})",
-        a.out.display(),
-        n,
-        a.noise,
-        a.seed
-    );
+    println!("{} ({} effects, noise level {}, seed {})", wrote(&a.out), n, a.noise, a.seed);
     Ok(())
 }
 
@@ -89,6 +82,7 @@ pub(super) fn replay(a: ReplayArgs) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&meta)?);
     } else {
         print!("{md}");
+        println!("{}", wrote(&a.out));
     }
     Ok(())
 }

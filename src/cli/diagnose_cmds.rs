@@ -4,7 +4,8 @@
 use anyhow::Result;
 use serde_json::json;
 
-use super::{DiagnoseArgs, DiagnoseBenchArgs};
+use super::progress::Reporter;
+use super::{wrote, DiagnoseArgs, DiagnoseBenchArgs};
 use pantoscope::diagnose::diagnosis::Options;
 use pantoscope::diagnose::{dataset, report};
 use pantoscope::model::preset;
@@ -24,9 +25,8 @@ pub(super) fn diagnose(a: DiagnoseArgs) -> Result<()> {
         }
     };
     preset::apply_overrides(&mut base, &a.overrides)?;
-    // Stage lines on stderr as the diagnosis goes (a rig dataset takes a minute or more).
-    let progress: pantoscope::diagnose::diagnosis::Progress =
-        std::sync::Arc::new(|what: &str, secs: f64| eprintln!("diagnose: {what} ({secs:.1} s)"));
+    // A bar per stage on a terminal, stage lines otherwise (a rig dataset takes a minute or more).
+    let progress: pantoscope::diagnose::diagnosis::Progress = std::sync::Arc::new(Reporter::new("diagnose"));
     let opts = Options { frame_template: a.frame_template.clone(), progress: Some(progress), ..Default::default() };
     let r = report::write_diagnosis(&ds, &base, &a.overrides, &opts, &a.out)?;
     if a.json {
@@ -39,10 +39,7 @@ pub(super) fn diagnose(a: DiagnoseArgs) -> Result<()> {
         for g in &r.gains {
             println!("  {:<48} {:<44} {:>12} -> {}", g[0], g[1], g[2], g[3]);
         }
-        println!(
-            "wrote {}/{{report.md, report.json, extended.toml, atlas-extended.toml, before-*.png, after-*.png}}",
-            a.out.display()
-        );
+        println!("{}", wrote(&a.out));
     }
     Ok(())
 }

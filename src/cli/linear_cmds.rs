@@ -4,7 +4,7 @@ use anyhow::Result;
 use serde::Serialize;
 use serde_json::json;
 
-use super::{BoundaryArgs, FrfArgs, InputError, ModesArgs, SideArg, TrackArgs};
+use super::{wrote, BoundaryArgs, FrfArgs, InputError, ModesArgs, SideArg, TrackArgs};
 use pantoscope::io::Provenance;
 use pantoscope::linear::{self, outputs, Boundary, BoundaryOptions, Side};
 
@@ -133,7 +133,7 @@ pub(super) fn frf(a: FrfArgs) -> Result<()> {
         println!("{}: FRF peaks [Hz]", model.name);
         println!("  free:       {}", list(&r.free_peaks));
         println!("  in contact: {}", list(&r.contact_peaks));
-        println!("wrote {}/frf.csv, frf.png, frf.json", a.out.display());
+        println!("{}", wrote(&a.out));
     }
     Ok(())
 }
@@ -168,7 +168,7 @@ pub(super) fn track(a: TrackArgs) -> Result<()> {
         if let Some((x, y)) = tr.coupling_pair {
             println!("  coupling pair: mode {x} (max Re {:.3} 1/s) with mode {y}", tr.tracks[x].max_re());
         }
-        println!("wrote {}/track.csv, track.png, track.json", a.out.display());
+        println!("{}", wrote(&a.out));
     }
     Ok(())
 }

@@ -6,6 +6,7 @@ mod atlas_cmds;
 mod data_cmds;
 mod diagnose_cmds;
 mod linear_cmds;
+mod progress;
 mod rail_cmds;
 mod sim_cmds;
 mod tolerance_cmds;
@@ -18,6 +19,9 @@ pub use args::*;
 #[derive(Debug, Parser)]
 #[command(name = "pantoscope", version, about = "Parameter-space explorer for railway pantograph dynamics")]
 pub struct Cli {
+    /// No progress bars, stage lines or notes on stderr (errors and warnings still print).
+    #[arg(long, global = true)]
+    pub quiet: bool,
     #[command(subcommand)]
     pub command: Command,
 }
@@ -70,6 +74,7 @@ pub enum Command {
 
 /// Run a parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
+    progress::set_quiet(cli.quiet);
     match cli.command {
         Command::Modes(a) => linear_cmds::modes(a),
         Command::Boundary(a) => linear_cmds::boundary(a),
@@ -96,3 +101,14 @@ pub fn run(cli: Cli) -> Result<()> {
 }
 
 pub use pantoscope::error::InputError;
+
+/// `wrote DIR: a, b, c`: every file of a finished output set, read back from the folder (a
+/// list kept by hand forgets files, as it forgot index.html).
+fn wrote(out: &std::path::Path) -> String {
+    let mut names: Vec<String> = std::fs::read_dir(out)
+        .map(|d| d.filter_map(|e| e.ok()).map(|e| e.file_name().to_string_lossy().into_owned()).collect())
+        .unwrap_or_default();
+    names.retain(|n| !n.starts_with('.'));
+    names.sort();
+    format!("wrote {}: {}", out.display(), names.join(", "))
+}

@@ -2,7 +2,7 @@
 
 use anyhow::Result;
 
-use super::{InputError, RailArgs, RailBenchArgs};
+use super::{wrote, InputError, RailArgs, RailBenchArgs};
 use pantoscope::rail::{self, RailModel};
 
 /// Load a rail preset with `--speed` and `--set` applied.
@@ -52,7 +52,7 @@ pub(super) fn rail(a: RailArgs) -> Result<()> {
             wall / setup.t_end() * 1e3,
             precision.label()
         );
-        println!("  wrote {}/{{rail.csv, spectrum.csv, rail.png, spectrum.png, rail.json}}", a.out.display());
+        println!("  {}", wrote(&a.out));
     }
     Ok(())
 }

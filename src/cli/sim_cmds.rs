@@ -2,7 +2,7 @@
 
 use anyhow::Result;
 
-use super::{BenchArgs, InputError, ScanArgs, SimulateArgs};
+use super::{wrote, BenchArgs, InputError, ScanArgs, SimulateArgs};
 use pantoscope::sim::RunConfig;
 
 pub(super) fn simulate(a: SimulateArgs) -> Result<()> {
@@ -34,7 +34,7 @@ pub(super) fn simulate(a: SimulateArgs) -> Result<()> {
     println!("  peak contact force:    {:.1} N", o.peak_contact_force_n);
     println!("  largest gap:           {:.3} mm", o.largest_gap_m * 1e3);
     println!("  mu from joint forces:  {:.4}", o.mu_estimate);
-    println!("wrote {}/history.csv, history.png, outcome.json", a.out.display());
+    println!("{}", wrote(&a.out));
     Ok(())
 }
 
@@ -118,7 +118,7 @@ pub(super) fn scan(a: ScanArgs) -> Result<()> {
         variant_steps: a.count as f64 * (a.t_end / a.dt).round(),
     };
     estimate.check(a.allow_large)?;
-    eprintln!("pantoscope: {}", estimate.describe(rayon::current_num_threads()));
+    super::progress::note(estimate.describe());
     let backend = a.backend.select()?;
     eprintln!("pantoscope: integrating {} variants on {}", a.count, backend.name());
     let r = pantoscope::atlas::scan::scan(
@@ -148,13 +148,7 @@ pub(super) fn scan(a: ScanArgs) -> Result<()> {
             o.frequency_hz
         );
     }
-    println!(
-        "{} variants in {:.2} s on {}; wrote {}/scan.csv, scan.png, scan.json",
-        r.cells.len(),
-        r.integration_seconds,
-        backend.name(),
-        a.out.display()
-    );
+    println!("{} variants in {:.2} s on {}; {}", r.cells.len(), r.integration_seconds, backend.name(), wrote(&a.out));
     Ok(())
 }
 

@@ -5,7 +5,8 @@ use anyhow::Result;
 use pantoscope::atlas::Shard;
 use pantoscope::tolerance::{self, spec::Nominal};
 
-use super::{CriticalityArgs, InputError, SensitivityArgs, SideArg, ToleranceArgs, TriggerArgs};
+use super::progress::{note, Reporter};
+use super::{wrote, CriticalityArgs, InputError, SensitivityArgs, SideArg, ToleranceArgs, TriggerArgs};
 
 pub(super) fn tolerance(a: ToleranceArgs) -> Result<()> {
     let shard = match &a.shard {
@@ -32,21 +33,19 @@ pub(super) fn tolerance(a: ToleranceArgs) -> Result<()> {
         Nominal::Sweep(s) => shard.range(s.cells()).len(),
     };
     let units = cells as u64 * tol.samples as u64;
-    if !a.quiet {
-        let steps = tolerance::run::run_config(&tol).steps as u64;
-        let integrated = if tol.nonlinear {
-            format!(" and {units} integrations of {steps} steps ({:.2e} variant-steps)", (units * steps) as f64)
-        } else {
-            String::new()
-        };
-        eprintln!(
-            "pantoscope: tolerance {}: {cells} design(s) x {} units = {units} linear analyses{integrated}",
-            tol.name, tol.samples
-        );
-    }
+    let steps = tolerance::run::run_config(&tol).steps as u64;
+    let integrated = if tol.nonlinear {
+        format!(" and {units} integrations of {steps} steps ({:.2e} variant-steps)", (units * steps) as f64)
+    } else {
+        String::new()
+    };
+    note(format!(
+        "tolerance {}: {cells} design(s) x {} units = {units} linear analyses{integrated}",
+        tol.name, tol.samples
+    ));
     let backend = if tol.nonlinear { Some(a.backend.select()?) } else { None };
-    let run = tolerance::write_tolerance(&tol, backend.as_deref(), shard, &a.out)?;
-    report(a.json, &run.meta, &run.summary, &run.files, &a.out)
+    let run = tolerance::write_tolerance(&tol, backend.as_deref(), shard, &a.out, &Reporter::new("tolerance"))?;
+    report(a.json, &run.meta, &run.summary, &a.out)
 }
 
 pub(super) fn sensitivity(a: SensitivityArgs) -> Result<()> {
@@ -55,7 +54,7 @@ pub(super) fn sensitivity(a: SensitivityArgs) -> Result<()> {
     }
     let tol = tolerance::load(&a.spec)?;
     let run = tolerance::write_sensitivity(&tol, a.bootstrap as usize, &a.out)?;
-    report(a.json, &run.meta, &run.table, &run.files, &a.out)
+    report(a.json, &run.meta, &run.table, &a.out)
 }
 
 pub(super) fn trigger(a: TriggerArgs) -> Result<()> {
@@ -82,20 +81,19 @@ pub(super) fn trigger(a: TriggerArgs) -> Result<()> {
     opts.check(sweep.run.t_s).map_err(InputError)?;
     let cells = shard.range(sweep.cells()).len();
     let cfg = pantoscope::RunConfig::new(sweep.run.t_s, sweep.run.dt_s);
-    if !a.quiet {
-        let v = cells * (opts.rungs + 1);
-        eprintln!(
-            "pantoscope: trigger {}: {cells} cells x {} rungs = {v} variants of {} steps ({:.2e} variant-steps), then up to {} bisection passes",
-            sweep.name,
-            opts.rungs + 1,
-            cfg.steps,
-            v as f64 * cfg.steps as f64,
-            opts.bisect
-        );
-    }
+    let v = cells * (opts.rungs + 1);
+    note(format!(
+        "trigger {}: {cells} cells x {} rungs = {v} variants of {} steps ({:.2e} variant-steps), then up to {} bisection passes",
+        sweep.name,
+        opts.rungs + 1,
+        cfg.steps,
+        v as f64 * cfg.steps as f64,
+        opts.bisect
+    ));
     let backend = a.backend.select()?;
-    let run = pantoscope::trigger::write_trigger(&sweep, backend.as_ref(), &opts, shard, &a.out)?;
-    report(a.json, &run.meta, &run.summary, &run.files, &a.out)
+    let reporter = Reporter::new("trigger");
+    let run = pantoscope::trigger::write_trigger(&sweep, backend.as_ref(), &opts, shard, &a.out, &reporter)?;
+    report(a.json, &run.meta, &run.summary, &a.out)
 }
 
 pub(super) fn criticality(a: CriticalityArgs) -> Result<()> {
@@ -110,34 +108,30 @@ pub(super) fn criticality(a: CriticalityArgs) -> Result<()> {
                 SideArg::Both => return Err(InputError("--side: ramp one side, kb or kf".into()).into()),
             };
             let model = pantoscope::load_design(d)?;
-            criticality::write_design(&model, d, side, &opts, &a.out)?
+            criticality::write_design(&model, d, side, &opts, &a.out, &Reporter::new("criticality"))?
         }
         (None, Some(p)) => match pantoscope::atlas::spec::load_any(p)? {
-            pantoscope::atlas::spec::AnySweep::Friction(s) => criticality::write_sweep(&s, a.points, &opts, &a.out)?,
+            pantoscope::atlas::spec::AnySweep::Friction(s) => {
+                criticality::write_sweep(&s, a.points, &opts, &a.out, &Reporter::new("criticality"))?
+            }
             pantoscope::atlas::spec::AnySweep::Rail(_) => {
                 return Err(InputError(format!("{}: a rail sweep; criticality ramps friction", p.display())).into())
             }
         },
         _ => return Err(InputError("give --design DESIGN or --sweep SPEC".into()).into()),
     };
-    report(a.json, &run.meta, &run.summary, &run.files, &a.out)
+    report(a.json, &run.meta, &run.summary, &a.out)
 }
 
 /// Print a run: its metadata as JSON, or its summary lines and the files written.
-fn report(
-    json: bool,
-    meta: &serde_json::Value,
-    lines: &[String],
-    files: &[String],
-    out: &std::path::Path,
-) -> Result<()> {
+fn report(json: bool, meta: &serde_json::Value, lines: &[String], out: &std::path::Path) -> Result<()> {
     if json {
         println!("{}", serde_json::to_string_pretty(meta)?);
     } else {
         for l in lines {
             println!("{l}");
         }
-        println!("wrote {} in {}", files.join(", "), out.display());
+        println!("{}", wrote(out));
     }
     Ok(())
 }

@@ -114,8 +114,8 @@ pub struct Diagnosis {
     pub final_fit: Fitted,
 }
 
-/// Told each stage of a diagnosis as it ends: its name and the seconds since the start.
-pub type Progress = std::sync::Arc<dyn Fn(&str, f64) + Send + Sync>;
+/// Told each stage of a diagnosis as it begins, and each candidate fit as it ends.
+pub type Progress = std::sync::Arc<dyn crate::progress::Progress>;
 
 #[derive(Clone)]
 pub struct Options {
@@ -183,28 +183,31 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
             template.kind.key()
         )));
     }
-    let t0 = std::time::Instant::now();
-    let stage = |what: &str| {
-        if let Some(p) = &opts.progress {
-            p(what, t0.elapsed().as_secs_f64());
-        }
-    };
+    let silent = crate::progress::Silent;
+    let progress: &dyn crate::progress::Progress = opts.progress.as_deref().unwrap_or(&silent);
+    let stage = |what: &str, units: usize| progress.begin(what, units as u64);
+    stage("calibrating the baseline", 0);
     let before = score(obj, baseline);
     let frees = calibration_frees(baseline);
     let start: Vec<f64> = frees.iter().map(|f| baseline.params.get(f.key())).collect();
     let calibrated = fit(obj, baseline, &frees, &start);
-    stage("calibration");
     let tried: Vec<(&'static Effect, Form)> =
         CATALOGUE.iter().flat_map(|e| forms(obj, e).into_iter().map(move |f| (e, f))).collect();
-    let mut candidates: Vec<Candidate> =
-        tried.par_iter().map(|(e, f)| try_effect(obj, baseline, &calibrated.model, &template, e, *f)).collect();
+    stage("fitting every catalogue effect", tried.len());
+    let mut candidates: Vec<Candidate> = tried
+        .par_iter()
+        .map(|(e, f)| {
+            let c = try_effect(obj, baseline, &calibrated.model, &template, e, *f);
+            progress.advance(1);
+            c
+        })
+        .collect();
     for c in &mut candidates {
         if let Some(f) = &c.fitted {
             c.gain_aicc = calibrated.aicc - f.aicc;
             c.implausible = implausibility(c);
         }
     }
-    stage(&format!("calibration and {} candidates fitted", candidates.iter().filter(|c| c.fitted.is_some()).count()));
     // Forward selection: a second effect on top of the best single one.
     let order = ranked(&candidates);
     let mut pairs: Vec<Candidate> = Vec::new();
@@ -228,9 +231,14 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
             .enumerate()
             .map(|(rank, (e, f))| (e, f, screen || rank >= PAIR_CANDIDATES))
             .collect();
+        stage("second effects on top of the best", others.len());
         pairs = others
             .par_iter()
-            .filter_map(|(e, f, screened)| try_pair(obj, baseline, &template, first, e, *f, *screened))
+            .filter_map(|(e, f, screened)| {
+                let p = try_pair(obj, baseline, &template, first, e, *f, *screened);
+                progress.advance(1);
+                p
+            })
             .collect();
         for p in &mut pairs {
             if let Some(f) = &p.fitted {
@@ -239,7 +247,6 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
             }
         }
     }
-    stage(&format!("{} second effects fitted on top of the best", pairs.iter().filter(|c| c.fitted.is_some()).count()));
     for c in candidates.iter_mut().chain(pairs.iter_mut()) {
         c.kb_boundary_error =
             c.fitted.as_ref().and_then(|f| kb_boundary_error(obj, &adjusted(&f.model, &f.stated).ok()?));
@@ -276,19 +283,19 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
     // The chosen model's effect numbers get their chi2 profiles about its own optimum (a
     // profile that finds a lower point sends the fit on from there first), so every value and
     // its intervals come from one optimum.
+    stage("chi2 profiles of the chosen model", 0);
     if let Some((base, frees)) = chosen.and_then(|c| c.setup()) {
         final_fit = Problem::new(obj, base, frees).with_profiles(final_fit);
     }
-    stage("chi2 profiles of the chosen model");
+    stage("checks of the chosen model (left-out experiments)", 0);
     let calibrated_problem = Problem::new(obj, baseline, &frees);
     let checks = chosen.map(|c| {
         let first = chosen_pair.and(single.best).map(|b| &candidates[b]);
         cause_checks(obj, baseline, c, &final_fit, (&calibrated_problem, &calibrated), first)
     });
-    stage("checks of the chosen model (left-out experiments)");
+    stage("effects the data cannot exclude", 0);
     let own: Vec<&'static str> = chosen.map(|c| c.effects()).unwrap_or_default();
     let not_excluded = not_excluded(obj, baseline, &candidates, &own);
-    stage("effects the data cannot exclude");
     // A cause must pass its checks; one that fails any is weak evidence at most.
     let doubts: Vec<String> = checks.as_ref().map(|c| c.doubts.clone()).unwrap_or_default();
     let lowered = verdict == Verdict::Cause && !doubts.is_empty();
@@ -304,6 +311,7 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
     let nothing_confident =
         verdict == Verdict::NothingMissing || (verdict == Verdict::Weak && named.len() == 1 && !lowered);
     let calibration_rivals = if nothing_confident && calibration_gain >= MIN_GAIN_AICC {
+        stage("calibration rivals", 0);
         calibration_rivals(obj, baseline, &calibrated, &template, &tried)
     } else {
         Vec::new()
@@ -491,8 +499,8 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
     };
     // A frequency miss is shown whatever the verdict: a fit of the onset frequency cannot say
     // whether the developed cycle, which is what a rig sees, runs elsewhere.
+    stage("developed cycles at the unstable campaign points", 0);
     let cycles = super::cycles::check(obj.ds, &final_fit.model, &final_fit.stated, obj.sigmas.frequency_hz)?;
-    stage("developed cycles");
     let summary = match &cycles {
         Some(c) if c.misses() => {
             format!("{summary}; the final model's vibration frequency misses the campaign's: {}", c.sentence())
@@ -514,7 +522,7 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
             weak_refs.push((format!("the calibrated baseline (without {})", named.join(" and ")), &calibrated));
         }
     }
-    stage("calibration rivals");
+    stage("next tests", 0);
     let mut next_tests = next_tests(obj, chosen, &all, &final_fit, &weak_refs, &not_excluded);
     for r in &calibration_rivals {
         let a = ("the calibrated baseline", &calibrated.model, calibrated.stated.as_slice());
@@ -523,9 +531,9 @@ pub fn diagnose(obj: &Objective, baseline: &Model, opts: &Options) -> Result<Dia
             next_tests.insert(0, rec);
         }
     }
-    stage("next tests");
     let baseline_kb_error = kb_boundary_error(obj, baseline);
     let calibrated_kb_error = kb_boundary_error(obj, &calibrated.model);
+    progress.end();
     Ok(Diagnosis {
         baseline: before,
         baseline_kb_error,

@@ -694,8 +694,13 @@ pub fn write_diagnosis(
     let t0 = Instant::now();
     let obj = Objective::new(ds);
     let d = diagnosis::diagnose(&obj, base, opts)?;
+    let silent = crate::progress::Silent;
+    let progress: &dyn crate::progress::Progress = opts.progress.as_deref().unwrap_or(&silent);
+    progress.begin("replaying the dataset with the baseline and the final model", 2);
     let before = replay_all(ds, base)?;
+    progress.advance(1);
     let after = replay_all(ds, &d.final_model)?;
+    progress.begin("writing the report and figures", 0);
     let set = crate::io::OutputSet::begin(out)?;
     let out = set.dir();
     let ext = diagnosis::extended_preset(&d, base);
@@ -765,5 +770,6 @@ pub fn write_diagnosis(
     ));
     crate::render::viewer::write_folder_page(out, &format!("diagnosis of {}", ds.name), lines)?;
     set.commit()?;
+    progress.end();
     Ok(DiagnosisRun { diagnosis: d, gains: rows, meta })
 }

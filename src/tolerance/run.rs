@@ -205,6 +205,7 @@ pub fn sweep_cells(
     tol: &Tolerance,
     backend: Option<&dyn Backend>,
     shard: Shard,
+    progress: &dyn crate::progress::Progress,
 ) -> Result<Vec<CellEstimate>> {
     let z = normals(tol);
     let cfg = RunConfig::new(sweep.run.t_s, sweep.run.dt_s);
@@ -219,6 +220,12 @@ pub fn sweep_cells(
             }
             Err(e) => CellEstimate { cell: c, estimate: empty.clone(), error: Some(e.to_string()) },
         })
+    };
+    progress.begin(&format!("cells of {} units each", tol.samples), cells.len() as u64);
+    let one = |c: usize, b: Option<&dyn Backend>| {
+        let r = one(c, b);
+        progress.advance(1);
+        r
     };
     match backend {
         // Integrated units: one backend batch per cell (the backend parallelises inside).
@@ -307,6 +314,7 @@ pub fn write_tolerance(
     backend: Option<&dyn Backend>,
     shard: Shard,
     out: &Path,
+    progress: &dyn crate::progress::Progress,
 ) -> Result<ToleranceRun> {
     let t0 = std::time::Instant::now();
     let integrated = tol.nonlinear && backend.is_some();
@@ -319,7 +327,9 @@ pub fn write_tolerance(
     }
     match &tol.nominal {
         Nominal::Design { text, model } => {
+            progress.begin(&format!("{} units of the design", tol.samples), 0);
             let (units, e) = design(model, tol, backend)?;
+            progress.begin("writing", 0);
             if e.linear.failed == e.linear.units {
                 // No valid unit: there is no probability to report, and NaN is not one.
                 let first = units.iter().find_map(|u| u.error.clone()).unwrap_or_default();
@@ -357,6 +367,7 @@ pub fn write_tolerance(
             });
             write_json(&dir.join("tolerance.json"), &meta)?;
             set.commit()?;
+            progress.end();
             let mut summary = vec![format!(
                 "{text}: nominal Re(lambda)max {:.3} 1/s; P(unstable, linear) = {:.4} [{:.4}, {:.4}] over {} units ({} failed)",
                 e.nominal_re_max,
@@ -375,7 +386,8 @@ pub fn write_tolerance(
             Ok(ToleranceRun { files: vec!["units.csv".into(), "tolerance.json".into()], summary, meta })
         }
         Nominal::Sweep(sweep) => {
-            let cells = sweep_cells(sweep, tol, backend, shard)?;
+            let cells = sweep_cells(sweep, tol, backend, shard, progress)?;
+            progress.begin("writing", 0);
             let set = OutputSet::begin(out)?;
             let dir = set.dir();
             csv(sweep, &cells, integrated).write(&dir.join("probability.csv"))?;
@@ -402,6 +414,7 @@ pub fn write_tolerance(
             });
             write_json(&dir.join("tolerance.json"), &meta)?;
             set.commit()?;
+            progress.end();
             let summary = vec![format!(
                 "{} cells x {} units: largest P(unstable) {:.3}; {} nominally stable cells have P(unstable) >= 5 %",
                 cells.len(),

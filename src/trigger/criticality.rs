@@ -23,6 +23,7 @@ use anyhow::Result;
 use serde::Serialize;
 
 use crate::model::Model;
+use crate::progress::Progress;
 use crate::sim::kernel::run_block;
 use crate::sim::{classify, Batch, Class, Outcome, RunConfig, MAX_DOF};
 
@@ -153,6 +154,11 @@ fn hold(model: &Model, mu: f64, from: Option<(Vec8, Vec8)>, cfg: &RunConfig) -> 
 
 /// Ramp mu through the boundary `mu_b` of `model` and back.
 pub fn ramp(model: &Model, mu_b: f64, opts: &RampOptions) -> Result<Criticality> {
+    ramp_told(model, mu_b, opts, &crate::progress::Silent)
+}
+
+/// [`ramp`], telling `progress` of every hold (the way up and down, then the verification).
+fn ramp_told(model: &Model, mu_b: f64, opts: &RampOptions, progress: &dyn Progress) -> Result<Criticality> {
     opts.check().map_err(crate::InputError)?;
     let cfg = RunConfig::new(opts.segment_s, opts.dt_s);
     let n = opts.steps;
@@ -163,9 +169,11 @@ pub fn ramp(model: &Model, mu_b: f64, opts: &RampOptions) -> Result<Criticality>
     let mut state = None;
     let mut holds = Vec::with_capacity(path.len());
     let mut starts = Vec::with_capacity(path.len());
+    progress.begin(&format!("holds of {} s up and down the ramp", opts.segment_s), path.len() as u64);
     for &(is_up, mu) in &path {
         starts.push(state);
         let (o, linear_re, end) = hold(model, mu, state, &cfg)?;
+        progress.advance(1);
         if o.class == Class::NonFinite {
             anyhow::bail!("the ramp blew up at mu = {mu}");
         }
@@ -198,6 +206,7 @@ pub fn ramp(model: &Model, mu_b: f64, opts: &RampOptions) -> Result<Criticality>
     let stable_re = -3.0 / opts.verify_s;
     let mut verified = false;
     let long = RunConfig::new(opts.verify_s, opts.dt_s);
+    progress.begin(&format!("verifying the cycle on the stable side ({} s holds)", opts.verify_s), 0);
     while let Some(k) = extinction {
         if holds[k].linear_re > stable_re {
             break;
@@ -297,6 +306,7 @@ pub fn write_design(
     side: crate::linear::Side,
     opts: &RampOptions,
     out: &std::path::Path,
+    progress: &dyn Progress,
 ) -> Result<CriticalityRun> {
     use crate::io::{write_atomic, write_json, Csv, OutputSet};
     use crate::render::{render_png, Figure, Panel, Series, BLUE, GREY, RED};
@@ -311,7 +321,8 @@ pub fn write_design(
         ))
         .into());
     };
-    let c = ramp(model, mu_b, opts)?;
+    let c = ramp_told(model, mu_b, opts, progress)?;
+    progress.begin("writing", 0);
     let set = OutputSet::begin(out)?;
     let dir = set.dir();
     let mut t = Csv::new(&RAMP_HEADER);
@@ -361,6 +372,7 @@ pub fn write_design(
     });
     write_json(&dir.join("criticality.json"), &meta)?;
     set.commit()?;
+    progress.end();
     Ok(CriticalityRun { files, summary: vec![format!("{label}: {}", describe(&c))], meta })
 }
 
@@ -372,6 +384,7 @@ pub fn write_sweep(
     points: usize,
     opts: &RampOptions,
     out: &std::path::Path,
+    progress: &dyn Progress,
 ) -> Result<CriticalityRun> {
     use crate::io::{write_atomic, write_json, Cell, Csv, OutputSet};
     use crate::render::{render_png, Figure, Panel, Series, BLUE, PALETTE, RED};
@@ -388,7 +401,12 @@ pub fn write_sweep(
     let mut lin = sweep.clone();
     lin.run.nonlinear = false;
     lin.run.refine = None;
-    let (cells, _) = crate::atlas::friction::run(&lin, None, crate::atlas::Shard::WHOLE, |_, _| {})?;
+    progress.begin("linear analysis of the sweep", lin.cells() as u64);
+    let mut seen = 0;
+    let (cells, _) = crate::atlas::friction::run(&lin, None, crate::atlas::Shard::WHOLE, |done, _| {
+        progress.advance(done.saturating_sub(seen) as u64);
+        seen = done;
+    })?;
     let curves: Vec<_> =
         crate::atlas::boundary::curves(&lin, &cells).into_iter().filter(|c| c.kind == "linear").collect();
     // Evenly spread points of each polyline.
@@ -405,14 +423,18 @@ pub fn write_sweep(
         }
     }
     let y_key = sweep.axes[1].param.clone();
+    progress.begin("ramps at points of the linear boundary", jobs.len() as u64);
     let results: Vec<Result<Criticality>> = jobs
         .par_iter()
         .map(|&(ci, j)| {
             let (mu_b, y) = curves[ci].points[j];
             let m = sweep.base.with(&y_key, y)?;
-            ramp(&m, mu_b, opts)
+            let r = ramp(&m, mu_b, opts);
+            progress.advance(1);
+            r
         })
         .collect();
+    progress.begin("writing", 0);
     // A point whose ramp fails (blows up) is reported with its error; the others stand.
     let mut found = std::collections::HashMap::new();
     let mut failed = Vec::new();
@@ -607,5 +629,6 @@ pub fn write_sweep(
     });
     write_json(&dir.join("criticality.json"), &meta)?;
     set.commit()?;
+    progress.end();
     Ok(CriticalityRun { files, summary: vec![tally], meta })
 }

@@ -142,10 +142,17 @@ fn triggers(o: &Outcome) -> Option<bool> {
 }
 
 /// The trigger map of the cells of `shard`.
-pub fn run(sweep: &Sweep, backend: &dyn Backend, opts: &TriggerOptions, shard: Shard) -> Result<Vec<TriggerCell>> {
+pub fn run(
+    sweep: &Sweep,
+    backend: &dyn Backend,
+    opts: &TriggerOptions,
+    shard: Shard,
+    progress: &dyn crate::progress::Progress,
+) -> Result<Vec<TriggerCell>> {
     opts.check(sweep.run.t_s).map_err(crate::InputError)?;
     let cfg = RunConfig::new(sweep.run.t_s, sweep.run.dt_s);
     let cells: Vec<usize> = shard.range(sweep.cells()).collect();
+    progress.begin("linear analysis of the cells", cells.len() as u64);
     // Linear analysis of every cell, in parallel (as the atlas does).
     let analysed: Vec<(TriggerCell, Option<crate::model::System>)> = cells
         .par_iter()
@@ -189,6 +196,7 @@ pub fn run(sweep: &Sweep, backend: &dyn Backend, opts: &TriggerOptions, shard: S
                 }
             }
         })
+        .inspect(|_| progress.advance(1))
         .collect();
     let mut out: Vec<TriggerCell> = Vec::with_capacity(analysed.len());
     let mut systems = Vec::new();
@@ -208,6 +216,7 @@ pub fn run(sweep: &Sweep, backend: &dyn Backend, opts: &TriggerOptions, shard: S
     // Pass 0: the undisturbed run of every cell (the atlas run). A cell already in the cycle
     // has trigger 0 and needs no ladder: on an atlas crossing the boundary that is about half of
     // the work saved.
+    progress.begin(&format!("undisturbed runs of {} cells", base.variants.len()), 0);
     let res0 = classes(backend, &base, base.variants.clone(), &cfg)?;
     let mut laddered = Vec::new();
     for (k, &i) in runnable.iter().enumerate() {
@@ -226,6 +235,7 @@ pub fn run(sweep: &Sweep, backend: &dyn Backend, opts: &TriggerOptions, shard: S
         .flat_map(|&k| ladder.iter().map(move |&a| (k, a)))
         .map(|(k, a)| with_dip(&base.variants[k], a, opts))
         .collect();
+    progress.begin(&format!("dip ladder: {} runs ({} cells x {per} rungs)", variants.len(), laddered.len()), 0);
     let res = classes(backend, &base, variants, &cfg)?;
     // Per runnable cell: bracket (lo, hi) of the trigger, or a final value.
     let mut brackets: Vec<Option<(f64, f64)>> = vec![None; runnable.len()];
@@ -249,11 +259,12 @@ pub fn run(sweep: &Sweep, backend: &dyn Backend, opts: &TriggerOptions, shard: S
         }
     }
     // Bisection passes: all open brackets in one batch each.
-    for _ in 0..opts.bisect {
+    for pass in 0..opts.bisect {
         let open: Vec<usize> = (0..runnable.len()).filter(|&k| brackets[k].is_some()).collect();
         if open.is_empty() {
             break;
         }
+        progress.begin(&format!("bisection pass {} of at most {}: {} runs", pass + 1, opts.bisect, open.len()), 0);
         let mids: Vec<f64> = open.iter().map(|&k| brackets[k].map(|(lo, hi)| (lo * hi).sqrt()).unwrap()).collect();
         let variants: Vec<VarData> =
             open.iter().zip(&mids).map(|(&k, &m)| with_dip(&base.variants[k], m, opts)).collect();
@@ -422,9 +433,11 @@ pub fn write_trigger(
     opts: &TriggerOptions,
     shard: Shard,
     out: &Path,
+    progress: &dyn crate::progress::Progress,
 ) -> Result<TriggerRun> {
     let t0 = std::time::Instant::now();
-    let cells = run(sweep, backend, opts, shard)?;
+    let cells = run(sweep, backend, opts, shard, progress)?;
+    progress.begin("writing", 0);
     let set = OutputSet::begin(out)?;
     let dir = set.dir();
     csv(sweep, &cells).write(&dir.join("trigger.csv"))?;
@@ -466,6 +479,7 @@ pub fn write_trigger(
     });
     write_json(&dir.join("trigger.json"), &meta)?;
     set.commit()?;
+    progress.end();
     let summary = vec![format!(
         "{} cells, {} linearly stable: {} started by a dip up to {} mm ({} more where the transient may outlast the run), {} failed",
         cells.len(),
