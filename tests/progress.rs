@@ -187,3 +187,25 @@ fn a_headless_backend_probe_prints_no_driver_noise() {
     assert!(out.status.success(), "{se}");
     assert!(!se.contains("XDG_RUNTIME_DIR"), "{se}");
 }
+
+#[test]
+fn help_texts_carry_no_rustdoc_syntax() {
+    // Doc comments become --help; a rustdoc link ("[`write_rig`]") read as noise there.
+    let dir = tempfile::tempdir().unwrap();
+    let top = text(&run(dir.path(), &["help"]).stdout);
+    let commands: Vec<String> = top
+        .lines()
+        .skip_while(|l| !l.starts_with("Commands:"))
+        .skip(1)
+        .take_while(|l| !l.trim().is_empty())
+        .filter_map(|l| l.split_whitespace().next().map(String::from))
+        .filter(|c| c != "help")
+        .collect();
+    assert!(commands.len() >= 20, "{top}");
+    for c in &commands {
+        let h = text(&run(dir.path(), &["help", c]).stdout);
+        for bad in ["[`", "`]", "](", "[`Self"] {
+            assert!(!h.contains(bad), "`pantoscope help {c}` shows rustdoc syntax `{bad}`:\n{h}");
+        }
+    }
+}

@@ -698,7 +698,7 @@ impl SweepKind for Sweep {
     }
 
     fn render(&self, cells: &[CellResult], measured: &[(f64, f64, bool)], out: &Path) -> Result<Vec<String>> {
-        plots::render(self, cells, &super::subtitle(format!("preset {}", self.base.origin), &self.fixed), measured, out)
+        plots::render(self, cells, &super::subtitle(format!("model {}", self.base.name), &self.fixed), measured, out)
     }
 
     fn summary(&self, cells: &[CellResult]) -> Vec<String> {

@@ -118,9 +118,10 @@ pub trait SweepKind: Clone + Sized {
     fn compare(&self, labels: &[String], results: &[(Self, Vec<Self::Cell>)], out: &Path) -> Result<Comparison>;
 }
 
-/// A figure subtitle: what the sweep is over and its `[fixed]` overrides.
+/// A figure subtitle: the model the sweep is over (its name: a path is no title) and its
+/// `[fixed]` overrides, by symbol.
 pub(crate) fn subtitle(over: String, fixed: &[(String, String)]) -> String {
-    let fixed: Vec<String> = fixed.iter().map(|(k, v)| format!("{k} = {v}")).collect();
+    let fixed: Vec<String> = fixed.iter().map(|(k, v)| format!("{} = {v}", crate::model::params::symbol(k))).collect();
     if fixed.is_empty() {
         over
     } else {

@@ -87,7 +87,10 @@ pub(crate) fn slice_title(sweep: &Sweep, e: &[usize], single: &str) -> String {
     }
     e.iter()
         .enumerate()
-        .map(|(k, &i)| format!("{} = {}", sweep.axes[2 + k].param, sweep.axes[2 + k].values[i]))
+        .map(|(k, &i)| {
+            let ax = &sweep.axes[2 + k];
+            format!("{} = {}", crate::model::params::symbol(&ax.param), crate::io::sig4(ax.values[i]))
+        })
         .collect::<Vec<_>>()
         .join(", ")
 }

@@ -312,7 +312,7 @@ impl SweepKind for RailSweep {
         if !measured.is_empty() {
             bail!("internal: a rail atlas has no measured overlay");
         }
-        render(self, cells, &super::subtitle(self.base.origin.clone(), &self.fixed), out)
+        render(self, cells, &super::subtitle(format!("model {}", self.base.name), &self.fixed), out)
     }
 
     fn summary(&self, cells: &[RailCell]) -> Vec<String> {

@@ -82,7 +82,7 @@ pub fn scan(
     csv.write(&out.join("scan.csv"))?;
     let x_label = sweep.axes[0].label();
     let fig = Figure {
-        title: format!("{}: linear vs nonlinear along {key} ({})", model.name, backend.name()),
+        title: format!("{}: linear vs nonlinear along {}", model.name, crate::model::params::symbol(key)),
         width: 1000,
         height: 800,
         panels: vec![

@@ -53,8 +53,9 @@ pub struct Axis {
 }
 
 impl Axis {
+    /// The axis as a figure labels it: engineering symbol and unit (`k_s [N/m]`).
     pub fn label(&self) -> String {
-        format!("{} [{}]", self.param, self.unit)
+        crate::model::params::axis_label(&self.param, &self.unit)
     }
 }
 

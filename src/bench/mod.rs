@@ -290,18 +290,25 @@ pub struct AtlasBench {
     pub time_ratio: f64,
 }
 
-pub fn atlas_refinement(size: usize, levels: u32, backend: &dyn Backend) -> Result<AtlasBench> {
+/// `progress(stage, done, total)` is told the cells of the full and then the refined atlas.
+pub fn atlas_refinement(
+    size: usize,
+    levels: u32,
+    backend: &dyn Backend,
+    mut progress: impl FnMut(&str, usize, usize),
+) -> Result<AtlasBench> {
     use crate::atlas::{self, spec, Shard};
     let text = include_str!("../../presets/atlas-mu-a.toml")
         .replace("count = 97", &format!("count = {size}"))
         .replace("count = 21", &format!("count = {size}"));
     let mut sweep = spec::parse(&text, "atlas-mu-a (bench)", None)?;
     let t = Instant::now();
-    let (full, _) = atlas::run(&sweep, Some(backend), Shard::WHOLE, |_, _| {})?;
+    let (full, _) = atlas::run(&sweep, Some(backend), Shard::WHOLE, |d, n| progress("full atlas: cells", d, n))?;
     let full_s = t.elapsed().as_secs_f64();
     sweep.run.refine = Some(levels);
     let t = Instant::now();
-    let (refined, _) = atlas::run(&sweep, Some(backend), Shard::WHOLE, |_, _| {})?;
+    let (refined, _) =
+        atlas::run(&sweep, Some(backend), Shard::WHOLE, |d, n| progress("refined atlas: cells integrated", d, n))?;
     let refined_s = t.elapsed().as_secs_f64();
     let integrated_refined = refined.iter().filter(|c| c.resolution.is_some_and(|r| !r.inferred())).count();
     let class = |c: &atlas::CellResult| c.outcome.map(|o| o.class);

@@ -163,7 +163,9 @@ fn atlas_bench(a: &BenchArgs) -> Result<()> {
         .into());
     }
     let backend = pantoscope::backend::cpu::CpuBackend::new(pantoscope::Precision::F32);
-    let r = pantoscope::bench::atlas_refinement(a.size, a.refine, &backend)?;
+    let reporter = super::progress::Reporter::new("bench");
+    let r = pantoscope::bench::atlas_refinement(a.size, a.refine, &backend, |s, d, n| reporter.set(s, d, n))?;
+    drop(reporter);
     if a.json {
         println!("{}", serde_json::to_string_pretty(&r)?);
         return Ok(());

@@ -234,8 +234,8 @@ pub fn write_replay(model: &crate::model::Model, r: &Replays, out: &std::path::P
             height: 500,
             panels: vec![Panel {
                 title: "points: U observed unstable, S observed stable, ! misclassified by the model".into(),
-                x_label: "mu [-] (signed: KB < 0 < KF)".into(),
-                y_label: "model Re(lambda)max [1/s]".into(),
+                x_label: "μ [-] (signed: KB < 0 < KF)".into(),
+                y_label: "model Re(λ)max [1/s]".into(),
                 series: curves,
                 markers,
                 hline: Some(0.0),

@@ -203,7 +203,8 @@ pub fn write(model: &Model, preset_ref: &str, level: f64, seed: u64, dir: &Path)
 pub enum Layout {
     /// Every experiment chosen to make each catalogue effect visible (see the module doc).
     Full,
-    /// What a friction test rig usually measures ([`write_rig`]).
+    /// What a friction test rig usually measures: the free FRF at the strip, one campaign over
+    /// five settings, three dip-excited runs (written by `write_rig`).
     Rig,
 }
 

@@ -144,14 +144,33 @@ pub fn write_track(
     let shown = |t: &Track| t.points.iter().any(|p| p.im / std::f64::consts::TAU <= plot_fmax);
     let mut re_series = Vec::new();
     let mut im_series = Vec::new();
-    // Grey first, the pair last so it draws on top.
+    // Grey first, then the partner wide, then the least-stable mode narrow on top: where the
+    // two coalesce (equal frequencies in flutter) both stay visible.
     let mut order: Vec<&Track> = tr.tracks.iter().filter(|t| shown(t)).collect();
-    order.sort_by_key(|t| (Some(t.id) == pa || Some(t.id) == pb, t.id));
+    order.sort_by_key(|t| {
+        (
+            if Some(t.id) == pa {
+                2
+            } else if Some(t.id) == pb {
+                1
+            } else {
+                0
+            },
+            t.id,
+        )
+    });
     for t in order {
         let (color, width, label) = if Some(t.id) == pa {
-            (RED, 3, Some(format!("Mode {} (destabilised)", t.id)))
+            // "Destabilised" only where it is: at mu = 0 the pair couples without going unstable.
+            let max_re = t.max_re();
+            let what = if max_re > 0.0 {
+                format!("destabilised: Re(λ) up to {max_re:.2} 1/s")
+            } else {
+                format!("least stable of the pair, stable: Re(λ) <= {max_re:.2} 1/s")
+            };
+            (RED, 2, Some(format!("Mode {} ({what})", t.id)))
         } else if Some(t.id) == pb {
-            (BLUE, 3, Some(format!("Mode {} (coupling partner)", t.id)))
+            (BLUE, 5, Some(format!("Mode {} (coupling partner)", t.id)))
         } else {
             (GREY, 1, None)
         };
@@ -169,9 +188,10 @@ pub fn write_track(
         });
     }
     let spec = model.params.spec(model.params.index(key).expect("track checked the parameter"));
-    let x_label = format!("{key} [{}]", spec.unit);
+    let x_label = crate::model::params::axis_label(key, spec.unit);
+    let x_log = super::track::geometric(from, to);
     let fig = Figure {
-        title: format!("{}: eigenvalues along {key}", model.name),
+        title: format!("{}: eigenvalues along {}", model.name, crate::model::params::symbol(key)),
         width: 1000,
         height: 900,
         panels: vec![
@@ -181,6 +201,7 @@ pub fn write_track(
                 y_label: "Re(λ) [1/s]".into(),
                 series: re_series,
                 hline: Some(0.0),
+                x_log,
                 ..Default::default()
             },
             Panel {
@@ -189,6 +210,7 @@ pub fn write_track(
                 y_label: "Im(λ)/2π [Hz]".into(),
                 series: im_series,
                 y_range: Some((0.0, plot_fmax)),
+                x_log,
                 ..Default::default()
             },
         ],

@@ -43,10 +43,26 @@ pub struct Tracking {
     pub coupling_pair: Option<(usize, usize)>,
 }
 
+/// Whether a path from `from` to `to` is sampled (and drawn) geometrically: a positive
+/// parameter over a decade or more (k_s from 2e5 to 1e7 N/m), where equal steps would leave the
+/// lower decade with a handful of points.
+pub fn geometric(from: f64, to: f64) -> bool {
+    from > 0.0 && to > 0.0 && (to / from).max(from / to) >= 10.0
+}
+
 /// Track all modes of `model` while `param` goes from `from` to `to` in `steps` intervals.
 pub fn track(model: &Model, param: &str, from: f64, to: f64, steps: usize) -> Result<Tracking, LinearError> {
     let steps = steps.max(1);
-    let values: Vec<f64> = (0..=steps).map(|i| from + (to - from) * i as f64 / steps as f64).collect();
+    let values: Vec<f64> = (0..=steps)
+        .map(|i| {
+            let u = i as f64 / steps as f64;
+            if geometric(from, to) {
+                from * (to / from).powf(u)
+            } else {
+                from + (to - from) * u
+            }
+        })
+        .collect();
     let mut tracks: Vec<Track> = Vec::new();
     // Active tracks: (track index, last mode).
     let mut active: Vec<(usize, Mode)> = Vec::new();

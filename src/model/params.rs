@@ -92,6 +92,53 @@ pub fn unit_text(unit: &str) -> &str {
     }
 }
 
+/// Engineering symbols of the parameters, for figure axes and captions (a figure says
+/// `k_s [N/m]`, not `ks_n_per_m [N/m]`); keys are canonical.
+const SYMBOLS: &[(&str, &str)] = &[
+    ("mu", "μ"),
+    ("ks_n_per_m", "k_s"),
+    ("kw_n_per_m", "k_w"),
+    ("kh_n_per_m", "k_h"),
+    ("kb_n_per_m", "k_b"),
+    ("ku_n_per_m", "k_u"),
+    ("kth_n_m_per_rad", "k_θ"),
+    ("a_mm", "a"),
+    ("gamma", "γ"),
+    ("kappa", "κ"),
+    ("alpha_n_per_m", "α"),
+    ("beta_n_s_per_m", "β"),
+    ("f0_n", "F_0"),
+    ("speed_m_per_s", "V"),
+    ("span_m", "span L"),
+    ("mh_kg", "m_h"),
+    ("mp_kg", "m_p"),
+    ("m_kg", "m"),
+    ("m0_kg", "m_0"),
+    ("m1_kg", "m_1"),
+    ("m2_kg", "m_2"),
+    ("k_n_per_m", "k"),
+    ("c_n_s_per_m", "c"),
+    ("e_pa", "E"),
+    ("i_m4", "I"),
+    ("mass_kg_per_m", "ρA"),
+    ("stribeck_v_m_per_s", "v_s"),
+    ("k_support_n_per_m", "k_support"),
+    ("c_support_n_s_per_m", "c_support"),
+    ("wire_wavelength_m", "wire wavelength"),
+];
+
+/// The symbol a figure shows for parameter `key` (`k_s` for `ks_n_per_m`); a parameter
+/// without one shows its key.
+pub fn symbol(key: &str) -> &str {
+    let key = canonical_key(key);
+    SYMBOLS.iter().find(|(k, _)| *k == key).map_or(key, |(_, s)| s)
+}
+
+/// `symbol [unit]` for an axis.
+pub fn axis_label(key: &str, unit: &str) -> String {
+    format!("{} [{unit}]", symbol(key))
+}
+
 /// One numeric parameter of a model kind.
 #[derive(Debug, Clone, Copy)]
 pub struct ParamSpec {

@@ -338,7 +338,7 @@ pub fn write_design(
         height: 520,
         panels: vec![Panel {
             title: describe(&c),
-            x_label: "mu [-]".into(),
+            x_label: "μ [-]".into(),
             y_label: "contact-loss fraction [-] (last third of each hold)".into(),
             series: vec![
                 Series { label: Some("ramp up".into()), points: pts(true), color: RED, width: 2 },
