@@ -116,7 +116,8 @@ fn heatmap_pixels() {
     let left = (80..110).map(row).find(|p| p[0] > 150 && p[1] < 60 && p[2] < 70);
     assert!(left.is_some(), "no unstable red at the left edge: {:?}", (80..110).map(row).collect::<Vec<_>>());
     let right = row(700);
-    assert!(right[2] > right[0] && right[2] > 150, "stable cell colour {right:?}");
+    // (each side of the scale ends at its own extreme: the most stable cells are the darkest blue)
+    assert!(right[2] > right[0] + 40 && right[2] > 80, "stable cell colour {right:?}");
     // Axes drawn: a run of dark pixels along the bottom axis line, where the layout record
     // says the plot ends.
     let layout = pantoscope::render::read_layout(&std::fs::read(dir.path().join("o/linear.png")).unwrap()).unwrap();

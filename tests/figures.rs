@@ -1,6 +1,8 @@
 //! Every PNG kind the commands write keeps the figure rules: a title inside the image, legends
 //! and data labels off the data, no overlapping texts, units on every axis
-//! (`render::layout::Layout::violations`, read back from the layout record in each PNG).
+//! (`render::layout::Layout::violations`, read back from the layout record in each PNG); and
+//! what the picture means, read off its pixels (`meaning`: text contrast, region labels on
+//! their side of mu = 0).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -32,11 +34,72 @@ fn check(dir: &Path, expected: &[&str]) {
     }
     let mut problems = Vec::new();
     for (f, n) in files.iter().zip(&names) {
-        let layout = pantoscope::render::read_layout(&std::fs::read(f).unwrap())
-            .unwrap_or_else(|| panic!("{n} carries no layout record"));
+        let bytes = std::fs::read(f).unwrap();
+        let layout = pantoscope::render::read_layout(&bytes).unwrap_or_else(|| panic!("{n} carries no layout record"));
         problems.extend(layout.violations().into_iter().map(|v| format!("{n}: {v}")));
+        problems.extend(meaning(&bytes, &layout).into_iter().map(|v| format!("{n}: {v}")));
     }
     assert!(problems.is_empty(), "{} figure rule(s) broken:\n{}", problems.len(), problems.join("\n"));
+}
+
+/// WCAG relative luminance of an sRGB pixel.
+fn luminance(p: [u8; 3]) -> f64 {
+    let lin = |c: u8| {
+        let c = c as f64 / 255.0;
+        if c <= 0.03928 {
+            c / 12.92
+        } else {
+            ((c + 0.055) / 1.055).powf(2.4)
+        }
+    };
+    0.2126 * lin(p[0]) + 0.7152 * lin(p[1]) + 0.0722 * lin(p[2])
+}
+
+/// Checks of what the picture means, read off the pixels and the plots' data extents rather
+/// than the renderer's account of itself: every text's contrast against the pixels under it
+/// (WCAG ratio >= 4.5, text = the darkest 5 % of its box, ground = the brightest 10 %), and
+/// every KB / KF region label inside its half of the plane (the sign of mu under its box).
+fn meaning(png: &[u8], layout: &pantoscope::render::Layout) -> Vec<String> {
+    let img = image::load_from_memory(png).unwrap().to_rgb8();
+    let mut v = Vec::new();
+    for t in &layout.texts {
+        let r = t.rect;
+        let mut l: Vec<f64> = (r.y0.max(0)..r.y1.min(img.height() as i32))
+            .flat_map(|y| (r.x0.max(0)..r.x1.min(img.width() as i32)).map(move |x| (x, y)))
+            .map(|(x, y)| luminance(img.get_pixel(x as u32, y as u32).0))
+            .collect();
+        if l.len() < 20 {
+            continue;
+        }
+        l.sort_by(|a, b| a.total_cmp(b));
+        let (ink, ground) = (l[l.len() / 20], l[l.len() * 9 / 10]);
+        let ratio = (ground + 0.05) / (ink + 0.05);
+        if ratio < 4.5 {
+            v.push(format!(
+                "{:?} text {:?} at {:?} has contrast {ratio:.2} against its ground (< 4.5)",
+                t.role, t.text, r
+            ));
+        }
+    }
+    for t in layout.texts.iter().filter(|t| t.role == pantoscope::render::TextRole::Label) {
+        let side = if t.text.starts_with("KB") {
+            -1.0
+        } else if t.text.starts_with("KF") {
+            1.0
+        } else {
+            continue;
+        };
+        let Some(e) = layout.extents.iter().find(|e| t.rect.inside(&e.rect)) else {
+            v.push(format!("region label {:?} at {:?} lies in no plot", t.text, t.rect));
+            continue;
+        };
+        let (a, b) = (e.x_at(t.rect.x0), e.x_at(t.rect.x1));
+        let inside = if side < 0.0 { a.max(b) <= 0.0 } else { a.min(b) >= 0.0 };
+        if !inside {
+            v.push(format!("region label {:?} spans mu {a:.3}..{b:.3}: not inside its side of mu = 0", t.text));
+        }
+    }
+    v
 }
 
 #[test]

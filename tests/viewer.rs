@@ -147,7 +147,9 @@ fn atlas_page_draws_the_cells_and_hovers_in_a_real_browser() {
     let data = page_data(&html);
     let scale = &data["maps"][0]["quantities"][0]["scale"];
     assert_eq!(scale["kind"], "diverging");
-    let limit = scale["limit"].as_f64().unwrap();
+    let (lo, hi) = (scale["lo"].as_f64().unwrap(), scale["hi"].as_f64().unwrap());
+    // Each side to its own extreme: the stable margin is not washed out by the growth.
+    assert!(lo < 0.0 && hi > 0.0 && lo != -hi, "{lo} {hi}");
     let shot = p.join("shot.png");
     browse(&url, &[&format!("--screenshot={}", shot.display())], &profile);
     let img = image::open(&shot).unwrap().to_rgb8();
@@ -156,7 +158,7 @@ fn atlas_page_draws_the_cells_and_hovers_in_a_real_browser() {
         let row = &rows[cell];
         assert_eq!(row[col("cell")].parse::<usize>().unwrap(), cell);
         let re: f64 = row[col("linear_re_max_per_s")].parse().unwrap();
-        let want = color_of(&Scale::Diverging { limit, label: String::new() }, re);
+        let want = color_of(&Scale::Diverging { lo, hi, label: String::new() }, re);
         let x = page[0] + plot[0] + ((ix as f64 + 0.5) * plot[2] as f64 / nx as f64) as i64;
         let y = page[1] + plot[1] + plot[3] - ((iy as f64 + 0.5) * plot[3] as f64 / ny as f64) as i64;
         let got = img.get_pixel(x as u32, y as u32).0;
@@ -219,15 +221,18 @@ fn compare_page_shows_designs_side_by_side_on_one_scale() {
     let data = page_data(&html);
     let m = &data["maps"][0];
     assert_eq!(m["panels"].as_array().unwrap().len(), 3);
-    // One scale for all: its limit covers the largest |Re| of every design.
-    let limit = m["quantities"][0]["scale"]["limit"].as_f64().unwrap();
-    let max = m["panels"]
+    // One scale for all: its ends are the most negative and most positive Re of every design.
+    let scale = &m["quantities"][0]["scale"];
+    let (lo, hi) = (scale["lo"].as_f64().unwrap(), scale["hi"].as_f64().unwrap());
+    let all: Vec<f64> = m["panels"]
         .as_array()
         .unwrap()
         .iter()
         .flat_map(|p| p["columns"][0]["num"].as_array().unwrap().iter().filter_map(|v| v.as_f64()))
-        .fold(0.0f64, |a, v| a.max(v.abs()));
-    assert!((limit - max.min(20.0)).abs() < 1e-3 * max, "{limit} vs {max}");
+        .collect();
+    let (min, max) = all.iter().fold((0.0f64, 0.0f64), |(a, b), &v| (a.min(v), b.max(v)));
+    assert!((hi - max.min(20.0)).abs() < 1e-3 * max.abs().max(1.0), "{hi} vs {max}");
+    assert!((lo - min.max(-20.0)).abs() < 1e-3 * min.abs().max(1.0), "{lo} vs {min}");
 }
 
 #[test]

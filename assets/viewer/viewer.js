@@ -20,7 +20,8 @@
   function colorOf(scale, v) {
     if (v === null || v === undefined || !Number.isFinite(v)) return DATA.missing;
     if (scale.kind === "diverging") {
-      const u = scale.limit > 0 ? Math.min(1, Math.max(-1, v / scale.limit)) : 0;
+      const end = v >= 0 ? scale.hi : -scale.lo;
+      const u = end > 0 ? Math.min(1, Math.max(-1, v / end)) : 0;
       return ramp(DATA.stops.rdbu, 0.5 * (1 - u));
     }
     if (scale.kind === "sequential") {
@@ -245,8 +246,10 @@
       };
       if (s.kind === "categories") s.names.forEach((n, i) => item(s.colors[i], n));
       else {
-        const lo = s.kind === "diverging" ? -s.limit : s.lo, hi = s.kind === "diverging" ? s.limit : s.hi;
-        for (let k = 0; k <= 4; k++) { const v = lo + ((hi - lo) * k) / 4; item(colorOf(s, v), fmt(v)); }
+        const ticks = [0, 1, 2, 3, 4].map((k) => s.lo + ((s.hi - s.lo) * k) / 4);
+        // A diverging scale's white point, zero, is always among the entries.
+        if (s.kind === "diverging" && !ticks.includes(0)) { ticks.push(0); ticks.sort((a, b) => a - b); }
+        for (const v of ticks) item(colorOf(s, v), fmt(v));
       }
       item(DATA.missing, "failed / non-finite");
       const b = document.createElement("div");

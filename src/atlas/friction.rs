@@ -698,7 +698,7 @@ impl SweepKind for Sweep {
     }
 
     fn render(&self, cells: &[CellResult], measured: &[(f64, f64, bool)], out: &Path) -> Result<Vec<String>> {
-        plots::render(self, cells, &super::subtitle(format!("model {}", self.base.name), &self.fixed), measured, out)
+        plots::render(self, cells, &super::subtitle(String::new(), &self.fixed), measured, out)
     }
 
     fn summary(&self, cells: &[CellResult]) -> Vec<String> {
@@ -823,12 +823,8 @@ impl SweepKind for Sweep {
             points: Vec::new(),
             curves,
         };
-        let limit = results
-            .iter()
-            .flat_map(|(_, c)| c.iter().map(|x| x.linear_re.abs()))
-            .filter(|v| v.is_finite())
-            .fold(0.0, f64::max)
-            .clamp(1e-3, 20.0);
+        let scale =
+            Scale::two_sided(results.iter().flat_map(|(_, c)| c.iter().map(|x| x.linear_re)), 20.0, "Re(λ)max [1/s]");
         let lin_panels: Vec<Heatmap> = labels
             .iter()
             .zip(results)
@@ -844,7 +840,7 @@ impl SweepKind for Sweep {
             "countermeasures: linear Re(λ)max on one scale, stability boundary in black",
             &lin_panels,
             n.min(3),
-            &Scale::Diverging { limit, label: "Re(λ)max [1/s]".into() },
+            &scale,
             (460, 380),
         )?;
         write_atomic(&out.join("compare_linear.png"), &png)?;

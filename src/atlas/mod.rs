@@ -122,10 +122,10 @@ pub trait SweepKind: Clone + Sized {
 /// `[fixed]` overrides, by symbol.
 pub(crate) fn subtitle(over: String, fixed: &[(String, String)]) -> String {
     let fixed: Vec<String> = fixed.iter().map(|(k, v)| format!("{} = {v}", crate::model::params::symbol(k))).collect();
-    if fixed.is_empty() {
-        over
-    } else {
-        format!("{over}, {}", fixed.join(", "))
+    match (over.is_empty(), fixed.is_empty()) {
+        (_, true) => over,
+        (true, false) => fixed.join(", "),
+        (false, false) => format!("{over}, {}", fixed.join(", ")),
     }
 }
 

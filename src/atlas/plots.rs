@@ -9,7 +9,7 @@ use plotters::style::RGBColor;
 
 use super::{CellResult, Sweep};
 use crate::io::write_atomic;
-use crate::render::heatmap::{render_heatmaps, Heatmap, Scale};
+use crate::render::heatmap::{render_heatmaps, Heatmap, RegionLabel, Scale};
 use crate::sim::Class;
 
 /// At most this many small multiples per figure (extra-axis values are subsampled evenly).
@@ -144,7 +144,7 @@ pub fn render(
     if sweep.axes.len() < 2 {
         return Ok(Vec::new());
     }
-    let (ax, ay) = (&sweep.axes[0], &sweep.axes[1]);
+    let (ax, _) = (&sweep.axes[0], &sweep.axes[1]);
     let (per, cols) = panel_slices(sweep);
     let by_cell = |c: usize| cells.iter().find(|r| r.cell == c);
     // Cells arrive sorted by index for whole or merged atlases: index directly when possible.
@@ -154,17 +154,20 @@ pub fn render(
         ax.values.iter().cloned().fold(f64::INFINITY, f64::min),
         ax.values.iter().cloned().fold(f64::NEG_INFINITY, f64::max),
     );
-    let y_top = ay.values[ay.values.len() - 1];
     let mut labels = Vec::new();
     let mut vlines = Vec::new();
     if mu_axis {
-        // Small multiples get the short names so the labels stay inside their panels.
-        let (kb, kf) = if per.len() > 1 { ("KB", "KF") } else { ("KB (knuckle-backward)", "KF (knuckle-forward)") };
+        // Each running direction's name inside its half of the plane, the short one where the
+        // long does not fit (a narrow KF strip, small multiples).
+        let named = |long: &str, short: &str, x_within| RegionLabel {
+            texts: vec![long.to_string(), short.to_string()],
+            x_within,
+        };
         if mn < 0.0 {
-            labels.push((mn + 0.08 * (mx - mn), y_top, kb.to_string()));
+            labels.push(named("KB (knuckle-backward)", "KB", (f64::NEG_INFINITY, 0.0)));
         }
         if mx > 0.0 {
-            labels.push((mn.max(0.0) + 0.08 * (mx - mn), y_top, kf.to_string()));
+            labels.push(named("KF (knuckle-forward)", "KF", (0.0, f64::INFINITY)));
         }
         if mn < 0.0 && mx > 0.0 {
             vlines.push(0.0);
@@ -185,17 +188,23 @@ pub fn render(
     };
     let px = if per.len() == 1 { (820, 640) } else { (420, 340) };
     let mut files = Vec::new();
-    let head = |what: &str| format!("{} — {what} — {subtitle}", sweep.base.name);
+    // The model leads the title; the subtitle adds the fixed overrides, where there are any.
+    let head = |what: &str| {
+        if subtitle.is_empty() {
+            format!("{} — {what}", sweep.base.name)
+        } else {
+            format!("{} — {what} — {subtitle}", sweep.base.name)
+        }
+    };
 
     write_atomic(&dir.join("boundary.csv"), super::boundary::csv(sweep, &curves).as_bytes())?;
     files.push("boundary.csv".to_string());
     let lin = panels(&|c| c.linear_re, true);
-    let limit = cells.iter().map(|c| c.linear_re.abs()).filter(|v| v.is_finite()).fold(0.0, f64::max).clamp(1e-3, 20.0);
     let png = render_heatmaps(
         &head("linear Re(λ)max, stability boundary in black"),
         &lin,
         cols,
-        &Scale::Diverging { limit, label: "Re(λ)max [1/s]".into() },
+        &Scale::two_sided(cells.iter().map(|c| c.linear_re), 20.0, "Re(λ)max [1/s]"),
         px,
     )?;
     write_atomic(&dir.join("linear.png"), &png)?;

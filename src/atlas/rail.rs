@@ -477,7 +477,7 @@ impl SweepKind for RailSweep {
             "countermeasures: change of contact loss against the base (blue: less loss)",
             &diff,
             diff.len().min(3),
-            &Scale::Diverging { limit, label: "contact loss change [% points]".into() },
+            &Scale::symmetric(limit, "contact loss change [% points]"),
             (460, 380),
         )?;
         write_atomic(&out.join("compare_difference.png"), &png)?;

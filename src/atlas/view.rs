@@ -152,13 +152,9 @@ fn column<'a>(p: &'a MapPanel, key: &str) -> Option<&'a [f64]> {
 /// The selectable quantities of friction panels, each on one scale over all of them.
 pub(crate) fn friction_quantities(panels: &[MapPanel]) -> Vec<Quantity> {
     let all = |key: &str| panels.iter().filter_map(|p| column(p, key)).collect::<Vec<_>>();
-    let limit = |key: &str| {
-        let (lo, hi) = finite_range(&all(key));
-        lo.abs().max(hi.abs())
-    };
     let mut q = vec![Quantity {
         key: "linear_re".into(),
-        scale: Scale::Diverging { limit: limit("linear_re").clamp(1e-3, 20.0), label: "Re(λ)max [1/s]".into() },
+        scale: Scale::two_sided(all("linear_re").into_iter().flatten().copied(), 20.0, "Re(λ)max [1/s]"),
     }];
     if !all("class_code").is_empty() {
         let classes = CLASS_NAMES.iter().zip(CLASS_COLORS).map(|(n, c)| (c, n.to_string())).collect();
@@ -172,7 +168,7 @@ pub(crate) fn friction_quantities(panels: &[MapPanel]) -> Vec<Quantity> {
     q.push(Quantity { key: "linear_freq".into(), scale: Scale::Sequential { lo, hi, label: "frequency [Hz]".into() } });
     q.push(Quantity {
         key: "linear_zeta".into(),
-        scale: Scale::Diverging { limit: limit("linear_zeta").max(1e-6), label: "damping ratio [-]".into() },
+        scale: Scale::two_sided(all("linear_zeta").into_iter().flatten().copied(), 1.0, "damping ratio [-]"),
     });
     q
 }

@@ -14,15 +14,15 @@ use plotters::coord::ReverseCoordTranslate;
 use plotters::prelude::*;
 
 use super::layout::{encode_png_with_layout, Layout, Rect, TextRole};
-use super::{
-    candidates_near, draw_caption, draw_title, ensure_font, first_free, fmt_tick, log_ticks, text_size, tick_count,
-};
+use super::{draw_caption, draw_title, ensure_font, first_free, fmt_tick, log_ticks, text_size, tick_count};
 
 /// How cell values become colours.
 #[derive(Debug, Clone)]
 pub enum Scale {
-    /// Blue through white (at zero) to red, symmetric about zero up to `limit`.
-    Diverging { limit: f64, label: String },
+    /// Blue at `lo` < 0 through white at zero to red at `hi` > 0, each side linear to its own
+    /// end: with [`Scale::two_sided`] the ends are the data's, so a stable margin of -4 1/s
+    /// shows as clearly as a growth of 20 1/s (a symmetric range painted it one flat blue).
+    Diverging { lo: f64, hi: f64, label: String },
     /// Dark to bright over [lo, hi].
     Sequential { lo: f64, hi: f64, label: String },
     /// Nominal classes, integer codes 0.. with a colour and a legend name each; each class
@@ -31,6 +31,30 @@ pub enum Scale {
     /// Ordered classes (bins of a quantity) on a ramp whose lightness already orders them: no
     /// hatching.
     Ordered(Vec<(RGBColor, String)>),
+}
+
+impl Scale {
+    /// A diverging scale whose sides end at the most negative and most positive of `values`,
+    /// each capped at `cap` in magnitude (a blown-up cell does not wash out the rest); the colour
+    /// bar's label says so.
+    pub fn two_sided(values: impl Iterator<Item = f64>, cap: f64, label: &str) -> Scale {
+        let (mut lo, mut hi) = (0.0f64, 0.0f64);
+        for v in values.filter(|v| v.is_finite()) {
+            lo = lo.min(v);
+            hi = hi.max(v);
+        }
+        let tiny = 1e-3 * cap.min(1.0);
+        Scale::Diverging {
+            lo: lo.max(-cap).min(-tiny),
+            hi: hi.min(cap).max(tiny),
+            label: format!("{label}; each side to its extreme"),
+        }
+    }
+
+    /// A diverging scale symmetric about zero (differences, where +x and -x must look alike).
+    pub fn symmetric(limit: f64, label: &str) -> Scale {
+        Scale::Diverging { lo: -limit, hi: limit, label: label.to_string() }
+    }
 }
 
 /// ColorBrewer RdBu (11 classes), from positive (red) to negative (blue).
@@ -109,8 +133,8 @@ pub struct Heatmap {
     pub y_label: String,
     /// `values[iy][ix]`; NaN = missing (failed / non-finite).
     pub values: Vec<Vec<f64>>,
-    /// Text placed at data coordinates.
-    pub labels: Vec<(f64, f64, String)>,
+    /// Labels of regions of the plane (KB where mu < 0).
+    pub labels: Vec<RegionLabel>,
     /// Vertical lines at these x values.
     pub vlines: Vec<f64>,
     /// Measured points (x, y, observed unstable): filled black for unstable, hollow for stable.
@@ -118,6 +142,15 @@ pub struct Heatmap {
     /// Boundary polylines in data coordinates: solid black (the exact linear boundary) or
     /// dashed (`true`: the nonlinear boundary at the grid's resolution).
     pub curves: Vec<(Vec<(f64, f64)>, bool)>,
+}
+
+/// A label naming a region of the plot, drawn inside it: the first of `texts` (longest first)
+/// whose box fits between `x_within` (data; infinite for open) and is free, on a light box so it
+/// reads on any colour of the scale; left out where none fits.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RegionLabel {
+    pub texts: Vec<String>,
+    pub x_within: (f64, f64),
 }
 
 pub const MISSING: RGBColor = RGBColor(60, 60, 60);
@@ -128,8 +161,9 @@ pub fn color_of(scale: &Scale, v: f64) -> RGBColor {
         return MISSING;
     }
     match scale {
-        Scale::Diverging { limit, .. } => {
-            let u = if *limit > 0.0 { (v / limit).clamp(-1.0, 1.0) } else { 0.0 };
+        Scale::Diverging { lo, hi, .. } => {
+            let end = if v >= 0.0 { *hi } else { -*lo };
+            let u = if end > 0.0 { (v / end).clamp(-1.0, 1.0) } else { 0.0 };
             ramp(&RDBU, 0.5 * (1.0 - u))
         }
         Scale::Sequential { lo, hi, .. } => ramp(&VIRIDIS, if hi > lo { (v - lo) / (hi - lo) } else { 0.0 }),
@@ -370,6 +404,7 @@ fn draw_heatmap<'p>(
     let plot = Rect::new(prx.start, pry.start, prx.end, pry.end);
     layout.plots.push(plot);
     let (xl, yl) = (p.x_log, p.y_log);
+    layout.extents.push(crate::render::layout::Extent { rect: plot, x: (x0, x1), y: (y0, y1), x_log: xl, y_log: yl });
     let xf = |v: &f64| if xl { String::new() } else { fmt_tick(*v, false) };
     let yf = |v: &f64| if yl { String::new() } else { fmt_tick(*v, false) };
     chart
@@ -491,17 +526,35 @@ fn draw_heatmap<'p>(
             chart.draw_series(std::iter::once(Circle::new(c, 5, BLACK.stroke_width(2))))?;
         }
     }
-    // Region labels go at their position if it is free, else at the nearest free place.
+    // Region labels inside their region, top first, on a light box (contrast on dark red or
+    // viridis' darkest purple as on white).
     let label_font = ("sans-serif", 14).into_font().color(&BLACK);
-    for (x, y, text) in &p.labels {
-        let at = chart.backend_coord(&(tx(*x, xl), tx(*y, yl)));
-        let (tw, th) = text_size(text, 14);
-        let size = (tw as i32 + 2, th as i32 + 2);
-        let mut cands = vec![(at.0, at.1)];
-        cands.extend(candidates_near(at, size, 160));
-        if let Some(r) = first_free(layout, &cands, size, &plot) {
-            below.draw(&Text::new(text.clone(), (r.x0 + 1 - base.0, r.y0 + 1 - base.1), label_font.clone()))?;
-            layout.text(TextRole::Label, text, r);
+    for l in &p.labels {
+        let lo = if l.x_within.0.is_finite() { tx(l.x_within.0, xl).max(x0) } else { x0 };
+        let hi = if l.x_within.1.is_finite() { tx(l.x_within.1, xl).min(x1) } else { x1 };
+        if lo >= hi {
+            continue;
+        }
+        let (px_lo, px_hi) = (chart.backend_coord(&(lo, y0)).0, chart.backend_coord(&(hi, y0)).0);
+        let within = Rect::new(px_lo.min(px_hi) + 3, plot.y0 + 3, px_lo.max(px_hi) - 3, plot.y1 - 3);
+        for text in &l.texts {
+            let (tw, th) = text_size(text, 14);
+            let size = (tw as i32 + 8, th as i32 + 6);
+            let cands: Vec<(i32, i32)> = (within.y0..=within.y1 - size.1)
+                .step_by(6)
+                .flat_map(|y| (within.x0..=within.x1 - size.0).step_by(6).map(move |x| (x, y)))
+                .collect();
+            if let Some(r) = first_free(layout, &cands, size, &within) {
+                let (bx, by) = (r.x0 - base.0, r.y0 - base.1);
+                below.draw(&Rectangle::new([(bx, by), (bx + size.0, by + size.1)], WHITE.mix(0.85).filled()))?;
+                below.draw(&Rectangle::new(
+                    [(bx, by), (bx + size.0, by + size.1)],
+                    RGBColor(90, 90, 90).stroke_width(1),
+                ))?;
+                below.draw(&Text::new(text.clone(), (bx + 4, by + 3), label_font.clone()))?;
+                layout.text(TextRole::Label, text, r);
+                break;
+            }
         }
     }
     let Scale::Categories(c) = scale else { return Ok(None) };
@@ -587,9 +640,7 @@ fn draw_legend(
                 y += ENTRY_H;
             }
         }
-        Scale::Diverging { limit, label } => {
-            y = colorbar(area, -limit, *limit, label, scale, ah as i32 - below_h, layout)?
-        }
+        Scale::Diverging { lo, hi, label } => y = colorbar(area, *lo, *hi, label, scale, ah as i32 - below_h, layout)?,
         Scale::Sequential { lo, hi, label } => y = colorbar(area, *lo, *hi, label, scale, ah as i32 - below_h, layout)?,
     }
     y += 20;

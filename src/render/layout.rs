@@ -66,6 +66,33 @@ pub struct PlacedText {
 }
 
 /// Occupancy of data marks on a grid of [`MARK_CELL_PX`] cells.
+/// Where a plot's data lie in pixels: what a check needs to read a label's or a mark's data
+/// coordinates back off the picture (its sign of mu, say) without the renderer's word for it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Extent {
+    /// The plot's pixel box.
+    pub rect: Rect,
+    /// Data at the left and right edges (log10 of the value on a log axis).
+    pub x: (f64, f64),
+    /// Data at the bottom and top edges (log10 of the value on a log axis).
+    pub y: (f64, f64),
+    pub x_log: bool,
+    pub y_log: bool,
+}
+
+impl Extent {
+    /// The data x at pixel column `px`.
+    pub fn x_at(&self, px: i32) -> f64 {
+        let u = (px - self.rect.x0) as f64 / self.rect.width().max(1) as f64;
+        let v = self.x.0 + u * (self.x.1 - self.x.0);
+        if self.x_log {
+            10f64.powf(v)
+        } else {
+            v
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct MarkGrid {
     pub cols: i32,
@@ -159,6 +186,8 @@ pub struct Layout {
     /// Axis descriptions as drawn (each must name its unit in brackets).
     pub axis_labels: Vec<String>,
     pub marks: MarkGrid,
+    /// Data extents of the plots that have them (heatmaps).
+    pub extents: Vec<Extent>,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -173,6 +202,8 @@ struct LayoutJson {
     mark_cols: i32,
     mark_rows: i32,
     mark_runs: Vec<u32>,
+    #[serde(default)]
+    extents: Vec<Extent>,
 }
 
 impl Layout {
@@ -185,6 +216,7 @@ impl Layout {
             plots: Vec::new(),
             axis_labels: Vec::new(),
             marks: MarkGrid::new(width, height),
+            extents: Vec::new(),
         }
     }
 
@@ -261,6 +293,7 @@ impl Layout {
             mark_cols: self.marks.cols,
             mark_rows: self.marks.rows,
             mark_runs: self.marks.runs(),
+            extents: self.extents.clone(),
         };
         serde_json::to_string(&j).expect("a layout always serialises")
     }
@@ -285,6 +318,7 @@ pub fn read_layout(png: &[u8]) -> Option<Layout> {
         plots: j.plots,
         axis_labels: j.axis_labels,
         marks: MarkGrid::from_runs(j.mark_cols, j.mark_rows, &j.mark_runs)?,
+        extents: j.extents,
     })
 }
 

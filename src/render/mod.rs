@@ -598,7 +598,7 @@ mod tests {
     }
 
     #[test]
-    fn region_labels_move_off_curves() {
+    fn region_labels_stay_inside_their_region_and_off_curves() {
         let n = 20;
         let x: Vec<f64> = (0..n).map(|i| i as f64).collect();
         let values = vec![vec![1.0; n]; n];
@@ -612,20 +612,25 @@ mod tests {
             x_label: "x [m]".into(),
             y_label: "y [m]".into(),
             values,
-            labels: vec![(10.0, 10.0, "ON THE CURVE".into())],
+            labels: vec![super::heatmap::RegionLabel {
+                texts: vec!["RIGHT OF THE CURVE".into()],
+                x_within: (10.0, f64::INFINITY),
+            }],
             vlines: vec![],
             points: vec![(12.0, 10.0, true)],
             curves: vec![(curve, false)],
         };
-        let scale = Scale::Diverging { limit: 2.0, label: "v [1/s]".into() };
+        let scale = Scale::symmetric(2.0, "v [1/s]");
         let (_, layout) = render_heatmaps_layout("t", &[hm], 1, &scale, (400, 400), BOUNDARY_LABELS).unwrap();
         assert!(layout.violations().is_empty(), "{:#?}", layout.violations());
-        assert!(layout.texts.iter().any(|t| t.role == TextRole::Label && t.text == "ON THE CURVE"));
+        let l = layout.texts.iter().find(|t| t.role == TextRole::Label).expect("the label is drawn");
+        let e = layout.extents[0];
+        assert!(e.x_at(l.rect.x0) > 10.0, "{l:?} starts left of x = 10 ({})", e.x_at(l.rect.x0));
     }
 
     #[test]
     fn colour_scales_are_ordered_and_centred() {
-        let d = Scale::Diverging { limit: 1.0, label: String::new() };
+        let d = Scale::symmetric(1.0, "");
         assert_eq!(color_of(&d, 0.0), RGBColor(247, 247, 247));
         let mut last = (f64::INFINITY, f64::INFINITY);
         for i in 1..=20 {
@@ -639,6 +644,21 @@ mod tests {
         let l: Vec<f64> = (0..=20).map(|i| luminance(color_of(&s, i as f64 / 20.0))).collect();
         assert!(l.windows(2).all(|w| w[1] > w[0]), "{l:?}");
         assert_eq!(color_of(&s, f64::NAN), super::heatmap::MISSING);
+    }
+
+    #[test]
+    fn a_two_sided_scale_shows_the_stable_margin() {
+        // Re from -4 to 20 1/s: symmetric limits made -4 and -2 nearly the same pale blue.
+        let s = Scale::two_sided([-4.0, 0.5, 20.0].into_iter(), 20.0, "Re [1/s]");
+        let Scale::Diverging { lo, hi, ref label } = s else { panic!("diverging") };
+        assert_eq!((lo, hi), (-4.0, 20.0));
+        assert!(label.contains("each side to its extreme"), "{label}");
+        assert_eq!(color_of(&s, -4.0), color_of(&s, -100.0), "the stable end is the scale's end");
+        let (l4, l2, l0) = (luminance(color_of(&s, -4.0)), luminance(color_of(&s, -2.0)), luminance(color_of(&s, 0.0)));
+        assert!(l0 - l2 > 0.2 && l2 - l4 > 0.1, "margin shades: {l4} {l2} {l0}");
+        let sym = Scale::symmetric(20.0, "");
+        let d_sym = luminance(color_of(&sym, -2.0)) - luminance(color_of(&sym, -4.0));
+        assert!(l2 - l4 > 3.0 * d_sym, "two-sided {} vs symmetric {d_sym}", l2 - l4);
     }
 
     #[test]

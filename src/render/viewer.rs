@@ -100,7 +100,7 @@ fn num(v: f64) -> Value {
 fn scale_json(s: &Scale) -> Value {
     let rgb = |c: &plotters::style::RGBColor| json!([c.0, c.1, c.2]);
     match s {
-        Scale::Diverging { limit, label } => json!({"kind": "diverging", "limit": limit, "label": label}),
+        Scale::Diverging { lo, hi, label } => json!({"kind": "diverging", "lo": lo, "hi": hi, "label": label}),
         Scale::Sequential { lo, hi, label } => json!({"kind": "sequential", "lo": lo, "hi": hi, "label": label}),
         Scale::Categories(c) | Scale::Ordered(c) => json!({
             "kind": "categories",

@@ -599,12 +599,11 @@ pub fn write_sweep(
         points: Vec::new(),
         curves: styled,
     };
-    let limit = cells.iter().map(|c| c.linear_re.abs()).filter(|v| v.is_finite()).fold(0.0, f64::max).clamp(1e-3, 20.0);
     let png = crate::render::heatmap::render_heatmaps_with(
         &format!("{} — linear Re(λ)max, boundary by onset kind", sweep.base.name),
         &[panel],
         1,
-        &crate::render::heatmap::Scale::Diverging { limit, label: "Re(λ)max [1/s]".into() },
+        &crate::render::heatmap::Scale::two_sided(cells.iter().map(|c| c.linear_re), 20.0, "Re(λ)max [1/s]"),
         (820, 640),
         ("onset soft or hard", "onset subcritical"),
     )?;
