@@ -286,3 +286,23 @@ fn every_bundled_spec_round_trips_through_to_toml() {
     }
     assert!(n >= 5, "bundled atlas specs found: {n}");
 }
+
+#[test]
+fn level_contours_follow_an_analytic_field() {
+    // value = mu + a_mm / 100 on a 9 x 5 grid: the 0.25 contour is the line mu = 0.25 - a/100,
+    // interpolated exactly on every crossed edge.
+    let text = "[atlas]\nname = \"c\"\npreset = \"frame-flutter\"\n[[axis]]\nparam = \"mu\"\nfrom = -1.0\nto = 1.0\ncount = 9\n[[axis]]\nparam = \"a_mm\"\nfrom = -20\nto = 20\ncount = 5\n[run]\nnonlinear = false\n";
+    let sweep = pantoscope::atlas::spec::parse(text, "c.toml", None).unwrap();
+    let value = |c: usize| {
+        let i = sweep.index(c);
+        sweep.axes[0].values[i[0]] + sweep.axes[1].values[i[1]] / 100.0
+    };
+    let cs = pantoscope::atlas::boundary::contours(&sweep, &value, 0.25);
+    assert_eq!(cs.len(), 1, "{cs:?}");
+    assert!(cs[0].points.len() >= 5, "{:?}", cs[0].points);
+    for &(mu, a) in &cs[0].points {
+        assert!((mu + a / 100.0 - 0.25).abs() < 1e-9, "({mu}, {a}) off the contour");
+    }
+    // No level inside the range: no contour.
+    assert!(pantoscope::atlas::boundary::contours(&sweep, &value, 5.0).is_empty());
+}

@@ -268,3 +268,22 @@ fn the_cli_writes_maps_rankings_and_compare_columns() {
     assert!(e.contains("bad.toml:7") && e.contains("sigma = -3"), "{e}");
     assert!(!out.exists());
 }
+
+#[test]
+fn probability_maps_name_their_5_50_95_percent_contours() {
+    // On a 0-1 colour scale 5 % reads as 0: the contours are drawn and named on the figure.
+    let dir = tempfile::tempdir().unwrap();
+    let root = env!("CARGO_MANIFEST_DIR");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_pantoscope"))
+        .args(["tolerance", &format!("{root}/presets/tolerance-mu-gamma.toml"), "--out", "t", "--quiet"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let layout =
+        pantoscope::render::read_layout(&std::fs::read(dir.path().join("t/probability.png")).unwrap()).unwrap();
+    let texts: Vec<&str> = layout.texts.iter().map(|t| t.text.as_str()).collect();
+    for want in ["P = 5 %", "P = 50 %", "P = 95 %", "P(unstable) = 5 / 50 / 95 % contours"] {
+        assert!(texts.contains(&want), "{want} missing: {texts:?}");
+    }
+}

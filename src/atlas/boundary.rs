@@ -278,6 +278,56 @@ pub fn curves(sweep: &Sweep, cells: &[CellResult]) -> Vec<Curve> {
     out
 }
 
+/// Contours of a cell quantity at `level`, per slice: marching squares over `value(cell)`
+/// (NaN: no value), each crossing interpolated linearly along its edge in the axes' own
+/// spacing (log axes in log). Curves of kind `contour` (P(unstable) = 5 / 50 / 95 %, say).
+pub fn contours(sweep: &Sweep, value: &dyn Fn(usize) -> f64, level: f64) -> Vec<Curve> {
+    if sweep.axes.len() < 2 {
+        return Vec::new();
+    }
+    let (ax, ay) = (&sweep.axes[0], &sweep.axes[1]);
+    let (nx, ny) = (ax.values.len(), ay.values.len());
+    let (xl, yl) = (ax.spacing == Spacing::Log, ay.spacing == Spacing::Log);
+    let lerp = |a: f64, b: f64, t: f64, log: bool| {
+        if log && a > 0.0 && b > 0.0 {
+            (a.ln() + t * (b.ln() - a.ln())).exp()
+        } else {
+            a + t * (b - a)
+        }
+    };
+    let mut out = Vec::new();
+    for (s, slice) in slices(sweep).iter().enumerate() {
+        let v = |ix: usize, iy: usize| value(slice[iy * nx + ix]);
+        let side = |ix: usize, iy: usize| {
+            let x = v(ix, iy);
+            x.is_finite().then_some(x >= level)
+        };
+        for line in chain(&segments(nx, ny, &side)) {
+            let points: Vec<(f64, f64)> = line
+                .iter()
+                .map(|&(ix, iy, d)| {
+                    let (jx, jy) = if d == 0 { ((ix + 1).min(nx - 1), iy) } else { (ix, (iy + 1).min(ny - 1)) };
+                    let (va, vb) = (v(ix, iy), v(jx, jy));
+                    let t = if vb != va { ((level - va) / (vb - va)).clamp(0.0, 1.0) } else { 0.5 };
+                    if d == 0 {
+                        (lerp(ax.values[ix], ax.values[jx], t, xl), ay.values[iy])
+                    } else {
+                        (ax.values[ix], lerp(ay.values[iy], ay.values[jy], t, yl))
+                    }
+                })
+                .collect();
+            out.push(Curve {
+                kind: "contour",
+                branch: branch(sweep, points[0].0),
+                slice: s,
+                frequency_hz: vec![f64::NAN; points.len()],
+                points,
+            });
+        }
+    }
+    out
+}
+
 /// `boundary.csv`: one row a polyline point.
 pub fn csv(sweep: &Sweep, curves: &[Curve]) -> String {
     let mut header = vec!["kind".to_string(), "branch".into(), "polyline".into(), "point".into()];

@@ -819,6 +819,7 @@ impl SweepKind for Sweep {
             y_label: ay.label(),
             values,
             labels: Vec::new(),
+            notes: Vec::new(),
             vlines: if ax.param == "mu" { vec![0.0] } else { Vec::new() },
             points: Vec::new(),
             curves,

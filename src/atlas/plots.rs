@@ -69,6 +69,12 @@ pub(crate) fn panel_slices(sweep: &Sweep) -> (Vec<Vec<usize>>, usize) {
     (per, cols)
 }
 
+/// The slice number ([`super::boundary::Curve::slice`]) of each panel of `per`.
+pub(crate) fn slice_ids(sweep: &Sweep, per: &[Vec<usize>]) -> Vec<usize> {
+    let dims: Vec<usize> = sweep.axes.iter().map(|a| a.values.len()).collect();
+    per.iter().map(|e| e.iter().enumerate().fold(0, |s, (k, &i)| s * dims[2 + k] + i)).collect()
+}
+
 /// The cell at indices (ix, iy) of axes 0 and 1 and `e` of the extra axes.
 pub(crate) fn cell_at(sweep: &Sweep, ix: usize, iy: usize, e: &[usize]) -> usize {
     let strides: Vec<usize> =
@@ -107,10 +113,10 @@ pub(crate) fn slice_panels(
     single_title: &str,
 ) -> Vec<Heatmap> {
     let (ax, ay) = (&sweep.axes[0], &sweep.axes[1]);
-    let dims: Vec<usize> = sweep.axes.iter().map(|a| a.values.len()).collect();
-    let slice_of = |e: &[usize]| e.iter().enumerate().fold(0, |s, (k, &i)| s * dims[2 + k] + i);
+    let ids = slice_ids(sweep, per);
     per.iter()
-        .map(|e| Heatmap {
+        .zip(ids)
+        .map(|(e, id)| Heatmap {
             title: slice_title(sweep, e, single_title),
             x: ax.values.clone(),
             y: ay.values.clone(),
@@ -122,11 +128,12 @@ pub(crate) fn slice_panels(
                 .map(|iy| (0..ax.values.len()).map(|ix| value(cell_at(sweep, ix, iy, e))).collect())
                 .collect(),
             labels: Vec::new(),
+            notes: Vec::new(),
             vlines: Vec::new(),
             points: Vec::new(),
             curves: curves
                 .iter()
-                .filter(|c| c.slice == slice_of(e))
+                .filter(|c| c.slice == id)
                 .filter_map(|c| style(c).map(|d| (c.points.clone(), d)))
                 .collect(),
         })

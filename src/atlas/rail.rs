@@ -191,6 +191,7 @@ pub fn panels(sweep: &RailSweep, value: &dyn Fn(usize) -> f64) -> Vec<Heatmap> {
                     .map(|iy| (0..ax.values.len()).map(|ix| value(cell(ix, iy))).collect())
                     .collect(),
                 labels: Vec::new(),
+                notes: Vec::new(),
                 vlines: Vec::new(),
                 points: Vec::new(),
                 curves: Vec::new(),

@@ -135,6 +135,9 @@ pub struct Heatmap {
     pub values: Vec<Vec<f64>>,
     /// Labels of regions of the plane (KB where mu < 0).
     pub labels: Vec<RegionLabel>,
+    /// Short texts at data points (a contour's level), placed at the nearest free spot on a
+    /// light box.
+    pub notes: Vec<(f64, f64, String)>,
     /// Vertical lines at these x values.
     pub vlines: Vec<f64>,
     /// Measured points (x, y, observed unstable): filled black for unstable, hollow for stable.
@@ -524,6 +527,19 @@ fn draw_heatmap<'p>(
         } else {
             chart.draw_series(std::iter::once(Circle::new(c, 5, WHITE.filled())))?;
             chart.draw_series(std::iter::once(Circle::new(c, 5, BLACK.stroke_width(2))))?;
+        }
+    }
+    for (x, y, text) in &p.notes {
+        let at = chart.backend_coord(&(tx(*x, xl), tx(*y, yl)));
+        let (tw, th) = text_size(text, 12);
+        let size = (tw as i32 + 6, th as i32 + 4);
+        let mut cands = vec![(at.0 + 4, at.1 - size.1 / 2)];
+        cands.extend(crate::render::candidates_near(at, size, 120));
+        if let Some(r) = first_free(layout, &cands, size, &plot) {
+            let (bx, by) = (r.x0 - base.0, r.y0 - base.1);
+            below.draw(&Rectangle::new([(bx, by), (bx + size.0, by + size.1)], WHITE.mix(0.85).filled()))?;
+            below.draw(&Text::new(text.clone(), (bx + 3, by + 2), ("sans-serif", 12).into_font().color(&BLACK)))?;
+            layout.text(TextRole::Label, text, r);
         }
     }
     // Region labels inside their region, top first, on a light box (contrast on dark red or

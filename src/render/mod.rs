@@ -616,6 +616,7 @@ mod tests {
                 texts: vec!["RIGHT OF THE CURVE".into()],
                 x_within: (10.0, f64::INFINITY),
             }],
+            notes: vec![],
             vlines: vec![],
             points: vec![(12.0, 10.0, true)],
             curves: vec![(curve, false)],

@@ -10,25 +10,29 @@ use anyhow::Result;
 use super::run::CellEstimate;
 use super::sensitivity::Indices;
 use super::spec::Tolerance;
+
+/// The P(unstable) levels drawn as contours on a probability map.
+pub const P_CONTOURS: [f64; 3] = [0.05, 0.5, 0.95];
 use crate::atlas::friction::CellResult;
 use crate::atlas::plots::{panel_slices, slice_panels};
 use crate::atlas::spec::{Spacing, Sweep};
 use crate::io::write_atomic;
-use crate::render::heatmap::{render_heatmaps, Heatmap, Scale};
+use crate::render::heatmap::{render_heatmaps_with, Heatmap, Scale};
 use crate::render::{render_png, Figure, Panel, Series, BLUE, GREY, RED};
 
 fn spread_text(tol: &Tolerance) -> String {
     let parts: Vec<String> = tol
         .params
         .iter()
-        .map(|p| match p.dist {
-            super::spec::Dist::Normal { sigma, relative: true } => format!("{} ±{}% (1σ)", p.param, sigma * 100.0),
-            super::spec::Dist::Normal { sigma, relative: false } => format!("{} σ {sigma}", p.param),
+        .map(|p| (crate::model::params::symbol(&p.param), p))
+        .map(|(name, p)| match p.dist {
+            super::spec::Dist::Normal { sigma, relative: true } => format!("{} ±{}% (1σ)", name, sigma * 100.0),
+            super::spec::Dist::Normal { sigma, relative: false } => format!("{} σ {sigma}", name),
             super::spec::Dist::Uniform { half_width, relative: true } => {
-                format!("{} ±{}% uniform", p.param, half_width * 100.0)
+                format!("{} ±{}% uniform", name, half_width * 100.0)
             }
-            super::spec::Dist::Uniform { half_width, relative: false } => format!("{} ±{half_width} uniform", p.param),
-            super::spec::Dist::Lognormal { sigma_ln } => format!("{} lognormal σln {sigma_ln}", p.param),
+            super::spec::Dist::Uniform { half_width, relative: false } => format!("{} ±{half_width} uniform", name),
+            super::spec::Dist::Lognormal { sigma_ln } => format!("{} lognormal σln {sigma_ln}", name),
         })
         .collect();
     parts.join(", ")
@@ -119,22 +123,43 @@ pub fn render(
     };
     let px = if per.len() == 1 { (820, 640) } else { (420, 340) };
     let scale = Scale::Sequential { lo: 0.0, hi: 1.0, label: "P(unstable) [-]".into() };
-    let png = render_heatmaps(
+    // On a 0-1 colour scale 5 % looks like 0: the 5 / 50 / 95 % contours are drawn dashed and
+    // named where they run.
+    let with_contours = |mut hs: Vec<Heatmap>, f: &dyn Fn(&CellEstimate) -> f64| -> Vec<Heatmap> {
+        let value = |c: usize| lookup(c).map_or(f64::NAN, f);
+        let slice_ids = crate::atlas::plots::slice_ids(sweep, &per);
+        for level in P_CONTOURS {
+            for c in crate::atlas::boundary::contours(sweep, &value, level) {
+                let Some(k) = slice_ids.iter().position(|&s| s == c.slice) else { continue };
+                // Each level named at its own point along its curve (5 % at three quarters, 95 %
+                // at one quarter), so neighbouring contours' names do not crowd one place.
+                let mid = c.points[((1.0 - level) * (c.points.len() - 1) as f64).round() as usize];
+                hs[k].notes.push((mid.0, mid.1, format!("P = {:.0} %", 100.0 * level)));
+                hs[k].curves.push((c.points, true));
+            }
+        }
+        hs
+    };
+    let labels = ("nominal linear boundary", "P(unstable) = 5 / 50 / 95 % contours");
+    let png = render_heatmaps_with(
         &title("P(unstable), linear; nominal boundary black"),
-        &panels(&|c| c.estimate.linear.p),
+        &with_contours(panels(&|c| c.estimate.linear.p), &|c| c.estimate.linear.p),
         cols,
         &scale,
         px,
+        labels,
     )?;
     write_atomic(&dir.join("probability.png"), &png)?;
     files.push("probability.png".into());
     if nonlinear {
-        let png = render_heatmaps(
+        let p = |c: &CellEstimate| c.estimate.nonlinear.map_or(f64::NAN, |n| n.p);
+        let png = render_heatmaps_with(
             &title("P(unstable), integrated; nominal linear boundary black"),
-            &panels(&|c| c.estimate.nonlinear.map_or(f64::NAN, |n| n.p)),
+            &with_contours(panels(&p), &p),
             cols,
             &scale,
             px,
+            labels,
         )?;
         write_atomic(&dir.join("probability_nonlinear.png"), &png)?;
         files.push("probability_nonlinear.png".into());

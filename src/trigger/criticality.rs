@@ -595,6 +595,7 @@ pub fn write_sweep(
         y_label: ay.label(),
         values: (0..ny).map(|iy| (0..ax.values.len()).map(|ix| cells[ix * ny + iy].linear_re).collect()).collect(),
         labels: Vec::new(),
+        notes: Vec::new(),
         vlines: Vec::new(),
         points: Vec::new(),
         curves: styled,
