@@ -453,3 +453,53 @@ fn batched_traces_equal_the_single_run_recorder() {
         }
     }
 }
+
+#[test]
+fn campaign_figures_tell_classes_without_colour_and_show_coinciding_curves() {
+    // Two running speeds (well above the friction law's regularising speed) leave the linear
+    // model's growth rate within 1e-4 of each other: their curves coincide and are
+    // drawn once, named for both; observed classes are filled / open markers, misclassified
+    // points ringed (the figure drew one red dot for every point, with tiny U/S/! letters).
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path().join("ds");
+    std::fs::create_dir_all(&d).unwrap();
+    std::fs::write(
+        d.join("dataset.toml"),
+        "[dataset]\nname = \"speeds\"\npreset = \"frame-flutter\"\n\n[[campaign]]\nfile = \"campaign.csv\"\n",
+    )
+    .unwrap();
+    let mut csv = String::from("mu,speed_m_per_s,observed\n");
+    for (mu, v, obs) in [
+        (-0.4, 1.0, "stable"),
+        (-0.9, 1.0, "unstable"),
+        (-0.5, 1.4, "stable"),
+        (-1.0, 1.4, "unstable"),
+        (-0.65, 1.4, "unstable"),
+    ] {
+        csv += &format!("{mu},{v},{obs}\n");
+    }
+    std::fs::write(d.join("campaign.csv"), csv).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_pantoscope"))
+        .args(["replay", "--data", "ds", "--out", "r", "--quiet"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let png = std::fs::read(dir.path().join("r/campaign-0.png")).unwrap();
+    let layout = pantoscope::render::read_layout(&png).unwrap();
+    let legend: Vec<&str> = layout
+        .texts
+        .iter()
+        .filter(|t| t.role == pantoscope::render::TextRole::Legend)
+        .map(|t| t.text.as_str())
+        .collect();
+    for want in ["observed unstable", "observed stable", "misclassified by the model"] {
+        assert!(legend.contains(&want), "{want}: {legend:?}");
+    }
+    let curves: Vec<&&str> = legend.iter().filter(|l| l.starts_with("frame-flutter")).collect();
+    assert_eq!(curves.len(), 1, "one curve for both speeds: {legend:?}");
+    assert!(
+        curves[0].contains("V = 1;") && curves[0].contains("V = 1.4") && curves[0].contains("same curve"),
+        "{curves:?}"
+    );
+}

@@ -192,6 +192,8 @@ fn match_peaks(measured: &[Peak], m_band: &[(f64, f64)], modelled: &[Peak], d_ba
 #[derive(Debug, Clone, Serialize)]
 pub struct PointReplay {
     pub line: usize,
+    /// Index of the point's set of conditions in [`CampaignReplay::conditions`].
+    pub condition: usize,
     pub mu: f64,
     pub observed_unstable: bool,
     pub predicted_unstable: bool,
@@ -256,6 +258,12 @@ pub fn conditions_label(conditions: &[(String, f64)]) -> String {
 }
 
 pub fn replay_campaign(model: &Model, c: &Campaign) -> Result<CampaignReplay, DiagnoseError> {
+    let mut sets: Vec<Vec<(String, f64)>> = Vec::new();
+    for p in &c.points {
+        if !sets.contains(&p.conditions) {
+            sets.push(p.conditions.clone());
+        }
+    }
     let mut points = Vec::new();
     for p in &c.points {
         let m = with_conditions(&model.with("mu", p.mu)?, &p.conditions)?;
@@ -263,6 +271,7 @@ pub fn replay_campaign(model: &Model, c: &Campaign) -> Result<CampaignReplay, Di
         let least = modes.least_stable();
         points.push(PointReplay {
             line: p.line,
+            condition: sets.iter().position(|s| *s == p.conditions).expect("every point's set is listed"),
             mu: p.mu,
             observed_unstable: p.unstable,
             predicted_unstable: least.lambda.re > 0.0,
@@ -272,12 +281,6 @@ pub fn replay_campaign(model: &Model, c: &Campaign) -> Result<CampaignReplay, Di
         });
     }
     let misclassified = points.iter().filter(|p| p.observed_unstable != p.predicted_unstable).count();
-    let mut sets: Vec<Vec<(String, f64)>> = Vec::new();
-    for p in &c.points {
-        if !sets.contains(&p.conditions) {
-            sets.push(p.conditions.clone());
-        }
-    }
     let mut conditions = Vec::new();
     for set in sets {
         let kb = c.points.iter().filter(|p| p.conditions == set && p.mu < 0.0).map(|p| (p.mu, p.unstable));

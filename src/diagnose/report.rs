@@ -193,36 +193,86 @@ pub fn write_replay(model: &crate::model::Model, r: &Replays, out: &std::path::P
                 &format!("| {cond} | {} | {} | {} |\n", f(g.observed_kb_onset), f(g.model_kb_boundary), f(g.kb_offset));
         }
         md += "\n";
-        // The model's growth rate along mu, one curve per set of conditions, and the points on it.
-        let mut curves = Vec::new();
+        // The model's growth rate along mu, one curve per set of conditions, and the points on it
+        // in the curve's colour: filled observed unstable, open observed stable, ringed where the
+        // model disagrees. Conditions that leave the curve unchanged draw it once, named for all.
+        let mut curves: Vec<Series> = Vec::new();
+        let mut colour_of = Vec::new();
         for (j, g) in c.conditions.iter().enumerate() {
             let at = replay::with_conditions(model, &g.conditions)?;
             let points: Vec<(f64, f64)> = (0..=104)
                 .map(|k| -1.3 + 2.6 * k as f64 / 104.0)
                 .filter_map(|mu| Some((mu, crate::linear::boundary::growth_at(&at, mu).ok()?)))
                 .collect();
-            let cond = replay::conditions_label(&g.conditions);
-            let label = if cond.is_empty() { model.name.clone() } else { format!("{}, {cond}", model.name) };
-            curves.push(Series {
-                label: Some(label),
-                points,
-                color: render::PALETTE[j % render::PALETTE.len()],
-                width: 2,
+            let cond: Vec<String> = g
+                .conditions
+                .iter()
+                .map(|(k, v)| format!("{} = {}", crate::model::params::symbol(k), crate::io::sig4(*v)))
+                .collect();
+            let cond = if cond.is_empty() { "as the preset".to_string() } else { cond.join(", ") };
+            // Coinciding: apart by less than a pixel's worth (0.2 % of the curve's span) everywhere.
+            let span = points.iter().map(|p| p.1).fold(f64::NEG_INFINITY, f64::max)
+                - points.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
+            let same = curves.iter().position(|s| {
+                s.points.len() == points.len()
+                    && s.points.iter().zip(&points).all(|(a, b)| (a.1 - b.1).abs() <= 2e-3 * span.max(1e-12))
             });
+            match same {
+                Some(k) => {
+                    let l = curves[k].label.take().unwrap_or_default();
+                    curves[k].label = Some(format!("{l}; {cond} (same curve)"));
+                    colour_of.push(curves[k].color);
+                }
+                None => {
+                    let color = render::PALETTE[j % render::PALETTE.len()];
+                    curves.push(Series { label: Some(format!("{}, {cond}", model.name)), points, color, width: 2 });
+                    colour_of.push(color);
+                }
+            }
         }
-        let markers = c
+        let dot = |keep: &dyn Fn(&replay::PointReplay) -> bool, style, label: &str| -> Vec<render::Dots> {
+            (0..c.conditions.len())
+                .map(|j| render::Dots {
+                    label: Some(label.to_string()),
+                    points: c
+                        .points
+                        .iter()
+                        .filter(|p| p.condition == j && keep(p))
+                        .map(|p| (p.mu, p.growth_rate_per_s))
+                        .collect(),
+                    color: colour_of[j],
+                    style,
+                })
+                .filter(|d| !d.points.is_empty())
+                .collect()
+        };
+        let mut dots = dot(&|p| p.observed_unstable, render::DotStyle::Filled, "observed unstable");
+        dots.extend(dot(&|p| !p.observed_unstable, render::DotStyle::Open, "observed stable"));
+        let wrong: Vec<(f64, f64)> = c
             .points
             .iter()
-            .map(|p| crate::render::Marker {
-                x: p.mu,
-                y: p.growth_rate_per_s,
-                text: format!(
-                    "{}{}",
-                    if p.observed_unstable { "U" } else { "S" },
-                    if p.observed_unstable != p.predicted_unstable { "!" } else { "" }
-                ),
-            })
+            .filter(|p| p.observed_unstable != p.predicted_unstable)
+            .map(|p| (p.mu, p.growth_rate_per_s))
             .collect();
+        if !wrong.is_empty() {
+            dots.push(render::Dots {
+                label: Some("misclassified by the model".into()),
+                points: wrong,
+                color: plotters::style::BLACK,
+                style: render::DotStyle::Ring,
+            });
+        }
+        // Only the first of a style carries the legend entry; its colour is the first condition's.
+        let mut seen = Vec::new();
+        for d in &mut dots {
+            if let Some(l) = d.label.clone() {
+                if seen.contains(&l) {
+                    d.label = None;
+                } else {
+                    seen.push(l);
+                }
+            }
+        }
         let fig = Figure {
             title: format!(
                 "{}: campaign points on {}'s growth rate ({} misclassified)",
@@ -233,11 +283,11 @@ pub fn write_replay(model: &crate::model::Model, r: &Replays, out: &std::path::P
             width: 1000,
             height: 500,
             panels: vec![Panel {
-                title: "points: U observed unstable, S observed stable, ! misclassified by the model".into(),
+                title: "campaign points on the curve of their conditions".into(),
                 x_label: "μ [-] (signed: KB < 0 < KF)".into(),
                 y_label: "model Re(λ)max [1/s]".into(),
                 series: curves,
-                markers,
+                dots,
                 hline: Some(0.0),
                 ..Default::default()
             }],

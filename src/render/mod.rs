@@ -50,6 +50,26 @@ pub struct Series {
     pub width: u32,
 }
 
+/// How a point of a [`Dots`] series is drawn: classes told apart without colour.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DotStyle {
+    /// A filled disc (an unstable / positive observation).
+    Filled,
+    /// A hollow circle (a stable / negative one).
+    Open,
+    /// A wide black ring around the point (a misclassified one), drawn over the others.
+    Ring,
+}
+
+/// Points without a line: one marker each.
+#[derive(Debug, Clone)]
+pub struct Dots {
+    pub label: Option<String>,
+    pub points: Vec<(f64, f64)>,
+    pub color: RGBColor,
+    pub style: DotStyle,
+}
+
 #[derive(Debug, Clone)]
 pub struct Marker {
     pub x: f64,
@@ -65,6 +85,8 @@ pub struct Panel {
     pub x_log: bool,
     pub y_log: bool,
     pub series: Vec<Series>,
+    /// Point series, drawn over the lines.
+    pub dots: Vec<Dots>,
     pub markers: Vec<Marker>,
     /// Horizontal reference line (e.g. Re = 0).
     pub hline: Option<f64>,
@@ -358,6 +380,8 @@ fn draw_panel(
 ) -> Result<bool, Box<dyn std::error::Error>> {
     let xs = p.series.iter().flat_map(|s| s.points.iter().map(|q| tx(q.0, p.x_log)));
     let ys = p.series.iter().flat_map(|s| s.points.iter().map(|q| tx(q.1, p.y_log)));
+    let xs = xs.chain(p.dots.iter().flat_map(|s| s.points.iter().map(|q| tx(q.0, p.x_log))));
+    let ys = ys.chain(p.dots.iter().flat_map(|s| s.points.iter().map(|q| tx(q.1, p.y_log))));
     let (x0, x1) = p.x_range.map(|(a, b)| (tx(a, p.x_log), tx(b, p.x_log))).unwrap_or_else(|| range_of(xs));
     let (mut y0, mut y1) = p.y_range.map(|(a, b)| (tx(a, p.y_log), tx(b, p.y_log))).unwrap_or_else(|| range_of(ys));
     if p.y_range.is_none() {
@@ -365,10 +389,14 @@ fn draw_panel(
         y0 -= pad;
         y1 += pad;
     }
-    let entries: Vec<(&str, RGBColor)> =
-        p.series.iter().filter_map(|s| s.label.as_deref().map(|l| (l, s.color))).collect();
+    let entries: Vec<(&str, RGBColor, Option<DotStyle>)> = p
+        .series
+        .iter()
+        .filter_map(|s| s.label.as_deref().map(|l| (l, s.color, None)))
+        .chain(p.dots.iter().filter_map(|d| d.label.as_deref().map(|l| (l, d.color, Some(d.style)))))
+        .collect();
     let legend_size = (
-        30 + entries.iter().map(|(l, _)| text_size(l, 13).0 as i32).max().unwrap_or(0) + 8,
+        30 + entries.iter().map(|(l, _, _)| text_size(l, 13).0 as i32).max().unwrap_or(0) + 8,
         LEGEND_ROW * entries.len() as i32 + 8,
     );
     let caption_h = draw_caption(area, &p.title, (17, 11), layout)?;
@@ -419,6 +447,18 @@ fn draw_panel(
     for (q, _) in &markers {
         let c = chart.backend_coord(q);
         layout.marks.fill(&Rect::new(c.0 - 4, c.1 - 4, c.0 + 5, c.1 + 5));
+    }
+    let dots: Vec<(&Dots, Vec<(f64, f64)>)> = p
+        .dots
+        .iter()
+        .map(|d| (d, d.points.iter().map(tf).filter(|q| q.0.is_finite() && q.1.is_finite()).collect()))
+        .collect();
+    for (d, pts) in &dots {
+        let r = if d.style == DotStyle::Ring { 9 } else { 5 };
+        for q in pts {
+            let c = chart.backend_coord(q);
+            layout.marks.fill(&Rect::new(c.0 - r, c.1 - r, c.0 + r + 1, c.1 + r + 1));
+        }
     }
     // Labels after every mark is known, so none lands on a later curve or marker.
     let mut labels = Vec::new();
@@ -507,6 +547,25 @@ fn draw_panel(
     for (q, _) in &markers {
         chart.draw_series(std::iter::once(Circle::new(*q, 4, RED.filled())))?;
     }
+    // Rings last, over the discs they mark.
+    let mut order: Vec<&(&Dots, Vec<(f64, f64)>)> = dots.iter().collect();
+    order.sort_by_key(|(d, _)| d.style == DotStyle::Ring);
+    for (d, pts) in order {
+        for q in pts {
+            match d.style {
+                DotStyle::Filled => {
+                    chart.draw_series(std::iter::once(Circle::new(*q, 5, d.color.filled())))?;
+                }
+                DotStyle::Open => {
+                    chart.draw_series(std::iter::once(Circle::new(*q, 5, WHITE.filled())))?;
+                    chart.draw_series(std::iter::once(Circle::new(*q, 5, d.color.stroke_width(2))))?;
+                }
+                DotStyle::Ring => {
+                    chart.draw_series(std::iter::once(Circle::new(*q, 9, d.color.stroke_width(2))))?;
+                }
+            }
+        }
+    }
     let label_font = ("sans-serif", 13).into_font().color(&BLACK);
     for (c, text, r) in labels {
         if ((r.x0 + r.x1) / 2 - c.0).abs() + ((r.y0 + r.y1) / 2 - c.1).abs() > 40 {
@@ -527,10 +586,15 @@ fn draw_panel(
         [to_area(legend.x0, legend.y0), to_area(legend.x1, legend.y1)],
         BLACK.mix(0.4).stroke_width(1),
     ))?;
-    for (i, (name, color)) in entries.iter().enumerate() {
+    for (i, (name, color, dot)) in entries.iter().enumerate() {
         let y = legend.y0 + 4 + LEGEND_ROW * i as i32;
         let (lx, ly) = to_area(legend.x0 + 6, y + LEGEND_ROW / 2);
-        area.draw(&PathElement::new(vec![(lx, ly), (lx + 18, ly)], color.stroke_width(3)))?;
+        match dot {
+            None => area.draw(&PathElement::new(vec![(lx, ly), (lx + 18, ly)], color.stroke_width(3)))?,
+            Some(DotStyle::Filled) => area.draw(&Circle::new((lx + 9, ly), 5, color.filled()))?,
+            Some(DotStyle::Open) => area.draw(&Circle::new((lx + 9, ly), 5, color.stroke_width(2)))?,
+            Some(DotStyle::Ring) => area.draw(&Circle::new((lx + 9, ly), 7, color.stroke_width(2)))?,
+        }
         let (tw, th) = text_size(name, 13);
         let (tx0, ty0) = (legend.x0 + 30, y + (LEGEND_ROW - th as i32) / 2);
         area.draw(&Text::new(name.to_string(), to_area(tx0, ty0), ("sans-serif", 13).into_font().color(&BLACK)))?;
