@@ -244,3 +244,32 @@ dt_s = 2e-4
     assert!(!started.is_empty(), "{cells:?}");
     assert!(started.iter().all(|c| c.trigger_mm > 0.05), "a finite disturbance, not any: {started:?}");
 }
+
+#[test]
+fn criticality_figures_plot_what_the_verdict_reads_with_mu_on_x() {
+    // The verdict rests on the largest gap on the way down; the figure plotted the contact-loss
+    // fraction, and the sweep form put mu on the y axis unlike every other figure.
+    let dir = tempfile::tempdir().unwrap();
+    let root = env!("CARGO_MANIFEST_DIR");
+    let run = |args: &[&str]| {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_pantoscope"))
+            .args(args)
+            .arg("--quiet")
+            .current_dir(dir.path())
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+    };
+    run(&["criticality", "--design", "frame-flutter", "--out", "d"]);
+    run(&["criticality", "--sweep", &format!("{root}/presets/atlas-mu-gamma.toml"), "--points", "3", "--out", "s"]);
+    let layout = |f: &str| pantoscope::render::read_layout(&std::fs::read(dir.path().join(f)).unwrap()).unwrap();
+    let d = layout("d/criticality.png");
+    assert_eq!(d.axis_labels[0], "μ [-]", "{:?}", d.axis_labels);
+    assert!(d.axis_labels[1].starts_with("largest gap [mm]"), "{:?}", d.axis_labels);
+    let legend: Vec<&str> = d.texts.iter().map(|t| t.text.as_str()).collect();
+    assert!(legend.iter().any(|t| t.starts_with("ramp up")) && legend.iter().any(|t| t.starts_with("ramp down")));
+    assert!(legend.iter().any(|t| t.starts_with("soft below 10 %")), "{legend:?}");
+    let s = layout("s/criticality.png");
+    assert_eq!(s.axis_labels[0], "μ [-]", "{:?}", s.axis_labels);
+    assert_eq!(s.axis_labels[1], "γ [-]", "{:?}", s.axis_labels);
+}

@@ -328,26 +328,58 @@ pub fn write_design(
     let mut t = Csv::new(&RAMP_HEADER);
     ramp_rows(&mut t, 0, &c);
     t.write(&dir.join("ramp.csv"))?;
+    // What the verdict is read from: the largest gap of each hold (soft: it shrinks to under
+    // SOFT_GAP_SHARE of the ramp's largest at the extinction), a marker at every hold, both ways.
     let pts = |up: bool| -> Vec<(f64, f64)> {
-        c.holds.iter().filter(|h| h.up == up).map(|h| (h.mu, h.contact_loss_fraction)).collect()
+        c.holds.iter().filter(|h| h.up == up).map(|h| (h.mu, h.largest_gap_m * 1e3)).collect()
     };
-    let top = c.holds.iter().map(|h| h.contact_loss_fraction).fold(0.1, f64::max) * 1.15;
+    let top = c.holds.iter().map(|h| h.largest_gap_m * 1e3).fold(0.01, f64::max) * 1.15;
+    let soft_line = SOFT_GAP_SHARE * c.largest_gap_m * 1e3;
+    let (lo_mu, hi_mu) =
+        c.holds.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), h| (a.min(h.mu), b.max(h.mu)));
     let fig = Figure {
-        title: format!("{label} — contact loss through a slow mu ramp ({} s holds)", opts.segment_s),
+        title: format!("{label} — largest contact gap through a slow μ ramp ({} s holds)", opts.segment_s),
         width: 900,
         height: 520,
         panels: vec![Panel {
             title: describe(&c),
             x_label: "μ [-]".into(),
-            y_label: "contact-loss fraction [-] (last third of each hold)".into(),
+            y_label: "largest gap [mm] (last third of each hold)".into(),
             series: vec![
-                Series { label: Some("ramp up".into()), points: pts(true), color: RED, width: 2 },
-                Series { label: Some("ramp down".into()), points: pts(false), color: BLUE, width: 2 },
+                // Up wide under down narrow, discs inside rings: where the ways coincide (no
+                // hysteresis) both stay visible.
+                Series { label: Some("ramp up".into()), points: pts(true), color: RED, width: 5 },
                 Series {
-                    label: Some("linear boundary mu_b".into()),
+                    label: Some("ramp down (the verdict's way)".into()),
+                    points: pts(false),
+                    color: BLUE,
+                    width: 2,
+                },
+                Series {
+                    label: Some("linear boundary μ_b".into()),
                     points: vec![(mu_b, 0.0), (mu_b, top)],
                     color: GREY,
                     width: 2,
+                },
+                Series {
+                    label: Some(format!("soft below {:.0} % of the largest gap", 100.0 * SOFT_GAP_SHARE)),
+                    points: vec![(lo_mu, soft_line), (hi_mu, soft_line)],
+                    color: crate::render::PALETTE[7],
+                    width: 1,
+                },
+            ],
+            dots: vec![
+                crate::render::Dots {
+                    label: None,
+                    points: pts(true),
+                    color: RED,
+                    style: crate::render::DotStyle::Filled,
+                },
+                crate::render::Dots {
+                    label: None,
+                    points: pts(false),
+                    color: BLUE,
+                    style: crate::render::DotStyle::Ring,
                 },
             ],
             y_range: Some((0.0, top)),
@@ -502,20 +534,37 @@ pub fn write_sweep(
     }
     b.write(&dir.join("boundary.csv"))?;
     ramps.write(&dir.join("ramp.csv"))?;
-    // mu against the second axis: the linear boundary, the onset and the extinction.
+    // The second axis against mu (mu on x, as in every other figure): the linear boundary, the
+    // onset and the extinction, and the hysteresis band where a cycle outlives the linear
+    // boundary (subcritical: from the extinction to mu_b) shaded at each ramped point.
     let mut series = Vec::new();
+    let mut band_named = false;
     for (ci, c) in curves.iter().enumerate() {
         let first = ci == 0;
+        for j in 0..c.points.len() {
+            let Some(r) = found.get(&(ci, j)).filter(|r| r.onset == Onset::Subcritical) else { continue };
+            let Some(ext) = r.extinction_mu else { continue };
+            series.insert(
+                0,
+                Series {
+                    label: (!band_named).then(|| "hysteresis band (cycle persists past μ_b)".into()),
+                    points: vec![(ext, c.points[j].1), (r.mu_b, c.points[j].1)],
+                    color: plotters::style::RGBColor(250, 190, 190),
+                    width: 9,
+                },
+            );
+            band_named = true;
+        }
         series.push(Series {
             label: first.then(|| "linear boundary".into()),
-            points: c.points.iter().map(|p| (p.1, p.0)).collect(),
+            points: c.points.iter().map(|p| (p.0, p.1)).collect(),
             color: PALETTE[7],
             width: 2,
         });
         let ramped: Vec<&Criticality> = (0..c.points.len()).filter_map(|j| found.get(&(ci, j))).collect();
         let at = |f: &dyn Fn(&Criticality) -> Option<f64>| -> Vec<(f64, f64)> {
             (0..c.points.len())
-                .filter_map(|j| found.get(&(ci, j)).and_then(|r| f(r).map(|m| (c.points[j].1, m))))
+                .filter_map(|j| found.get(&(ci, j)).and_then(|r| f(r).map(|m| (m, c.points[j].1))))
                 .collect()
         };
         if !ramped.is_empty() {
@@ -552,9 +601,9 @@ pub fn write_sweep(
         height: 560,
         panels: vec![Panel {
             title: tally.clone(),
-            x_label: sweep.axes[1].label(),
-            y_label: "mu [-]".into(),
-            x_log: sweep.axes[1].spacing == crate::atlas::spec::Spacing::Log,
+            x_label: sweep.axes[0].label(),
+            y_label: sweep.axes[1].label(),
+            y_log: sweep.axes[1].spacing == crate::atlas::spec::Spacing::Log,
             series,
             ..Default::default()
         }],
