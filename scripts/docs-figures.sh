@@ -7,7 +7,7 @@ B=${PANTOSCOPE:-target/release/pantoscope}
 O=$(mktemp -d)
 trap 'rm -rf "$O"' EXIT
 export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-$O}"
-q() { "$B" "$@" >/dev/null; }
+q() { "$B" --quiet "$@" >/dev/null; }
 q atlas presets/atlas-mu-gamma.toml --backend cpu --out "$O/mu-gamma"
 q compare frame-flutter frame-flutter:ks=1e7 frame-flutter:gamma=0.5 --sweep presets/atlas-mu-a.toml --backend cpu --out "$O/cm"
 q synth --preset frame-flutter --effect plate_stiffness=0.5 --noise 1 --seed 7 --out "$O/synth"
