@@ -46,6 +46,9 @@ pub struct Reporter {
     command: String,
     mode: Mode,
     current: Mutex<Option<Current>>,
+    /// The stage [`Reporter::set`] last saw finish: a repeated final `done == total` call (a
+    /// refined atlas reports its last level twice) does not open it again.
+    finished: Mutex<Option<String>>,
 }
 
 impl Reporter {
@@ -57,12 +60,16 @@ impl Reporter {
         } else {
             Mode::Lines
         };
-        Reporter { command: command.into(), mode, current: Mutex::new(None) }
+        Reporter { command: command.into(), mode, current: Mutex::new(None), finished: Mutex::new(None) }
     }
 
     /// Set the current stage's done count (for callers that report `done of total`); a stage
     /// of that total begins on the first call.
     pub fn set(&self, stage: &str, done: usize, total: usize) {
+        let again = self.finished.lock().map(|f| f.as_deref() == Some(stage)).unwrap_or(false);
+        if again && done >= total {
+            return;
+        }
         let starts = self.current.lock().map(|c| c.as_ref().is_none_or(|c| c.name != stage)).unwrap_or(false);
         if starts {
             pantoscope::progress::Progress::begin(self, stage, total as u64);
@@ -74,6 +81,9 @@ impl Reporter {
         }
         if done >= total {
             pantoscope::progress::Progress::end(self);
+            if let Ok(mut f) = self.finished.lock() {
+                *f = Some(stage.to_string());
+            }
         }
     }
 
