@@ -306,3 +306,37 @@ fn level_contours_follow_an_analytic_field() {
     // No level inside the range: no contour.
     assert!(pantoscope::atlas::boundary::contours(&sweep, &value, 5.0).is_empty());
 }
+
+#[test]
+fn a_datasets_campaign_csv_overlays_an_atlas_as_it_is() {
+    // A rig campaign has condition columns (ks, gamma) and may lack the sweep's second axis: rows
+    // at the sweep's conditions are drawn (a missing axis column is the sweep's own value), rows
+    // measured elsewhere are left out and said so; it was refused for lacking a column.
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path();
+    std::fs::write(
+        p.join("s.toml"),
+        "[atlas]\nname = \"m\"\npreset = \"frame-flutter\"\n[[axis]]\nparam = \"mu\"\nfrom = -1.2\nto = 0.4\ncount = 9\n[[axis]]\nparam = \"a_mm\"\nfrom = -20\nto = 20\ncount = 3\n[run]\nnonlinear = false\n",
+    )
+    .unwrap();
+    std::fs::write(
+        p.join("campaign.csv"),
+        "mu,a_mm,ks_n_per_m,gamma,observed,frequency_hz\n-0.9,0,500000,1,unstable,10.0\n-0.4,15,500000,1,stable,\n-0.9,0,1500000,1,stable,\n-0.8,0,500000,0.5,stable,\n",
+    )
+    .unwrap();
+    std::fs::write(p.join("mu-only.csv"), "mu,observed\n-0.9,unstable\n-0.3,stable\n").unwrap();
+    let run = |csv: &str, out: &str| {
+        let o = bin().args(["atlas", "s.toml", "--out", out, "--measured", csv]).current_dir(p).output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(p.join(out).join("atlas.json")).unwrap()).unwrap();
+        (String::from_utf8_lossy(&o.stderr).into_owned(), json)
+    };
+    let (stderr, _) = run("campaign.csv", "c");
+    assert!(stderr.contains("2 of 4 rows measured at other conditions than this sweep's: not drawn"), "{stderr}");
+    let layout = pantoscope::render::read_layout(&std::fs::read(p.join("c/linear.png")).unwrap()).unwrap();
+    let legend: Vec<&str> = layout.texts.iter().map(|t| t.text.as_str()).collect();
+    assert!(legend.iter().any(|t| t.contains("unstable")) && legend.iter().any(|t| t.contains("stable")), "{legend:?}");
+    let (stderr, _) = run("mu-only.csv", "m");
+    assert!(!stderr.contains("not drawn"), "{stderr}");
+}

@@ -254,7 +254,15 @@ pub fn render(
 
 /// Read measured stability points for an overlay: a CSV with a column per sweep axis (named as
 /// the axis parameter) and `observed` = `stable` or `unstable`. Errors name line and column.
-pub fn read_measured(sweep: &Sweep, path: &Path) -> Result<Vec<(f64, f64, bool)>> {
+/// A measured stability point: (axis 0, axis 1, observed unstable).
+pub type MeasuredPoint = (f64, f64, bool);
+
+/// Measured stability points for the overlay, read from a CSV with the two axis columns and
+/// `observed`, or a dataset's `campaign.csv` as it is: a missing second-axis column means the
+/// sweep's own value of it (the base design's, with `[fixed]` applied), and a row whose other
+/// parameter columns (conditions) differ from the sweep's values was measured elsewhere and is
+/// left out. Returns the points and how many rows were left out.
+pub fn read_measured(sweep: &Sweep, path: &Path) -> Result<(Vec<MeasuredPoint>, usize)> {
     let text = crate::io::read_input(path, crate::io::DATA_INPUT_LIMIT)
         .map_err(|e| anyhow::anyhow!("{}: cannot read: {e}", path.display()))?;
     let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
@@ -281,8 +289,18 @@ pub fn read_measured(sweep: &Sweep, path: &Path) -> Result<Vec<(f64, f64, bool)>
             )
         })
     };
-    let (ix, iy, io) = (find(&sweep.axes[0].param)?, find(&sweep.axes[1].param)?, find("observed")?);
-    lines
+    let (ix, io) = (find(&sweep.axes[0].param)?, find("observed")?);
+    let iy = find(&sweep.axes[1].param).ok();
+    let fixed_y = sweep.base.params.get(&sweep.axes[1].param);
+    // Other columns naming parameters of the model: conditions the row was measured at.
+    let conditions: Vec<(usize, f64)> = keys
+        .iter()
+        .enumerate()
+        .filter(|(i, k)| Some(*i) != iy && *i != ix && sweep.base.params.index(k).is_some())
+        .map(|(i, k)| (i, sweep.base.params.get(k)))
+        .collect();
+    let mut dropped = 0;
+    let rows: Vec<Option<MeasuredPoint>> = lines
         .map(|(n, l)| {
             let f: Vec<&str> = l.split(',').map(|c| c.trim()).collect();
             let num = |i: usize| -> Result<f64> {
@@ -305,7 +323,23 @@ pub fn read_measured(sweep: &Sweep, path: &Path) -> Result<Vec<(f64, f64, bool)>
                     n + 1
                 ),
             };
-            Ok((num(ix)?, num(iy)?, unstable))
+            for &(i, want) in &conditions {
+                let v = num(i)?;
+                if (v - want).abs() > 1e-9 * want.abs().max(1e-12) {
+                    return Ok(None);
+                }
+            }
+            Ok(Some((num(ix)?, iy.map_or(Ok(fixed_y), num)?, unstable)))
         })
-        .collect()
+        .collect::<Result<_>>()?;
+    let points = rows
+        .into_iter()
+        .filter_map(|r| {
+            if r.is_none() {
+                dropped += 1;
+            }
+            r
+        })
+        .collect();
+    Ok((points, dropped))
 }

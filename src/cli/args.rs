@@ -224,7 +224,9 @@ pub struct AtlasArgs {
     /// Linear analysis only (overrides the spec's [run] nonlinear).
     #[arg(long)]
     pub linear_only: bool,
-    /// Overlay measured stability points: CSV with the two axis columns and observed = stable|unstable.
+    /// Overlay measured stability points: CSV with the axis columns and observed = stable|unstable, or a
+    /// dataset's campaign.csv as it is (a missing second axis is the sweep's value; rows at other
+    /// conditions are left out, and said so).
     #[arg(long)]
     pub measured: Option<PathBuf>,
     /// Run even where the memory estimate exceeds what this machine can give.

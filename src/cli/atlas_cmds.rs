@@ -20,7 +20,15 @@ pub(super) fn atlas(a: AtlasArgs) -> Result<()> {
             // Read the overlay before computing, so a bad file fails in seconds, not after the run.
             let measured = match &a.measured {
                 Some(p) if sweep.axes.len() >= 2 => {
-                    plots::read_measured(&sweep, p).map_err(|e| InputError(e.to_string()))?
+                    let (points, dropped) = plots::read_measured(&sweep, p).map_err(|e| InputError(e.to_string()))?;
+                    if dropped > 0 {
+                        super::progress::note(format!(
+                            "{}: {dropped} of {} rows measured at other conditions than this sweep's: not drawn",
+                            p.display(),
+                            dropped + points.len()
+                        ));
+                    }
+                    points
                 }
                 Some(_) => return Err(InputError("--measured needs a sweep with at least two axes".into()).into()),
                 None => Vec::new(),
