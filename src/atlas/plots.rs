@@ -299,7 +299,6 @@ pub fn read_measured(sweep: &Sweep, path: &Path) -> Result<(Vec<MeasuredPoint>, 
         .filter(|(i, k)| Some(*i) != iy && *i != ix && sweep.base.params.index(k).is_some())
         .map(|(i, k)| (i, sweep.base.params.get(k)))
         .collect();
-    let mut dropped = 0;
     let rows: Vec<Option<MeasuredPoint>> = lines
         .map(|(n, l)| {
             let f: Vec<&str> = l.split(',').map(|c| c.trim()).collect();
@@ -332,14 +331,6 @@ pub fn read_measured(sweep: &Sweep, path: &Path) -> Result<(Vec<MeasuredPoint>, 
             Ok(Some((num(ix)?, iy.map_or(Ok(fixed_y), num)?, unstable)))
         })
         .collect::<Result<_>>()?;
-    let points = rows
-        .into_iter()
-        .filter_map(|r| {
-            if r.is_none() {
-                dropped += 1;
-            }
-            r
-        })
-        .collect();
-    Ok((points, dropped))
+    let dropped = rows.iter().filter(|r| r.is_none()).count();
+    Ok((rows.into_iter().flatten().collect(), dropped))
 }

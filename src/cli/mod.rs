@@ -102,13 +102,10 @@ pub fn run(cli: Cli) -> Result<()> {
 
 pub use pantoscope::error::InputError;
 
-/// `wrote DIR: a, b, c`: every file of a finished output set, read back from the folder (a
-/// list kept by hand forgets files, as it forgot index.html).
+/// `wrote DIR: a, b, c`: every file of a finished output set, from the manifest its commit
+/// wrote (a list kept by hand forgets files, as it forgot index.html).
 fn wrote(out: &std::path::Path) -> String {
-    let mut names: Vec<String> = std::fs::read_dir(out)
-        .map(|d| d.filter_map(|e| e.ok()).map(|e| e.file_name().to_string_lossy().into_owned()).collect())
-        .unwrap_or_default();
-    names.retain(|n| !n.starts_with('.'));
+    let mut names = pantoscope::io::manifest_files(out);
     names.sort();
     format!("wrote {}: {}", out.display(), names.join(", "))
 }
