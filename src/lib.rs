@@ -59,6 +59,7 @@ pub mod progress;
 pub mod rail;
 pub mod render;
 pub mod resources;
+pub mod serve;
 pub mod signal;
 pub mod sim;
 pub mod tolerance;

@@ -182,7 +182,7 @@ pub fn write_atlas<K: SweepKind>(
     write_json(&out.join("atlas.json"), &meta)?;
     let timing = sweep.timing_line(&cells, &timings);
     if whole {
-        view::write_atlas_page(sweep, &cells, &timing, out)?;
+        view::write_atlas_page(sweep, &cells, measured, &timing, out)?;
     }
     set.commit()?;
     Ok(AtlasRun {
@@ -292,7 +292,7 @@ pub fn merge<K: SweepKind>(sweep: &K, shards: &[PathBuf], out: &Path) -> Result<
     });
     extend(&mut meta, sweep.counts(&cells));
     write_json(&out.join("atlas.json"), &meta)?;
-    view::write_atlas_page(sweep, &cells, &format!("merged from {} shards", shards.len()), out)?;
+    view::write_atlas_page(sweep, &cells, &[], &format!("merged from {} shards", shards.len()), out)?;
     set.commit()?;
     let timings = meta["timings_s"].clone();
     Ok(AtlasRun {
@@ -349,6 +349,8 @@ pub fn compare<K: SweepKind>(
             "pantoscope_version": crate::VERSION,
             "sweep": sweep.describe(),
             "designs": designs,
+            // Each design's own sweep (its model's numbers): what `serve` runs a cell of.
+            "design_sweeps": results.iter().map(|(sw, _)| sw.describe()).collect::<Vec<_>>(),
             "backend": backend.map(|b| b.name()),
             "table": c.table,
             "files": files,
@@ -360,6 +362,7 @@ pub fn compare<K: SweepKind>(
         &format!("comparison of {} designs on {}", designs.len(), sweep.name()),
         c.lines.clone(),
         panels,
+        Vec::new(),
         out,
     )?;
     set.commit()?;

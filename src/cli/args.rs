@@ -596,3 +596,13 @@ impl From<AccelAt> for pantoscope::model::Point {
         }
     }
 }
+
+#[derive(Debug, Args)]
+pub struct ServeArgs {
+    /// An output folder with an index.html (atlas, comparison, or any other): its page, and for
+    /// atlases and comparisons a clicked cell's modes and time history.
+    pub dir: std::path::PathBuf,
+    /// Port on 127.0.0.1 (0: a free one, printed).
+    #[arg(long, default_value_t = 0)]
+    pub port: u16,
+}

@@ -8,6 +8,7 @@ mod diagnose_cmds;
 mod linear_cmds;
 mod progress;
 mod rail_cmds;
+mod serve_cmd;
 mod sim_cmds;
 mod tolerance_cmds;
 
@@ -70,6 +71,8 @@ pub enum Command {
     Criticality(CriticalityArgs),
     /// Which tolerance matters: first-order and total Sobol indices of the growth rate, ranked, with bootstrap intervals.
     Sensitivity(SensitivityArgs),
+    /// Serve an output folder on 127.0.0.1: its page, and a clicked atlas cell's modes and time history.
+    Serve(ServeArgs),
 }
 
 /// Run a parsed command line.
@@ -97,6 +100,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Sensitivity(a) => tolerance_cmds::sensitivity(a),
         Command::Trigger(a) => tolerance_cmds::trigger(a),
         Command::Criticality(a) => tolerance_cmds::criticality(a),
+        Command::Serve(a) => serve_cmd::serve(a),
     }
 }
 

@@ -1,9 +1,14 @@
 //! `index.html` of an output folder: one self-contained page (inline CSS and JavaScript, no
-//! network, no framework) that shows the run's figures and tables and, for atlases and
-//! comparisons, interactive heatmaps drawn on a canvas from the cell data embedded in the page:
-//! hover shows a cell's parameters and values, a selector switches the quantity, the linear and
-//! nonlinear boundaries are overlaid, a third axis gives small multiples and further axes a
-//! slider. Figures are the sibling PNGs, by relative path; nothing else is loaded.
+//! network, no framework) that shows the run's figures, tables and records (Markdown
+//! rendered) and, for maps (atlases, comparisons, trigger and tolerance maps), heatmaps drawn
+//! on a canvas from the cell data embedded in the page, to explore: zoom and pan, the two
+//! mapped axes chosen (the others as sliders or small multiples), the colour range set against
+//! a colour bar, boundaries, the mu = 0 line and measured points overlaid, a clicked cell's
+//! slices across the map, a difference mode for comparisons, and the view exported as PNG and
+//! its cells as CSV. A clicked cell's modes and time history come from `pantoscope serve`
+//! ([`crate::serve`]) when the page is served; from `file://` the page shows the equivalent
+//! `pantoscope simulate` command. Figures are the sibling PNGs, by relative path; nothing else
+//! is loaded.
 //!
 //! The page's colour scales are the tables of [`super::heatmap`] (RdBu, viridis, the class
 //! colours), interpolated the same way, so a cell has the same colour in the PNG and the page.
@@ -12,6 +17,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 use anyhow::Result;
+use serde::Serialize;
 use serde_json::{json, Value};
 
 use super::heatmap::{Scale, RDBU, VIRIDIS};
@@ -22,10 +28,18 @@ static STYLE: &str = include_str!("../../assets/viewer/viewer.css");
 /// One axis of a map (values in the order of the cell index).
 #[derive(Debug, Clone)]
 pub struct ViewAxis {
+    /// The parameter key (`mu`, `a_mm`): what a `--set` names.
     pub name: String,
     pub unit: String,
     pub values: Vec<f64>,
     pub log: bool,
+}
+
+impl ViewAxis {
+    /// The engineering symbol the page shows (`a` for `a_mm`).
+    pub fn symbol(&self) -> &str {
+        crate::model::params::symbol(&self.name)
+    }
 }
 
 /// Per-cell values of one panel, indexed by cell (axis 0 slowest).
@@ -48,6 +62,8 @@ pub struct Column {
 #[derive(Debug, Clone)]
 pub struct Quantity {
     pub key: String,
+    /// What the selector and the colour bar say, with the unit.
+    pub label: String,
     pub scale: Scale,
 }
 
@@ -60,11 +76,34 @@ pub struct ViewCurve {
     pub points: Vec<(f64, f64)>,
 }
 
+/// How one cell of a panel is integrated on its own: `pantoscope simulate --preset PRESET
+/// --set SETS... --set AXIS=VALUE... --t T_S --dt DT_S` (the page composes the command; the
+/// server runs the same model from the folder's own record).
+#[derive(Debug, Clone, Serialize)]
+pub struct CellSource {
+    /// The `--preset` argument: a bundled name or an absolute path.
+    pub preset: String,
+    /// Overrides every cell shares (the design's, the spec's `[fixed]`), before the axes'.
+    pub sets: Vec<String>,
+    pub t_s: f64,
+    pub dt_s: f64,
+}
+
 #[derive(Debug, Clone)]
 pub struct MapPanel {
     pub title: String,
     pub columns: Vec<Column>,
     pub curves: Vec<ViewCurve>,
+    /// Set where a cell of this panel can be run alone (friction atlases and comparisons).
+    pub source: Option<CellSource>,
+}
+
+/// A measured point drawn on a map (the first two axes' values) with its observed class.
+#[derive(Debug, Clone, Copy)]
+pub struct ViewPoint {
+    pub x: f64,
+    pub y: f64,
+    pub unstable: bool,
 }
 
 /// Maps over the same axes and on the same scales (an atlas: one panel; a comparison: one
@@ -75,6 +114,8 @@ pub struct MapSet {
     pub axes: Vec<ViewAxis>,
     pub quantities: Vec<Quantity>,
     pub panels: Vec<MapPanel>,
+    /// Measured points over axes 0 and 1 (filled: unstable, open: stable).
+    pub points: Vec<ViewPoint>,
 }
 
 /// A page: its heading, interactive maps, and the folder's files to show (relative names:
@@ -134,15 +175,18 @@ fn column_json(c: &Column) -> Value {
 fn map_json(m: &MapSet) -> Value {
     json!({
         "title": m.title,
-        "axes": m.axes.iter().map(|a| json!({"name": a.name, "unit": a.unit, "log": a.log,
-            "values": a.values.iter().map(|v| num(*v)).collect::<Vec<_>>()})).collect::<Vec<_>>(),
-        "quantities": m.quantities.iter().map(|q| json!({"key": q.key, "scale": scale_json(&q.scale)})).collect::<Vec<_>>(),
+        // Axis values exact (they are few): a cell's command sets exactly the cell's value.
+        "axes": m.axes.iter().map(|a| json!({"name": a.name, "symbol": a.symbol(), "unit": a.unit, "log": a.log,
+            "values": a.values.iter().map(|v| if v.is_finite() { json!(v) } else { Value::Null }).collect::<Vec<_>>()})).collect::<Vec<_>>(),
+        "quantities": m.quantities.iter().map(|q| json!({"key": q.key, "label": q.label, "scale": scale_json(&q.scale)})).collect::<Vec<_>>(),
         "panels": m.panels.iter().map(|p| json!({
             "title": p.title,
             "columns": p.columns.iter().map(column_json).collect::<Vec<_>>(),
             "curves": p.curves.iter().map(|c| json!({"kind": c.kind, "slice": c.slice,
                 "points": c.points.iter().map(|q| json!([num(q.0), num(q.1)])).collect::<Vec<_>>()})).collect::<Vec<_>>(),
+            "source": p.source,
         })).collect::<Vec<_>>(),
+        "points": m.points.iter().map(|p| json!([num(p.x), num(p.y), p.unstable])).collect::<Vec<_>>(),
     })
 }
 
@@ -184,12 +228,69 @@ fn csv_table(name: &str, path: &Path) -> Option<String> {
         let tag = if i == 0 { "th" } else { "td" };
         h += "<tr>";
         for c in r.split(',') {
-            let _ = write!(h, "<{tag}>{}</{tag}>", escape(c.trim()));
+            let c = c.trim();
+            // Long numbers to 6 significant digits, the exact value on hover and in the file.
+            match short_number(c).filter(|_| i > 0) {
+                Some(s) => {
+                    let _ = write!(h, "<{tag} title=\"{}\">{}</{tag}>", escape(c), escape(&s));
+                }
+                None => {
+                    let _ = write!(h, "<{tag}>{}</{tag}>", escape(c));
+                }
+            }
         }
         h += "</tr>";
     }
     h += "</table></div></details>\n";
     Some(h)
+}
+
+/// A table cell's number shortened to 6 significant digits, where that changes it
+/// (`0.20000000000000018` -> `0.2`); `None` for text and numbers already short.
+pub fn short_number(cell: &str) -> Option<String> {
+    let v: f64 = cell.parse().ok()?;
+    if !v.is_finite() || cell.len() <= 8 {
+        return None;
+    }
+    let a = v.abs();
+    let s = if a != 0.0 && !(1e-4..1e6).contains(&a) {
+        let e = format!("{v:.5e}");
+        let (m, x) = e.split_once('e')?;
+        let m = if m.contains('.') { m.trim_end_matches('0').trim_end_matches('.') } else { m };
+        format!("{m}e{x}")
+    } else {
+        let digits = (5 - a.log10().floor() as i32).clamp(0, 12) as usize;
+        let f = format!("{v:.digits$}");
+        let f = if f.contains('.') { f.trim_end_matches('0').trim_end_matches('.').to_string() } else { f };
+        if f == "-0" {
+            "0".to_string()
+        } else {
+            f
+        }
+    };
+    (s != cell).then_some(s)
+}
+
+/// Markdown (a report) as HTML: CommonMark with tables; raw HTML in the text is shown as
+/// text, never interpreted, so a report quoting user input cannot inject markup.
+pub fn markdown_html(text: &str) -> String {
+    use pulldown_cmark::{html, Event, Options, Parser};
+    let parser = Parser::new_ext(text, Options::ENABLE_TABLES | Options::ENABLE_STRIKETHROUGH).map(|e| match e {
+        Event::Html(t) | Event::InlineHtml(t) => Event::Text(t),
+        e => e,
+    });
+    let mut out = String::new();
+    html::push_html(&mut out, parser);
+    out
+}
+
+fn markdown_block(name: &str, text: &str) -> String {
+    format!(
+        "<details open class=\"markdown\"><summary>{} <a href=\"{}\">file</a></summary><div class=\"md\">{}</div></details>\n",
+        escape(name),
+        escape(name),
+        markdown_html(text)
+    )
 }
 
 fn text_block(name: &str, text: &str) -> String {
@@ -241,10 +342,14 @@ pub fn html(page: &Page, dir: &Path) -> String {
     let mut h = String::with_capacity(data.len() + 20_000);
     h += "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\n";
     // Nothing but this file and its sibling images may load: no network, by the browser's rules.
-    h += "<meta http-equiv=\"Content-Security-Policy\" content=\"default-src 'none'; img-src file: 'self'; style-src 'unsafe-inline'; script-src 'unsafe-inline'\">\n";
+    // `connect-src 'self'`: served by `pantoscope serve`, the page asks its own server for a
+    // cell (from file:// there is no such origin); `img-src data:`/`blob:` for the exports.
+    h += "<meta http-equiv=\"Content-Security-Policy\" content=\"default-src 'none'; img-src file: 'self' data: blob:; connect-src 'self'; style-src 'unsafe-inline'; script-src 'unsafe-inline'\">\n";
     // Anything the policy blocks (any attempt to reach the network) is recorded on the page, so
     // a test sees it; registered first, before any element can try to load.
     h += "<script>window.__blocked=[];document.addEventListener('securitypolicyviolation',function(e){window.__blocked.push(e.blockedURI||e.violatedDirective);});</script>\n";
+    // No favicon request (the page is the folder's only document).
+    h += "<link rel=\"icon\" href=\"data:,\">\n";
     let _ = writeln!(h, "<title>{}</title>\n<style>{STYLE}</style></head><body>", escape(&page.title));
     let _ = writeln!(h, "<h1>{}</h1>", escape(&page.title));
     if !page.lines.is_empty() {
@@ -271,6 +376,10 @@ pub fn html(page: &Page, dir: &Path) -> String {
         for f in others {
             if f.ends_with(".csv") {
                 h += &csv_table(f, &dir.join(f)).unwrap_or_default();
+            } else if f.ends_with(".md") {
+                if let Ok(text) = std::fs::read_to_string(dir.join(f)) {
+                    h += &markdown_block(f, &text);
+                }
             } else if let Ok(text) = std::fs::read_to_string(dir.join(f)) {
                 h += &text_block(f, &text);
             }
@@ -330,7 +439,8 @@ mod tests {
                 title: "m".into(),
                 axes: vec![],
                 quantities: vec![],
-                panels: vec![MapPanel { title: "</script><b>".into(), columns: vec![], curves: vec![] }],
+                panels: vec![MapPanel { title: "</script><b>".into(), columns: vec![], curves: vec![], source: None }],
+                points: vec![],
             }],
             ..Default::default()
         };
@@ -340,5 +450,32 @@ mod tests {
         assert_eq!(h.matches("</script>").count(), 3, "embedded text cannot end a script element");
         assert!(h.contains("<td>&lt;/script&gt;</td>"));
         assert!(h.contains("<img src=\"f.png\""));
+    }
+}
+
+#[cfg(test)]
+mod text_tests {
+    use super::*;
+
+    #[test]
+    fn long_numbers_shorten_and_short_ones_stay() {
+        assert_eq!(short_number("0.20000000000000018").as_deref(), Some("0.2"));
+        assert_eq!(short_number("0.0006000000000000001").as_deref(), Some("0.0006"));
+        assert_eq!(short_number("-0.19999999999999996").as_deref(), Some("-0.2"));
+        assert_eq!(short_number("200000.00000000006").as_deref(), Some("200000"));
+        assert_eq!(short_number("9.34221391022292").as_deref(), Some("9.34221"));
+        assert_eq!(short_number("1.2345678e-7").as_deref(), Some("1.23457e-7"));
+        assert_eq!(short_number("0.5"), None);
+        assert_eq!(short_number("collisional_limit_cycle"), None);
+    }
+
+    #[test]
+    fn markdown_renders_and_raw_html_stays_text() {
+        let h = markdown_html(
+            "# Title\n\n| a | b |\n|---|---|\n| 1 | 2 |\n\n<script>x()</script>\n\nsee <img src=x onerror=y> *em*\n",
+        );
+        assert!(!h.contains("<img") && h.contains("&lt;img"), "{h}");
+        assert!(h.contains("<h1>Title</h1>") && h.contains("<table>") && h.contains("<em>em</em>"), "{h}");
+        assert!(!h.contains("<script>") && h.contains("&lt;script&gt;"), "{h}");
     }
 }

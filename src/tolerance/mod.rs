@@ -140,7 +140,8 @@ pub fn write_sensitivity(tol: &Tolerance, bootstrap: usize, out: &Path) -> Resul
         &order,
     )?;
     write_atomic(&dir.join("sensitivity.png"), &png)?;
-    let files = vec!["sensitivity.csv".to_string(), "sensitivity.png".into(), "sensitivity.json".into()];
+    let files =
+        vec!["sensitivity.csv".to_string(), "sensitivity.png".into(), "sensitivity.json".into(), "index.html".into()];
     let meta = json!({
         "pantoscope_version": crate::VERSION,
         "design": text,
@@ -155,6 +156,10 @@ pub fn write_sensitivity(tol: &Tolerance, bootstrap: usize, out: &Path) -> Resul
         "files": files,
     });
     write_json(&dir.join("sensitivity.json"), &meta)?;
+    let mut lines = vec![format!("{text}: Sobol indices of Re(λ)max over {} base points, ranked", idx.base_points)];
+    lines.push(format!("{:>4}  {:<16} {:>24} {:>24}", "rank", "parameter", "first order [95 %]", "total [95 %]"));
+    lines.extend(table.iter().cloned());
+    crate::render::viewer::write_folder_page(dir, &format!("sensitivity of {text}"), lines)?;
     set.commit()?;
     Ok(SensitivityRun { table, files, meta })
 }

@@ -355,6 +355,7 @@ pub fn write_tolerance(
                 t.row(&row);
             }
             t.write(&dir.join("units.csv"))?;
+            let files = ["units.csv", "tolerance.json", "index.html"];
             let meta = json!({
                 "pantoscope_version": crate::VERSION,
                 "tolerance": describe(tol),
@@ -363,11 +364,9 @@ pub fn write_tolerance(
                 "backend": backend.filter(|_| integrated).map(|b| b.name()),
                 "estimate": e,
                 "seconds": t0.elapsed().as_secs_f64(),
-                "files": ["units.csv", "tolerance.json"],
+                "files": files,
             });
             write_json(&dir.join("tolerance.json"), &meta)?;
-            set.commit()?;
-            progress.end();
             let mut summary = vec![format!(
                 "{text}: nominal Re(lambda)max {:.3} 1/s; P(unstable, linear) = {:.4} [{:.4}, {:.4}] over {} units ({} failed)",
                 e.nominal_re_max,
@@ -383,7 +382,10 @@ pub fn write_tolerance(
                     n.p, n.p_lo, n.p_hi, n.failed
                 ));
             }
-            Ok(ToleranceRun { files: vec!["units.csv".into(), "tolerance.json".into()], summary, meta })
+            crate::render::viewer::write_folder_page(dir, &format!("P(unstable) of {text}"), summary.clone())?;
+            set.commit()?;
+            progress.end();
+            Ok(ToleranceRun { files: files.map(String::from).to_vec(), summary, meta })
         }
         Nominal::Sweep(sweep) => {
             let cells = sweep_cells(sweep, tol, backend, shard, progress)?;
@@ -396,6 +398,9 @@ pub fn write_tolerance(
                 files.extend(super::plots::render(sweep, &cells, tol, integrated, dir)?);
             }
             files.push("tolerance.json".into());
+            if shard == Shard::WHOLE {
+                files.push("index.html".into());
+            }
             let max_p = cells.iter().map(|c| c.estimate.linear.p).filter(|p| p.is_finite()).fold(0.0, f64::max);
             let risky =
                 cells.iter().filter(|c| c.estimate.nominal_re_max <= 0.0 && c.estimate.linear.p >= 0.05).count();
@@ -413,8 +418,6 @@ pub fn write_tolerance(
                 "files": files,
             });
             write_json(&dir.join("tolerance.json"), &meta)?;
-            set.commit()?;
-            progress.end();
             let summary = vec![format!(
                 "{} cells x {} units: largest P(unstable) {:.3}; {} nominally stable cells have P(unstable) >= 5 %",
                 cells.len(),
@@ -422,6 +425,11 @@ pub fn write_tolerance(
                 max_p,
                 risky
             )];
+            if shard == Shard::WHOLE {
+                crate::atlas::view::write_tolerance_page(sweep, &cells, summary.clone(), dir)?;
+            }
+            set.commit()?;
+            progress.end();
             Ok(ToleranceRun { files, summary, meta })
         }
     }

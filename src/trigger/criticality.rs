@@ -387,7 +387,7 @@ pub fn write_design(
         }],
     };
     write_atomic(&dir.join("criticality.png"), &render_png(&fig)?)?;
-    let files = vec!["ramp.csv".to_string(), "criticality.png".into(), "criticality.json".into()];
+    let files = vec!["ramp.csv".to_string(), "criticality.png".into(), "criticality.json".into(), "index.html".into()];
     let meta = serde_json::json!({
         "pantoscope_version": crate::VERSION,
         "design": label,
@@ -403,9 +403,11 @@ pub fn write_design(
         "files": files,
     });
     write_json(&dir.join("criticality.json"), &meta)?;
+    let summary = vec![format!("{label}: {}", describe(&c))];
+    crate::render::viewer::write_folder_page(dir, &format!("criticality of {label}"), summary.clone())?;
     set.commit()?;
     progress.end();
-    Ok(CriticalityRun { files, summary: vec![format!("{label}: {}", describe(&c))], meta })
+    Ok(CriticalityRun { files, summary, meta })
 }
 
 /// Ramps at up to `points` points of every linear boundary polyline of a 2-axis sweep whose
@@ -664,6 +666,7 @@ pub fn write_sweep(
         "criticality.png".into(),
         "onset.png".into(),
         "criticality.json".into(),
+        "index.html".into(),
     ];
     let meta = serde_json::json!({
         "pantoscope_version": crate::VERSION,
@@ -677,6 +680,11 @@ pub fn write_sweep(
         "files": files,
     });
     write_json(&dir.join("criticality.json"), &meta)?;
+    crate::render::viewer::write_folder_page(
+        dir,
+        &format!("criticality along the boundaries of {}", sweep.name),
+        vec![tally.clone()],
+    )?;
     set.commit()?;
     progress.end();
     Ok(CriticalityRun { files, summary: vec![tally], meta })

@@ -446,6 +446,9 @@ pub fn write_trigger(
         files.extend(render(sweep, &cells, opts, dir)?);
     }
     files.push("trigger.json".into());
+    if shard == Shard::WHOLE {
+        files.push("index.html".into());
+    }
     let stable: Vec<&TriggerCell> = cells.iter().filter(|c| c.linear_re <= 0.0 && c.error.is_none()).collect();
     let started = |c: &&&TriggerCell| c.trigger_mm.is_finite() && c.trigger_mm > 0.0;
     let subcritical = stable.iter().filter(|c| started(c) && !c.slow_transient).count();
@@ -478,8 +481,6 @@ pub fn write_trigger(
         "files": files,
     });
     write_json(&dir.join("trigger.json"), &meta)?;
-    set.commit()?;
-    progress.end();
     let summary = vec![format!(
         "{} cells, {} linearly stable: {} started by a dip up to {} mm ({} more where the transient may outlast the run), {} failed",
         cells.len(),
@@ -489,5 +490,10 @@ pub fn write_trigger(
         slow,
         failed
     )];
+    if shard == Shard::WHOLE {
+        crate::atlas::view::write_trigger_page(sweep, &cells, opts.to_mm, summary.clone(), dir)?;
+    }
+    set.commit()?;
+    progress.end();
     Ok(TriggerRun { files, summary, meta })
 }
