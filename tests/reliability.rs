@@ -387,17 +387,71 @@ fn merge_refuses_foreign_or_tampered_shards() {
         lines[1] = cols.join(",");
         lines.join("\n") + "\n"
     };
+    // A copy of shard s1 with its atlas.csv replaced; `reseal` also rewrites the manifest's
+    // checksum, as a forger (or a careless script) would.
+    let tampered = |name: &str, text: &str, reseal: bool| {
+        let dir = p.join(name);
+        std::fs::create_dir_all(&dir).unwrap();
+        for f in ["atlas.json", ".pantoscope-manifest.json"] {
+            std::fs::copy(p.join("s1").join(f), dir.join(f)).unwrap();
+        }
+        write(p, &format!("{name}/atlas.csv"), text);
+        if reseal {
+            let mpath = dir.join(".pantoscope-manifest.json");
+            let mut m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&mpath).unwrap()).unwrap();
+            m["sha256"]["atlas.csv"] = serde_json::json!(pantoscope::io::sha256_hex(text.as_bytes()));
+            std::fs::write(&mpath, m.to_string()).unwrap();
+        }
+    };
+    // Row 2 of s1 is a stable, decaying cell (mu = -0.2, a = -10 mm).
+    assert!(csv.lines().nth(1).unwrap().contains(",true,decays,"), "{csv}");
     for (name, text, needle) in [
         ("t1", row(&|c| c[1] = "99.0".into()), "mu = `99.0`"),
         ("t2", row(&|c| c[3] = "abc".into()), "linear_re_max_per_s = `abc`"),
         ("t3", row(&|c| c[7] = "wobbles".into()), "class = `wobbles`"),
+        // Numbers that contradict the row's own verdicts.
+        ("t4", row(&|c| c[3] = "5.0".into()), "linear_stable = `true` but linear_re_max_per_s = 5"),
+        ("t5", row(&|c| c[5] = "-0.5".into()), "linear_damping_ratio = -0.5 cannot belong"),
+        ("t6", row(&|c| c[9] = "0.5".into()), "class = decays but contact_loss_fraction = 0.5"),
+        ("t7", row(&|c| c[8] = "3.0".into()), "class = decays but growth_rate_per_s = 3"),
     ] {
-        std::fs::create_dir_all(p.join(name)).unwrap();
-        std::fs::copy(p.join("s1/atlas.json"), p.join(name).join("atlas.json")).unwrap();
-        write(p, &format!("{name}/atlas.csv"), &text);
+        tampered(name, &text, true);
         refused(p, &["merge", "s.toml", "s0", name, "--out", "m"], &[&format!("{name}/atlas.csv"), "line 2", needle]);
     }
+    // An edit the manifest does not know of: refused by its checksum, whatever the row says.
+    tampered("t8", &row(&|c| c[4] = "9.9".into()), false);
+    refused(
+        p,
+        &["merge", "s.toml", "s0", "t8", "--out", "m"],
+        &["t8/atlas.csv was changed after the shard was written"],
+    );
+    // A folder without a manifest is no shard.
+    std::fs::create_dir_all(p.join("t9")).unwrap();
+    for f in ["atlas.json", "atlas.csv"] {
+        std::fs::copy(p.join("s1").join(f), p.join("t9").join(f)).unwrap();
+    }
+    refused(p, &["merge", "s.toml", "s0", "t9", "--out", "m"], &["t9", "no manifest"]);
     ok(p, &["merge", "s.toml", "s0", "s1", "--out", "m"]);
+}
+
+#[test]
+fn linear_only_shards_merge_into_the_linear_only_atlas() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    write(p, "s.toml", &spec(MU_A, "[run]\nt_s = 0.5\ndt_s = 2e-4\n"));
+    ok(p, &["atlas", "s.toml", "--linear-only", "--out", "whole", "--quiet"]);
+    for i in 0..3 {
+        ok(
+            p,
+            &["atlas", "s.toml", "--linear-only", "--shard", &format!("{i}/3"), "--out", &format!("s{i}"), "--quiet"],
+        );
+    }
+    ok(p, &["merge", "s.toml", "s0", "s1", "s2", "--out", "m", "--quiet"]);
+    let read = |f: &str| std::fs::read_to_string(p.join(f)).unwrap();
+    assert_eq!(read("m/atlas.csv"), read("whole/atlas.csv"), "the merged linear-only atlas is the unsharded one");
+    // A linear-only shard does not mix with an integrated one.
+    ok(p, &["atlas", "s.toml", "--shard", "2/3", "--backend", "cpu", "--out", "n2", "--quiet"]);
+    refused(p, &["merge", "s.toml", "s0", "s1", "n2", "--out", "m2"], &["n2", "different sweep", "run"]);
 }
 
 // 6. Datasets stay in their folder.

@@ -498,7 +498,8 @@ fn served_page_runs_a_clicked_cell_as_simulate_does() {
     assert!((loss - outcome["outcome"]["contact_loss_fraction"].as_f64().unwrap()).abs() < 1e-12);
     // Ctrl-C stops it cleanly.
     let pid = served.0.id().to_string();
-    assert!(Command::new("kill").args(["-INT", &pid]).status().unwrap().success());
+    // The shell's own kill: no procps needed.
+    assert!(Command::new("sh").args(["-c", &format!("kill -INT {pid}")]).status().unwrap().success());
     let t0 = std::time::Instant::now();
     let status = loop {
         if let Some(s) = served.0.try_wait().unwrap() {

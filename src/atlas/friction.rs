@@ -471,7 +471,7 @@ pub fn parse_csv(sweep: &Sweep, text: &str) -> Result<Vec<CellResult>> {
             if !matches!(c[3], "" | "true" | "false") {
                 bail!(bad(format!("linear_stable = `{}`: expected true, false or empty", c[3])));
             }
-            Ok(CellResult {
+            let r = CellResult {
                 cell,
                 linear_re: f(0)?,
                 linear_freq: f(1)?,
@@ -479,9 +479,61 @@ pub fn parse_csv(sweep: &Sweep, text: &str) -> Result<Vec<CellResult>> {
                 outcome,
                 error,
                 resolution,
-            })
+            };
+            row_consistent(&r, c[3], c[4]).map_err(|m| bad(format!("cell {cell}: {m}")))?;
+            Ok(r)
         })
         .collect()
+}
+
+/// What the columns of one row imply of each other, as [`csv_rows`] writes them: a row that
+/// breaks it was edited or damaged (a merge must not take it). `stable` and `class` are the
+/// row's `linear_stable` and `class` fields.
+fn row_consistent(r: &CellResult, stable: &str, class: &str) -> std::result::Result<(), String> {
+    let failed = class == "failed";
+    if failed != r.error.is_some() {
+        return Err(format!("class = `{class}` but error = `{}`", r.error.as_deref().unwrap_or("")));
+    }
+    if failed {
+        return if stable.is_empty() { Ok(()) } else { Err(format!("a failed cell with linear_stable = {stable}")) };
+    }
+    let (re, zeta, f) = (r.linear_re, r.linear_zeta, r.linear_freq);
+    if !re.is_finite() {
+        return Err(format!("linear_re_max_per_s = {re} on a cell that did not fail"));
+    }
+    if stable != (re <= 0.0).to_string() {
+        return Err(format!("linear_stable = `{stable}` but linear_re_max_per_s = {re}"));
+    }
+    // zeta = -Re(lambda)/|lambda| of the same eigenvalue: within [-1, 1], opposite in sign.
+    if zeta.is_finite() && (zeta.abs() > 1.0 + 1e-9 || (re != 0.0 && zeta != 0.0 && (zeta > 0.0) == (re > 0.0))) {
+        return Err(format!("linear_damping_ratio = {zeta} cannot belong to linear_re_max_per_s = {re}"));
+    }
+    if f.is_finite() && f < 0.0 {
+        return Err(format!("linear_frequency_hz = {f} is negative"));
+    }
+    // The class follows from the outcome's own numbers (sim::classify), except where it was
+    // inferred from a neighbour by refinement (then the neighbour's numbers are not written).
+    let Some(o) = r.outcome.filter(|_| !r.resolution.is_some_and(|x| x.inferred())) else { return Ok(()) };
+    let loss = o.contact_loss_fraction;
+    if o.class == Class::NonFinite {
+        return if loss.is_nan() && o.growth_rate_per_s.is_nan() {
+            Ok(())
+        } else {
+            Err("class = non_finite with finite outcome numbers".into())
+        };
+    }
+    if !(0.0..=1.0).contains(&loss) {
+        return Err(format!("contact_loss_fraction = {loss}: expected 0 to 1"));
+    }
+    let cycle = loss > crate::sim::LOSS_FRACTION_THRESHOLD;
+    if cycle != (o.class == Class::CollisionalLimitCycle) {
+        return Err(format!("class = {} but contact_loss_fraction = {loss}", o.class.key()));
+    }
+    let g = o.growth_rate_per_s;
+    if g.is_finite() && ((o.class == Class::Grows && g <= 0.0) || (o.class == Class::Decays && g > 0.0)) {
+        return Err(format!("class = {} but growth_rate_per_s = {g}", o.class.key()));
+    }
+    Ok(())
 }
 
 /// A CSV number: empty is NaN (no value), anything else must parse.
@@ -506,6 +558,23 @@ pub(crate) fn check_axes(axes: &[super::Axis], cell: usize, values: &[&str]) -> 
         }
     }
     Ok(())
+}
+
+/// The sweep as its shards ran it: where the first shard's record says it was written with
+/// `atlas --linear-only` (no time integration), the sweep without integration, so such shards
+/// merge against the spec they were run from; otherwise the sweep itself (a shard that differs
+/// otherwise is refused by the merge, naming what differs).
+pub fn as_sharded(sweep: &Sweep, first_shard: &Path) -> Sweep {
+    let recorded = std::fs::read_to_string(first_shard.join("atlas.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok());
+    let linear_only = recorded.is_some_and(|m| m["sweep"]["run"]["nonlinear"] == json!(false));
+    let mut s = sweep.clone();
+    if linear_only && s.run.nonlinear {
+        // As `atlas --linear-only` does: the rest of the run (refine included) as the spec says.
+        s.run.nonlinear = false;
+    }
+    s
 }
 
 /// Join shard CSV texts into the whole atlas CSV; every cell must appear exactly once.

@@ -222,8 +222,25 @@ pub fn merge<K: SweepKind>(sweep: &K, shards: &[PathBuf], out: &Path) -> Result<
                 InputError(format!("cannot read {}/{f}: {e} (expected a shard folder from atlas --shard)", d.display()))
             })
         };
-        texts.push(read("atlas.csv")?);
-        let m: serde_json::Value = serde_json::from_str(&read("atlas.json")?)
+        // Each file as the shard's run wrote it: its SHA-256 against the shard's manifest.
+        let checked = |f: &str| -> Result<String> {
+            let text = read(f)?;
+            let recorded = crate::io::manifest_sha256(d, f).map_err(InputError)?;
+            match recorded {
+                Some(h) if h == crate::io::sha256_hex(text.as_bytes()) => Ok(text),
+                Some(_) => bail!(InputError(format!(
+                    "{}/{f} was changed after the shard was written (its SHA-256 is not the one its manifest \
+                     records): rerun that shard",
+                    d.display()
+                ))),
+                None => bail!(InputError(format!(
+                    "{}: its manifest records no checksum of {f} (written by an older pantoscope?): rerun that shard",
+                    d.display()
+                ))),
+            }
+        };
+        texts.push(checked("atlas.csv")?);
+        let m: serde_json::Value = serde_json::from_str(&checked("atlas.json")?)
             .map_err(|e| InputError(format!("{}/atlas.json is not valid JSON: {e}", d.display())))?;
         if let Some(k) = sweep.fingerprint_keys().iter().find(|k| m["sweep"][**k] != here[**k]) {
             bail!(InputError(format!(

@@ -94,7 +94,13 @@ fn run_atlas<K: SweepKind>(sweep: &K, a: &AtlasArgs, shard: Shard, measured: &[(
 
 pub(super) fn merge(a: MergeArgs) -> Result<()> {
     let r = match spec::load_any(&a.spec)? {
-        spec::AnySweep::Friction(s) => atlas::merge(&s, &a.shards, &a.out)?,
+        spec::AnySweep::Friction(s) => {
+            let s = match a.shards.first() {
+                Some(first) => atlas::friction::as_sharded(&s, first),
+                None => s,
+            };
+            atlas::merge(&s, &a.shards, &a.out)?
+        }
         spec::AnySweep::Rail(s) => atlas::merge(&s, &a.shards, &a.out)?,
     };
     println!("merged {} shards, {} cells; {}", a.shards.len(), r.cells, wrote(&a.out));

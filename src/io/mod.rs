@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 
 mod output_set;
-pub use output_set::{manifest_files, OutputSet, MANIFEST};
+pub use output_set::{manifest_files, manifest_sha256, sha256_hex, OutputSet, MANIFEST};
 
 /// Largest TOML input (preset, sweep, tolerance or dataset spec) read, bytes: the bundled ones
 /// are a few kilobytes; a spec a thousand times larger is not a spec.

@@ -85,6 +85,30 @@ pub fn manifest_files(dir: &Path) -> Vec<String> {
         .unwrap_or_default()
 }
 
+/// The SHA-256 of bytes, as lowercase hex (what `sha256sum` prints).
+pub fn sha256_hex(bytes: &[u8]) -> String {
+    use sha2::Digest;
+    format!("{:x}", sha2::Sha256::digest(bytes))
+}
+
+fn sha256_file(path: &Path) -> Result<String> {
+    use sha2::Digest;
+    let mut h = sha2::Sha256::new();
+    let mut f = std::fs::File::open(path).with_context(|| format!("cannot read {}", path.display()))?;
+    std::io::copy(&mut f, &mut h).with_context(|| format!("cannot read {}", path.display()))?;
+    Ok(format!("{:x}", h.finalize()))
+}
+
+/// The SHA-256 the manifest of the set in `dir` records for its file `name`: `Err` when the
+/// folder has no readable manifest, `Ok(None)` when the manifest does not list the file.
+pub fn manifest_sha256(dir: &Path, name: &str) -> std::result::Result<Option<String>, String> {
+    let text = std::fs::read_to_string(dir.join(MANIFEST))
+        .map_err(|e| format!("{}: no manifest {MANIFEST} ({e}): not a set written by pantoscope", dir.display()))?;
+    let v: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| format!("{}/{MANIFEST} is not valid JSON: {e}", dir.display()))?;
+    Ok(v["sha256"][name].as_str().map(String::from))
+}
+
 /// An output folder being written.
 pub struct OutputSet {
     out: PathBuf,
@@ -157,9 +181,13 @@ impl OutputSet {
     pub fn commit(mut self) -> Result<()> {
         let mut files: Vec<String> = walk(&self.work)?;
         files.sort();
+        let mut sha256 = serde_json::Map::new();
+        for f in &files {
+            sha256.insert(f.clone(), serde_json::json!(sha256_file(&self.work.join(f))?));
+        }
         super::write_json(
             &self.work.join(MANIFEST),
-            &serde_json::json!({ "pantoscope_version": crate::VERSION, "files": files }),
+            &serde_json::json!({ "pantoscope_version": crate::VERSION, "files": files, "sha256": sha256 }),
         )?;
         if self.out.exists() {
             // Carry over what the previous set did not write; the new set wins a name clash.
