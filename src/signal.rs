@@ -1,6 +1,6 @@
 //! Digital filters shared by the rooms that read signals: the 20 Hz contact-force filter of
 //! the rail statistics (run causally, on the fly) and the 5 Hz filter of the friction
-//! estimate (run forward and backward over a record, zero phase).
+//! estimate (run forward and backward over a record, zero phase), and the lag between the two.
 
 /// One biquad section `y = (b0 + b1 z^-1 + b2 z^-2) / (1 + a1 z^-1 + a2 z^-2) x`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -58,6 +58,18 @@ pub fn filtfilt(sections: &[Biquad; 2], x: &[f64]) -> Vec<f64> {
     let mut y = filter(sections, &y);
     y.reverse();
     y
+}
+
+/// How many samples `late` trails `early` (0..=`max_shift`): the shift that best lines the two
+/// up, by least squares over the samples both cover. How far a causal filter's output lags
+/// the zero-phase one of the same signal.
+pub fn lag_samples(early: &[f64], late: &[f64], max_shift: usize) -> usize {
+    let n = early.len().min(late.len());
+    let cost = |k: usize| -> f64 {
+        let m = n - k;
+        (0..m).map(|i| (late[i + k] - early[i]).powi(2)).sum::<f64>() / m.max(1) as f64
+    };
+    (0..=max_shift.min(n.saturating_sub(2))).min_by(|&a, &b| cost(a).total_cmp(&cost(b))).unwrap_or(0)
 }
 
 /// One-sided amplitude spectrum of `x` sampled every `dt` s: mean removed, Hann window,

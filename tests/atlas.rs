@@ -340,3 +340,37 @@ fn a_datasets_campaign_csv_overlays_an_atlas_as_it_is() {
     let (stderr, _) = run("mu-only.csv", "m");
     assert!(!stderr.contains("not drawn"), "{stderr}");
 }
+
+/// The bundled example for `atlas --measured` (the README's line) loads on the mu x gamma
+/// sweep it is written for: every row drawn (none left out as measured elsewhere), both
+/// classes present, and the overlay on the figure.
+#[test]
+fn the_bundled_measured_example_overlays_the_mu_gamma_atlas() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = env!("CARGO_MANIFEST_DIR");
+    let example = format!("{root}/presets/measured-example.csv");
+    let text = std::fs::read_to_string(&example).unwrap();
+    let rows: Vec<&str> = text.lines().filter(|l| !l.starts_with('#') && !l.trim().is_empty()).skip(1).collect();
+    assert!(rows.iter().any(|r| r.contains(",unstable")) && rows.iter().any(|r| r.contains(",stable")), "{rows:?}");
+    let out = bin()
+        .args(["atlas", &format!("{root}/presets/atlas-mu-gamma.toml"), "--linear-only", "--measured", &example])
+        .args(["--out", "ex"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(!stderr.contains("other conditions"), "rows were left out: {stderr}");
+    let plain = bin()
+        .args(["atlas", &format!("{root}/presets/atlas-mu-gamma.toml"), "--linear-only", "--out", "plain", "--quiet"])
+        .current_dir(dir.path())
+        .output()
+        .unwrap();
+    assert!(plain.status.success());
+    let a = image::open(dir.path().join("ex/linear.png")).unwrap().to_rgb8();
+    let b = image::open(dir.path().join("plain/linear.png")).unwrap().to_rgb8();
+    let differing = a.pixels().zip(b.pixels()).filter(|(x, y)| x != y).count();
+    assert!(differing > 30 * rows.len(), "{} points drawn: only {differing} pixels differ", rows.len());
+    let readme = std::fs::read_to_string(format!("{root}/README.md")).unwrap();
+    assert!(readme.contains("--measured presets/measured-example.csv"), "the README shows the example");
+}

@@ -90,10 +90,15 @@ pub fn scan(
                 title: "growth rate: linear Re(λ)max vs envelope growth before contact loss".into(),
                 x_label: x_label.clone(),
                 y_label: "growth rate [1/s]".into(),
-                series: vec![
-                    Series { label: Some("linear Re(λ)max".into()), points: lin_pts, color: BLUE, width: 2 },
-                    Series { label: Some("time integration".into()), points: nl_pts, color: RED, width: 2 },
-                ],
+                // The runs as points on the linear curve: where they agree, a second line would
+                // lie under the first and hide it.
+                series: vec![Series { label: Some("linear Re(λ)max".into()), points: lin_pts, color: BLUE, width: 2 }],
+                dots: vec![render::Dots {
+                    label: Some("time integration (one run a point)".into()),
+                    points: nl_pts,
+                    color: RED,
+                    style: render::DotStyle::Open,
+                }],
                 hline: Some(0.0),
                 ..Default::default()
             },

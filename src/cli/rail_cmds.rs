@@ -31,6 +31,10 @@ pub(super) fn rail(a: RailArgs) -> Result<()> {
     let r = pantoscope::rail::outputs::write_run(&model, a.dt, precision, &a.out)?;
     let (setup, meta, wall) = (&r.setup, &r.meta, r.wall_s);
     let (x0, x1) = model.window_m();
+    for w in &r.warnings {
+        // A warning, not a note: it prints under --quiet too.
+        eprintln!("pantoscope: warning: {w}");
+    }
     if a.json {
         println!("{}", serde_json::to_string_pretty(meta)?);
     } else {
@@ -45,6 +49,10 @@ pub(super) fn rail(a: RailArgs) -> Result<()> {
             setup.dt
         );
         print!("{}", pantoscope::rail::outputs::table(&r.stats));
+        println!("  {}", pantoscope::rail::outputs::filter_note(r.filter_lag_m, model.speed()));
+        for w in &r.warnings {
+            println!("  warning: {w}");
+        }
         println!(
             "  computed {:.2} s simulated in {:.1} ms ({:.1} ms per simulated second, cpu {})",
             setup.t_end(),

@@ -51,6 +51,9 @@ pub struct FrfReplay {
     /// (frequency Hz, measured |H|, model |H|, residual dB).
     pub points: Vec<(f64, f64, f64, f64)>,
     pub peaks: Vec<PeakMatch>,
+    /// The measured magnitude's noise, standard deviation in dB, as the dataset states it
+    /// (`[noise] frf_db`; `None`: not stated).
+    pub noise_db: Option<f64>,
 }
 
 fn as_points(freq: &[f64], h: &[Complex64]) -> Vec<FrfPoint> {
@@ -127,6 +130,7 @@ pub fn replay_frf(model: &Model, test: &Frf, noise_db: Option<f64>) -> Result<Fr
         max_abs_db,
         points,
         peaks: match_peaks(&measured, &mb, &modelled, &db),
+        noise_db,
     })
 }
 

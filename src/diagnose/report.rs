@@ -42,6 +42,55 @@ pub fn replay_all(ds: &dataset::Dataset, model: &crate::model::Model) -> Result<
     Ok(Replays { frfs, camps, hists, cycles })
 }
 
+/// Axis ranges the figures of several replays share (a diagnosis' before and after), so that
+/// they read on one scale: per FRF, the magnitude and the residual panel's dB range.
+#[derive(Debug, Clone, Default)]
+pub struct ReplayScales {
+    pub magnitude: Vec<Option<(f64, f64)>>,
+    pub residual_db: Vec<Option<(f64, f64)>>,
+}
+
+/// Half-width of the band drawn around the measured FRF, in standard deviations of its noise.
+pub const FRF_BAND_SIGMAS: f64 = 2.0;
+
+impl ReplayScales {
+    /// The ranges that hold every replay's curves and noise bands, 5 % clear of the frame.
+    pub fn shared(sets: &[&Replays]) -> ReplayScales {
+        let n = sets.iter().map(|r| r.frfs.len()).max().unwrap_or(0);
+        let frfs = |i: usize| sets.iter().filter_map(move |r| r.frfs.get(i));
+        let band = |f: &replay::FrfReplay| 10f64.powf(FRF_BAND_SIGMAS * f.noise_db.unwrap_or(0.0) / 20.0);
+        let residual_db = (0..n)
+            .map(|i| {
+                let m = frfs(i)
+                    .flat_map(|f| {
+                        let b = FRF_BAND_SIGMAS * f.noise_db.unwrap_or(0.0);
+                        f.points.iter().map(move |p| p.3.abs().max(b))
+                    })
+                    .fold(0.0, f64::max);
+                (m > 0.0).then_some((-1.08 * m, 1.08 * m))
+            })
+            .collect();
+        let magnitude = (0..n)
+            .map(|i| {
+                let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+                for f in frfs(i) {
+                    for p in &f.points {
+                        for v in [p.1 / band(f), p.1 * band(f), p.2] {
+                            if v > 0.0 && v.is_finite() {
+                                lo = lo.min(v.log10());
+                                hi = hi.max(v.log10());
+                            }
+                        }
+                    }
+                }
+                let pad = 0.05 * (hi - lo).max(0.1);
+                (hi > lo).then(|| (10f64.powf(lo - pad), 10f64.powf(hi + pad)))
+            })
+            .collect();
+        ReplayScales { magnitude, residual_db }
+    }
+}
+
 pub fn replay_json(r: &Replays) -> serde_json::Value {
     json!({
         "frf": r.frfs,
@@ -64,7 +113,7 @@ pub fn write_replay_report(ds: &Dataset, model: &Model, out: &Path) -> Result<(S
         model.origin,
         crate::VERSION
     );
-    md += &write_replay(model, &r, out, "")?;
+    md += &write_replay(model, &r, out, "", &ReplayScales::default())?;
     let mut meta = json!({
         "pantoscope_version": crate::VERSION,
         "command": "replay",
@@ -86,7 +135,14 @@ pub fn write_replay_report(ds: &Dataset, model: &Model, out: &Path) -> Result<(S
 
 /// The replay's markdown sections and figures (`{prefix}frf-N.png`, `{prefix}campaign-N.png`,
 /// `{prefix}history-N.png` in `out`).
-pub fn write_replay(model: &crate::model::Model, r: &Replays, out: &std::path::Path, prefix: &str) -> Result<String> {
+/// `scales`: axis ranges shared with other replays' figures (empty: each figure its own).
+pub fn write_replay(
+    model: &crate::model::Model,
+    r: &Replays,
+    out: &std::path::Path,
+    prefix: &str,
+    scales: &ReplayScales,
+) -> Result<String> {
     let (frfs, camps, hists) = (&r.frfs, &r.camps, &r.hists);
     let mut md = String::new();
     for (i, r) in hists.iter().enumerate() {
@@ -148,20 +204,59 @@ pub fn write_replay(model: &crate::model::Model, r: &Replays, out: &std::path::P
             md += &format!("| {} | {} | {} |\n", f(p.measured_hz), f(p.model_hz), p.verdict);
         }
         md += "\n";
+        // The measured data with the band their stated noise gives; where the dataset states
+        // none, the figure says so rather than drawing one.
+        let (bands, residual_band, notes) = match r.noise_db.filter(|s| *s > 0.0) {
+            Some(sigma) => {
+                let k = 10f64.powf(FRF_BAND_SIGMAS * sigma / 20.0);
+                let half = FRF_BAND_SIGMAS * sigma;
+                (
+                    vec![render::Fill {
+                        label: Some(format!(
+                            "measured ± {FRF_BAND_SIGMAS:.0}σ (σ = {} dB, dataset noise)",
+                            crate::io::sig4(sigma)
+                        )),
+                        points: r.points.iter().map(|p| (p.0, p.1 / k, p.1 * k)).collect(),
+                        color: plotters::style::RGBColor(190, 208, 240),
+                    }],
+                    vec![render::Fill {
+                        label: Some(format!("± {FRF_BAND_SIGMAS:.0}σ measurement noise")),
+                        points: r.points.iter().map(|p| (p.0, -half, half)).collect(),
+                        color: plotters::style::RGBColor(190, 208, 240),
+                    }],
+                    Vec::new(),
+                )
+            }
+            None => (
+                Vec::new(),
+                Vec::new(),
+                vec![
+                    "measured: the dataset states no uncertainty ([noise] frf_db in dataset.toml), so no band is drawn"
+                        .to_string(),
+                ],
+            ),
+        };
+        let mut magnitude = frf_panel(
+            "magnitude".into(),
+            r.quantity.axis_label(),
+            vec![
+                (Some(model.name.clone()), r.points.iter().map(|p| (p.0, p.2)).collect(), RED),
+                (Some("measured".into()), r.points.iter().map(|p| (p.0, p.1)).collect(), BLUE),
+            ],
+            Vec::new(),
+        );
+        // The model wide and under, the measured narrow on top: where they agree the model
+        // shows as a red edge around the measured line instead of hiding it (or being hidden).
+        magnitude.series[0].width = 4;
+        magnitude.fills = bands;
+        magnitude.notes = notes;
+        magnitude.y_range = scales.magnitude.get(i).copied().flatten();
         let fig = Figure {
             title: format!("{}: measured FRF vs {} (residual {:.2} dB rms)", file_name(&r.file), model.name, r.rms_db),
             width: 1000,
             height: 700,
             panels: vec![
-                frf_panel(
-                    "magnitude".into(),
-                    r.quantity.axis_label(),
-                    vec![
-                        (Some("measured".into()), r.points.iter().map(|p| (p.0, p.1)).collect(), BLUE),
-                        (Some(model.name.clone()), r.points.iter().map(|p| (p.0, p.2)).collect(), RED),
-                    ],
-                    Vec::new(),
-                ),
+                magnitude,
                 Panel {
                     title: "residual: measured / model".into(),
                     x_label: "frequency [Hz]".into(),
@@ -173,6 +268,8 @@ pub fn write_replay(model: &crate::model::Model, r: &Replays, out: &std::path::P
                         color: BLUE,
                         width: 2,
                     }],
+                    fills: residual_band,
+                    y_range: scales.residual_db.get(i).copied().flatten(),
                     hline: Some(0.0),
                     ..Default::default()
                 },
@@ -767,9 +864,11 @@ pub fn write_diagnosis(
     let (feat_md, feat_js) = feature_table(&obj, base, &d);
     md += &feat_md;
     md += &format!("\n# Replay with the baseline `{}`\n\nFigures `before-*.png`.\n\n", base.name);
-    md += &write_replay(base, &before, out, "before-")?;
+    // Before and after on one scale per figure kind, so the improvement reads off the axes.
+    let scales = ReplayScales::shared(&[&before, &after]);
+    md += &write_replay(base, &before, out, "before-", &scales)?;
     md += &format!("\n# Replay with the extended model `{}`\n\nFigures `after-*.png`.\n\n", ext.name);
-    md += &write_replay(&ext, &after, out, "after-")?;
+    md += &write_replay(&ext, &after, out, "after-", &scales)?;
     let meta = json!({
         "pantoscope_version": crate::VERSION,
         "command": "diagnose",

@@ -8,12 +8,12 @@ use anyhow::Result;
 use serde_json::json;
 
 use super::kernel::RailSetup;
-use super::stats::{ContactStats, FILTER_HZ};
+use super::stats::{ContactStats, SpanTrend, FILTER_HZ};
 use super::{run, RailModel};
 use crate::error::InputError;
 use crate::io::{write_atomic, write_json, Cell, Csv};
 use crate::precision::Precision;
-use crate::render::{self, Figure, Panel, Series, BLUE, GREY, RED};
+use crate::render::{self, Figure, Panel, Series, Span, Ticks, BLUE, GREY, PALETTE, RED};
 
 /// The statistics as the report prints them.
 pub fn table(s: &ContactStats) -> String {
@@ -45,6 +45,19 @@ pub struct RailRun {
     pub setup: RailSetup,
     pub wall_s: f64,
     pub meta: serde_json::Value,
+    /// How far the causal 20 Hz force (the statistics') trails the zero-phase one, m.
+    pub filter_lag_m: f64,
+    /// Per-span peaks of the rail uplift at the contact and of the filtered force over the window.
+    pub trends: Vec<SpanTrend>,
+    /// What the statistics cannot be read without (a window that is not stationary), one line each.
+    pub warnings: Vec<String>,
+}
+
+/// What the figure and the report say the statistics are computed on.
+pub fn filter_note(lag_m: f64, speed: f64) -> String {
+    format!(
+        "statistics on the causal {FILTER_HZ:.0} Hz low-pass (4th-order Butterworth run with the integration, as a measuring chain's filter runs): it trails the force by {lag_m:.2} m at {speed:.1} m/s; the zero-phase trace (the same filter forward and backward) has no lag and is drawn for reading only"
+    )
 }
 
 /// Run `model` once at step `dt` in `precision` on the CPU, recording every sample, and write
@@ -92,27 +105,80 @@ pub fn write_run(model: &RailModel, dt: f64, precision: Precision, out: &Path) -
 
     let (x0, x1) = model.window_m();
     let g = model.geometry();
-    let pts = |f: &dyn Fn(&super::kernel::Sample) -> f64| -> Vec<(f64, f64)> {
-        samples.iter().map(|s| (s.x, f(s))).collect()
+    let xs: Vec<f64> = samples.iter().map(|s| s.x).collect();
+    let raw: Vec<f64> = samples.iter().map(|s| s.f_c).collect();
+    let causal: Vec<f64> = samples.iter().map(|s| s.f_filtered).collect();
+    let zero_phase = crate::signal::filtfilt(&super::stats::butterworth4(FILTER_HZ, 1.0 / setup.dt), &raw);
+    // The lag over the window: up to a fifth of a second (a 4th-order Butterworth at 20 Hz
+    // delays by about 21 ms).
+    let (wa, wb) = (setup.window.0 as usize, (setup.window.1 as usize).min(samples.len().saturating_sub(1)));
+    let lag = if wb > wa {
+        crate::signal::lag_samples(&zero_phase[wa..=wb], &causal[wa..=wb], (0.2 / setup.dt) as usize)
+    } else {
+        0
     };
+    let filter_lag_m = lag as f64 * setup.dt * model.speed();
+    let uplift: Vec<f64> = samples.iter().map(|s| s.w_rail * 1e3).collect();
+    let force_name = format!("contact force ({FILTER_HZ:.0} Hz causal)");
+    let trends: Vec<SpanTrend> = [
+        SpanTrend::of(("rail uplift at the contact", "mm"), &xs, &uplift, (x0, x1), g.span_m),
+        SpanTrend::of((&force_name, "N"), &xs, &causal, (x0, x1), g.span_m),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    let warnings: Vec<String> = if stats.non_finite {
+        Vec::new()
+    } else {
+        trends.iter().filter(|t| !t.stationary).map(|t| t.warning(g.span_m)).collect()
+    };
+    let pts = |v: &[f64]| -> Vec<(f64, f64)> { xs.iter().copied().zip(v.iter().copied()).collect() };
     let series = |label: &str, points, color, width| Series { label: Some(label.into()), points, color, width };
+    let window_span = || Span {
+        label: Some(format!("statistics window {x0:.0}-{x1:.0} m")),
+        x: (x0, x1),
+        color: plotters::style::RGBColor(226, 234, 246),
+    };
+    // Discrete supports sit at j s inside the section (both ends pinned); a Winkler rail's span marks.
+    let ticks = || Ticks {
+        label: match model.support {
+            super::SupportKind::Discrete => format!("support (every {} m)", g.span_m),
+            super::SupportKind::Winkler => format!("span mark (every {} m)", g.span_m),
+        },
+        x: (0..=g.n_spans).map(|j| j as f64 * g.span_m).collect(),
+        color: plotters::style::RGBColor(60, 60, 60),
+    };
     let title =
         format!("{} at {:.1} m/s ({} supports, span {} m)", model.name, model.speed(), model.support.key(), g.span_m);
+    let mut notes = vec![format!(
+        "statistics: causal {FILTER_HZ:.0} Hz low-pass (4th-order Butterworth, as a measuring chain runs it), {filter_lag_m:.2} m behind the force; zero-phase: the same filter forward and backward"
+    )];
+    let moving: Vec<String> = trends.iter().filter(|t| !t.stationary).map(SpanTrend::short).collect();
+    if !moving.is_empty() && !stats.non_finite {
+        notes.push(format!(
+            "warning: window not stationary, per-span peaks first to last: {} (first vs last third)",
+            moving.join(", ")
+        ));
+    }
     let fig = Figure {
         title,
         width: 1200,
-        height: 800,
+        height: 900,
         panels: vec![
             Panel {
                 title: format!(
-                    "contact force: mean {:.1} N, std {:.1} N ({FILTER_HZ:.0} Hz: {:.1} N), loss {:.1} %; window {x0:.0}-{x1:.0} m",
+                    "contact force: mean {:.1} N, std {:.1} N ({FILTER_HZ:.0} Hz: {:.1} N), loss {:.1} % over the window",
                     stats.raw.mean_n, stats.raw.std_n, stats.filtered.std_n, stats.contact_loss_pct
                 ),
+                notes,
                 x_label: "position x [m]".into(),
-                y_label: "contact force [N]".into(),
+                y_label: "contact force f_c [N]".into(),
+                spans: vec![window_span()],
+                ticks: Some(ticks()),
                 series: vec![
-                    series("raw", pts(&|s| s.f_c), GREY, 1),
-                    series(&format!("low-pass {FILTER_HZ:.0} Hz"), pts(&|s| s.f_filtered), RED, 2),
+                    series("raw", pts(&raw), GREY, 3),
+                    series(&format!("{FILTER_HZ:.0} Hz causal (statistics), lags {filter_lag_m:.2} m"), pts(&causal), RED, 2),
+                    series(&format!("{FILTER_HZ:.0} Hz zero-phase (no lag)"), pts(&zero_phase), PALETTE[0], 1),
                 ],
                 hline: Some(0.0),
                 ..Default::default()
@@ -121,9 +187,11 @@ pub fn write_run(model: &RailModel, dt: f64, precision: Precision, out: &Path) -
                 title: "displacements at the contact point (from the static state on the undeflected rail)".into(),
                 x_label: "position x [m]".into(),
                 y_label: "displacement [mm]".into(),
+                spans: vec![window_span()],
+                ticks: Some(ticks()),
                 series: vec![
-                    series("pantograph", pts(&|s| s.z_panto * 1e3), BLUE, 2),
-                    series("rail", pts(&|s| s.w_rail * 1e3), RED, 1),
+                    series("pantograph", samples.iter().map(|s| (s.x, s.z_panto * 1e3)).collect(), BLUE, 2),
+                    series("rail", pts(&uplift), RED, 1),
                 ],
                 ..Default::default()
             },
@@ -159,6 +227,17 @@ pub fn write_run(model: &RailModel, dt: f64, precision: Precision, out: &Path) -
         "window_m": [x0, x1],
         "static_force_n": setup.f_static,
         "statistics": stats,
+        "statistics_filter": {
+            "kind": "causal 4th-order Butterworth low-pass, run with the integration",
+            "cutoff_hz": FILTER_HZ,
+            "lag_m": filter_lag_m,
+            "figure_also_draws": "the same filter forward and backward (zero phase), for reading only",
+        },
+        "stationarity": {
+            "test": format!("per-span peaks over the window's whole spans: mean of the first third against the last third; not stationary where they differ by more than {:.0} % of the larger and by more than {} standard errors (scatter within the thirds)", super::stats::TREND_CHANGE * 100.0, super::stats::TREND_SIGMAS),
+            "quantities": trends,
+        },
+        "warnings": warnings,
         "wall_s": wall,
         "compute_ms_per_simulated_s": wall / setup.t_end() * 1e3,
     });
@@ -173,8 +252,10 @@ pub fn write_run(model: &RailModel, dt: f64, precision: Precision, out: &Path) -
             setup.steps
         ),
         format!("computed in {wall:.2} s on the CPU in {}", precision.label()),
+        filter_note(filter_lag_m, model.speed()),
     ];
+    let lines: Vec<String> = lines.into_iter().chain(warnings.iter().map(|w| format!("warning: {w}"))).collect();
     crate::render::viewer::write_folder_page(out, &format!("rail run: {}", model.name), lines)?;
     set.commit()?;
-    Ok(RailRun { stats, setup, wall_s: wall, meta })
+    Ok(RailRun { stats, setup, wall_s: wall, meta, filter_lag_m, trends, warnings })
 }

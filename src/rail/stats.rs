@@ -7,12 +7,16 @@
 //! pre-warping) run causally alongside the integration, as a measuring chain's filter runs:
 //! the statistics are accumulated on the fly in both backends, so an ensemble never has to
 //! keep its histories.
+//!
+//! [`SpanTrend`] says whether the window is stationary: a window over which the peaks grow
+//! span after span describes its own length, not the run.
 
 use serde::Serialize;
 
 /// Cut-off of the filtered statistics, Hz.
 pub const FILTER_HZ: f64 = 20.0;
 
+use crate::io::sig4;
 pub use crate::signal::{butterworth4, gain, Biquad};
 
 /// Statistics of one signal over the window.
@@ -126,5 +130,114 @@ impl ContactStats {
         } else {
             v
         }
+    }
+}
+
+/// Relative change between the first and the last third of a window beyond which its per-span
+/// peaks are called non-stationary (with [`TREND_SIGMAS`]): 10 % moves a statistical maximum
+/// by more than a design margin would cover.
+pub const TREND_CHANGE: f64 = 0.10;
+
+/// Standard errors (from the span-to-span scatter within each third) the change must also
+/// exceed: a difference that scatter alone would rarely give.
+pub const TREND_SIGMAS: f64 = 2.0;
+
+/// Whether a quantity's per-span peaks hold steady over the statistics window: the statistics
+/// of a window describe the run only when they do. The test: the mean of the largest value
+/// in each whole span of the first third of the window's spans against that of the last
+/// third; non-stationary where they differ by more than [`TREND_CHANGE`] of the larger and by
+/// more than [`TREND_SIGMAS`] standard errors of the difference.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct SpanTrend {
+    /// What was compared.
+    pub quantity: String,
+    pub unit: String,
+    /// The largest value in each whole span inside the window, in order of position.
+    pub span_peaks: Vec<f64>,
+    pub first_third_mean: f64,
+    pub last_third_mean: f64,
+    /// `(last - first) / max(|first|, |last|)`, percent.
+    pub change_pct: f64,
+    /// Standard error of `last - first` from the scatter within the two thirds.
+    pub standard_error: f64,
+    pub stationary: bool,
+}
+
+impl SpanTrend {
+    /// The trend of `value` over the whole spans (`[k s, (k + 1) s)`) inside `window` (m) of
+    /// samples at positions `x` (m); `None` with fewer than three whole spans (nothing to compare).
+    pub fn of(
+        (quantity, unit): (&str, &str),
+        x: &[f64],
+        value: &[f64],
+        window: (f64, f64),
+        span: f64,
+    ) -> Option<SpanTrend> {
+        if span.is_nan() || span <= 0.0 {
+            return None;
+        }
+        let first = (window.0 / span - 1e-9).ceil() as i64;
+        let last = (window.1 / span + 1e-9).floor() as i64;
+        let mut peaks = vec![f64::NEG_INFINITY; (last - first).max(0) as usize];
+        for (&xi, &v) in x.iter().zip(value) {
+            let k = (xi / span).floor() as i64 - first;
+            if (0..peaks.len() as i64).contains(&k) && v.is_finite() {
+                peaks[k as usize] = peaks[k as usize].max(v);
+            }
+        }
+        if peaks.len() < 3 || peaks.iter().any(|p| !p.is_finite()) {
+            return None;
+        }
+        let n3 = peaks.len() / 3;
+        let stats = |p: &[f64]| {
+            let m = p.iter().sum::<f64>() / p.len() as f64;
+            let var =
+                if p.len() > 1 { p.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (p.len() - 1) as f64 } else { 0.0 };
+            (m, var)
+        };
+        let ((a, va), (b, vb)) = (stats(&peaks[..n3]), stats(&peaks[peaks.len() - n3..]));
+        let scale = a.abs().max(b.abs());
+        let change = if scale > 0.0 { (b - a) / scale } else { 0.0 };
+        let se = ((va + vb) / n3 as f64).sqrt();
+        let stationary = !(change.abs() > TREND_CHANGE && (b - a).abs() > TREND_SIGMAS * se);
+        Some(SpanTrend {
+            quantity: quantity.to_string(),
+            unit: unit.to_string(),
+            span_peaks: peaks,
+            first_third_mean: a,
+            last_third_mean: b,
+            change_pct: 100.0 * change,
+            standard_error: se,
+            stationary,
+        })
+    }
+
+    /// One line saying what moved, for the report and stderr.
+    pub fn warning(&self, span: f64) -> String {
+        let u = &self.unit;
+        format!(
+            "window not stationary: the per-span peak {} {} {} -> {} {u} over its {} spans of {} m (mean of the first third {} {u}, of the last {} {u}, {:+.0} %): its statistics depend on the window's length",
+            self.quantity,
+            if self.last_third_mean > self.first_third_mean { "grows" } else { "falls" },
+            sig4(self.span_peaks[0]),
+            sig4(self.span_peaks[self.span_peaks.len() - 1]),
+            self.span_peaks.len(),
+            crate::io::num(span),
+            sig4(self.first_third_mean),
+            sig4(self.last_third_mean),
+            self.change_pct
+        )
+    }
+
+    /// The change in a few words, for a figure: `rail uplift 6.485 -> 14.58 mm (+42 %)`.
+    pub fn short(&self) -> String {
+        format!(
+            "{} {} -> {} {} ({:+.0} %)",
+            self.quantity,
+            sig4(self.span_peaks[0]),
+            sig4(self.span_peaks[self.span_peaks.len() - 1]),
+            self.unit,
+            self.change_pct
+        )
     }
 }

@@ -281,6 +281,20 @@ pub fn render_heatmaps_layout(
     panel_px: (u32, u32),
     curve_labels: (&str, &str),
 ) -> Result<(Vec<u8>, Layout)> {
+    render_heatmaps_headed(title, "", panels, cols, scale, panel_px, curve_labels)
+}
+
+/// [`render_heatmaps_layout`] with a headline under the title: the run's finding in a line
+/// (empty: none).
+pub fn render_heatmaps_headed(
+    title: &str,
+    headline: &str,
+    panels: &[Heatmap],
+    cols: usize,
+    scale: &Scale,
+    panel_px: (u32, u32),
+    curve_labels: (&str, &str),
+) -> Result<(Vec<u8>, Layout)> {
     ensure_font();
     let cols = cols.max(1);
     let rows = panels.len().div_ceil(cols).max(1);
@@ -305,7 +319,7 @@ pub fn render_heatmaps_layout(
     let legend_w = widest.clamp(190, 320) as u32;
     let stack_h = 10 + scale_h + 20 + ENTRY_H * names.len() as i32 + 10;
     let w = panel_px.0 * cols as u32 + legend_w;
-    let title_h_est = 44;
+    let title_h_est = if headline.is_empty() { 44 } else { 70 };
     let h = (panel_px.1 * rows as u32 + title_h_est).max(stack_h as u32 + title_h_est);
     let mut buf = vec![255u8; (w * h * 3) as usize];
     let mut layout = Layout::new(w, h);
@@ -314,7 +328,11 @@ pub fn render_heatmaps_layout(
         let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
         let err = |e: &dyn std::fmt::Display| anyhow!("drawing failed: {e}");
         root.fill(&WHITE).map_err(|e| err(&e))?;
-        let title_h = draw_title(&root, title, (20, 12), &mut layout).map_err(|e| err(&e))?;
+        let mut title_h = draw_title(&root, title, (20, 12), &mut layout).map_err(|e| err(&e))?;
+        if !headline.is_empty() {
+            let (_, rest) = root.split_vertically(title_h);
+            title_h += draw_caption(&rest, headline, (16, 11), &mut layout).map_err(|e| err(&e))?;
+        }
         let (_, body) = root.split_vertically(title_h);
         let (grid, legend) = body.split_horizontally(w - legend_w);
         let grid = grid.margin(0, (h - title_h).saturating_sub(panel_px.1 * rows as u32), 0, 0);

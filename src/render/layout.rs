@@ -81,6 +81,17 @@ pub struct Extent {
 }
 
 impl Extent {
+    /// The data y at pixel row `py`.
+    pub fn y_at(&self, py: i32) -> f64 {
+        let u = (self.rect.y1 - py) as f64 / self.rect.height().max(1) as f64;
+        let v = self.y.0 + u * (self.y.1 - self.y.0);
+        if self.y_log {
+            10f64.powf(v)
+        } else {
+            v
+        }
+    }
+
     /// The data x at pixel column `px`.
     pub fn x_at(&self, px: i32) -> f64 {
         let u = (px - self.rect.x0) as f64 / self.rect.width().max(1) as f64;
@@ -91,6 +102,45 @@ impl Extent {
             v
         }
     }
+}
+
+/// What one drawn data element of a line panel is, for checks read off the pixels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DrawnKind {
+    /// A line series.
+    Line,
+    /// A filled band between two curves (an uncertainty band).
+    Band,
+    /// A bar filled solid.
+    SolidBar,
+    /// A bar filled with diagonal hatching on white.
+    HatchedBar,
+    /// An indicator strip beside the plot (filled where its condition holds).
+    Strip,
+}
+
+/// One data element a line panel drew, in the colour it drew it: what a check needs to find
+/// it among the pixels (is a series visible anywhere, does it run on the frame, is a bar filled).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Drawn {
+    /// Index into [`Layout::plots`] of the plot it belongs to.
+    pub plot: usize,
+    pub kind: DrawnKind,
+    pub label: Option<String>,
+    /// sRGB colour as drawn (no blending).
+    pub color: [u8; 3],
+    /// Its box, for bars and strips.
+    pub rect: Option<Rect>,
+    /// For a strip, the fraction of its length where the condition holds (what its fill must show).
+    #[serde(default)]
+    pub fraction: Option<f64>,
+    /// For a line, its drawn length in pixels (inside the plot) and stroke width: how many
+    /// pixels it would cover alone.
+    #[serde(default)]
+    pub length_px: f64,
+    #[serde(default)]
+    pub width_px: u32,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -186,8 +236,10 @@ pub struct Layout {
     /// Axis descriptions as drawn (each must name its unit in brackets).
     pub axis_labels: Vec<String>,
     pub marks: MarkGrid,
-    /// Data extents of the plots that have them (heatmaps).
+    /// Data extents of the plots (heatmaps and line panels).
     pub extents: Vec<Extent>,
+    /// The data elements line panels drew, with their colours.
+    pub drawn: Vec<Drawn>,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -204,6 +256,8 @@ struct LayoutJson {
     mark_runs: Vec<u32>,
     #[serde(default)]
     extents: Vec<Extent>,
+    #[serde(default)]
+    drawn: Vec<Drawn>,
 }
 
 impl Layout {
@@ -217,6 +271,7 @@ impl Layout {
             axis_labels: Vec::new(),
             marks: MarkGrid::new(width, height),
             extents: Vec::new(),
+            drawn: Vec::new(),
         }
     }
 
@@ -294,6 +349,7 @@ impl Layout {
             mark_rows: self.marks.rows,
             mark_runs: self.marks.runs(),
             extents: self.extents.clone(),
+            drawn: self.drawn.clone(),
         };
         serde_json::to_string(&j).expect("a layout always serialises")
     }
@@ -319,6 +375,7 @@ pub fn read_layout(png: &[u8]) -> Option<Layout> {
         axis_labels: j.axis_labels,
         marks: MarkGrid::from_runs(j.mark_cols, j.mark_rows, &j.mark_runs)?,
         extents: j.extents,
+        drawn: j.drawn,
     })
 }
 

@@ -13,7 +13,7 @@ use std::sync::Once;
 use anyhow::{anyhow, Result};
 use plotters::prelude::*;
 
-pub use layout::{read_layout, Layout, Rect, TextRole};
+pub use layout::{read_layout, Drawn, DrawnKind, Extent, Layout, Rect, TextRole};
 
 static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
 static REGISTER: Once = Once::new();
@@ -70,6 +70,59 @@ pub struct Dots {
     pub style: DotStyle,
 }
 
+/// A band between two curves (an uncertainty band), drawn under the lines in one flat colour.
+#[derive(Debug, Clone)]
+pub struct Fill {
+    pub label: Option<String>,
+    /// `(x, lower, upper)`.
+    pub points: Vec<(f64, f64, f64)>,
+    pub color: RGBColor,
+}
+
+/// A stretch of x shaded over the plot's full height (a statistics window), drawn under the grid.
+#[derive(Debug, Clone)]
+pub struct Span {
+    pub label: Option<String>,
+    pub x: (f64, f64),
+    pub color: RGBColor,
+}
+
+/// An indicator strip above the plot on the plot's x axis, filled where a condition holds
+/// (contact lost): a yes/no quantity kept off the plot's own axis and units.
+#[derive(Debug, Clone)]
+pub struct Strip {
+    /// Written left of the strip.
+    pub label: String,
+    /// x stretches where the condition holds.
+    pub spans: Vec<(f64, f64)>,
+    pub color: RGBColor,
+}
+
+/// Positions marked by small upward triangles on the plot's bottom edge (supports).
+#[derive(Debug, Clone)]
+pub struct Ticks {
+    pub label: String,
+    pub x: Vec<f64>,
+    pub color: RGBColor,
+}
+
+/// A bar from 0 to `value` across `x`: filled solid, or hatched (diagonal lines on white), so
+/// two kinds of bar read apart without colour.
+#[derive(Debug, Clone)]
+pub struct Bar {
+    pub label: Option<String>,
+    pub x: (f64, f64),
+    pub value: f64,
+    pub color: RGBColor,
+    pub hatched: bool,
+}
+
+/// Whether the pixel `(x, y)` of a hatched area carries the hatch colour: diagonal lines 2 px
+/// wide every 6 px.
+pub fn hatch(x: i32, y: i32) -> bool {
+    (x + y).rem_euclid(6) < 2
+}
+
 #[derive(Debug, Clone)]
 pub struct Marker {
     pub x: f64,
@@ -94,6 +147,17 @@ pub struct Panel {
     pub y_range: Option<(f64, f64)>,
     /// Named x positions (a categorical axis): drawn instead of numeric tick labels.
     pub x_names: Vec<(f64, String)>,
+    /// Bands between curves, drawn under the lines.
+    pub fills: Vec<Fill>,
+    /// Shaded x stretches over the full height, under everything.
+    pub spans: Vec<Span>,
+    /// Indicator strips above the plot, top to bottom.
+    pub strips: Vec<Strip>,
+    /// Marked positions on the bottom edge.
+    pub ticks: Option<Ticks>,
+    pub bars: Vec<Bar>,
+    /// Lines of text under the caption (what a statistic is computed on, a warning).
+    pub notes: Vec<String>,
 }
 
 #[derive(Debug, Clone)]
@@ -366,8 +430,95 @@ fn min_max_thin(pts: &[(f64, f64)]) -> Vec<(f64, f64)> {
 
 type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
 
-/// One legend entry: a short line in the series' colour and its name.
+/// Height of one legend entry.
 const LEGEND_ROW: i32 = 19;
+
+/// Vertical room one indicator strip takes above the plot, and the strip's own height.
+const STRIP_ROW: i32 = 20;
+const STRIP_H: i32 = 11;
+
+/// Share of an axis' range the data keep clear of the frame on each side, y and x: no trace
+/// runs along the plot's edge, whatever range was asked for.
+const FRAME_CLEAR: (f64, f64) = (0.03, 0.015);
+
+/// How a legend entry shows its element.
+#[derive(Clone, Copy)]
+enum Glyph {
+    Line,
+    Dot(DotStyle),
+    Swatch,
+    Hatch,
+    Triangle,
+}
+
+/// `(lo, hi)` widened so the data extremes `(dlo, dhi)` lie at least `share` of the range inside
+/// it (a bound far from the data, an axis cut on purpose, is left as it is).
+fn clear_of_frame((lo, hi): (f64, f64), (dlo, dhi): (f64, f64), share: f64) -> (f64, f64) {
+    if !(dlo.is_finite() && dhi.is_finite()) || hi <= lo {
+        return (lo, hi);
+    }
+    let m = share * (hi - lo);
+    let lo = if (dlo - lo).abs() < m { dlo - m } else { lo };
+    let hi = if (hi - dhi).abs() < m { dhi + m } else { hi };
+    (lo, hi)
+}
+
+/// A polyline cut to the box `[x0, x1] x [y0, y1]`: the pieces inside, each ending where it
+/// crosses the edge (plotters would otherwise draw a point outside on the frame, so a curve
+/// above an axis cut on purpose ran along the top edge).
+fn clip_polyline(pts: &[(f64, f64)], (x0, x1): (f64, f64), (y0, y1): (f64, f64)) -> Vec<Vec<(f64, f64)>> {
+    let inside = |q: &(f64, f64)| (x0..=x1).contains(&q.0) && (y0..=y1).contains(&q.1);
+    if pts.iter().all(inside) {
+        return vec![pts.to_vec()];
+    }
+    let mut out: Vec<Vec<(f64, f64)>> = Vec::new();
+    let mut cur: Vec<(f64, f64)> = Vec::new();
+    if pts.len() == 1 && inside(&pts[0]) {
+        return vec![pts.to_vec()];
+    }
+    for w in pts.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+        // Liang-Barsky: the part t0..t1 of a -> b inside the box.
+        let (mut t0, mut t1) = (0.0f64, 1.0f64);
+        let mut keep = true;
+        for (p, q) in [(-dx, a.0 - x0), (dx, x1 - a.0), (-dy, a.1 - y0), (dy, y1 - a.1)] {
+            if p == 0.0 {
+                if q < 0.0 {
+                    keep = false;
+                }
+            } else {
+                let r = q / p;
+                if p < 0.0 {
+                    t0 = t0.max(r);
+                } else {
+                    t1 = t1.min(r);
+                }
+            }
+        }
+        if !keep || t0 > t1 {
+            if !cur.is_empty() {
+                out.push(std::mem::take(&mut cur));
+            }
+            continue;
+        }
+        let (s, e) = ((a.0 + t0 * dx, a.1 + t0 * dy), (a.0 + t1 * dx, a.1 + t1 * dy));
+        if cur.last() != Some(&s) {
+            if !cur.is_empty() {
+                out.push(std::mem::take(&mut cur));
+            }
+            cur.push(s);
+        }
+        cur.push(e);
+        if t1 < 1.0 {
+            out.push(std::mem::take(&mut cur));
+        }
+    }
+    if !cur.is_empty() {
+        out.push(cur);
+    }
+    out
+}
 
 /// Draw one panel; `legend_beside`: the legend gets its own column right of the plot. Returns
 /// false when the legend was to go inside and no place there is free of marks (nothing is
@@ -378,28 +529,57 @@ fn draw_panel(
     legend_beside: bool,
     layout: &mut Layout,
 ) -> Result<bool, Box<dyn std::error::Error>> {
-    let xs = p.series.iter().flat_map(|s| s.points.iter().map(|q| tx(q.0, p.x_log)));
-    let ys = p.series.iter().flat_map(|s| s.points.iter().map(|q| tx(q.1, p.y_log)));
-    let xs = xs.chain(p.dots.iter().flat_map(|s| s.points.iter().map(|q| tx(q.0, p.x_log))));
-    let ys = ys.chain(p.dots.iter().flat_map(|s| s.points.iter().map(|q| tx(q.1, p.y_log))));
-    let (x0, x1) = p.x_range.map(|(a, b)| (tx(a, p.x_log), tx(b, p.x_log))).unwrap_or_else(|| range_of(xs));
-    let (mut y0, mut y1) = p.y_range.map(|(a, b)| (tx(a, p.y_log), tx(b, p.y_log))).unwrap_or_else(|| range_of(ys));
+    let (xl, yl) = (p.x_log, p.y_log);
+    let xs: Vec<f64> = p
+        .series
+        .iter()
+        .flat_map(|s| s.points.iter().map(|q| q.0))
+        .chain(p.dots.iter().flat_map(|s| s.points.iter().map(|q| q.0)))
+        .chain(p.fills.iter().flat_map(|f| f.points.iter().map(|q| q.0)))
+        .chain(p.bars.iter().flat_map(|b| [b.x.0, b.x.1]))
+        .map(|v| tx(v, xl))
+        .collect();
+    let ys: Vec<f64> = p
+        .series
+        .iter()
+        .flat_map(|s| s.points.iter().map(|q| q.1))
+        .chain(p.dots.iter().flat_map(|s| s.points.iter().map(|q| q.1)))
+        .chain(p.fills.iter().flat_map(|f| f.points.iter().flat_map(|q| [q.1, q.2])))
+        .chain(p.bars.iter().flat_map(|b| [0.0, b.value]))
+        .map(|v| tx(v, yl))
+        .collect();
+    let (dx0, dx1) = range_of(xs.iter().copied());
+    let (dy0, dy1) = range_of(ys.iter().copied());
+    let has_data = xs.iter().any(|v| v.is_finite());
+    let (mut x0, mut x1) = p.x_range.map(|(a, b)| (tx(a, xl), tx(b, xl))).unwrap_or((dx0, dx1));
+    let (mut y0, mut y1) = p.y_range.map(|(a, b)| (tx(a, yl), tx(b, yl))).unwrap_or((dy0, dy1));
     if p.y_range.is_none() {
         let pad = 0.05 * (y1 - y0);
         y0 -= pad;
         y1 += pad;
     }
-    let entries: Vec<(&str, RGBColor, Option<DotStyle>)> = p
-        .series
-        .iter()
-        .filter_map(|s| s.label.as_deref().map(|l| (l, s.color, None)))
-        .chain(p.dots.iter().filter_map(|d| d.label.as_deref().map(|l| (l, d.color, Some(d.style)))))
-        .collect();
+    if has_data {
+        (x0, x1) = clear_of_frame((x0, x1), (dx0, dx1), FRAME_CLEAR.1);
+        (y0, y1) = clear_of_frame((y0, y1), (dy0, dy1), FRAME_CLEAR.0);
+    }
+    let mut entries: Vec<(&str, RGBColor, Glyph)> = Vec::new();
+    entries.extend(p.spans.iter().filter_map(|s| s.label.as_deref().map(|l| (l, s.color, Glyph::Swatch))));
+    entries.extend(p.fills.iter().filter_map(|f| f.label.as_deref().map(|l| (l, f.color, Glyph::Swatch))));
+    entries.extend(p.series.iter().filter_map(|s| s.label.as_deref().map(|l| (l, s.color, Glyph::Line))));
+    entries.extend(p.bars.iter().filter_map(|b| {
+        b.label.as_deref().map(|l| (l, b.color, if b.hatched { Glyph::Hatch } else { Glyph::Swatch }))
+    }));
+    entries.extend(p.dots.iter().filter_map(|d| d.label.as_deref().map(|l| (l, d.color, Glyph::Dot(d.style)))));
+    entries.extend(p.ticks.iter().map(|t| (t.label.as_str(), t.color, Glyph::Triangle)));
     let legend_size = (
         30 + entries.iter().map(|(l, _, _)| text_size(l, 13).0 as i32).max().unwrap_or(0) + 8,
         LEGEND_ROW * entries.len() as i32 + 8,
     );
-    let caption_h = draw_caption(area, &p.title, (17, 11), layout)?;
+    let mut caption_h = draw_caption(area, &p.title, (17, 11), layout)?;
+    for note in &p.notes {
+        let (_, rest) = area.split_vertically(caption_h);
+        caption_h += draw_heading(&rest, note, (13, 10), TextRole::Caption, (0, 3, 24, 1.2), layout)?;
+    }
     let (_, below) = area.split_vertically(caption_h);
     let (chart_area, legend_area) = if legend_beside && !entries.is_empty() {
         let (aw, _) = below.dim_in_pixel();
@@ -408,28 +588,37 @@ fn draw_panel(
     } else {
         (below, None)
     };
-    let x_keys = if p.x_log { log_ticks(x0, x1) } else { Vec::new() };
-    let y_keys = if p.y_log { log_ticks(y0, y1) } else { Vec::new() };
+    let x_keys = if xl { log_ticks(x0, x1) } else { Vec::new() };
+    let y_keys = if yl { log_ticks(y0, y1) } else { Vec::new() };
     let mut builder = ChartBuilder::on(&chart_area);
-    builder.margin(12).margin_top(4).x_label_area_size(42).y_label_area_size(70);
+    builder
+        .margin(12)
+        .margin_top(4 + STRIP_ROW * p.strips.len() as i32 + if p.strips.is_empty() { 0 } else { 6 })
+        .x_label_area_size(42)
+        .y_label_area_size(70);
     // Log axes are drawn in log10 space; their 1-2-5 ticks and grid are placed by hand below.
     let mut chart = builder.build_cartesian_2d(x0..x1, y0..y1)?;
     let (prx, pry) = chart.plotting_area().get_pixel_range();
     let plot = Rect::new(prx.start, pry.start, prx.end, pry.end);
+    let plot_index = layout.plots.len();
     layout.plots.push(plot);
+    layout.extents.push(Extent { rect: plot, x: (x0, x1), y: (y0, y1), x_log: xl, y_log: yl });
     // Every mark and every placement first, so a panel whose legend finds no free place inside
     // is given up before anything but its caption is drawn.
-    let tf = |q: &(f64, f64)| (tx(q.0, p.x_log), tx(q.1, p.y_log));
-    let hline = p.hline.map(|hl| tx(hl, p.y_log));
+    let tf = |q: &(f64, f64)| (tx(q.0, xl), tx(q.1, yl));
+    let hline = p.hline.map(|hl| tx(hl, yl));
     if let Some(y) = hline {
         layout.marks.segment(chart.backend_coord(&(x0, y)), chart.backend_coord(&(x1, y)), &plot);
     }
-    let lines: Vec<Vec<(f64, f64)>> = p
+    let lines: Vec<Vec<Vec<(f64, f64)>>> = p
         .series
         .iter()
-        .map(|s| s.points.iter().map(tf).filter(|q| q.0.is_finite() && q.1.is_finite()).collect())
+        .map(|s| {
+            let pts: Vec<(f64, f64)> = s.points.iter().map(tf).filter(|q| q.0.is_finite() && q.1.is_finite()).collect();
+            clip_polyline(&pts, (x0, x1), (y0, y1))
+        })
         .collect();
-    for pts in &lines {
+    let mark_line = |layout: &mut Layout, pts: &[(f64, f64)]| {
         let px: Vec<(i32, i32)> = pts.iter().map(|q| chart.backend_coord(q)).collect();
         if px.len() == 1 {
             layout.marks.mark(px[0].0, px[0].1);
@@ -437,6 +626,59 @@ fn draw_panel(
         for w in px.windows(2) {
             layout.marks.segment(w[0], w[1], &plot);
         }
+    };
+    for pts in lines.iter().flatten() {
+        mark_line(layout, pts);
+    }
+    let bands: Vec<Vec<(f64, f64, f64)>> = p
+        .fills
+        .iter()
+        .map(|f| {
+            f.points
+                .iter()
+                .map(|q| (tx(q.0, xl), tx(q.1, yl), tx(q.2, yl)))
+                .filter(|q| q.0.is_finite() && q.1.is_finite() && q.2.is_finite())
+                .collect()
+        })
+        .collect();
+    for b in &bands {
+        mark_line(layout, &b.iter().map(|q| (q.0, q.1)).collect::<Vec<_>>());
+        mark_line(layout, &b.iter().map(|q| (q.0, q.2)).collect::<Vec<_>>());
+    }
+    let bar_px: Vec<Rect> = p
+        .bars
+        .iter()
+        .map(|b| {
+            let (a, c) = (
+                chart.backend_coord(&(tx(b.x.0, xl), tx(0.0, yl))),
+                chart.backend_coord(&(tx(b.x.1, xl), tx(b.value, yl))),
+            );
+            Rect::new(a.0.min(c.0), a.1.min(c.1), a.0.max(c.0) + 1, a.1.max(c.1) + 1)
+        })
+        .collect();
+    for r in &bar_px {
+        layout.marks.fill(r);
+    }
+    let tick_px: Vec<i32> = p
+        .ticks
+        .iter()
+        .flat_map(|t| t.x.iter())
+        .map(|&x| tx(x, xl))
+        .filter(|x| (x0..=x1).contains(x))
+        .map(|x| chart.backend_coord(&(x, y0)).0)
+        .collect();
+    for &c in &tick_px {
+        layout.marks.fill(&Rect::new(c - 5, plot.y1 - 10, c + 6, plot.y1));
+    }
+    let strip_x = (chart.backend_coord(&(dx0.max(x0), y0)).0, chart.backend_coord(&(dx1.min(x1), y0)).0);
+    let strip_rects: Vec<Rect> = (0..p.strips.len() as i32)
+        .map(|i| {
+            let bottom = plot.y0 - 10 - STRIP_ROW * (p.strips.len() as i32 - 1 - i);
+            Rect::new(strip_x.0, bottom - STRIP_H, strip_x.1.max(strip_x.0 + 1), bottom)
+        })
+        .collect();
+    for r in &strip_rects {
+        layout.marks.fill(r);
     }
     let markers: Vec<((f64, f64), &str)> = p
         .markers
@@ -487,7 +729,15 @@ fn draw_panel(
         }
     };
 
-    let (xl, yl) = (p.x_log, p.y_log);
+    let base = chart_area.get_base_pixel();
+    let to_chart = |x: i32, y: i32| (x - base.0, y - base.1);
+    // Shaded stretches first: the grid and everything else are drawn over them.
+    for s in &p.spans {
+        let (a, b) = (tx(s.x.0, xl).clamp(x0, x1), tx(s.x.1, xl).clamp(x0, x1));
+        if b > a {
+            chart.draw_series(std::iter::once(Rectangle::new([(a, y0), (b, y1)], s.color.filled())))?;
+        }
+    }
     let x_fmt = |v: &f64| if xl { String::new() } else { fmt_tick(*v, false) };
     let y_fmt = |v: &f64| if yl { String::new() } else { fmt_tick(*v, false) };
     let mut mesh = chart.configure_mesh();
@@ -512,7 +762,6 @@ fn draw_panel(
         layout.axis_labels.push(p.x_label.clone());
     }
     layout.axis_labels.push(p.y_label.clone());
-    let base = chart_area.get_base_pixel();
     let tick_font = ("sans-serif", 13).into_font().color(&BLACK);
     for (v, name) in &p.x_names {
         let (px, py) = chart.backend_coord(&(*v, y0));
@@ -538,11 +787,110 @@ fn draw_panel(
             tick_font.clone(),
         ))?;
     }
+    let rgb = |c: RGBColor| [c.0, c.1, c.2];
+    for (f, b) in p.fills.iter().zip(&bands) {
+        if b.len() < 2 {
+            continue;
+        }
+        let outline: Vec<(f64, f64)> = b.iter().map(|q| (q.0, q.2)).chain(b.iter().rev().map(|q| (q.0, q.1))).collect();
+        chart.draw_series(std::iter::once(Polygon::new(outline, f.color.filled())))?;
+        layout.drawn.push(Drawn {
+            plot: plot_index,
+            kind: DrawnKind::Band,
+            label: f.label.clone(),
+            color: rgb(f.color),
+            rect: None,
+            fraction: None,
+            length_px: 0.0,
+            width_px: 0,
+        });
+    }
+    for (b, r) in p.bars.iter().zip(&bar_px) {
+        let (a, c) = (to_chart(r.x0, r.y0), to_chart(r.x1 - 1, r.y1 - 1));
+        if b.hatched {
+            chart_area.draw(&Rectangle::new([a, c], WHITE.filled()))?;
+            for y in r.y0..r.y1 {
+                for x in r.x0..r.x1 {
+                    if hatch(x, y) {
+                        chart_area.draw_pixel(to_chart(x, y), &b.color)?;
+                    }
+                }
+            }
+            chart_area.draw(&Rectangle::new([a, c], b.color.stroke_width(2)))?;
+        } else {
+            chart_area.draw(&Rectangle::new([a, c], b.color.filled()))?;
+        }
+        layout.drawn.push(Drawn {
+            plot: plot_index,
+            kind: if b.hatched { DrawnKind::HatchedBar } else { DrawnKind::SolidBar },
+            label: b.label.clone(),
+            color: rgb(b.color),
+            rect: Some(*r),
+            fraction: None,
+            length_px: 0.0,
+            width_px: 0,
+        });
+    }
     if let Some(y) = hline {
         chart.draw_series(LineSeries::new([(x0, y), (x1, y)], BLACK.mix(0.6).stroke_width(1)))?;
     }
-    for (s, pts) in p.series.iter().zip(lines) {
-        chart.draw_series(LineSeries::new(pts, s.color.stroke_width(s.width)))?;
+    for (s, pieces) in p.series.iter().zip(lines) {
+        if pieces.is_empty() {
+            continue;
+        }
+        let mut length_px = 0.0;
+        for pts in pieces {
+            let px: Vec<(i32, i32)> = pts.iter().map(|q| chart.backend_coord(q)).collect();
+            length_px +=
+                px.windows(2).map(|w| f64::from(w[1].0 - w[0].0).hypot(f64::from(w[1].1 - w[0].1))).sum::<f64>();
+            chart.draw_series(LineSeries::new(pts, s.color.stroke_width(s.width)))?;
+        }
+        layout.drawn.push(Drawn {
+            plot: plot_index,
+            kind: DrawnKind::Line,
+            label: s.label.clone(),
+            color: rgb(s.color),
+            rect: None,
+            fraction: None,
+            length_px,
+            width_px: s.width,
+        });
+    }
+    if let Some(t) = &p.ticks {
+        for &c in &tick_px {
+            let tri = vec![to_chart(c - 5, plot.y1 - 1), to_chart(c + 5, plot.y1 - 1), to_chart(c, plot.y1 - 10)];
+            chart_area.draw(&Polygon::new(tri, t.color.filled()))?;
+        }
+    }
+    let strip_font = ("sans-serif", 13).into_font().color(&BLACK);
+    for (s, r) in p.strips.iter().zip(&strip_rects) {
+        let span = (dx1.min(x1) - dx0.max(x0)).max(f64::MIN_POSITIVE);
+        let mut covered = 0.0;
+        for &(a, b) in &s.spans {
+            let (a, b) = (tx(a, xl).max(dx0.max(x0)), tx(b, xl).min(dx1.min(x1)));
+            if b <= a {
+                continue;
+            }
+            covered += b - a;
+            let (pa, pb) = (chart.backend_coord(&(a, y0)).0, chart.backend_coord(&(b, y0)).0);
+            chart_area.draw(&Rectangle::new([to_chart(pa, r.y0), to_chart(pb.max(pa + 1), r.y1)], s.color.filled()))?;
+        }
+        chart_area
+            .draw(&Rectangle::new([to_chart(r.x0, r.y0), to_chart(r.x1, r.y1)], BLACK.mix(0.5).stroke_width(1)))?;
+        let (tw, th) = text_size(&s.label, 13);
+        let (lx, ly) = (r.x0 - 8 - tw as i32, (r.y0 + r.y1) / 2 - th as i32 / 2);
+        chart_area.draw(&Text::new(s.label.clone(), to_chart(lx, ly), strip_font.clone()))?;
+        layout.text(TextRole::Legend, &s.label, Rect::at(lx, ly, tw, th));
+        layout.drawn.push(Drawn {
+            plot: plot_index,
+            kind: DrawnKind::Strip,
+            label: Some(s.label.clone()),
+            color: rgb(s.color),
+            rect: Some(*r),
+            fraction: Some(covered / span),
+            length_px: 0.0,
+            width_px: 0,
+        });
     }
     for (q, _) in &markers {
         chart.draw_series(std::iter::once(Circle::new(*q, 4, RED.filled())))?;
@@ -586,14 +934,28 @@ fn draw_panel(
         [to_area(legend.x0, legend.y0), to_area(legend.x1, legend.y1)],
         BLACK.mix(0.4).stroke_width(1),
     ))?;
-    for (i, (name, color, dot)) in entries.iter().enumerate() {
+    for (i, (name, color, glyph)) in entries.iter().enumerate() {
         let y = legend.y0 + 4 + LEGEND_ROW * i as i32;
         let (lx, ly) = to_area(legend.x0 + 6, y + LEGEND_ROW / 2);
-        match dot {
-            None => area.draw(&PathElement::new(vec![(lx, ly), (lx + 18, ly)], color.stroke_width(3)))?,
-            Some(DotStyle::Filled) => area.draw(&Circle::new((lx + 9, ly), 5, color.filled()))?,
-            Some(DotStyle::Open) => area.draw(&Circle::new((lx + 9, ly), 5, color.stroke_width(2)))?,
-            Some(DotStyle::Ring) => area.draw(&Circle::new((lx + 9, ly), 7, color.stroke_width(2)))?,
+        match glyph {
+            Glyph::Line => area.draw(&PathElement::new(vec![(lx, ly), (lx + 18, ly)], color.stroke_width(3)))?,
+            Glyph::Dot(DotStyle::Filled) => area.draw(&Circle::new((lx + 9, ly), 5, color.filled()))?,
+            Glyph::Dot(DotStyle::Open) => area.draw(&Circle::new((lx + 9, ly), 5, color.stroke_width(2)))?,
+            Glyph::Dot(DotStyle::Ring) => area.draw(&Circle::new((lx + 9, ly), 7, color.stroke_width(2)))?,
+            Glyph::Swatch => area.draw(&Rectangle::new([(lx, ly - 6), (lx + 18, ly + 6)], color.filled()))?,
+            Glyph::Hatch => {
+                for yy in ly - 6..=ly + 6 {
+                    for xx in lx..=lx + 18 {
+                        if hatch(xx + root.0, yy + root.1) {
+                            area.draw_pixel((xx, yy), color)?;
+                        }
+                    }
+                }
+                area.draw(&Rectangle::new([(lx, ly - 6), (lx + 18, ly + 6)], color.stroke_width(2)))?
+            }
+            Glyph::Triangle => {
+                area.draw(&Polygon::new(vec![(lx + 4, ly + 5), (lx + 14, ly + 5), (lx + 9, ly - 5)], color.filled()))?
+            }
         }
         let (tw, th) = text_size(name, 13);
         let (tx0, ty0) = (legend.x0 + 30, y + (LEGEND_ROW - th as i32) / 2);
@@ -724,6 +1086,15 @@ mod tests {
         let sym = Scale::symmetric(20.0, "");
         let d_sym = luminance(color_of(&sym, -2.0)) - luminance(color_of(&sym, -4.0));
         assert!(l2 - l4 > 3.0 * d_sym, "two-sided {} vs symmetric {d_sym}", l2 - l4);
+    }
+
+    #[test]
+    fn polylines_are_cut_at_the_box() {
+        let pts = [(0.0, 0.0), (1.0, 2.0), (2.0, 0.0), (3.0, 0.5)];
+        let pieces = clip_polyline(&pts, (0.0, 3.0), (0.0, 1.0));
+        assert_eq!(pieces, vec![vec![(0.0, 0.0), (0.5, 1.0)], vec![(1.5, 1.0), (2.0, 0.0), (3.0, 0.5)]]);
+        assert_eq!(clip_polyline(&pts[..1], (0.0, 3.0), (0.0, 1.0)), vec![vec![(0.0, 0.0)]]);
+        assert!(clip_polyline(&[(0.0, 5.0), (1.0, 6.0)], (0.0, 3.0), (0.0, 1.0)).is_empty());
     }
 
     #[test]

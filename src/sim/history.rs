@@ -4,7 +4,7 @@
 
 use crate::io::Cell;
 use crate::model::System;
-use crate::render::{Figure, Panel, Series, BLUE, RED};
+use crate::render::{Figure, Panel, Series, Strip, BLUE, RED};
 use crate::sim::batch::BatchError;
 use crate::sim::kernel::{accelerations, run_block, CONTACT};
 use crate::sim::{classify, Batch, Outcome, RunConfig};
@@ -203,33 +203,29 @@ impl History {
         csv.finish()
     }
 
-    /// Contact force with the contact-loss band, strip accelerations and joint forces, like the
-    /// seed's Figs. 5/11.
+    /// Contact force with the contact-loss strip above it (its own yes/no indicator, not a
+    /// trace in newtons), strip accelerations and joint forces, like the seed's Figs. 5/11.
     pub fn figure(&self, title: String) -> Figure {
         let pts = |f: &dyn Fn(&HistorySample) -> f64| -> Vec<(f64, f64)> {
             self.samples.iter().map(|s| (s.t_s, f(s))).collect()
         };
-        let peak = self.samples.iter().map(|s| s.contact_force_n).fold(1.0, f64::max);
         let line = |pts: Vec<(f64, f64)>, label: &str, color| Series {
             label: Some(label.into()),
             points: pts,
             color,
             width: 1,
         };
-        let lost = |s: &HistorySample| if s.in_contact { 0.0 } else { 1.0 };
         Figure {
             title,
             width: 1200,
             height: 1200,
             panels: vec![
                 Panel {
-                    title: "contact force; contact lost where the red band is up".into(),
+                    title: "contact force; the strip above is filled where contact is lost".into(),
                     x_label: "time [s]".into(),
-                    y_label: "force [N]".into(),
-                    series: vec![
-                        line(pts(&|s| s.contact_force_n), "contact force", BLUE),
-                        line(pts(&|s| -0.1 * peak + 0.08 * peak * lost(s)), "contact loss", RED),
-                    ],
+                    y_label: "contact force f_c [N]".into(),
+                    series: vec![line(pts(&|s| s.contact_force_n), "contact force", BLUE)],
+                    strips: vec![Strip { label: "contact lost".into(), spans: self.lost_spans(), color: RED }],
                     ..Default::default()
                 },
                 Panel {
@@ -252,6 +248,27 @@ impl History {
                 },
             ],
         }
+    }
+
+    /// The stretches of time `(from, to)` with contact lost: from the first separated sample to
+    /// the next sample in contact (the run's end for a loss that lasts).
+    pub fn lost_spans(&self) -> Vec<(f64, f64)> {
+        let mut out: Vec<(f64, f64)> = Vec::new();
+        let mut open: Option<f64> = None;
+        for s in &self.samples {
+            match (s.in_contact, open) {
+                (false, None) => open = Some(s.t_s),
+                (true, Some(t0)) => {
+                    out.push((t0, s.t_s));
+                    open = None;
+                }
+                _ => {}
+            }
+        }
+        if let (Some(t0), Some(last)) = (open, self.samples.last()) {
+            out.push((t0, last.t_s));
+        }
+        out
     }
 
     /// The samples' separated flags (true where contact is lost).

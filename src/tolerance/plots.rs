@@ -18,7 +18,8 @@ use crate::atlas::plots::{panel_slices, slice_panels};
 use crate::atlas::spec::{Spacing, Sweep};
 use crate::io::write_atomic;
 use crate::render::heatmap::{render_heatmaps_with, Heatmap, Scale};
-use crate::render::{render_png, Figure, Panel, Series, BLUE, GREY, RED};
+use crate::render::{render_png, Bar, Figure, Panel, Series, BLUE, GREY, RED};
+use plotters::style::RGBColor;
 
 fn spread_text(tol: &Tolerance) -> String {
     let parts: Vec<String> = tol
@@ -168,37 +169,41 @@ pub fn render(
 }
 
 /// Bars of first-order and total indices per input (ranked by total), whiskers at the
-/// bootstrap interval, as two line series per bar.
+/// bootstrap interval: first order filled solid, total hatched, so the two read apart in
+/// greyscale as in colour.
 pub fn sensitivity_png(title: &str, names: &[String], idx: &Indices, order: &[usize]) -> Result<Vec<u8>> {
+    let whisker = RGBColor(80, 80, 80);
     let mut series = Vec::new();
+    let mut bars = Vec::new();
     for (rank, &i) in order.iter().enumerate() {
         let x = rank as f64;
         let x_first = x - 0.15;
         let x_total = x + 0.15;
         let r = &idx.inputs[i];
-        let bar = |xc: f64, v: f64| vec![(xc - 0.12, 0.0), (xc - 0.12, v), (xc + 0.12, v), (xc + 0.12, 0.0)];
-        series.push(Series {
-            label: (rank == 0).then(|| "first order S_i".into()),
-            points: bar(x_first, r.first.max(0.0)),
+        bars.push(Bar {
+            label: (rank == 0).then(|| "first order S_i (solid)".into()),
+            x: (x_first - 0.12, x_first + 0.12),
+            value: r.first.max(0.0),
             color: BLUE,
-            width: 3,
+            hatched: false,
         });
-        series.push(Series {
-            label: (rank == 0).then(|| "total S_Ti".into()),
-            points: bar(x_total, r.total.max(0.0)),
+        bars.push(Bar {
+            label: (rank == 0).then(|| "total S_Ti (hatched)".into()),
+            x: (x_total - 0.12, x_total + 0.12),
+            value: r.total.max(0.0),
             color: RED,
-            width: 3,
+            hatched: true,
         });
         series.push(Series {
             label: (rank == 0).then(|| "95 % bootstrap".into()),
             points: vec![(x_first, r.first_lo), (x_first, r.first_hi)],
-            color: GREY,
+            color: whisker,
             width: 2,
         });
         series.push(Series {
             label: None,
             points: vec![(x_total, r.total_lo), (x_total, r.total_hi)],
-            color: GREY,
+            color: whisker,
             width: 2,
         });
     }
@@ -215,6 +220,7 @@ pub fn sensitivity_png(title: &str, names: &[String], idx: &Indices, order: &[us
             x_names: order.iter().enumerate().map(|(rank, &i)| (rank as f64, names[i].clone())).collect(),
             y_label: "Sobol index [-]".into(),
             series,
+            bars,
             x_range: Some((-0.6, order.len() as f64 - 0.4)),
             y_range: Some((-0.05, top)),
             ..Default::default()

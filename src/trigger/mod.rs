@@ -36,7 +36,7 @@ use crate::atlas::spec::Sweep;
 use crate::atlas::Shard;
 use crate::backend::Backend;
 use crate::io::{write_atomic, write_json, Cell, Csv, OutputSet};
-use crate::render::heatmap::{render_heatmaps, Scale};
+use crate::render::heatmap::{render_heatmaps_headed, Scale};
 use crate::sim::{classify, Batch, Class, Outcome, RunConfig, VarData};
 
 /// The excitation ladder.
@@ -332,18 +332,51 @@ pub fn csv(sweep: &Sweep, cells: &[TriggerCell]) -> Csv {
     t
 }
 
-/// Colour code of a cell for `trigger.png`: 0 self-excited, 1..=rungs the rung interval the
-/// trigger falls in (log scale), rungs + 1 none up to the top rung; NaN failed.
-fn code(c: &TriggerCell, ladder: &[f64]) -> f64 {
+/// Bin edges of the trigger map's colour scale, mm: the ladder's ends and the round values
+/// (1, 2, 5 per decade) between them, so a bin reads "0.1 < dip <= 0.2 mm", not the
+/// log-spaced rungs' 0.107 and 0.227. The first bin is `(0, from]`: a cell whose first rung
+/// already starts the cycle.
+pub fn colour_edges(from_mm: f64, to_mm: f64) -> Vec<f64> {
+    let mut e = vec![from_mm];
+    let (lo, hi) = (from_mm.log10().floor() as i32, to_mm.log10().ceil() as i32);
+    for d in lo..=hi {
+        for m in [1.0, 2.0, 5.0] {
+            let v = m * 10f64.powi(d);
+            // Within 1 % of an end, the end stands for it.
+            if v > from_mm * 1.01 && v < to_mm / 1.01 {
+                e.push(v);
+            }
+        }
+    }
+    e.push(to_mm);
+    e
+}
+
+/// Colour code of a cell for `trigger.png`: 0 self-excited, 1..=edges the bin of `edges`
+/// ([`colour_edges`]) the smallest triggering dip falls in, edges + 1 none up to the top rung;
+/// NaN failed.
+fn code(c: &TriggerCell, edges: &[f64]) -> f64 {
     let t = c.trigger_mm;
     if t.is_nan() {
         f64::NAN
     } else if t == 0.0 {
         0.0
     } else if t.is_infinite() {
-        ladder.len() as f64 + 1.0
+        edges.len() as f64 + 1.0
     } else {
-        (ladder.iter().position(|&a| t <= a * (1.0 + 1e-12)).unwrap_or(ladder.len() - 1) + 1) as f64
+        (edges.iter().position(|&a| t <= a * (1.0 + 1e-12)).unwrap_or(edges.len() - 1) + 1) as f64
+    }
+}
+
+/// The trigger run's finding in a line: how many linearly stable cells a dip started.
+fn headline(stable: usize, started: usize, slow: usize, to_mm: f64) -> String {
+    let slow = if slow > 0 { format!(" ({slow} more where the transient may outlast the run)") } else { String::new() };
+    match started {
+        0 => format!("no linearly stable cell (of {stable}) started by a dip up to {} mm{slow}", short(to_mm)),
+        n => format!(
+            "{n} of {stable} linearly stable cells started by a dip up to {} mm: subcritical{slow}",
+            short(to_mm)
+        ),
     }
 }
 
@@ -364,11 +397,17 @@ fn short(v: f64) -> String {
     }
 }
 
-fn render(sweep: &Sweep, cells: &[TriggerCell], opts: &TriggerOptions, dir: &Path) -> Result<Vec<String>> {
+fn render(
+    sweep: &Sweep,
+    cells: &[TriggerCell],
+    opts: &TriggerOptions,
+    headline: &str,
+    dir: &Path,
+) -> Result<Vec<String>> {
     if sweep.axes.len() < 2 {
         return Ok(Vec::new());
     }
-    let ladder = opts.ladder_mm();
+    let edges = colour_edges(opts.from_mm, opts.to_mm);
     let (per, cols) = crate::atlas::plots::panel_slices(sweep);
     let as_atlas: Vec<CellResult> = cells
         .iter()
@@ -387,32 +426,34 @@ fn render(sweep: &Sweep, cells: &[TriggerCell], opts: &TriggerOptions, dir: &Pat
     let panels = crate::atlas::plots::slice_panels(
         sweep,
         &per,
-        &|c| lookup(c).map_or(f64::NAN, |c| code(c, &ladder)),
+        &|c| lookup(c).map_or(f64::NAN, |c| code(c, &edges)),
         &curves,
         &|c| Some(c.kind == "nonlinear"),
         "",
     );
     // Dark red (no dip needed) through orange to pale yellow (large dips), blue-grey for none.
     let mut cats = vec![(plotters::style::RGBColor(103, 0, 13), "0: unstable without a dip".to_string())];
-    let n = ladder.len();
-    for (i, a) in ladder.iter().enumerate() {
+    let n = edges.len();
+    for (i, a) in edges.iter().enumerate() {
         let u = i as f64 / (n - 1).max(1) as f64;
         let lerp = |x: f64, y: f64| (x + (y - x) * u).round() as u8;
         let color = plotters::style::RGBColor(lerp(203.0, 255.0), lerp(24.0, 245.0), lerp(29.0, 200.0));
-        let lo = if i == 0 { 0.0 } else { ladder[i - 1] };
-        cats.push((color, format!("{} < dip <= {} mm", short(lo), short(*a))));
+        let lo = if i == 0 { 0.0 } else { edges[i - 1] };
+        cats.push((color, format!("{} < dip ≤ {} mm", short(lo), short(*a))));
     }
     cats.push((plotters::style::RGBColor(158, 188, 218), format!("none up to {} mm", short(opts.to_mm))));
     let px = if per.len() == 1 { (820, 640) } else { (420, 340) };
-    let png = render_heatmaps(
+    let (png, _) = render_heatmaps_headed(
         &format!(
             "{} — smallest wire dip that starts flutter ({} s dip at {} s)",
             sweep.base.name, opts.dip_s, opts.dip_at_s
         ),
+        headline,
         &panels,
         cols,
         &Scale::Ordered(cats),
         px,
+        crate::render::heatmap::BOUNDARY_LABELS,
     )?;
     write_atomic(&dir.join("trigger.png"), &png)?;
     Ok(vec!["trigger.png".into()])
@@ -442,14 +483,15 @@ pub fn write_trigger(
     let dir = set.dir();
     csv(sweep, &cells).write(&dir.join("trigger.csv"))?;
     let mut files = vec!["trigger.csv".to_string()];
-    if shard == Shard::WHOLE {
-        files.extend(render(sweep, &cells, opts, dir)?);
-    }
-    files.push("trigger.json".into());
     let stable: Vec<&TriggerCell> = cells.iter().filter(|c| c.linear_re <= 0.0 && c.error.is_none()).collect();
     let started = |c: &&&TriggerCell| c.trigger_mm.is_finite() && c.trigger_mm > 0.0;
     let subcritical = stable.iter().filter(|c| started(c) && !c.slow_transient).count();
     let slow = stable.iter().filter(|c| started(c) && c.slow_transient).count();
+    let head = headline(stable.len(), subcritical, slow, opts.to_mm);
+    if shard == Shard::WHOLE {
+        files.extend(render(sweep, &cells, opts, &head, dir)?);
+    }
+    files.push("trigger.json".into());
     let failed = cells.iter().filter(|c| c.error.is_some()).count();
     // Undisturbed runs and ladders (bisection passes come on top: at most one run per open
     // bracket and pass).
@@ -471,6 +513,8 @@ pub fn write_trigger(
         "cells": cells.len(),
         "ladder_variants": variants,
         "ladder_note": "every runnable cell's undisturbed run, then the ladder only where that run neither ends in the cycle nor fails; bisection runs not counted",
+        "headline": head,
+        "colour_edges_mm": colour_edges(opts.from_mm, opts.to_mm),
         "linearly_stable_cells_triggered": subcritical,
         "linearly_stable_cells_triggered_slow_transient": slow,
         "failed_cells": failed,
