@@ -87,6 +87,11 @@ fn class_code(c: &CellResult) -> f64 {
 pub(crate) fn preset_argument(origin: &str) -> String {
     let p = Path::new(origin);
     if p.is_file() {
+        // A file that is a bundled preset word for word loads the same by its name, anywhere.
+        let text = std::fs::read_to_string(p).unwrap_or_default();
+        if let Some((name, _)) = crate::model::preset::BUNDLED.iter().find(|(_, t)| *t == text) {
+            return name.to_string();
+        }
         return std::fs::canonicalize(p).map_or(origin.to_string(), |c| c.display().to_string());
     }
     origin

@@ -291,7 +291,7 @@ pub fn simulate(
     h.write_csv(&out.join("history.csv"))?;
     let o = &h.outcome;
     let title = format!(
-        "{}: mu = {}, V = {} m/s — {} ({:.2} Hz, contact loss {:.1} %)",
+        "{}: mu = {}, V = {} m/s — {} ({:.2} Hz, contact loss {:.1} % of the last third)",
         model.name,
         model.params.get("mu"),
         model.params.get("speed_m_per_s"),
