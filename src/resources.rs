@@ -29,6 +29,43 @@ pub struct Estimate {
     pub variant_steps: f64,
 }
 
+/// The longest a run may be expected to take (s) before it is refused unless `--allow-large`:
+/// a day, beyond which a run belongs on a cluster (shards) or in a smaller spec.
+pub const MAX_EXPECTED_S: f64 = 24.0 * 3600.0;
+
+/// An estimate with the run's expected wall time from rates measured on this machine just
+/// now, and how that time was reckoned.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    pub estimate: Estimate,
+    pub seconds: f64,
+    /// The rates and counts the time rests on, for the message.
+    pub basis: String,
+}
+
+impl Plan {
+    /// Refuse a run beyond this machine's memory or [`MAX_EXPECTED_S`], unless `allow_large`.
+    pub fn check(&self, allow_large: bool) -> Result<(), InputError> {
+        self.estimate.check(allow_large)?;
+        if !allow_large && (self.seconds.is_nan() || self.seconds > MAX_EXPECTED_S) {
+            return Err(InputError(format!(
+                "{}: expected to take about {} ({}), more than the {} a run may take here: make it smaller (maps \
+                 can be split with --shard i/n), or pass --allow-large to run it anyway",
+                self.estimate.what,
+                duration(self.seconds),
+                self.basis,
+                duration(MAX_EXPECTED_S)
+            )));
+        }
+        Ok(())
+    }
+
+    /// One line for stderr: memory, work and the expected time.
+    pub fn describe(&self) -> String {
+        format!("{}; expected time about {} ({})", self.estimate.describe(), duration(self.seconds), self.basis)
+    }
+}
+
 /// Rates measured on this machine and backend, for the cells of this run.
 #[derive(Debug, Clone, Copy, serde::Serialize)]
 pub struct Rate {

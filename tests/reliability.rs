@@ -806,3 +806,76 @@ fn a_trigger_ladder_below_any_wire_roughness_is_refused_in_plain_numbers() {
         refused(d.path(), &["trigger", &spec, "--from-mm", "1e-300", "--to-mm", "1e-299", "--out", "o"], &["1e-300"]);
     assert!(!e.contains("0000000000"), "{e}");
 }
+
+// 3 (issue 28). Long runs are estimated, and refused beyond a day unless --allow-large.
+
+#[test]
+fn trigger_tolerance_and_criticality_estimate_their_time_and_refuse_beyond_a_day() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    // 4e6 cells of 60 s runs with the default ladder: ~3e13 variant-steps, days on any CPU.
+    let big = "[[axis]]\nparam = \"mu\"\nfrom = -1.2\nto = -0.2\ncount = 2000\n[[axis]]\nparam = \"ks\"\nfrom = 2e5\nto = 1e7\ncount = 2000\n";
+    write(p, "big.toml", &spec(big, "[run]\nt_s = 60.0\n"));
+    let t0 = Instant::now();
+    refused(
+        p,
+        &["trigger", "big.toml", "--backend", "cpu", "--out", "t"],
+        &["trigger t, 4000000 cells", "expected to take about", "variant-steps/s", "--allow-large"],
+    );
+    // 1e6 cells x 2^20 units = 1e12 analyses.
+    let grid = "[[axis]]\nparam = \"mu\"\nfrom = -1.2\nto = -0.2\ncount = 1000\n[[axis]]\nparam = \"ks\"\nfrom = 2e5\nto = 1e7\ncount = 1000\n";
+    write(p, "grid.toml", &spec(grid, "[run]\nnonlinear = false\n"));
+    write(
+        p,
+        "tol.toml",
+        "[tolerance]\nname = \"huge\"\nsweep = \"grid.toml\"\nsamples = 1048576\nsampling = \"lhs\"\nseed = 1\n[[param]]\nparam = \"ks_n_per_m\"\ndist = \"normal\"\npercent = 5\n",
+    );
+    refused(
+        p,
+        &["tolerance", "tol.toml", "--out", "o"],
+        &["1000000 design(s) x 1048576 units", "expected to take about", "analyses at"],
+    );
+    // Refusals come from measured rates in seconds, not after the run started.
+    assert!(t0.elapsed() < Duration::from_secs(120), "the refusals took {:?}", t0.elapsed());
+    // Runs within the limits say what they expect before they start.
+    let small = "[[axis]]\nparam = \"mu\"\nfrom = -1.0\nto = -0.5\ncount = 3\n[[axis]]\nparam = \"ks\"\nfrom = 3e5\nto = 1e6\ncount = 2\n";
+    write(p, "small.toml", &spec(small, "[run]\nt_s = 2.0\n"));
+    for args in [
+        &["trigger", "small.toml", "--backend", "cpu", "--out", "t2"][..],
+        &[
+            "criticality",
+            "--design",
+            "frame-flutter",
+            "--steps",
+            "4",
+            "--hold-s",
+            "1",
+            "--verify-s",
+            "2",
+            "--out",
+            "c2",
+        ][..],
+    ] {
+        let o = run(p, args);
+        assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+        let e = stderr(&o);
+        assert!(e.contains("expected time about"), "{args:?}: no estimate in {e}");
+    }
+    let e = stderr(&run(
+        p,
+        &[
+            "criticality",
+            "--design",
+            "frame-flutter",
+            "--steps",
+            "4",
+            "--hold-s",
+            "1",
+            "--verify-s",
+            "2",
+            "--out",
+            "c3",
+        ],
+    ));
+    assert!(e.contains("steps/s (f64, one core)") && e.contains("1 ramp(s) of 4 holds each way"), "{e}");
+}

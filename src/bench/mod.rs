@@ -82,7 +82,13 @@ fn batch_for(model: &Model, variants: usize, cfg: &RunConfig) -> Result<Batch> {
 
 /// Run the benchmark. `scalar_variants` bounds the scalar baseline (it is slow); its rate is
 /// per variant-step, so a subset measures it fairly.
-pub fn run(model: &Model, variants: usize, steps: u32, include_software_gpu: bool) -> Result<BenchReport> {
+pub fn run(
+    model: &Model,
+    variants: usize,
+    steps: u32,
+    include_software_gpu: bool,
+    progress: &dyn crate::progress::Progress,
+) -> Result<BenchReport> {
     let mut cfg = RunConfig::new(steps as f64 * 1e-4, 1e-4);
     cfg.steps = steps;
     cfg.eval_begin_step = steps - steps / 3;
@@ -91,6 +97,7 @@ pub fn run(model: &Model, variants: usize, steps: u32, include_software_gpu: boo
     let fps = flops_per_step(n);
     let mut rows: Vec<BenchRow> = Vec::new();
     let mut notes = Vec::new();
+    progress.begin("measuring the FMA peak", 0);
     let peak = peak::measure_peak();
     let mut record = |name: String, count: usize, secs: f64, peak_gflops: Option<f64>, device: Option<f64>| {
         let rate = count as f64 * steps as f64 / secs;
@@ -109,6 +116,7 @@ pub fn run(model: &Model, variants: usize, steps: u32, include_software_gpu: boo
     };
 
     // Scalar baseline: one variant at a time, f64, one thread.
+    progress.begin("scalar f64 loop", 0);
     let scalar_n = variants.min(64);
     let sub =
         Batch { n_dof: batch.n_dof, systems: batch.systems.clone(), variants: batch.variants[..scalar_n].to_vec() };
@@ -118,6 +126,7 @@ pub fn run(model: &Model, variants: usize, steps: u32, include_software_gpu: boo
 
     for p in [Precision::F32, Precision::F64] {
         let b = CpuBackend::new(p);
+        progress.begin(&b.name(), 0);
         let t = Instant::now();
         b.run(&batch, &cfg)?;
         let at_width = peak.kernel_gflops(crate::backend::cpu::simd_bits(), p == Precision::F64);
@@ -125,6 +134,7 @@ pub fn run(model: &Model, variants: usize, steps: u32, include_software_gpu: boo
     }
     match GpuBackend::new(include_software_gpu) {
         Ok(g) => {
+            progress.begin(&g.name(), 0);
             // Warm-up run builds driver-side caches; time the second.
             let warm =
                 Batch { n_dof: batch.n_dof, systems: batch.systems.clone(), variants: batch.variants[..1].to_vec() };
@@ -138,7 +148,10 @@ pub fn run(model: &Model, variants: usize, steps: u32, include_software_gpu: boo
         }
         Err(e) => notes.push(format!("gpu backend not measured: {e}")),
     }
-    match numpy_rate(&batch, steps) {
+    progress.begin("numpy baseline", 0);
+    let numpy = numpy_rate(&batch, steps);
+    progress.end();
+    match numpy {
         Ok((count, numpy_steps, rate)) => {
             rows.push(BenchRow {
                 backend: "numpy RK4, vectorised over variants (bench/numpy_rk4.py)".into(),

@@ -490,6 +490,9 @@ pub struct ToleranceArgs {
     pub samples: Option<i64>,
     #[arg(long)]
     pub json: bool,
+    /// Run even where the memory or time estimate exceeds what this machine can give (a day).
+    #[arg(long)]
+    pub allow_large: bool,
 }
 
 #[derive(Debug, Args)]
@@ -540,6 +543,9 @@ pub struct TriggerArgs {
     pub dip_at_s: f64,
     #[arg(long)]
     pub json: bool,
+    /// Run even where the memory or time estimate exceeds what this machine can give (a day).
+    #[arg(long)]
+    pub allow_large: bool,
 }
 
 #[derive(Debug, Args)]
@@ -577,6 +583,9 @@ pub struct CriticalityArgs {
     pub out: PathBuf,
     #[arg(long)]
     pub json: bool,
+    /// Run even where the memory or time estimate exceeds what this machine can give (a day).
+    #[arg(long)]
+    pub allow_large: bool,
 }
 
 /// Where an accelerometer sits, as typed on the command line.

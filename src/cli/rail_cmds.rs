@@ -19,6 +19,7 @@ pub(super) fn load_rail(preset: &str, speed: Option<f64>, overrides: &[String]) 
 pub(super) fn rail(a: RailArgs) -> Result<()> {
     let model = load_rail(&a.preset, a.speed, &a.overrides)?;
     let precision = a.precision;
+    // Memory first (a creep-speed run can hold more samples than fit), then the time probe.
     let steps = pantoscope::rail::kernel::RailSetup::new(&model, a.dt)
         .map_err(|e| InputError(format!("{}: {e}", model.origin)))?
         .steps as f64;
@@ -28,6 +29,9 @@ pub(super) fn rail(a: RailArgs) -> Result<()> {
         variant_steps: steps,
     }
     .check(a.allow_large)?;
+    let plan = pantoscope::rail::outputs::plan(&model, a.dt, precision)?;
+    plan.check(a.allow_large)?;
+    super::progress::note(plan.describe());
     let r = pantoscope::rail::outputs::write_run(&model, a.dt, precision, &a.out)?;
     let (setup, meta, wall) = (&r.setup, &r.meta, r.wall_s);
     let (x0, x1) = model.window_m();

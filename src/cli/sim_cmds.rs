@@ -54,7 +54,13 @@ pub(super) fn bench(a: BenchArgs) -> Result<()> {
         variant_steps: 3.0 * a.variants as f64 * a.steps as f64,
     }
     .check(a.allow_large)?;
-    let report = pantoscope::bench::run(&model, a.variants, a.steps, a.allow_software_gpu)?;
+    let report = pantoscope::bench::run(
+        &model,
+        a.variants,
+        a.steps,
+        a.allow_software_gpu,
+        &super::progress::Reporter::new("bench"),
+    )?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
         return Ok(());

@@ -23,27 +23,13 @@ pub(super) fn tolerance(a: ToleranceArgs) -> Result<()> {
         }
         tol.samples = n as u32;
     }
-    let cells = match &tol.nominal {
-        Nominal::Design { .. } => {
-            if shard != Shard::WHOLE {
-                return Err(InputError("--shard splits a sweep's cells; this spec names one design".into()).into());
-            }
-            1
-        }
-        Nominal::Sweep(s) => shard.range(s.cells()).len(),
-    };
-    let units = cells as u64 * tol.samples as u64;
-    let steps = tolerance::run::run_config(&tol).steps as u64;
-    let integrated = if tol.nonlinear {
-        format!(" and {units} integrations of {steps} steps ({:.2e} variant-steps)", (units * steps) as f64)
-    } else {
-        String::new()
-    };
-    note(format!(
-        "tolerance {}: {cells} design(s) x {} units = {units} linear analyses{integrated}",
-        tol.name, tol.samples
-    ));
+    if matches!(tol.nominal, Nominal::Design { .. }) && shard != Shard::WHOLE {
+        return Err(InputError("--shard splits a sweep's cells; this spec names one design".into()).into());
+    }
     let backend = if tol.nonlinear { Some(a.backend.select()?) } else { None };
+    let plan = tolerance::run::plan(&tol, shard, backend.as_deref())?;
+    plan.check(a.allow_large)?;
+    note(plan.describe());
     let run = tolerance::write_tolerance(&tol, backend.as_deref(), shard, &a.out, &Reporter::new("tolerance"))?;
     report(a.json, &run.meta, &run.summary, &a.out)
 }
@@ -79,18 +65,10 @@ pub(super) fn trigger(a: TriggerArgs) -> Result<()> {
         dip_at_s: a.dip_at_s,
     };
     opts.check(sweep.run.t_s).map_err(InputError)?;
-    let cells = shard.range(sweep.cells()).len();
-    let cfg = pantoscope::RunConfig::new(sweep.run.t_s, sweep.run.dt_s);
-    let v = cells * (opts.rungs + 1);
-    note(format!(
-        "trigger {}: {cells} cells x {} rungs = {v} variants of {} steps ({:.2e} variant-steps), then up to {} bisection passes",
-        sweep.name,
-        opts.rungs + 1,
-        cfg.steps,
-        v as f64 * cfg.steps as f64,
-        opts.bisect
-    ));
     let backend = a.backend.select()?;
+    let plan = pantoscope::trigger::plan(&sweep, &opts, shard, backend.as_ref())?;
+    plan.check(a.allow_large)?;
+    note(plan.describe());
     let reporter = Reporter::new("trigger");
     let run = pantoscope::trigger::write_trigger(&sweep, backend.as_ref(), &opts, shard, &a.out, &reporter)?;
     report(a.json, &run.meta, &run.summary, &a.out)
@@ -108,10 +86,18 @@ pub(super) fn criticality(a: CriticalityArgs) -> Result<()> {
                 SideArg::Both => return Err(InputError("--side: ramp one side, kb or kf".into()).into()),
             };
             let model = pantoscope::load_design(d)?;
+            let plan = criticality::plan(&model, &opts, 1, 1)?;
+            plan.check(a.allow_large)?;
+            note(plan.describe());
             criticality::write_design(&model, d, side, &opts, &a.out, &Reporter::new("criticality"))?
         }
         (None, Some(p)) => match pantoscope::atlas::spec::load_any(p)? {
             pantoscope::atlas::spec::AnySweep::Friction(s) => {
+                // The polylines are known once the boundary is found: the estimate is per one.
+                let mut plan = criticality::plan(&s.base, &opts, a.points, a.points)?;
+                plan.estimate.what += " a boundary polyline";
+                plan.check(a.allow_large)?;
+                note(plan.describe());
                 criticality::write_sweep(&s, a.points, &opts, &a.out, &Reporter::new("criticality"))?
             }
             pantoscope::atlas::spec::AnySweep::Rail(_) => {

@@ -259,3 +259,36 @@ pub fn write_run(model: &RailModel, dt: f64, precision: Precision, out: &Path) -
     set.commit()?;
     Ok(RailRun { stats, setup, wall_s: wall, meta, filter_lag_m, trends, warnings })
 }
+
+/// What one rail run of `model` will take: its samples in memory and the expected time, at
+/// the rate per step of the same model measured now on a shorter run (the same section and
+/// modes at a higher speed: a step costs the same at any speed).
+pub fn plan(model: &RailModel, dt: f64, precision: Precision) -> Result<crate::resources::Plan> {
+    use crate::resources::{Estimate, Plan, RAIL_SAMPLE_BYTES};
+    let setup = RailSetup::new(model, dt).map_err(|e| InputError(format!("{}: {e}", model.origin)))?;
+    let steps = setup.steps as f64;
+    const PROBE_STEPS: f64 = 20_000.0;
+    let mut probe = model.clone();
+    if steps > PROBE_STEPS {
+        let v = model.speed() * steps / PROBE_STEPS;
+        probe.apply_overrides(&[format!("speed_m_per_s={v}")])?;
+    }
+    let probe_setup = RailSetup::new(&probe, dt).map_err(|e| InputError(format!("{}: {e}", model.origin)))?;
+    let t0 = std::time::Instant::now();
+    let _ = run::with_history(&probe_setup, precision);
+    let steps_per_s = probe_setup.steps as f64 / t0.elapsed().as_secs_f64().max(1e-9);
+    Ok(Plan {
+        estimate: Estimate {
+            what: format!("rail run, {steps} samples recorded"),
+            bytes: steps * RAIL_SAMPLE_BYTES,
+            variant_steps: steps,
+        },
+        seconds: steps / steps_per_s,
+        basis: format!(
+            "{} steps at {} steps/s ({}), measured on this model just now",
+            crate::io::sig4(steps),
+            crate::io::sig4(steps_per_s),
+            precision.label()
+        ),
+    })
+}

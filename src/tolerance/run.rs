@@ -434,3 +434,49 @@ pub fn write_tolerance(
         }
     }
 }
+
+/// What a tolerance run of `shard` will take: its unit analyses (and integrations where the
+/// spec asks for them) and the expected time at rates measured now on the nominal design (the
+/// sweep's base): a linear analysis on the host, all cores busy, and `backend`'s integration.
+pub fn plan(tol: &Tolerance, shard: Shard, backend: Option<&dyn Backend>) -> Result<crate::resources::Plan> {
+    use crate::resources::{Estimate, Plan, ATLAS_CELL_BYTES, VARIANT_BYTES};
+    let (cells, model) = match &tol.nominal {
+        Nominal::Design { model, .. } => (1usize, model),
+        Nominal::Sweep(s) => (shard.range(s.cells()).len(), &s.base),
+    };
+    let units = cells as f64 * tol.samples as f64;
+    let threads = rayon::current_num_threads() as f64;
+    let sys = model.system()?;
+    let analyses_per_s = crate::atlas::measure_rate(1 << 12, |n| {
+        for _ in 0..n {
+            crate::linear::max_growth_rate(&sys)?;
+        }
+        Ok(n)
+    })? * threads;
+    let cfg = run_config(tol);
+    let integrate = tol.nonlinear && backend.is_some();
+    let variant_steps = if integrate { units * cfg.steps as f64 } else { 0.0 };
+    let mut basis =
+        format!("{} analyses at {}/s on {} threads", crate::io::sig4(units), crate::io::sig4(analyses_per_s), threads);
+    let mut seconds = units / analyses_per_s;
+    if let (true, Some(b)) = (integrate, backend) {
+        let n = b.chunk_hint().clamp(1, crate::atlas::PROBE_VARIANTS).min(tol.samples as usize);
+        let batch = Batch::from_systems(&vec![sys.clone(); n], &cfg)?;
+        let rate = crate::atlas::measure_rate(cfg.steps as usize, |steps| {
+            let c = RunConfig::new(steps as f64 * cfg.dt, cfg.dt);
+            b.run(&batch, &c)?;
+            Ok(n * c.steps as usize)
+        })?;
+        seconds += variant_steps / rate;
+        basis += &format!(", then {} variant-steps/s on {}", crate::io::sig4(rate), b.name());
+    }
+    Ok(Plan {
+        estimate: Estimate {
+            what: format!("tolerance {}, {cells} design(s) x {} units", tol.name, tol.samples),
+            bytes: cells as f64 * ATLAS_CELL_BYTES + threads * tol.samples as f64 * VARIANT_BYTES,
+            variant_steps,
+        },
+        seconds,
+        basis: basis + ", measured on the nominal design just now",
+    })
+}

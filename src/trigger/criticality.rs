@@ -689,3 +689,32 @@ pub fn write_sweep(
     progress.end();
     Ok(CriticalityRun { files, summary: vec![tally], meta })
 }
+
+/// What `ramps` ramps of `model` under `opts` will take, `parallel` of them at a time (the
+/// sweep form ramps its points in parallel): integration steps and the expected time at the
+/// serial f64 rate of this model's own hold, measured now.
+pub fn plan(model: &Model, opts: &RampOptions, ramps: usize, parallel: usize) -> Result<crate::resources::Plan> {
+    use crate::resources::{Estimate, Plan};
+    let per_ramp = ((2 * opts.steps) as f64 * opts.segment_s + opts.verify_s) / opts.dt_s;
+    let mu = model.params.get("mu");
+    let steps_per_s = crate::atlas::measure_rate(1 << 20, |steps| {
+        let cfg = RunConfig::new(steps as f64 * opts.dt_s, opts.dt_s);
+        hold(model, mu, None, &cfg)?;
+        Ok(cfg.steps as usize)
+    })?;
+    let lanes = parallel.clamp(1, rayon::current_num_threads()) as f64;
+    let total = per_ramp * ramps as f64;
+    Ok(Plan {
+        estimate: Estimate {
+            what: format!("criticality, {ramps} ramp(s) of {} holds each way", opts.steps),
+            bytes: ramps as f64 * (2 * opts.steps) as f64 * 4096.0,
+            variant_steps: total,
+        },
+        seconds: total / (steps_per_s * lanes),
+        basis: format!(
+            "{} steps a ramp at {} steps/s (f64, one core), {lanes} at a time, measured on this design just now",
+            crate::io::sig4(per_ramp),
+            crate::io::sig4(steps_per_s)
+        ),
+    })
+}

@@ -542,3 +542,38 @@ pub fn write_trigger(
     progress.end();
     Ok(TriggerRun { files, summary, meta })
 }
+
+/// What a trigger map of `shard` will take: memory, integration work (at most: every cell's
+/// undisturbed run and ladder, and one run per cell and bisection pass) and the expected time
+/// at the rates of this sweep's own cells on `backend`, measured now.
+pub fn plan(
+    sweep: &Sweep,
+    opts: &TriggerOptions,
+    shard: Shard,
+    backend: &dyn Backend,
+) -> Result<crate::resources::Plan> {
+    use crate::atlas::SweepKind;
+    use crate::resources::{Estimate, Plan, ATLAS_CELL_BYTES, VARIANT_BYTES};
+    let cells = shard.range(sweep.cells()).len() as f64;
+    let steps = (sweep.run.t_s / sweep.run.dt_s).round();
+    let runs = cells * (opts.rungs + 1 + opts.bisect) as f64;
+    let in_flight = (cells * (opts.rungs + 1) as f64).min(2.0 * crate::backend::GPU_CHUNK as f64);
+    let estimate = Estimate {
+        what: format!("trigger {}, {cells} cells", sweep.name),
+        bytes: cells * ATLAS_CELL_BYTES + in_flight * VARIANT_BYTES,
+        variant_steps: runs * steps,
+    };
+    let mut probe = sweep.clone();
+    probe.run.nonlinear = true;
+    let rate = probe.rate(Some(backend), shard)?;
+    Ok(Plan {
+        seconds: rate.seconds(cells, estimate.variant_steps),
+        basis: format!(
+            "at most {} runs of {steps} steps at {} variant-steps/s on {}, measured on this sweep's cells just now",
+            crate::io::sig4(runs),
+            crate::io::sig4(rate.variant_steps_per_s),
+            backend.name()
+        ),
+        estimate,
+    })
+}
