@@ -38,6 +38,14 @@ fn refused(cwd: &Path, args: &[&str], needles: &[&str]) -> String {
     e
 }
 
+/// Success; its stderr.
+#[track_caller]
+fn ok_stderr(cwd: &Path, args: &[&str]) -> String {
+    let o = run(cwd, args);
+    assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+    stderr(&o)
+}
+
 #[track_caller]
 fn ok(cwd: &Path, args: &[&str]) -> String {
     let o = run(cwd, args);
@@ -449,6 +457,29 @@ fn linear_only_shards_merge_into_the_linear_only_atlas() {
     ok(p, &["merge", "s.toml", "s0", "s1", "s2", "--out", "m", "--quiet"]);
     let read = |f: &str| std::fs::read_to_string(p.join(f)).unwrap();
     assert_eq!(read("m/atlas.csv"), read("whole/atlas.csv"), "the merged linear-only atlas is the unsharded one");
+    // Shards of `atlas --refine N` over a spec without refinement merge into that atlas.
+    ok(p, &["atlas", "s.toml", "--refine", "1", "--backend", "cpu", "--out", "rwhole", "--quiet"]);
+    for i in 0..2 {
+        let out = format!("r{i}");
+        ok(
+            p,
+            &[
+                "atlas",
+                "s.toml",
+                "--refine",
+                "1",
+                "--backend",
+                "cpu",
+                "--shard",
+                &format!("{i}/2"),
+                "--out",
+                &out,
+                "--quiet",
+            ],
+        );
+    }
+    ok(p, &["merge", "s.toml", "r0", "r1", "--out", "rm", "--quiet"]);
+    assert_eq!(read("rm/atlas.csv"), read("rwhole/atlas.csv"), "the merged refined atlas is the unsharded one");
     // A linear-only shard does not mix with an integrated one.
     ok(p, &["atlas", "s.toml", "--shard", "2/3", "--backend", "cpu", "--out", "n2", "--quiet"]);
     refused(p, &["merge", "s.toml", "s0", "s1", "n2", "--out", "m2"], &["n2", "different sweep", "run"]);
@@ -840,42 +871,20 @@ fn trigger_tolerance_and_criticality_estimate_their_time_and_refuse_beyond_a_day
     // Runs within the limits say what they expect before they start.
     let small = "[[axis]]\nparam = \"mu\"\nfrom = -1.0\nto = -0.5\ncount = 3\n[[axis]]\nparam = \"ks\"\nfrom = 3e5\nto = 1e6\ncount = 2\n";
     write(p, "small.toml", &spec(small, "[run]\nt_s = 2.0\n"));
-    for args in [
-        &["trigger", "small.toml", "--backend", "cpu", "--out", "t2"][..],
-        &[
-            "criticality",
-            "--design",
-            "frame-flutter",
-            "--steps",
-            "4",
-            "--hold-s",
-            "1",
-            "--verify-s",
-            "2",
-            "--out",
-            "c2",
-        ][..],
+    let crit = "criticality --design frame-flutter --steps 4 --hold-s 1 --verify-s 2 --out c2";
+    // A fine step: the rail probe runs faster only as far as a valid window allows.
+    let e = ok_stderr(p, &["rail", "--preset", "rail-thesis-1dof", "--speed", "50", "--dt", "1e-5", "--out", "r"]);
+    assert!(e.contains("expected time about") && e.contains("steps/s (f64)"), "{e}");
+    for (args, needles) in [
+        ("trigger small.toml --backend cpu --out t2", &["expected time about", "runs of 20000 steps"][..]),
+        (crit, &["expected time about", "steps/s (f64, one core)", "1 ramp(s) of 4 holds each way"][..]),
     ] {
-        let o = run(p, args);
+        let args: Vec<&str> = args.split(' ').collect();
+        let o = run(p, &args);
         assert!(o.status.success(), "{args:?}: {}", stderr(&o));
         let e = stderr(&o);
-        assert!(e.contains("expected time about"), "{args:?}: no estimate in {e}");
+        for n in needles {
+            assert!(e.contains(n), "{args:?}: `{n}` not in {e}");
+        }
     }
-    let e = stderr(&run(
-        p,
-        &[
-            "criticality",
-            "--design",
-            "frame-flutter",
-            "--steps",
-            "4",
-            "--hold-s",
-            "1",
-            "--verify-s",
-            "2",
-            "--out",
-            "c3",
-        ],
-    ));
-    assert!(e.contains("steps/s (f64, one core)") && e.contains("1 ramp(s) of 4 holds each way"), "{e}");
 }

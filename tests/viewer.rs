@@ -439,7 +439,10 @@ fn served_page_runs_a_clicked_cell_as_simulate_does() {
     assert!(url.ends_with('/'), "{url}");
     let addr = url.trim_start_matches("http://").trim_end_matches('/').to_string();
     // Refusals, each with its reason.
-    let get = |path: &str| raw_http(&addr, &format!("GET {path} HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n"));
+    let get =
+        |path: &str| raw_http(&addr, &format!("GET {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n"));
+    // A foreign name for this address (DNS rebinding) is refused.
+    assert_eq!(raw_http(&addr, "GET / HTTP/1.1\r\nHost: evil.example:80\r\nConnection: close\r\n\r\n").0, 421);
     let (s, body) = get("/../../etc/passwd");
     assert_eq!(s, 403, "{body}");
     assert!(!body.contains("root:"), "{body}");
@@ -450,14 +453,15 @@ fn served_page_runs_a_clicked_cell_as_simulate_does() {
     assert_eq!(get("/api/cell?cell=1e3").0, 400);
     assert_eq!(get("/api/cell?panel=1&cell=0").0, 400);
     assert_eq!(get(&format!("/{}", "a".repeat(3000))).0, 414);
-    assert_eq!(
-        raw_http(&addr, "POST / HTTP/1.1\r\nHost: x\r\nContent-Length: 2\r\nConnection: close\r\n\r\nhi").0,
-        405
-    );
-    assert_eq!(
-        raw_http(&addr, "GET / HTTP/1.1\r\nHost: x\r\nContent-Length: 5\r\nConnection: close\r\n\r\nhello").0,
-        413
-    );
+    let with_body = |m: &str, body: &str| {
+        let rq = format!(
+            "{m} / HTTP/1.1\r\nHost: {addr}\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{body}",
+            body.len()
+        );
+        raw_http(&addr, &rq).0
+    };
+    assert_eq!(with_body("POST", "hi"), 405);
+    assert_eq!(with_body("GET", "hello"), 413);
     assert_eq!(get("/").0, 200);
     // The page over HTTP loads nothing but its own server's files.
     let profile = p.join("profile");

@@ -67,7 +67,8 @@
   // Round tick values in [lo, hi]: 1-2-5 steps, or decades on a log axis.
   function niceTicks(lo, hi, log, n) {
     if (lo > hi) [lo, hi] = [hi, lo];
-    if (!(hi > lo)) return [lo];
+    // A range of a few ulps has no round ticks (and would never end the loop below).
+    if (!(hi > lo) || hi - lo <= 1e-9 * Math.max(Math.abs(lo), Math.abs(hi))) return [lo];
     if (log && lo > 0) {
       const t = [];
       const d0 = Math.floor(Math.log10(lo)), d1 = Math.ceil(Math.log10(hi));
@@ -158,7 +159,8 @@
       state.axisSelects = [sx, sy];
     }
     function pickAxes(x, y) {
-      if (x === y) y = state.xa === x ? state.ya : state.xa; // choosing the other's axis swaps them
+      // Choosing the other selector's axis swaps the two.
+      if (x === y) { if (x === state.xa) x = state.ya; else y = state.xa; }
       state.xa = x; state.ya = y; state.view = null; state.sel = null;
       state.axisSelects[0].value = x; state.axisSelects[1].value = y;
       buildSliders(); drawAll();
@@ -451,6 +453,7 @@
       });
       cv.addEventListener("mousedown", (ev) => {
         if (ev.button !== 0) return;
+        state.dragged = false;
         state.drag = { x: ev.clientX, y: ev.clientY, moved: false, pw, ph };
         ev.preventDefault();
       });
@@ -499,8 +502,11 @@
           const col = map.panels[p].columns.find((x) => x.key === Q.q.key);
           if (col && col.num) lines.push("  " + map.panels[p].title + ": " + fmt(col.num[c]));
         });
-        const cls = map.panels[0].columns.find((x) => x.key === "class");
-        if (cls) [0, state.diff].forEach((p) => { const cc = map.panels[p].columns.find((x) => x.key === "class"); const t = colValue(cc, c); if (t) lines.push("  " + map.panels[p].title + ": " + t); });
+        [0, state.diff].forEach((p) => {
+          const cc = map.panels[p].columns.find((x) => x.key === "class");
+          const t = cc ? colValue(cc, c) : "";
+          if (t) lines.push("  " + map.panels[p].title + ": " + t);
+        });
         return lines;
       }
       for (const col of panel.columns) {

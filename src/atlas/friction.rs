@@ -522,7 +522,8 @@ fn row_consistent(r: &CellResult, stable: &str, class: &str) -> std::result::Res
             Err("class = non_finite with finite outcome numbers".into())
         };
     }
-    if !(0.0..=1.0).contains(&loss) {
+    // A sum of f32 steps over the window can round a little past a whole window.
+    if !(-1e-9..=1.0 + 1e-3).contains(&loss) {
         return Err(format!("contact_loss_fraction = {loss}: expected 0 to 1"));
     }
     let cycle = loss > crate::sim::LOSS_FRACTION_THRESHOLD;
@@ -568,11 +569,14 @@ pub fn as_sharded(sweep: &Sweep, first_shard: &Path) -> Sweep {
     let recorded = std::fs::read_to_string(first_shard.join("atlas.json"))
         .ok()
         .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok());
-    let linear_only = recorded.is_some_and(|m| m["sweep"]["run"]["nonlinear"] == json!(false));
     let mut s = sweep.clone();
-    if linear_only && s.run.nonlinear {
+    let Some(run) = recorded.as_ref().map(|m| &m["sweep"]["run"]) else { return s };
+    if run["nonlinear"] == json!(false) && s.run.nonlinear {
         // As `atlas --linear-only` does: the rest of the run (refine included) as the spec says.
         s.run.nonlinear = false;
+    } else if s.run.nonlinear {
+        // `atlas --refine N` (or `--refine 0`) over the spec's [run] refine.
+        s.run.refine = run["refine"].as_u64().and_then(|n| u32::try_from(n).ok());
     }
     s
 }

@@ -123,9 +123,11 @@ pub fn scan(
         "run": cfg,
         "integration_seconds": timings.nonlinear_s,
         "outcomes": cells.iter().map(|c| c.outcome).collect::<Vec<_>>(),
-        "files": ["scan.csv", "scan.png"],
+        "files": ["scan.csv", "scan.png", "scan.json", "index.html"],
     });
     write_json(&out.join("scan.json"), &meta)?;
+    let line = format!("{} variants along {key} from {from} to {to} on {}", values.len(), backend.name());
+    crate::render::viewer::write_folder_page(out, &format!("scan of {}", model.name), vec![line])?;
     set.commit()?;
     Ok(ScanRun { key, values, cells, integration_seconds: timings.nonlinear_s, meta })
 }

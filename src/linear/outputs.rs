@@ -89,9 +89,11 @@ pub fn write_frf(model: &Model, fmin: f64, fmax: f64, points: usize, out: &Path)
         "peak_prominence_db": PEAK_PROMINENCE_DB,
         "free_peaks": free_peaks,
         "contact_peaks": contact_peaks,
-        "files": ["frf.csv", "frf.png"],
+        "files": ["frf.csv", "frf.png", "frf.json", "index.html"],
     });
     write_json(&out.join("frf.json"), &meta)?;
+    let line = format!("vertical accelerance at the strip, {fmin} to {fmax} Hz, free and in contact");
+    crate::render::viewer::write_folder_page(out, &format!("FRF of {}", model.name), vec![line])?;
     set.commit()?;
     Ok(FrfRun { free_peaks, contact_peaks, meta })
 }
@@ -225,9 +227,11 @@ pub fn write_track(
         "tracks": tr.tracks.len(),
         "coupling_pair": tr.coupling_pair,
         "max_re_per_track": tr.tracks.iter().map(|t| (t.id, t.max_re())).collect::<Vec<_>>(),
-        "files": ["track.csv", "track.png"],
+        "files": ["track.csv", "track.png", "track.json", "index.html"],
     });
     write_json(&out.join("track.json"), &meta)?;
+    let line = format!("{} modes tracked along {key} from {from} to {to} in {steps} steps", tr.tracks.len());
+    crate::render::viewer::write_folder_page(out, &format!("mode tracking of {}", model.name), vec![line])?;
     set.commit()?;
     Ok(TrackRun { tracking: tr, meta })
 }

@@ -268,12 +268,19 @@ pub fn plan(model: &RailModel, dt: f64, precision: Precision) -> Result<crate::r
     let setup = RailSetup::new(model, dt).map_err(|e| InputError(format!("{}: {e}", model.origin)))?;
     let steps = setup.steps as f64;
     const PROBE_STEPS: f64 = 20_000.0;
-    let mut probe = model.clone();
-    if steps > PROBE_STEPS {
-        let v = model.speed() * steps / PROBE_STEPS;
-        probe.apply_overrides(&[format!("speed_m_per_s={v}")])?;
-    }
-    let probe_setup = RailSetup::new(&probe, dt).map_err(|e| InputError(format!("{}: {e}", model.origin)))?;
+    // As fast as keeps a valid statistics window (halving the speed-up until the setup takes
+    // it); at worst the run itself.
+    let mut factor = (steps / PROBE_STEPS).max(1.0);
+    let probe_setup = loop {
+        let mut probe = model.clone();
+        let fast =
+            factor > 1.0 && probe.apply_overrides(&[format!("speed_m_per_s={}", model.speed() * factor)]).is_ok();
+        match RailSetup::new(if fast { &probe } else { model }, dt) {
+            Ok(s) => break s,
+            Err(_) if fast => factor /= 2.0,
+            Err(e) => return Err(InputError(format!("{}: {e}", model.origin)).into()),
+        }
+    };
     let t0 = std::time::Instant::now();
     let _ = run::with_history(&probe_setup, precision);
     let steps_per_s = probe_setup.steps as f64 / t0.elapsed().as_secs_f64().max(1e-9);

@@ -253,7 +253,10 @@ pub fn short_number(cell: &str) -> Option<String> {
         return None;
     }
     let a = v.abs();
-    let s = if a != 0.0 && !(1e-4..1e6).contains(&a) {
+    if a == 0.0 {
+        return (cell != "0").then(|| "0".to_string());
+    }
+    let s = if !(1e-4..1e6).contains(&a) {
         let e = format!("{v:.5e}");
         let (m, x) = e.split_once('e')?;
         let m = if m.contains('.') { m.trim_end_matches('0').trim_end_matches('.') } else { m };
@@ -274,9 +277,20 @@ pub fn short_number(cell: &str) -> Option<String> {
 /// Markdown (a report) as HTML: CommonMark with tables; raw HTML in the text is shown as
 /// text, never interpreted, so a report quoting user input cannot inject markup.
 pub fn markdown_html(text: &str) -> String {
-    use pulldown_cmark::{html, Event, Options, Parser};
+    use pulldown_cmark::{html, CowStr, Event, Options, Parser, Tag};
+    // Links to the web, to mail, or within the folder; any other scheme (javascript:) is dropped.
+    let safe = |url: &str| {
+        let scheme = url.split_once(':').map(|(s, _)| s).filter(|s| !s.contains('/') && !s.contains('#'));
+        scheme.is_none_or(|s| matches!(s.to_ascii_lowercase().as_str(), "http" | "https" | "mailto"))
+    };
     let parser = Parser::new_ext(text, Options::ENABLE_TABLES | Options::ENABLE_STRIKETHROUGH).map(|e| match e {
         Event::Html(t) | Event::InlineHtml(t) => Event::Text(t),
+        Event::Start(Tag::Link { link_type, dest_url, title, id }) if !safe(&dest_url) => {
+            Event::Start(Tag::Link { link_type, dest_url: CowStr::from("#"), title, id })
+        }
+        Event::Start(Tag::Image { link_type, dest_url, title, id }) if !safe(&dest_url) => {
+            Event::Start(Tag::Image { link_type, dest_url: CowStr::from("#"), title, id })
+        }
         e => e,
     });
     let mut out = String::new();
@@ -466,6 +480,8 @@ mod text_tests {
         assert_eq!(short_number("9.34221391022292").as_deref(), Some("9.34221"));
         assert_eq!(short_number("1.2345678e-7").as_deref(), Some("1.23457e-7"));
         assert_eq!(short_number("0.5"), None);
+        assert_eq!(short_number("0.000000000").as_deref(), Some("0"));
+        assert_eq!(short_number("-0.000000000").as_deref(), Some("0"));
         assert_eq!(short_number("collisional_limit_cycle"), None);
     }
 
@@ -475,6 +491,9 @@ mod text_tests {
             "# Title\n\n| a | b |\n|---|---|\n| 1 | 2 |\n\n<script>x()</script>\n\nsee <img src=x onerror=y> *em*\n",
         );
         assert!(!h.contains("<img") && h.contains("&lt;img"), "{h}");
+        let l = markdown_html("[a](javascript:alert(1)) [b](JavaScript:x) [c](https://x.org/) [d](report.md#x)");
+        assert!(!l.to_lowercase().contains("javascript:"), "{l}");
+        assert!(l.contains("href=\"https://x.org/\"") && l.contains("href=\"report.md#x\""), "{l}");
         assert!(h.contains("<h1>Title</h1>") && h.contains("<table>") && h.contains("<em>em</em>"), "{h}");
         assert!(!h.contains("<script>") && h.contains("&lt;script&gt;"), "{h}");
     }

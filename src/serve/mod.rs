@@ -229,6 +229,19 @@ impl Server {
     }
 
     fn route(&self, rq: &Request) -> Answer {
+        // The page's own address only: a foreign site rebinding its name to 127.0.0.1 (DNS
+        // rebinding) sends its own name as Host and is refused.
+        let port = self.port();
+        let host = rq.headers().iter().find(|h| h.field.equiv("Host")).map(|h| h.value.as_str().to_string());
+        if !host.as_deref().is_some_and(|h| h == format!("127.0.0.1:{port}") || h == format!("localhost:{port}")) {
+            return Answer::text(
+                421,
+                format!(
+                    "Host {:?}: this server answers only 127.0.0.1:{port} or localhost:{port}",
+                    host.unwrap_or_default()
+                ),
+            );
+        }
         if !matches!(rq.method(), Method::Get | Method::Head) {
             return Answer::text(405, format!("{}: only GET and HEAD are served", rq.method()));
         }
@@ -259,12 +272,19 @@ impl Server {
             Ok(x) => x,
             Err(e) => return Answer::error(400, e),
         };
-        // A permit or a refusal: the machine computes at most MAX_CONCURRENT_CELLS at once.
+        // A permit or a refusal: the machine computes at most MAX_CONCURRENT_CELLS at once. The
+        // permit is returned however the computation ends (a panic included).
+        struct Permit<'a>(&'a AtomicUsize);
+        impl Drop for Permit<'_> {
+            fn drop(&mut self) {
+                self.0.fetch_sub(1, Ordering::AcqRel);
+            }
+        }
+        let _permit = Permit(&self.busy);
         if self.busy.fetch_add(1, Ordering::AcqRel) >= MAX_CONCURRENT_CELLS {
-            self.busy.fetch_sub(1, Ordering::AcqRel);
             return Answer::error(503, format!("busy: {MAX_CONCURRENT_CELLS} cells are being computed; try again"));
         }
-        let r = (|| {
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
             let panels = cell::panels(&self.root)?;
             let p = panels.get(panel).ok_or_else(|| {
                 CellError::BadRequest(format!(
@@ -273,8 +293,8 @@ impl Server {
                 ))
             })?;
             p.run(cell)
-        })();
-        self.busy.fetch_sub(1, Ordering::AcqRel);
+        }))
+        .unwrap_or_else(|_| Err(CellError::Failed(format!("cell {cell}: the computation failed unexpectedly"))));
         match r {
             Ok(report) => Answer::json(200, &report),
             Err(e @ CellError::BadRequest(_)) => Answer::error(400, e.to_string()),

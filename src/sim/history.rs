@@ -299,15 +299,16 @@ pub fn simulate(
         o.frequency_hz,
         100.0 * o.contact_loss_fraction
     );
-    crate::io::write_atomic(&out.join("history.png"), &crate::render::render_png(&h.figure(title))?)?;
+    crate::io::write_atomic(&out.join("history.png"), &crate::render::render_png(&h.figure(title.clone()))?)?;
     let meta = serde_json::json!({
         "provenance": crate::io::Provenance::new("simulate", model),
         "backend": "cpu scalar (history recorder)",
         "run": cfg,
         "outcome": o,
-        "files": ["history.csv", "history.png"],
+        "files": ["history.csv", "history.png", "outcome.json", "index.html"],
     });
     crate::io::write_json(&out.join("outcome.json"), &meta)?;
+    crate::render::viewer::write_folder_page(out, &format!("simulate: {}", model.name), vec![title])?;
     set.commit()?;
     Ok((h, meta))
 }

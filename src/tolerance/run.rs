@@ -445,11 +445,12 @@ pub fn plan(tol: &Tolerance, shard: Shard, backend: Option<&dyn Backend>) -> Res
         Nominal::Sweep(s) => (shard.range(s.cells()).len(), &s.base),
     };
     let units = cells as f64 * tol.samples as f64;
-    let threads = rayon::current_num_threads() as f64;
+    // Cells run in parallel, the units of one cell in order (the design form: one cell).
+    let threads = rayon::current_num_threads().min(cells).max(1) as f64;
     let sys = model.system()?;
     let analyses_per_s = crate::atlas::measure_rate(1 << 12, |n| {
         for _ in 0..n {
-            crate::linear::max_growth_rate(&sys)?;
+            crate::linear::max_growth_rate(&model.system()?)?;
         }
         Ok(n)
     })? * threads;
