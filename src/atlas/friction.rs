@@ -44,6 +44,20 @@ pub struct CellResult {
 }
 
 impl CellResult {
+    /// A cell known only by its Re(λ)max (a tolerance map's nominal designs, a trigger map's
+    /// cells): enough for the exact linear boundary.
+    pub fn linear(cell: usize, linear_re: f64, error: Option<String>) -> CellResult {
+        CellResult {
+            cell,
+            linear_re,
+            linear_freq: f64::NAN,
+            linear_zeta: f64::NAN,
+            outcome: None,
+            error,
+            resolution: None,
+        }
+    }
+
     pub fn failed(&self) -> bool {
         self.error.is_some()
     }

@@ -293,17 +293,7 @@ fn linear_curves(sweep: &Sweep, re: impl Iterator<Item = (usize, f64)>) -> Vec<V
     if sweep.axes.len() < 2 {
         return Vec::new();
     }
-    let cells: Vec<CellResult> = re
-        .map(|(cell, linear_re)| CellResult {
-            cell,
-            linear_re,
-            linear_freq: f64::NAN,
-            linear_zeta: f64::NAN,
-            outcome: None,
-            error: None,
-            resolution: None,
-        })
-        .collect();
+    let cells: Vec<CellResult> = re.map(|(cell, re)| CellResult::linear(cell, re, None)).collect();
     super::boundary::curves(sweep, &cells)
         .into_iter()
         .filter(|c| c.kind == "linear")

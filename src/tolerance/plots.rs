@@ -97,18 +97,8 @@ pub fn render(
     }
     let (per, cols) = panel_slices(sweep);
     // The nominal designs' exact linear boundary (the atlas' Illinois crossings).
-    let nominal: Vec<CellResult> = cells
-        .iter()
-        .map(|c| CellResult {
-            cell: c.cell,
-            linear_re: c.estimate.nominal_re_max,
-            linear_freq: f64::NAN,
-            linear_zeta: f64::NAN,
-            outcome: None,
-            error: c.error.clone(),
-            resolution: None,
-        })
-        .collect();
+    let nominal: Vec<CellResult> =
+        cells.iter().map(|c| CellResult::linear(c.cell, c.estimate.nominal_re_max, c.error.clone())).collect();
     let curves = crate::atlas::boundary::curves(sweep, &nominal);
     let lookup = |c: usize| cells.get(c).filter(|r| r.cell == c).or_else(|| cells.iter().find(|r| r.cell == c));
     let spreads = spread_text(tol);
