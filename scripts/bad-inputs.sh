@@ -2,7 +2,7 @@
 # Bad, edge and load inputs against the release binary, each expected to be refused (exit 2,
 # a message on stderr, no output folder left). Prints one line per input that is not, and
 # the counts per class: panics, hangs (over 60 s), silent acceptances (exit 0), other exit
-# codes, unclear messages, partial outputs. Usage: scripts/bad-inputs.sh [path/to/pantoscope]
+# codes, unclear messages (no `error:` line, or a number of 25+ characters), partial outputs. Usage: scripts/bad-inputs.sh [path/to/pantoscope]
 set -u
 BIN=${1:-$(cd "$(dirname "$0")/.." && pwd)/target/release/pantoscope}
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
@@ -62,6 +62,13 @@ tolspec 2 'percent = 5' 5 '' few.toml
 tolspec 64 'percent = 0' 0 '' zerospread.toml
 tolspec 64 'sigma = 1e300' 5 '' hugespread.toml
 ln -s nowhere dangling
+# Issue 28 item 10: a response beyond any transducer, histories too short to read, an axis a
+# lumped pantograph does not respond to.
+cp -r ds ds_hugefrf; awk -F, 'NR==5{$2="1e308"}1' OFS=, ds/frf.csv > ds_hugefrf/frf.csv
+cp -r ds ds_short1; head -2 ds/run_kb.csv > ds_short1/run_kb.csv
+cp -r ds ds_short10; head -11 ds/run_kb.csv > ds_short10/run_kb.csv
+printf '[atlas]\nname = "r"\npreset = "rail-thesis-1dof"\n[[axis]]\nparam = "mu"\nfrom = -1\nto = 0\ncount = 2\n' > railmu.toml
+printf '[atlas]\nname = "s"\npreset = "single-mass-thesis"\n[[axis]]\nparam = "mu"\nfrom = -1\nto = 0\ncount = 2\n' > lumpedmu.toml
 
 INPUTS=(
 "diagnose --data ds_fifo --out o"
@@ -187,6 +194,20 @@ INPUTS=(
 "diagnose --data ds_passwd --out o"
 "diagnose --data ds --frame-template double-mass --out o"
 "diagnose-bench --scenario spam"
+"replay --data ds_hugefrf --out o"
+"replay --data ds_short1 --out o"
+"replay --data ds_short10 --out o"
+"atlas railmu.toml --out o"
+"atlas lumpedmu.toml --out o"
+"rail --preset rail-thesis-1dof --set wire_amplitude_mm=100 --set wire_wavelength_m=0.001 --out o"
+"frf --preset frame-flutter --fmin 1e-300 --fmax 1e300 --out o"
+"track --preset frame-flutter --from=-1 --to=0 --plot-fmax=-5 --out o"
+"track --preset frame-flutter --from=-1 --to=0 --plot-fmax=nan --out o"
+"track --preset frame-flutter --from=-1 --to=0 --plot-fmax=1e-300 --out o"
+"criticality --design frame-flutter --width 1e-300 --out o"
+"trigger m.toml --dip-s 1e-300 --out o"
+"boundary --preset frame-flutter --mu-max 1e300"
+"rail --preset rail-thesis-1dof --dt 1e-300 --out o"
 )
 declare -A N
 for k in ok panic hang accepted code unclear partial; do N[$k]=0; done
@@ -199,7 +220,7 @@ for line in "${INPUTS[@]}"; do
   elif grep -q panicked err.txt || [ $rc -eq 101 ] || [ $rc -gt 128 ]; then class=panic
   elif [ $rc -eq 0 ]; then class=accepted
   elif [ $rc -ne 2 ]; then class=code
-  elif ! grep -q '^error: ' err.txt; then class=unclear
+  elif ! grep -q '^error: ' err.txt || grep -qE '[0-9.]{25,}' err.txt; then class=unclear
   elif [ -e o ] || ls -a | grep -q '\.partial-'; then class=partial
   fi
   N[$class]=$((N[$class] + 1))

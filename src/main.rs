@@ -8,9 +8,10 @@ fn main() {
     quiet_headless_vulkan();
     let cli = cli::Cli::parse();
     if let Err(err) = cli::run(cli) {
-        eprintln!("error: {err}");
+        // Every message through one filter: no 300-digit numbers, wherever they were formatted.
+        eprintln!("error: {}", pantoscope::io::tame_numbers(&err.to_string()));
         for cause in err.chain().skip(1) {
-            eprintln!("  caused by: {cause}");
+            eprintln!("  caused by: {}", pantoscope::io::tame_numbers(&cause.to_string()));
         }
         std::process::exit(pantoscope::error::exit_code(&err));
     }

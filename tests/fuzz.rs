@@ -1,6 +1,7 @@
 //! Property tests over every parser and the CLI's numeric options: whatever the input, no
 //! panic; a refusal names the input (file, or option and value) and exits 2; a failed run
-//! leaves no output set; equal inputs give equal outputs.
+//! leaves no output set; equal inputs give equal outputs. Every text that reaches a page
+//! (names, descriptions, paths, CSV fields) stays text: it never opens a script or a comment.
 //!
 //! The CI run takes 512 cases per parser property and 120 command lines (seconds). A longer run:
 //! `PANTOSCOPE_FUZZ_CASES=5000 cargo test --release --test fuzz`.
@@ -11,6 +12,7 @@ use std::process::Command;
 use pantoscope::atlas::spec;
 use pantoscope::diagnose::dataset;
 use pantoscope::model::preset;
+use pantoscope::render::viewer;
 use proptest::prelude::*;
 
 fn cases(default: u32) -> u32 {
@@ -97,6 +99,43 @@ proptest! {
     }
 
     #[test]
+    fn trigger_spec_parser_never_panics(text in mutate(include_str!("../presets/atlas-trigger-mu-ks.toml"))) {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets");
+        if let Err(e) = spec::parse_any(&text, "g.toml", Some(&dir)) {
+            prop_assert!(e.to_string().starts_with("g.toml"), "{}", e);
+        }
+    }
+
+    #[test]
+    fn tolerance_spec_parsers_never_panic_and_name_the_file(
+        design in mutate(include_str!("../presets/tolerance-design.toml")),
+        sweep in mutate(include_str!("../presets/tolerance-mu-gamma.toml")),
+    ) {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("presets");
+        for text in [&design, &sweep] {
+            if let Err(e) = pantoscope::tolerance::spec::parse(text, "t.toml", Some(&dir)) {
+                prop_assert!(e.to_string().starts_with("t.toml"), "{}", e);
+            }
+        }
+    }
+
+    /// `compare`, `tolerance` and `criticality` name designs as `preset:key=value,...`.
+    #[test]
+    fn design_strings_never_panic_and_name_what_is_wrong(
+        preset in prop_oneof![Just("frame-flutter"), Just("double-mass"), Just("spam"), Just("")],
+        sets in prop::collection::vec((prop_oneof![Just("mu"), Just("ks"), Just("gamma"), Just("a_mm"), Just("spam"), Just("")], value()), 0..3),
+        sep in prop_oneof![Just(":"), Just("::"), Just(",")],
+    ) {
+        let tail: Vec<String> = sets.iter().map(|(k, v)| format!("{k}={v}")).collect();
+        let design = format!("{preset}{sep}{}", tail.join(","));
+        if let Err(e) = preset::load_design(&design) {
+            // The message starts with what the user typed: the design, or its preset's name.
+            let m = e.to_string();
+            prop_assert!(m.starts_with(&format!("design `{design}`: ")) || m.starts_with(&format!("{}:", design.split(':').next().unwrap())), "{design}: {m}");
+        }
+    }
+
+    #[test]
     fn data_file_parsers_never_panic_and_name_the_file(
         header in prop::collection::vec(
             prop_oneof![
@@ -118,6 +157,21 @@ proptest! {
         if let Err(e) = dataset::parse_campaign("x.csv", &text, &model) { prop_assert!(named(&e), "{}", e); }
         if let Err(e) = dataset::parse_history("x.csv", &text) { prop_assert!(named(&e), "{}", e); }
     }
+}
+
+/// Texts a user's names, descriptions, paths and CSV fields may hold, the hostile ones first.
+fn page_text() -> impl Strategy<Value = String> {
+    prop_oneof![
+        Just("</script><script>alert(1)</script>".to_string()),
+        Just("<!--<script>".to_string()),
+        Just("<script>".to_string()),
+        Just("\u{2028}\u{2029}".to_string()),
+        Just("\"'&amp;<b>".to_string()),
+        Just("]]>--></x>".to_string()),
+        Just("javascript:alert(1)".to_string()),
+        "[ -~]{0,24}",
+        ".{0,12}",
+    ]
 }
 
 fn run(dir: &Path, args: &[String]) -> std::process::Output {
@@ -251,6 +305,62 @@ proptest! {
             }
             c => prop_assert!(false, "{args:?}: exit {c:?}: {err}"),
         }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: cases(256), ..ProptestConfig::default() })]
+
+    /// A page whose every text field is hostile: still exactly the page's own three scripts,
+    /// no comment opened, and the data block parses back to the texts as given.
+    #[test]
+    fn texts_in_a_page_stay_text(
+        title in page_text(),
+        line in page_text(),
+        axis in page_text(),
+        label in page_text(),
+        cell in page_text(),
+        file in page_text(),
+    ) {
+        let dir = tempfile::tempdir().unwrap();
+        let page = viewer::Page {
+            title: title.clone(),
+            lines: vec![line],
+            maps: vec![viewer::MapSet {
+                title: title.clone(),
+                axes: vec![viewer::ViewAxis { name: axis.clone(), unit: label.clone(), values: vec![0.0, 1.0], log: false }],
+                quantities: vec![viewer::Quantity {
+                    key: "q".into(),
+                    label: label.clone(),
+                    scale: pantoscope::render::heatmap::Scale::Sequential { lo: 0.0, hi: 1.0, label: label.clone() },
+                }],
+                panels: vec![viewer::MapPanel {
+                    title: title.clone(),
+                    columns: vec![
+                        viewer::Column { key: "q".into(), label: label.clone(), values: viewer::Values::Num(vec![0.5, f64::NAN]) },
+                        viewer::Column { key: "t".into(), label: label.clone(), values: viewer::Values::Text(vec![cell.clone(), String::new()]) },
+                    ],
+                    curves: Vec::new(),
+                    source: None,
+                }],
+                points: Vec::new(),
+            }],
+            files: vec![format!("{file}.png"), format!("{file}.json")],
+        };
+        let h = viewer::html(&page, dir.path());
+        let lower = h.to_ascii_lowercase();
+        prop_assert_eq!(lower.matches("<script").count(), 3, "{}", h);
+        prop_assert_eq!(lower.matches("</script").count(), 3);
+        prop_assert!(!h.contains("<!--"));
+        let start = h.find("<script type=\"application/json\" id=\"data\">").unwrap();
+        let body = &h[start..];
+        let body = &body[body.find('>').unwrap() + 1..body.find("</script>").unwrap()];
+        let data: serde_json::Value = serde_json::from_str(body).unwrap();
+        let map = &data["maps"][0];
+        prop_assert_eq!(map["title"].as_str(), Some(title.as_str()));
+        prop_assert_eq!(map["axes"][0]["name"].as_str(), Some(axis.as_str()));
+        prop_assert_eq!(map["panels"][0]["columns"][0]["label"].as_str(), Some(label.as_str()));
+        prop_assert_eq!(map["panels"][0]["columns"][1]["strings"][0].as_str(), Some(cell.as_str()));
     }
 }
 

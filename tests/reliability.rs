@@ -639,7 +639,7 @@ fn a_rail_atlas_with_no_finite_statistic_renders_and_finishes() {
     assert!(p.join("o/filtered_std.png").exists());
 }
 
-/// The bad-input campaign of `scripts/bad-inputs.sh` (123 inputs over every command): each
+/// The bad-input campaign of `scripts/bad-inputs.sh` (137 inputs over every command): each
 /// refused clearly, none accepted, panicking, hanging or leaving outputs.
 #[test]
 fn the_bad_input_campaign_is_refused_in_full() {
@@ -651,7 +651,7 @@ fn the_bad_input_campaign_is_refused_in_full() {
     let out = String::from_utf8_lossy(&o.stdout);
     let last = out.lines().last().unwrap_or("");
     let n: usize = last.split_whitespace().nth(1).and_then(|v| v.trim_end_matches(':').parse().ok()).unwrap_or(0);
-    assert!(n >= 123, "{out}");
+    assert!(n >= 137, "{out}");
     assert!(last.contains(&format!("refused clearly {n},")), "{out}");
 }
 
@@ -887,4 +887,162 @@ fn trigger_tolerance_and_criticality_estimate_their_time_and_refuse_beyond_a_day
             assert!(e.contains(n), "{args:?}: `{n}` not in {e}");
         }
     }
+}
+
+// 10 (issue 28). What last round still accepted.
+
+#[test]
+fn an_axis_that_changes_no_cell_is_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    // Lumped pantographs move only vertically: sliding friction does no work on them.
+    let mu = "[[axis]]\nparam = \"mu\"\nfrom = -1\nto = 0\ncount = 3\n";
+    for preset in ["rail-thesis-1dof", "single-mass-thesis"] {
+        write(p, "m.toml", &format!("[atlas]\nname = \"m\"\npreset = \"{preset}\"\n{mu}"));
+        refused(p, &["atlas", "m.toml", "--out", "o"], &["axis `mu`", "does no work", "every cell would be the same"]);
+    }
+    // The articulated frame slides: its mu axis stays.
+    write(p, "f.toml", &spec(mu, "[run]\nnonlinear = false\n"));
+    ok(p, &["atlas", "f.toml", "--out", "f", "--quiet"]);
+}
+
+#[test]
+fn a_measured_response_beyond_any_pantograph_is_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    let mut frf = String::from("frequency_hz,magnitude,phase_deg\n");
+    for (i, f) in [1.0, 2.0, 4.0, 8.0, 16.0].iter().enumerate() {
+        let m = if i == 2 { "1e308".to_string() } else { "0.5".to_string() };
+        frf.push_str(&format!("{f},{m},10\n"));
+    }
+    let extra = "input = \"strip\"\noutput = \"strip\"\nquantity = \"accelerance\"\ncondition = \"free\"\n";
+    dataset_with(p, "frf", "frf.csv", &frf, extra);
+    refused(p, &["replay", "--data", "d", "--out", "o"], &["d/frf.csv:4:", "magnitude = 1e308", "at most 1e12"]);
+}
+
+#[test]
+fn a_history_too_short_to_read_is_refused_by_replay() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    for rows in [1, 10] {
+        let mut h = String::from("t_s,contact_force_n\n");
+        for k in 0..rows {
+            h.push_str(&format!("{},{}\n", 0.001 * (k + 1) as f64, 60.0 + k as f64));
+        }
+        dataset_with(p, "history", "run.csv", &h, "speed_m_per_s = 1.389\ndirection = \"KB\"\n");
+        refused(p, &["replay", "--data", "d", "--out", "o"], &["run.csv", &format!("{rows} samples"), "too short"]);
+    }
+}
+
+#[test]
+fn a_rail_irregularity_shorter_than_the_step_resolves_is_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    let args = ["rail", "--preset", "rail-thesis-1dof", "--set", "wire_amplitude_mm=100", "--out", "o"];
+    refused(
+        p,
+        &[&args[..5], &["--set", "wire_wavelength_m=0.001"], &args[5..]].concat(),
+        &["wavelength 0.001 m", "steps a period", "expected at least 10"],
+    );
+    // Resolved, the same irregularity is run.
+    ok(p, &[&args[..5], &["--set", "wire_wavelength_m=2"], &args[5..]].concat());
+}
+
+/// Every numeric option of every command, at +-1e300 and 1e-300: refused or run, and never a
+/// message with a 300-digit number (Rust's `{}` prints 1e300 in full).
+#[test]
+fn no_message_prints_a_300_digit_number() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    let presets = format!("{}/presets", env!("CARGO_MANIFEST_DIR"));
+    write(p, "s.toml", &spec("[[axis]]\nparam = \"mu\"\nfrom = -1.0\nto = -0.5\ncount = 2\n", "[run]\nt_s = 1.5\n"));
+    let tol = format!("{presets}/tolerance-design.toml");
+    let base: &[(&str, &[&str])] = &[
+        ("modes", &["--preset", "frame-flutter"]),
+        ("boundary", &["--preset", "frame-flutter"]),
+        ("frf", &["--preset", "frame-flutter", "--out", "o"]),
+        ("track", &["--preset", "frame-flutter", "--from=-1", "--to=0", "--out", "o"]),
+        ("simulate", &["--preset", "frame-flutter", "--t", "1", "--out", "o"]),
+        ("scan", &["--preset", "frame-flutter", "--from=-1", "--to=0", "--count", "2", "--t", "1", "--out", "o"]),
+        ("rail", &["--preset", "rail-thesis-1dof", "--out", "o"]),
+        ("rail-bench", &[]),
+        ("synth", &["--preset", "frame-flutter", "--seed", "1", "--out", "o"]),
+        ("trigger", &["s.toml", "--rungs", "2", "--bisect", "0", "--out", "o"]),
+        (
+            "criticality",
+            &["--design", "frame-flutter", "--steps", "3", "--hold-s", "0.5", "--verify-s", "0.5", "--out", "o"],
+        ),
+        ("tolerance", &[&tol, "--out", "o"]),
+        ("sensitivity", &[&tol, "--out", "o"]),
+        ("atlas", &["s.toml", "--out", "o"]),
+    ];
+    let mut checked = 0;
+    for (cmd, args) in base {
+        let help = ok(p, &[cmd, "--help"]);
+        // Options with a value, minus those naming files, models or choices.
+        let words =
+            ["--out", "--preset", "--data", "--design", "--set", "--sweep", "--param", "--backend", "--precision"];
+        let more = ["--effect", "--history", "--measured", "--shard", "--scenario", "--side", "--frame-template"];
+        let flags: Vec<String> = help
+            .lines()
+            .filter_map(|l| {
+                let l = l.trim_start();
+                let l = l.strip_prefix("-").and_then(|r| r.split_once(", ")).map_or(l, |(_, r)| r);
+                let (flag, rest) = l.split_once(' ')?;
+                (flag.starts_with("--") && rest.starts_with('<')).then(|| flag.to_string())
+            })
+            .filter(|f| !words.contains(&f.as_str()) && !more.contains(&f.as_str()))
+            .collect();
+        assert!(
+            !flags.is_empty() || *cmd == "rail-bench" || *cmd == "modes",
+            "{cmd}: no numeric option found in {help}"
+        );
+        for f in &flags {
+            for v in ["1e300", "-1e300", "1e-300"] {
+                let opt = format!("{f}={v}");
+                // The base's own value of this option gives way to the one under test.
+                let mut all: Vec<&str> = vec![cmd];
+                let mut k = 0;
+                while k < args.len() {
+                    if args[k] == f {
+                        k += 2;
+                        continue;
+                    }
+                    if !args[k].starts_with(&format!("{f}=")) {
+                        all.push(args[k]);
+                    }
+                    k += 1;
+                }
+                all.push(&opt);
+                let o = finishes(p, &all, 120);
+                let e = stderr(&o);
+                assert!(!e.contains("panicked"), "{all:?}: {e}");
+                let longest = e.split(|c: char| !c.is_ascii_digit() && c != '.').map(str::len).max().unwrap_or(0);
+                assert!(longest <= 24, "{all:?}: a {longest}-character number in {e}");
+                let _ = std::fs::remove_dir_all(p.join("o"));
+                checked += 1;
+            }
+        }
+    }
+    assert!(checked >= 120, "only {checked} option values checked");
+}
+
+/// A ramp of no width, a dip the step does not sample and a plot below every mode ran or drew
+/// nothing, with exit 0.
+#[test]
+fn degenerate_ramps_dips_and_plot_ranges_are_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    write(p, "s.toml", &spec("[[axis]]\nparam = \"mu\"\nfrom = -1.0\nto = -0.5\ncount = 2\n", "[run]\nt_s = 1.5\n"));
+    refused(
+        p,
+        &["criticality", "--design", "frame-flutter", "--width", "1e-300", "--out", "o"],
+        &["ramp width 1e-300", "0.01 <= width"],
+    );
+    refused(p, &["trigger", "s.toml", "--dip-s", "1e-300", "--out", "o"], &["a dip of 1e-300 s", "at least 10 steps"]);
+    refused(
+        p,
+        &["track", "--preset", "frame-flutter", "--from=-1", "--to=0", "--plot-fmax", "1e-300", "--out", "o"],
+        &["--plot-fmax 1e-300", "[0.1,"],
+    );
 }

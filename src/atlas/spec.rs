@@ -391,7 +391,8 @@ pub fn parse_any(text: &str, origin: &str, dir: Option<&Path>) -> Result<AnySwee
         }
         let axes = build_axes(&raw.axis, &base, &at)?;
         let mu = base.pantograph.params.get("mu");
-        check_fixed_and_axes(&fixed, &axes, &|k| base.param_spec(k).map(|s| s.key.to_string()), mu)
+        let slides = friction_works(base.pantograph.system().ok());
+        check_fixed_and_axes(&fixed, &axes, &|k| base.param_spec(k).map(|s| s.key.to_string()), mu, slides)
             .map_err(spec_err)?;
         let r = raw.run.unwrap_or(RawRun { nonlinear: None, t_s: None, dt_s: None, refine: None });
         if r.t_s.is_some() || r.nonlinear.is_some() || r.refine.is_some() {
@@ -421,7 +422,8 @@ pub fn parse_any(text: &str, origin: &str, dir: Option<&Path>) -> Result<AnySwee
         return Err(spec_err("no [[axis]]: expected 1 to 4 axes".into()));
     }
     let axes = build_axes(&raw.axis, &base, &at)?;
-    check_fixed_and_axes(&fixed, &axes, &|k| base.canonical(k), base.params.get("mu")).map_err(spec_err)?;
+    let slides = friction_works(base.system().ok());
+    check_fixed_and_axes(&fixed, &axes, &|k| base.canonical(k), base.params.get("mu"), slides).map_err(spec_err)?;
     let r = raw.run.unwrap_or(RawRun { nonlinear: None, t_s: None, dt_s: None, refine: None });
     let refine = match &r.refine {
         None | Some(toml::Value::Boolean(false)) => None,
@@ -455,13 +457,23 @@ pub fn parse_any(text: &str, origin: &str, dir: Option<&Path>) -> Result<AnySwee
     }))
 }
 
-/// `[fixed]` and the axes must not name one parameter (the axis would silently win), and an
-/// axis over a friction-law parameter needs friction (mu not 0, or mu swept).
+/// Whether sliding friction does work on the pantograph: its contact point moves along the
+/// wire (a non-zero horizontal contact row `h`). Lumped models move only vertically, so mu and
+/// the friction law change none of their cells. A model that does not assemble is left to the
+/// cells' own errors.
+fn friction_works(sys: Option<crate::model::System>) -> bool {
+    sys.is_none_or(|s| s.h.iter().any(|x| *x != 0.0))
+}
+
+/// `[fixed]` and the axes must not name one parameter (the axis would silently win), an axis
+/// over a friction-law parameter needs friction (mu not 0, or mu swept), and no friction axis
+/// on a pantograph friction does no work on (`slides` false).
 fn check_fixed_and_axes(
     fixed: &[(String, String)],
     axes: &[Axis],
     canonical: &dyn Fn(&str) -> Option<String>,
     mu: f64,
+    slides: bool,
 ) -> Result<(), String> {
     for (k, v) in fixed {
         let key = canonical(k).unwrap_or_else(|| k.clone());
@@ -470,6 +482,16 @@ fn check_fixed_and_axes(
         }
     }
     let friction_law = ["stribeck_a", "stribeck_v_m_per_s", "v_eps_m_per_s"];
+    if !slides {
+        if let Some(a) = axes.iter().find(|a| a.param == "mu" || friction_law.contains(&a.param.as_str())) {
+            return Err(format!(
+                "axis `{}`: the pantograph moves only vertically (its contact has no horizontal motion), so sliding \
+                 friction does no work on it and every cell would be the same; expected an axis the model responds \
+                 to, or a pantograph with a frame (e.g. frame-flutter)",
+                a.param
+            ));
+        }
+    }
     if mu == 0.0 && !axes.iter().any(|a| a.param == "mu") {
         if let Some(a) = axes.iter().find(|a| friction_law.contains(&a.param.as_str())) {
             return Err(format!(

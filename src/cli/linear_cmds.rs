@@ -45,7 +45,9 @@ pub(super) fn modes(a: ModesArgs) -> Result<()> {
 pub(super) fn boundary(a: BoundaryArgs) -> Result<()> {
     let model = a.model.load()?;
     if !(a.mu_max > 0.0 && a.mu_max <= 5.0) {
-        return Err(InputError(format!("--mu-max {}: expected a number in (0, 5]", a.mu_max)).into());
+        return Err(
+            InputError(format!("--mu-max {}: expected a number in (0, 5]", pantoscope::io::num(a.mu_max))).into()
+        );
     }
     if !(a.tol >= linear::boundary::MIN_TOLERANCE && a.tol < a.mu_max) {
         return Err(InputError(format!(
@@ -145,9 +147,10 @@ pub(super) fn track(a: TrackArgs) -> Result<()> {
     if a.steps == 0 || a.steps > 100_000 {
         return Err(InputError(format!("--steps {}: expected 1..=100000", a.steps)).into());
     }
-    if !(a.plot_fmax.is_finite() && a.plot_fmax > 0.0 && a.plot_fmax <= FRF_MAX_HZ) {
+    // Below 0.1 Hz the plot would hold none of a pantograph's modes (the lowest is near 1 Hz).
+    if !(a.plot_fmax.is_finite() && a.plot_fmax >= 0.1 && a.plot_fmax <= FRF_MAX_HZ) {
         return Err(InputError(format!(
-            "--plot-fmax {}: expected a frequency in (0, {FRF_MAX_HZ}] Hz",
+            "--plot-fmax {}: expected a frequency in [0.1, {FRF_MAX_HZ}] Hz",
             pantoscope::io::num(a.plot_fmax)
         ))
         .into());

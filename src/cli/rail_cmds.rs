@@ -10,7 +10,7 @@ pub(super) fn load_rail(preset: &str, speed: Option<f64>, overrides: &[String]) 
     let mut model = rail::load(preset)?;
     let mut all: Vec<String> = overrides.to_vec();
     if let Some(v) = speed {
-        all.push(format!("speed_m_per_s={v}"));
+        all.push(format!("speed_m_per_s={}", pantoscope::io::num(v)));
     }
     model.apply_overrides(&all)?;
     Ok(model)

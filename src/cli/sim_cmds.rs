@@ -9,7 +9,9 @@ pub(super) fn simulate(a: SimulateArgs) -> Result<()> {
     let model = a.model.load()?;
     pantoscope::sim::check_run(a.t_end, a.dt).map_err(|e| InputError(format!("--t/--dt: {e}")))?;
     if !(a.kick > 0.0 && a.kick < 1.0) {
-        return Err(InputError(format!("--kick {}: expected a velocity in (0, 1) m/s", a.kick)).into());
+        return Err(
+            InputError(format!("--kick {}: expected a velocity in (0, 1) m/s", pantoscope::io::num(a.kick))).into()
+        );
     }
     let mut cfg = RunConfig::new(a.t_end, a.dt);
     cfg.kick_m_per_s = a.kick;

@@ -64,7 +64,7 @@ pub(super) fn trigger(a: TriggerArgs) -> Result<()> {
         dip_s: a.dip_s,
         dip_at_s: a.dip_at_s,
     };
-    opts.check(sweep.run.t_s).map_err(InputError)?;
+    opts.check(sweep.run.t_s, sweep.run.dt_s).map_err(InputError)?;
     let backend = a.backend.select()?;
     let plan = pantoscope::trigger::plan(&sweep, &opts, shard, backend.as_ref())?;
     plan.check(a.allow_large)?;

@@ -656,6 +656,10 @@ fn increasing(t: &Table<'_>, col: usize, v: &[f64]) -> Result<(), DataError> {
     Ok(())
 }
 
+/// The range of a measured response magnitude in SI units (receptance to dynamic stiffness).
+pub const MIN_FRF_MAGNITUDE: f64 = 1e-15;
+pub const MAX_FRF_MAGNITUDE: f64 = 1e12;
+
 pub fn parse_frf(file: &str, text: &str) -> Result<(Vec<f64>, Vec<num_complex::Complex64>), DataError> {
     let t = Table::parse(file, text)?;
     let polar = t.col("magnitude").is_some() || t.col("phase_deg").is_some();
@@ -687,6 +691,24 @@ pub fn parse_frf(file: &str, text: &str) -> Result<(Vec<f64>, Vec<num_complex::C
             line: t.rows[k].0,
             column: None,
             message: "a zero response (real = imag = 0): expected a measured, non-zero response".into(),
+        });
+    }
+    // Beyond these no transducer chain measures a pantograph (and a 1e308 magnitude made the
+    // residual "inf dB").
+    if let Some(k) = resp.iter().position(|h| !(MIN_FRF_MAGNITUDE..=MAX_FRF_MAGNITUDE).contains(&h.norm())) {
+        let value = if polar {
+            format!("magnitude = {}", crate::io::num(resp[k].norm()))
+        } else {
+            format!("real = {}, imag = {}", crate::io::num(resp[k].re), crate::io::num(resp[k].im))
+        };
+        return Err(DataError {
+            file: file.into(),
+            line: t.rows[k].0,
+            column: None,
+            message: format!(
+                "{value}: expected a response magnitude of at least {MIN_FRF_MAGNITUDE:e} and at most \
+                 {MAX_FRF_MAGNITUDE:e} (SI units)"
+            ),
         });
     }
     Ok((freq, resp))

@@ -354,6 +354,8 @@ pub fn replay_history(
     force_noise_n: Option<f64>,
 ) -> Result<Option<HistoryReplay>, DiagnoseError> {
     let Some(force) = h.contact_force_n.as_ref() else { return Ok(None) };
+    // A record too short to read compares NaN with the model's numbers: no replay of it.
+    super::runs::readable(h).map_err(|why| DiagnoseError::Incomparable(format!("{}: {why}", h.file)))?;
     let lost: Vec<bool> = match &h.contact_loss {
         Some(l) => l.iter().map(|v| *v > 0.5).collect(),
         None => force.iter().map(|f| *f <= 0.0).collect(),

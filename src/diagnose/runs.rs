@@ -91,20 +91,35 @@ pub fn friction_of(h: &History, model: &Model, mu_noise: f64) -> (f64, f64, &'st
     }
 }
 
-/// Why a history is not fitted (too short, no signal a feature reads), or its term.
-pub fn term(h: &History, model: &Model, sensors: Sensors, mu_noise: f64) -> Result<RunTerm, String> {
+/// Whether a history is long and fine enough to read features from (the diagnosis skips it
+/// otherwise, and says why; a replay refuses it).
+pub fn readable(h: &History) -> Result<(), String> {
     let n = h.t_s.len();
     let dt = h.dt();
-    if n < 64 || dt.is_nan() || dt <= 0.0 {
-        return Err(format!("{n} samples: too short to read features from"));
+    if n < MIN_HISTORY_SAMPLES || dt.is_nan() || dt <= 0.0 {
+        return Err(format!(
+            "{n} samples: too short to read features from (expected at least {MIN_HISTORY_SAMPLES} samples over {} \
+             to 60 s)",
+            crate::sim::MIN_RUN_S
+        ));
     }
     let length = (n - 1) as f64 * dt;
     if !(crate::sim::MIN_RUN_S..=60.0).contains(&length) {
-        return Err(format!("{length:.2} s long: runs of 0.5 to 60 s are fitted"));
+        return Err(format!("{length:.2} s long: runs of {} to 60 s are fitted", crate::sim::MIN_RUN_S));
     }
     if dt > 0.01 {
         return Err(format!("sampled every {dt} s: expected at least 100 Hz to read a vibration"));
     }
+    Ok(())
+}
+
+/// Fewest samples a history's features are read from.
+pub const MIN_HISTORY_SAMPLES: usize = 64;
+
+/// Why a history is not fitted (too short, no signal a feature reads), or its term.
+pub fn term(h: &History, model: &Model, sensors: Sensors, mu_noise: f64) -> Result<RunTerm, String> {
+    readable(h)?;
+    let dt = h.dt();
     let t: Vec<f64> = h.t_s[1..].iter().map(|x| x - h.t_s[0]).collect();
     let lost: Option<Vec<bool>> = match (&h.contact_loss, &h.contact_force_n) {
         (Some(l), _) => Some(l[1..].iter().map(|v| *v > 0.5).collect()),
@@ -139,7 +154,7 @@ pub fn term(h: &History, model: &Model, sensors: Sensors, mu_noise: f64) -> Resu
         speed_m_per_s: h.speed_m_per_s,
         excitation: h.excitation,
         sample_dt: dt,
-        samples: n - 1,
+        samples: h.t_s.len() - 1,
         measured,
         accelerometer: h.accelerometer,
     })

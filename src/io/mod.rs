@@ -64,6 +64,48 @@ pub fn num(v: f64) -> String {
     }
 }
 
+/// `msg` with every over-long decimal literal (over [`LONGEST_LITERAL`] characters, as `{}`
+/// prints 1e300 or 1e-300) in [`num`]'s form. A message built with `{}` of a user's number
+/// somewhere no one has routed through [`num`] still reads "1e300", not 301 digits; digits
+/// inside words (hashes, names) are left alone.
+pub fn tame_numbers(msg: &str) -> String {
+    let b = msg.as_bytes();
+    let mut out = String::with_capacity(msg.len());
+    let (mut i, mut kept) = (0, 0);
+    let word = |c: u8| c.is_ascii_alphanumeric() || c == b'_' || c == b'.';
+    while i < b.len() {
+        if !b[i].is_ascii_digit() || (i > 0 && word(b[i - 1])) {
+            i += 1;
+            continue;
+        }
+        let start = i;
+        while i < b.len() && b[i].is_ascii_digit() {
+            i += 1;
+        }
+        if i + 1 < b.len() && b[i] == b'.' && b[i + 1].is_ascii_digit() {
+            i += 1;
+            while i < b.len() && b[i].is_ascii_digit() {
+                i += 1;
+            }
+        }
+        // A point after the literal ends a sentence; a letter after it makes it part of a word.
+        if i - start <= LONGEST_LITERAL || (i < b.len() && (b[i].is_ascii_alphanumeric() || b[i] == b'_')) {
+            continue;
+        }
+        if let Ok(v) = msg[start..i].parse::<f64>() {
+            out.push_str(&msg[kept..start]);
+            out.push_str(&num(v));
+            kept = i;
+        }
+    }
+    out.push_str(&msg[kept..]);
+    out
+}
+
+/// Longest decimal literal [`tame_numbers`] leaves as it is: 17 significant digits, a point
+/// and a few zeros.
+pub const LONGEST_LITERAL: usize = 24;
+
 /// A computed number to 4 significant digits, plain or scientific as [`num`].
 pub fn sig4(v: f64) -> String {
     if !v.is_finite() || v == 0.0 {
@@ -237,6 +279,25 @@ impl Provenance {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn over_long_literals_are_tamed_and_the_rest_kept() {
+        use super::tame_numbers;
+        let big = format!("{}", 1e300);
+        let tiny = format!("{}", -1e-300);
+        assert_eq!(tame_numbers(&format!("--mu-max {big}: expected (0, 5]")), "--mu-max 1e300: expected (0, 5]");
+        assert_eq!(tame_numbers(&format!("dt = {tiny} s.")), "dt = -1e-300 s.");
+        assert_eq!(tame_numbers(&format!("x -{big}.")), "x -1e300.");
+        // 17-digit values, hashes, names and version numbers stay.
+        for keep in [
+            "0.30000000000000004 and 123456789012345678",
+            "sha256 a3f0000000000000000000000000000000000000000000001b",
+            "file run_000000000000000000000000000001.csv",
+            "pantoscope 0.1.0, line 12, column 3",
+        ] {
+            assert_eq!(tame_numbers(keep), keep);
+        }
+    }
+
     use super::*;
 
     #[test]

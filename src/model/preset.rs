@@ -53,6 +53,9 @@ pub enum PresetError {
     Rail { origin: String, message: String },
     #[error("--set {arg}: {message}")]
     Override { arg: String, message: String },
+    /// An override inside a design string (`preset:key=value,...`): named as the user typed it.
+    #[error("design `{design}`: {arg}: {message}")]
+    Design { design: String, arg: String, message: String },
 }
 
 /// Load a preset by path, or by bundled name (`frame-flutter`) when no such file exists.
@@ -347,7 +350,10 @@ pub fn split_design(design: &str) -> (&str, Vec<String>) {
 pub fn load_design(design: &str) -> Result<Model, PresetError> {
     let (name, sets) = split_design(design);
     let mut m = load(name)?;
-    apply_overrides(&mut m, &sets)?;
+    apply_overrides(&mut m, &sets).map_err(|e| match e {
+        PresetError::Override { arg, message } => PresetError::Design { design: design.to_string(), arg, message },
+        e => e,
+    })?;
     Ok(m)
 }
 

@@ -101,7 +101,7 @@ impl RailSetup {
     pub fn new(model: &RailModel, dt: f64) -> Result<RailSetup, RailError> {
         model.check()?;
         if !(dt.is_finite() && dt > 0.0 && dt <= 1e-3) {
-            return Err(RailError(format!("dt = {dt} s: expected 0 < dt <= 1e-3 s")));
+            return Err(RailError(format!("dt = {} s: expected 0 < dt <= 1e-3 s", crate::io::num(dt))));
         }
         let sys: System = model.pantograph.system().map_err(|e| RailError(e.to_string()))?;
         let np = sys.ndof();
@@ -141,12 +141,20 @@ impl RailSetup {
             )));
         }
         let speed = model.speed();
+        // The irregularity passes the contact at V / wavelength: unsampled, it reads as a flat rail.
+        let (amp, wavelength_m) = (sys.wire.amplitude_m, sys.wire.wavelength_m);
+        if amp != 0.0 && wavelength_m < crate::sim::admissible::MIN_STEPS_PER_WIRE_PERIOD * speed * dt {
+            let e = crate::sim::admissible::Inadmissible::WireUnresolved { dt, wavelength_m, speed_m_per_s: speed };
+            return Err(RailError(e.to_string()));
+        }
         let (x_from, x_to) = model.window_m();
         let steps_f = (x_to / (speed * dt)).floor();
         if steps_f > (1u64 << 26) as f64 {
             return Err(RailError(format!(
-                "{steps_f:.0} steps ({:.1} s at dt = {dt} s): expected at most 2^26; use a larger dt or a shorter section",
-                x_to / speed
+                "{} steps ({} s at dt = {} s): expected at most 2^26; use a larger dt or a shorter section",
+                crate::io::sig4(steps_f),
+                crate::io::sig4(x_to / speed),
+                crate::io::num(dt)
             )));
         }
         let steps = steps_f as u64;

@@ -46,12 +46,18 @@ impl Default for RampOptions {
     }
 }
 
+/// Narrowest ramp (a fraction of the boundary's mu): the boundary itself moves by more than 1 %
+/// with the step (issue 31's -2.318 / -2.292 at dt = 2e-4 / 1e-4), so a narrower ramp shows
+/// the step, not the onset; 1e-300 ran 31 holds at one mu.
+pub const MIN_RAMP_WIDTH: f64 = 0.01;
+
 impl RampOptions {
     pub fn check(&self) -> Result<(), String> {
-        if !(self.width > 0.0 && self.width < 1.0 && (3..=400).contains(&self.steps)) {
+        if !(self.width >= MIN_RAMP_WIDTH && self.width < 1.0 && (3..=400).contains(&self.steps)) {
             return Err(format!(
-                "ramp width {} and {} steps: expected 0 < width < 1 and 3..=400 steps",
-                self.width, self.steps
+                "ramp width {} and {} steps: expected {MIN_RAMP_WIDTH} <= width < 1 and 3..=400 steps",
+                crate::io::num(self.width),
+                self.steps
             ));
         }
         crate::sim::check_run(self.segment_s, self.dt_s).map_err(|e| format!("ramp hold: {e}"))?;

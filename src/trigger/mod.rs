@@ -60,12 +60,15 @@ impl Default for TriggerOptions {
     }
 }
 
+/// Fewest integration steps across one dip.
+pub const MIN_STEPS_PER_DIP: f64 = 10.0;
+
 /// Smallest dip amplitude a trigger ladder may start at, mm (0.1 um).
 pub const MIN_DIP_MM: f64 = 1e-4;
 
 impl TriggerOptions {
-    /// Check against a run of `t_s` seconds; the message says what fits.
-    pub fn check(&self, t_s: f64) -> Result<(), String> {
+    /// Check against a run of `t_s` seconds at step `dt_s`; the message says what fits.
+    pub fn check(&self, t_s: f64, dt_s: f64) -> Result<(), String> {
         // Below 0.1 um a dip is far beneath any contact wire's surface roughness: no trigger
         // amplitude lives there, and 1e-300 mm only printed 300-digit numbers.
         if !(self.from_mm >= MIN_DIP_MM && self.to_mm > self.from_mm && self.to_mm <= 1000.0) {
@@ -82,10 +85,23 @@ impl TriggerOptions {
             ));
         }
         let end = self.dip_at_s + self.dip_s;
-        if !(self.dip_s > 0.0 && self.dip_at_s >= 0.0 && end <= t_s * 2.0 / 3.0) {
+        if !(self.dip_at_s >= 0.0 && end <= t_s * 2.0 / 3.0) {
             return Err(format!(
-                "dip at {} s for {} s: expected a positive duration that ends before the evaluation window (the last third of the {t_s} s run)",
-                self.dip_at_s, self.dip_s
+                "dip at {} s for {} s: expected a dip that ends before the evaluation window (the last third of the \
+                 {} s run)",
+                crate::io::num(self.dip_at_s),
+                crate::io::num(self.dip_s),
+                crate::io::num(t_s)
+            ));
+        }
+        // A dip the step does not sample is no dip (1e-300 s ran the ladder on a flat wire).
+        let shortest = MIN_STEPS_PER_DIP * dt_s;
+        if self.dip_s.is_nan() || self.dip_s < shortest {
+            return Err(format!(
+                "a dip of {} s at dt = {} s: expected at least {MIN_STEPS_PER_DIP} steps, --dip-s >= {} s",
+                crate::io::num(self.dip_s),
+                crate::io::num(dt_s),
+                crate::io::num(shortest)
             ));
         }
         Ok(())
@@ -149,7 +165,7 @@ pub fn run(
     shard: Shard,
     progress: &dyn crate::progress::Progress,
 ) -> Result<Vec<TriggerCell>> {
-    opts.check(sweep.run.t_s).map_err(crate::InputError)?;
+    opts.check(sweep.run.t_s, sweep.run.dt_s).map_err(crate::InputError)?;
     let cfg = RunConfig::new(sweep.run.t_s, sweep.run.dt_s);
     let cells: Vec<usize> = shard.range(sweep.cells()).collect();
     progress.begin("linear analysis of the cells", cells.len() as u64);
