@@ -488,6 +488,17 @@ pub struct ToleranceArgs {
     /// Units per design or cell (overrides the spec's `samples`).
     #[arg(long, allow_hyphen_values = true)]
     pub samples: Option<i64>,
+    /// A design stable at nominal, P far in the tail (1e-3 to 1e-6): FORM, SORM and
+    /// importance sampling around the design point instead of sampling the tolerance;
+    /// writes tail.json and design_point.csv (the most likely failure).
+    #[arg(long)]
+    pub tail: bool,
+    /// With --tail: most importance-sampling units.
+    #[arg(long, allow_hyphen_values = true, default_value_t = 65536)]
+    pub tail_samples: i64,
+    /// With --tail: sample until the 95 % interval's half-width is this fraction of P.
+    #[arg(long, allow_hyphen_values = true, default_value_t = 0.1)]
+    pub tail_precision: f64,
     #[arg(long)]
     pub json: bool,
     /// Run even where the memory or time estimate exceeds what this machine can give (a day).

@@ -26,6 +26,19 @@ pub(super) fn tolerance(a: ToleranceArgs) -> Result<()> {
     if matches!(tol.nominal, Nominal::Design { .. }) && shard != Shard::WHOLE {
         return Err(InputError("--shard splits a sweep's cells; this spec names one design".into()).into());
     }
+    if a.tail {
+        if a.shard.is_some() || a.samples.is_some() {
+            return Err(InputError("--tail samples around the design point: no --shard or --samples".into()).into());
+        }
+        let opts = tolerance::tail::TailOptions {
+            max_samples: a.tail_samples,
+            rel_half_width: a.tail_precision,
+            seed: tol.seed as u64,
+        };
+        opts.check().map_err(InputError)?;
+        let run = tolerance::tail::write_tail(&tol, &opts, &a.out)?;
+        return report(a.json, &run.meta, &run.summary, &a.out);
+    }
     let backend = if tol.nonlinear { Some(a.backend.select()?) } else { None };
     let plan = tolerance::run::plan(&tol, shard, backend.as_deref())?;
     plan.check(a.allow_large)?;

@@ -8,6 +8,8 @@
 //!   with Wilson intervals; `probability.csv`, `tolerance.json`;
 //! - [`sensitivity`]: first-order and total Sobol indices (Saltelli design, Jansen total
 //!   estimator, bootstrap intervals) and `sensitivity.csv`;
+//! - [`tail`]: P(unstable) far in the tail (1e-3 to 1e-6): FORM, SORM and importance sampling
+//!   around the design point, which names the most likely failure;
 //! - [`stats`]: binomial intervals; [`plots`]: `probability.png`, `sensitivity.png`.
 
 pub mod plots;
@@ -16,6 +18,7 @@ pub mod sampling;
 pub mod sensitivity;
 pub mod spec;
 pub mod stats;
+pub mod tail;
 
 use std::path::Path;
 
