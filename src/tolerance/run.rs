@@ -270,7 +270,9 @@ pub fn csv(sweep: &Sweep, cells: &[CellEstimate], nonlinear: bool) -> Csv {
             Cell::F(e.linear.p_hi),
         ]);
         if nonlinear {
-            let n = e.nonlinear.unwrap_or_default();
+            // A cell without a nominal model has no integrated estimate: written as its linear
+            // one is (no unit, P NaN, interval 0 to 1), never as P = 0.
+            let n = e.nonlinear.unwrap_or_else(|| Estimate::of(std::iter::empty()));
             row.extend([
                 Cell::I(n.failed as i64),
                 Cell::I(n.unstable as i64),
