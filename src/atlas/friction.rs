@@ -429,73 +429,106 @@ fn run_refined(
 
 /// Parse atlas CSV rows back into cell results (for merge and rendering).
 pub fn parse_csv(sweep: &Sweep, text: &str) -> Result<Vec<CellResult>> {
-    let header = csv_header(sweep).join(",");
-    let mut lines = text.lines();
-    let first = lines.next().ok_or_else(|| InputError("empty atlas CSV".into()))?;
-    if first != header {
-        bail!(InputError(format!("atlas CSV header does not match the sweep: expected `{header}`, found `{first}`")));
-    }
-    let na = sweep.axes.len();
     let refined = sweep.run.refine.is_some();
-    let nc = na + 13 + if refined { 2 } else { 0 };
+    parse_rows("atlas", &csv_header(sweep), &sweep.axes, text, |row| {
+        let (cell, c) = (row.cell, &row.fields);
+        let resolution = if refined && !c[11].is_empty() {
+            let level: u8 = c[12].parse().map_err(|_| format!("level = `{}` is not a level", c[12]))?;
+            Some(match c[11] {
+                "false" => super::refine::Resolution::Integrated(level),
+                // The source cell is not in the CSV; the figures need only the flag.
+                "true" => super::refine::Resolution::Inferred { level, source: cell },
+                v => return Err(format!("inferred = `{v}`: expected true or false")),
+            })
+        } else {
+            None
+        };
+        let outcome = match c[4] {
+            "" | "failed" => None,
+            key => {
+                let class = parse_class(key).ok_or_else(|| format!("class = `{key}` is not a class"))?;
+                Some(Outcome {
+                    class,
+                    growth_rate_per_s: row.num(5)?,
+                    contact_loss_fraction: row.num(6)?,
+                    frequency_hz: row.num(7)?,
+                    peak_contact_force_n: row.num(8)?,
+                    largest_gap_m: row.num(9)?,
+                    mu_estimate: row.num(10)?,
+                    first_contact_loss_s: f64::NAN,
+                    events: 0,
+                })
+            }
+        };
+        if !matches!(c[3], "" | "true" | "false") {
+            return Err(format!("linear_stable = `{}`: expected true, false or empty", c[3]));
+        }
+        let r = CellResult {
+            cell,
+            linear_re: row.num(0)?,
+            linear_freq: row.num(1)?,
+            linear_zeta: row.num(2)?,
+            outcome,
+            error: row.error(),
+            resolution,
+        };
+        row_consistent(&r, c[3], c[4]).map_err(|m| format!("cell {cell}: {m}"))?;
+        Ok(r)
+    })
+}
+
+/// One row of a map's CSV (an atlas, a trigger or a tolerance map), split into its header's
+/// columns, its cell index and axis values already checked against the grid.
+pub(crate) struct Row<'a> {
+    pub cell: usize,
+    /// The fields after the cell index and the axis values, the error last.
+    pub fields: Vec<&'a str>,
+    /// Their column names.
+    names: &'a [String],
+}
+
+impl Row<'_> {
+    /// Field `i` as a number (empty: NaN), or a message naming its column.
+    pub fn num(&self, i: usize) -> std::result::Result<f64, String> {
+        number(self.fields[i]).map_err(|v| format!("{} = `{v}` is not a number", self.names[i]))
+    }
+
+    /// The last field, the error: None where empty, unquoted.
+    pub fn error(&self) -> Option<String> {
+        self.fields.last().filter(|e| !e.is_empty()).map(|e| unquote(e))
+    }
+}
+
+/// Parse the rows of a `what` CSV (`atlas`, `trigger`, ...) whose header must be `header`:
+/// each row split into the header's columns (the last, the error, may hold quoted commas: the
+/// fixed columns are split off the front), its cell index and axis values checked against the
+/// grid of `axes`, and then made a cell by `cell`, whose message is prefixed with the line.
+pub(crate) fn parse_rows<T>(
+    what: &str,
+    header: &[String],
+    axes: &[super::Axis],
+    text: &str,
+    cell: impl Fn(&Row) -> std::result::Result<T, String>,
+) -> Result<Vec<T>> {
+    let joined = header.join(",");
+    let mut lines = text.lines();
+    let first = lines.next().ok_or_else(|| InputError(format!("empty {what} CSV")))?;
+    if first != joined {
+        bail!(InputError(format!("{what} CSV header does not match the sweep: expected `{joined}`, found `{first}`")));
+    }
+    let (na, nc) = (axes.len(), header.len());
     lines
         .enumerate()
         .map(|(k, line)| {
-            let bad = |m: String| InputError(format!("atlas CSV line {}: {m}", k + 2));
-            // The error column may hold quoted commas: split the fixed columns off the front.
+            let bad = |m: String| InputError(format!("{what} CSV line {}: {m}", k + 2));
             let cols: Vec<&str> = line.splitn(nc, ',').collect();
             if cols.len() != nc {
                 bail!(bad(format!("expected {nc} columns")));
             }
-            let cell: usize = cols[0].parse().map_err(|_| bad(format!("bad cell `{}`", cols[0])))?;
-            check_axes(&sweep.axes, cell, &cols[1..=na]).map_err(bad)?;
-            let header: Vec<&str> = header.split(',').collect();
-            let c = &cols[na + 1..];
-            let f = |i: usize| number(c[i]).map_err(|v| bad(format!("{} = `{v}` is not a number", header[na + 1 + i])));
-            let e = if refined { 13 } else { 11 };
-            let error = if c[e].is_empty() { None } else { Some(unquote(c[e])) };
-            let resolution = if refined && !c[11].is_empty() {
-                let level: u8 = c[12].parse().map_err(|_| bad(format!("level = `{}` is not a level", c[12])))?;
-                Some(match c[11] {
-                    "false" => super::refine::Resolution::Integrated(level),
-                    // The source cell is not in the CSV; the figures need only the flag.
-                    "true" => super::refine::Resolution::Inferred { level, source: cell },
-                    v => bail!(bad(format!("inferred = `{v}`: expected true or false"))),
-                })
-            } else {
-                None
-            };
-            let outcome = match c[4] {
-                "" | "failed" => None,
-                key => {
-                    let class = parse_class(key).ok_or_else(|| bad(format!("class = `{key}` is not a class")))?;
-                    Some(Outcome {
-                        class,
-                        growth_rate_per_s: f(5)?,
-                        contact_loss_fraction: f(6)?,
-                        frequency_hz: f(7)?,
-                        peak_contact_force_n: f(8)?,
-                        largest_gap_m: f(9)?,
-                        mu_estimate: f(10)?,
-                        first_contact_loss_s: f64::NAN,
-                        events: 0,
-                    })
-                }
-            };
-            if !matches!(c[3], "" | "true" | "false") {
-                bail!(bad(format!("linear_stable = `{}`: expected true, false or empty", c[3])));
-            }
-            let r = CellResult {
-                cell,
-                linear_re: f(0)?,
-                linear_freq: f(1)?,
-                linear_zeta: f(2)?,
-                outcome,
-                error,
-                resolution,
-            };
-            row_consistent(&r, c[3], c[4]).map_err(|m| bad(format!("cell {cell}: {m}")))?;
-            Ok(r)
+            let index: usize = cols[0].parse().map_err(|_| bad(format!("bad cell `{}`", cols[0])))?;
+            check_axes(axes, index, &cols[1..=na]).map_err(bad)?;
+            let row = Row { cell: index, fields: cols[na + 1..].to_vec(), names: &header[na + 1..] };
+            Ok(cell(&row).map_err(bad)?)
         })
         .collect()
 }

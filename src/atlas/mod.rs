@@ -12,6 +12,7 @@ pub mod plots;
 pub mod rail;
 pub mod refine;
 pub mod scan;
+pub mod shards;
 pub mod spec;
 pub mod view;
 
@@ -20,7 +21,7 @@ use std::path::{Path, PathBuf};
 
 use std::time::Instant;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use serde::Serialize;
 use serde_json::json;
 
@@ -202,91 +203,28 @@ fn extend(meta: &mut serde_json::Value, more: serde_json::Value) {
 
 /// Join the shard folders of `sweep` (each with `atlas.csv` and `atlas.json`) into the whole
 /// atlas in `out`: rows in cell order, figures, `atlas.json` with the shards' timings summed.
+/// The shards are read and checked as every merge's are ([`shards::Shards::read`]); an atlas
+/// shard must share the keys of the sweep's description that determine its cells.
 pub fn merge<K: SweepKind>(sweep: &K, shards: &[PathBuf], out: &Path) -> Result<AtlasRun> {
-    let mut texts = Vec::new();
-    let mut metas = Vec::new();
     let here = sweep.describe();
-    // Writing over an input would destroy it before it is read in full.
-    let out_abs = std::fs::canonicalize(out).ok();
-    if let Some(d) = shards.iter().find(|d| out_abs.is_some() && std::fs::canonicalize(d).ok() == out_abs) {
-        bail!(InputError(format!(
-            "--out {} is the shard {}: expected a folder of its own",
-            out.display(),
-            d.display()
-        )));
-    }
-    for d in shards {
-        // A shard that is not there, or not readable, is an input to fix.
-        let read = |f: &str| {
-            crate::io::read_input(&d.join(f), crate::io::DATA_INPUT_LIMIT).map_err(|e| {
-                InputError(format!("cannot read {}/{f}: {e} (expected a shard folder from atlas --shard)", d.display()))
-            })
-        };
-        // Each file as the shard's run wrote it: its SHA-256 against the shard's manifest.
-        let checked = |f: &str| -> Result<String> {
-            let text = read(f)?;
-            let recorded = crate::io::manifest_sha256(d, f).map_err(InputError)?;
-            match recorded {
-                Some(h) if h == crate::io::sha256_hex(text.as_bytes()) => Ok(text),
-                Some(_) => bail!(InputError(format!(
-                    "{}/{f} was changed after the shard was written (its SHA-256 is not the one its manifest \
-                     records): rerun that shard",
-                    d.display()
-                ))),
-                None => bail!(InputError(format!(
-                    "{}: its manifest records no checksum of {f} (written by an older pantoscope?): rerun that shard",
-                    d.display()
-                ))),
-            }
-        };
-        texts.push(checked("atlas.csv")?);
-        let m: serde_json::Value = serde_json::from_str(&checked("atlas.json")?)
-            .map_err(|e| InputError(format!("{}/atlas.json is not valid JSON: {e}", d.display())))?;
+    let read = shards::Shards::read(shards::MapKind::Atlas, shards, out, |d, m| {
         if let Some(k) = sweep.fingerprint_keys().iter().find(|k| m["sweep"][**k] != here[**k]) {
             bail!(InputError(format!(
                 "{}: this shard was computed from a different sweep (its `{k}` differs from the spec's)",
                 d.display()
             )));
         }
-        if m["pantoscope_version"] != json!(crate::VERSION) {
-            bail!(InputError(format!(
-                "{}: computed by pantoscope {}, this is {}: merge shards of one version",
-                d.display(),
-                m["pantoscope_version"],
-                crate::VERSION
-            )));
-        }
-        metas.push(m);
-    }
-    // Shards of one atlas ran on one kind of backend in one precision.
-    let class = |m: &serde_json::Value| {
-        (m["backend"].as_str().map(|b| b.split(' ').next().unwrap_or(b).to_string()), m["precision"].clone())
-    };
-    if let Some((d, m)) = shards.iter().zip(&metas).find(|(_, m)| class(m) != class(&metas[0])) {
-        bail!(InputError(format!(
-            "{}: computed on {} in {}, but {} on {} in {}: merge shards of one backend and precision",
-            d.display(),
-            m["backend"],
-            m["precision"],
-            shards[0].display(),
-            metas[0]["backend"],
-            metas[0]["precision"]
-        )));
-    }
-    // Every row of every shard checked (axis values against the grid, numbers, classes)
-    // before anything is written.
-    for (d, t) in shards.iter().zip(&texts) {
-        sweep.parse_csv(t).with_context(|| format!("{}/atlas.csv", d.display()))?;
-    }
-    let csv = merge_rows(&sweep.csv_header(), sweep.cells(), &texts)?;
-    let cells = sweep.parse_csv(&csv)?;
+        Ok(())
+    })?;
+    let metas = &read.records;
+    let (csv, cells) = read.cells(&sweep.csv_header(), sweep.cells(), |t| sweep.parse_csv(t))?;
     let set = OutputSet::begin(out)?;
     let out = set.dir();
     write_atomic(&out.join("atlas.csv"), csv.as_bytes())?;
     let files = sweep.render(&cells, &[], out)?;
     // Timings: every shard's summed, key by key.
     let mut timings = serde_json::Map::new();
-    for m in &metas {
+    for m in metas {
         if let Some(t) = m["timings_s"].as_object() {
             // The numbers; a shard's per-chunk list stays in its own atlas.json.
             for (k, v) in t.iter().filter_map(|(k, v)| Some((k, v.as_f64()?))) {
