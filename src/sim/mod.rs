@@ -227,6 +227,22 @@ pub const OUTCOME_COLUMNS: [&str; 6] = [
 ];
 
 impl Outcome {
+    /// An outcome known by its class alone, every number NaN (no events): what a CSV that
+    /// records only the class (a trigger map's undisturbed run) gives back when read.
+    pub fn class_only(class: Class) -> Outcome {
+        Outcome {
+            class,
+            growth_rate_per_s: f64::NAN,
+            contact_loss_fraction: f64::NAN,
+            frequency_hz: f64::NAN,
+            peak_contact_force_n: f64::NAN,
+            largest_gap_m: f64::NAN,
+            mu_estimate: f64::NAN,
+            first_contact_loss_s: f64::NAN,
+            events: 0,
+        }
+    }
+
     /// The numbers of [`OUTCOME_COLUMNS`].
     pub fn values(&self) -> [f64; 6] {
         [

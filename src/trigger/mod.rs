@@ -14,7 +14,7 @@
 //! backend.
 //!
 //! [`criticality`]: ramps of mu through the boundary and back, for the onset kind (subcritical,
-//! hard, soft) per boundary point.
+//! hard, soft) per boundary point. [`merge`]: shards of a trigger map joined into the whole map.
 //!
 //! The run length bounds what a map can show near the boundary, on both sides: where
 //! 3 / |Re(lambda)| exceeds the time left after the dip ("slow transient"), a decaying
@@ -23,24 +23,28 @@
 //! with a finite trigger). Such cells are flagged in the CSV and counted apart.
 
 pub mod criticality;
+pub mod merge;
 
 use std::path::Path;
 
 use anyhow::Result;
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 use crate::atlas::friction::CellResult;
+use crate::atlas::shards::Origin;
 use crate::atlas::spec::Sweep;
 use crate::atlas::Shard;
 use crate::backend::Backend;
-use crate::io::{write_atomic, write_json, Cell, Csv, OutputSet};
+use crate::io::{write_atomic, Cell, Csv, OutputSet};
 use crate::render::heatmap::{render_heatmaps_headed, Scale};
 use crate::sim::{classify, Batch, Class, Outcome, RunConfig, VarData};
 
-/// The excitation ladder.
-#[derive(Debug, Clone, Copy, Serialize)]
+/// The excitation ladder (recorded in `trigger.json` as `excitation`, and read back from there
+/// by a merge).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct TriggerOptions {
     /// Smallest and largest dip depth (mm).
     pub from_mm: f64,
@@ -89,6 +93,14 @@ impl TriggerOptions {
             ));
         }
         Ok(())
+    }
+
+    /// Whether a cell whose least-stable mode grows at `re` (1/s) has a transient that
+    /// outlasts what a run of `cfg` shows after the dip (see the module doc): 3 / |re| beyond
+    /// the time left. False where `re` is not known (NaN).
+    pub fn slow_transient(&self, re: f64, cfg: &RunConfig) -> bool {
+        let left = cfg.t_end() - self.dip_at_s - self.dip_s;
+        3.0 / re.abs() > left
     }
 
     /// Dip depths (mm) of rungs 1..=rungs.
@@ -180,8 +192,7 @@ pub fn run(
                     let least = m.least_stable();
                     t.linear_re = least.lambda.re;
                     t.linear_freq = least.frequency_hz();
-                    let left = cfg.t_end() - opts.dip_at_s - opts.dip_s;
-                    t.slow_transient = 3.0 / t.linear_re.abs() > left;
+                    t.slow_transient = opts.slow_transient(t.linear_re, &cfg);
                     match crate::sim::admissible::check(&sys, &m, cfg.dt) {
                         Ok(()) => (t, Some(sys)),
                         Err(e) => {
@@ -294,8 +305,8 @@ pub fn run(
     Ok(out)
 }
 
-/// `trigger.csv`.
-pub fn csv(sweep: &Sweep, cells: &[TriggerCell]) -> Csv {
+/// The header of `trigger.csv` (axis columns after the cell).
+pub fn csv_header(sweep: &Sweep) -> Vec<String> {
     let mut header: Vec<String> = vec!["cell".into()];
     header.extend(sweep.axes.iter().map(|a| a.param.clone()));
     header.extend(
@@ -311,6 +322,14 @@ pub fn csv(sweep: &Sweep, cells: &[TriggerCell]) -> Csv {
         ]
         .map(String::from),
     );
+    header
+}
+
+/// `trigger.csv`. It records the undisturbed run's class, not its numbers: a map read back
+/// ([`merge::parse_csv`]) has outcomes of their class alone, all that the figure, the page and
+/// the counts use.
+pub fn csv(sweep: &Sweep, cells: &[TriggerCell]) -> Csv {
+    let header = csv_header(sweep);
     let mut t = Csv::new(&header.iter().map(String::as_str).collect::<Vec<_>>());
     for c in cells {
         let mut row = vec![Cell::I(c.cell as i64)];
@@ -479,20 +498,37 @@ pub fn write_trigger(
     let t0 = std::time::Instant::now();
     let cells = run(sweep, backend, opts, shard, progress)?;
     progress.begin("writing", 0);
+    let r = write_set(sweep, opts, &cells, &Origin::run(shard, Some(backend), t0.elapsed().as_secs_f64()), out)?;
+    progress.end();
+    Ok(r)
+}
+
+/// Write the output set of the trigger map `cells` of `sweep` under the ladder `opts` into
+/// `out`: `trigger.csv`, `trigger.json` and, where the cells are the whole grid, `trigger.png`
+/// and `index.html`. What a trigger set holds, for a run ([`write_trigger`]) and a merge of
+/// shards ([`merge::merge`]) alike.
+pub(crate) fn write_set(
+    sweep: &Sweep,
+    opts: &TriggerOptions,
+    cells: &[TriggerCell],
+    origin: &Origin,
+    out: &Path,
+) -> Result<TriggerRun> {
+    let whole = origin.whole();
     let set = OutputSet::begin(out)?;
     let dir = set.dir();
-    csv(sweep, &cells).write(&dir.join("trigger.csv"))?;
+    csv(sweep, cells).write(&dir.join("trigger.csv"))?;
     let mut files = vec!["trigger.csv".to_string()];
     let stable: Vec<&TriggerCell> = cells.iter().filter(|c| c.linear_re <= 0.0 && c.error.is_none()).collect();
     let started = |c: &&&TriggerCell| c.trigger_mm.is_finite() && c.trigger_mm > 0.0;
     let subcritical = stable.iter().filter(|c| started(c) && !c.slow_transient).count();
     let slow = stable.iter().filter(|c| started(c) && c.slow_transient).count();
     let head = headline(stable.len(), subcritical, slow, opts.to_mm);
-    if shard == Shard::WHOLE {
-        files.extend(render(sweep, &cells, opts, &head, dir)?);
+    if whole {
+        files.extend(render(sweep, cells, opts, &head, dir)?);
     }
     files.push("trigger.json".into());
-    if shard == Shard::WHOLE {
+    if whole {
         files.push("index.html".into());
     }
     let failed = cells.iter().filter(|c| c.error.is_some()).count();
@@ -504,15 +540,13 @@ pub fn write_trigger(
         .filter(|c| c.outcome.is_some_and(|o| !matches!(o.class, Class::CollisionalLimitCycle | Class::NonFinite)))
         .count();
     let variants = ran + opts.rungs * laddered;
-    let meta = json!({
+    let record = json!({
         "pantoscope_version": crate::VERSION,
         "sweep": { "name": sweep.name, "origin": sweep.origin, "spec": sweep.to_toml() },
         "provenance": crate::io::Provenance::new("trigger", &sweep.base),
         "excitation": opts,
         "ladder_mm": opts.ladder_mm(),
         "definition": "smallest raised-cosine wire dip after which the run ends in a collisional limit cycle (contact loss in its last third); 0: the undisturbed atlas run already does; inf: no rung up to to_mm",
-        "shard": shard,
-        "backend": backend.name(),
         "cells": cells.len(),
         "ladder_variants": variants,
         "ladder_note": "every runnable cell's undisturbed run, then the ladder only where that run neither ends in the cycle nor fails; bisection runs not counted",
@@ -521,10 +555,9 @@ pub fn write_trigger(
         "linearly_stable_cells_triggered": subcritical,
         "linearly_stable_cells_triggered_slow_transient": slow,
         "failed_cells": failed,
-        "seconds": t0.elapsed().as_secs_f64(),
         "files": files,
     });
-    write_json(&dir.join("trigger.json"), &meta)?;
+    let meta = origin.write_record(record, &dir.join("trigger.json"))?;
     let summary = vec![format!(
         "{} cells, {} linearly stable: {} started by a dip up to {} mm ({} more where the transient may outlast the run), {} failed",
         cells.len(),
@@ -534,12 +567,11 @@ pub fn write_trigger(
         slow,
         failed
     )];
-    if shard == Shard::WHOLE {
+    if whole {
         let lines = vec![head.clone(), summary[0].clone()];
-        crate::atlas::view::write_trigger_page(sweep, &cells, opts.to_mm, lines, dir)?;
+        crate::atlas::view::write_trigger_page(sweep, cells, opts.to_mm, lines, dir)?;
     }
     set.commit()?;
-    progress.end();
     Ok(TriggerRun { files, summary, meta })
 }
 
