@@ -493,6 +493,16 @@ impl Row<'_> {
         number(self.fields[i]).map_err(|v| format!("{} = `{v}` is not a number", self.names[i]))
     }
 
+    /// Field `i` as a count, or a message naming its column.
+    pub fn count(&self, i: usize) -> std::result::Result<u64, String> {
+        self.fields[i].parse().map_err(|_| format!("{} = `{}` is not a count", self.names[i], self.fields[i]))
+    }
+
+    /// The name of field `i`'s column.
+    pub fn name(&self, i: usize) -> &str {
+        &self.names[i]
+    }
+
     /// The last field, the error: None where empty, unquoted.
     pub fn error(&self) -> Option<String> {
         self.fields.last().filter(|e| !e.is_empty()).map(|e| unquote(e))

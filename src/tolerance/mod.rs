@@ -8,8 +8,10 @@
 //!   with Wilson intervals; `probability.csv`, `tolerance.json`;
 //! - [`sensitivity`]: first-order and total Sobol indices (Saltelli design, Jansen total
 //!   estimator, bootstrap intervals) and `sensitivity.csv`;
-//! - [`stats`]: binomial intervals; [`plots`]: `probability.png`, `sensitivity.png`.
+//! - [`stats`]: binomial intervals; [`plots`]: `probability.png`, `sensitivity.png`;
+//! - [`merge`]: the shards of a map over a sweep joined into the whole map.
 
+pub mod merge;
 pub mod plots;
 pub mod run;
 pub mod sampling;

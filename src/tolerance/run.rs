@@ -18,6 +18,7 @@ use serde_json::json;
 use super::sampling::normals;
 use super::spec::{Nominal, Tolerance};
 use super::stats::wilson;
+use crate::atlas::shards::Origin;
 use crate::atlas::spec::Sweep;
 use crate::atlas::Shard;
 use crate::backend::Backend;
@@ -47,7 +48,8 @@ pub struct Estimate {
 }
 
 impl Estimate {
-    fn of(flags: impl Iterator<Item = Option<bool>>) -> Estimate {
+    /// The counts of `flags` (per unit: None failed, else unstable or not), P and its interval.
+    pub(crate) fn of(flags: impl Iterator<Item = Option<bool>>) -> Estimate {
         let mut e = Estimate::default();
         for f in flags {
             e.units += 1;
@@ -295,7 +297,8 @@ pub struct ToleranceRun {
     pub meta: serde_json::Value,
 }
 
-fn describe(tol: &Tolerance) -> serde_json::Value {
+/// What determines a tolerance run's units, recorded in `tolerance.json` as `tolerance`.
+pub(crate) fn describe(tol: &Tolerance) -> serde_json::Value {
     json!({
         "name": tol.name,
         "origin": tol.origin,
@@ -392,49 +395,64 @@ pub fn write_tolerance(
         Nominal::Sweep(sweep) => {
             let cells = sweep_cells(sweep, tol, backend, shard, progress)?;
             progress.begin("writing", 0);
-            let set = OutputSet::begin(out)?;
-            let dir = set.dir();
-            csv(sweep, &cells, integrated).write(&dir.join("probability.csv"))?;
-            let mut files = vec!["probability.csv".to_string()];
-            if shard == Shard::WHOLE {
-                files.extend(super::plots::render(sweep, &cells, tol, integrated, dir)?);
-            }
-            files.push("tolerance.json".into());
-            if shard == Shard::WHOLE {
-                files.push("index.html".into());
-            }
-            let max_p = cells.iter().map(|c| c.estimate.linear.p).filter(|p| p.is_finite()).fold(0.0, f64::max);
-            let risky =
-                cells.iter().filter(|c| c.estimate.nominal_re_max <= 0.0 && c.estimate.linear.p >= 0.05).count();
-            let meta = json!({
-                "pantoscope_version": crate::VERSION,
-                "tolerance": describe(tol),
-                "sweep": { "name": sweep.name, "origin": sweep.origin, "spec": sweep.to_toml() },
-                "provenance": crate::io::Provenance::new("tolerance", &sweep.base),
-                "shard": shard,
-                "backend": backend.filter(|_| integrated).map(|b| b.name()),
-                "cells": cells.len(),
-                "unit_analyses": cells.len() as u64 * tol.samples as u64,
-                "nominally_stable_cells_with_p_at_least_5pct": risky,
-                "seconds": t0.elapsed().as_secs_f64(),
-                "files": files,
-            });
-            write_json(&dir.join("tolerance.json"), &meta)?;
-            let summary = vec![format!(
-                "{} cells x {} units: largest P(unstable) {:.3}; {} nominally stable cells have P(unstable) >= 5 %",
-                cells.len(),
-                tol.samples,
-                max_p,
-                risky
-            )];
-            if shard == Shard::WHOLE {
-                crate::atlas::view::write_tolerance_page(sweep, &cells, summary.clone(), dir)?;
-            }
-            set.commit()?;
+            let origin = Origin::run(shard, backend.filter(|_| integrated), t0.elapsed().as_secs_f64());
+            let r = write_map_set(tol, sweep, &cells, &origin, out)?;
             progress.end();
-            Ok(ToleranceRun { files, summary, meta })
+            Ok(r)
         }
     }
+}
+
+/// Write the output set of the tolerance map `cells` of `sweep` under `tol` into `out`:
+/// `probability.csv`, `tolerance.json` and, where the cells are the whole grid, the figures and
+/// `index.html`. What a tolerance map's set holds, for a run ([`write_tolerance`]) and a merge
+/// of shards ([`super::merge::merge`]) alike. The map is integrated where `tol` asks for it (a
+/// run without a backend is refused before).
+pub(crate) fn write_map_set(
+    tol: &Tolerance,
+    sweep: &Sweep,
+    cells: &[CellEstimate],
+    origin: &Origin,
+    out: &Path,
+) -> Result<ToleranceRun> {
+    let integrated = tol.nonlinear;
+    let whole = origin.whole();
+    let set = OutputSet::begin(out)?;
+    let dir = set.dir();
+    csv(sweep, cells, integrated).write(&dir.join("probability.csv"))?;
+    let mut files = vec!["probability.csv".to_string()];
+    if whole {
+        files.extend(super::plots::render(sweep, cells, tol, integrated, dir)?);
+    }
+    files.push("tolerance.json".into());
+    if whole {
+        files.push("index.html".into());
+    }
+    let max_p = cells.iter().map(|c| c.estimate.linear.p).filter(|p| p.is_finite()).fold(0.0, f64::max);
+    let risky = cells.iter().filter(|c| c.estimate.nominal_re_max <= 0.0 && c.estimate.linear.p >= 0.05).count();
+    let record = json!({
+        "pantoscope_version": crate::VERSION,
+        "tolerance": describe(tol),
+        "sweep": { "name": sweep.name, "origin": sweep.origin, "spec": sweep.to_toml() },
+        "provenance": crate::io::Provenance::new("tolerance", &sweep.base),
+        "cells": cells.len(),
+        "unit_analyses": cells.len() as u64 * tol.samples as u64,
+        "nominally_stable_cells_with_p_at_least_5pct": risky,
+        "files": files,
+    });
+    let meta = origin.write_record(record, &dir.join("tolerance.json"))?;
+    let summary = vec![format!(
+        "{} cells x {} units: largest P(unstable) {:.3}; {} nominally stable cells have P(unstable) >= 5 %",
+        cells.len(),
+        tol.samples,
+        max_p,
+        risky
+    )];
+    if whole {
+        crate::atlas::view::write_tolerance_page(sweep, cells, summary.clone(), dir)?;
+    }
+    set.commit()?;
+    Ok(ToleranceRun { files, summary, meta })
 }
 
 /// What a tolerance run of `shard` will take: its unit analyses (and integrations where the
