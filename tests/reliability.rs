@@ -888,3 +888,247 @@ fn trigger_tolerance_and_criticality_estimate_their_time_and_refuse_beyond_a_day
         }
     }
 }
+
+// 7 (issue 28). Trigger and tolerance maps merge like atlases.
+
+/// A 3 x 2 trigger sweep across the KB boundary of a soft plate (gamma = 0.2): cells that
+/// flutter undisturbed (trigger 0), one that a dip starts, ones that no dip up to 10 mm
+/// starts, one slow transient; with `LADDER`, a fraction of a second in release.
+const TRIGGER_AXES: &str = "[fixed]\ngamma = 0.2\n[[axis]]\nparam = \"mu\"\nfrom = -2.6\nto = -2.3\ncount = 3\n[[axis]]\nparam = \"ks\"\nfrom = 3e5\nto = 1e6\ncount = 2\n";
+const LADDER: [&str; 6] = ["--rungs", "3", "--bisect", "1", "--backend", "cpu"];
+
+/// A 4 x 2 sweep (mu x gamma) and a tolerance spec over it that integrates its 16 units too,
+/// so both the linear and the nl_* columns are merged.
+const TOLERANCE_SWEEP: &str = "[[axis]]\nparam = \"mu\"\nfrom = -1.0\nto = -0.4\ncount = 4\n[[axis]]\nparam = \"gamma\"\nfrom = 0.5\nto = 1.0\ncount = 2\n";
+fn sweep_tolerance(seed: u32) -> String {
+    format!("[tolerance]\nname = \"shards\"\nsweep = \"sw.toml\"\nsamples = 16\nseed = {seed}\nnonlinear = true\n[[param]]\nparam = \"ks\"\ndist = \"normal\"\npercent = 5\n[[param]]\nparam = \"mu\"\ndist = \"normal\"\nsigma = 0.05\n")
+}
+
+/// `trigger s.toml` (or `tolerance tol.toml`) whole into `whole` and as `n` shards `{prefix}{i}`.
+fn whole_and_shards(p: &Path, cmd: &[&str], extra: &[&str], prefix: &str, n: usize) -> Vec<String> {
+    let with = |more: &[&str]| -> Vec<String> {
+        cmd.iter().chain(extra).chain(more).chain(&["--quiet"]).map(|s| s.to_string()).collect()
+    };
+    let args = with(&["--out", "whole"]);
+    ok(p, &args.iter().map(String::as_str).collect::<Vec<_>>());
+    (0..n)
+        .map(|i| {
+            let (shard, out) = (format!("{i}/{n}"), format!("{prefix}{i}"));
+            let args = with(&["--shard", &shard, "--out", &out]);
+            ok(p, &args.iter().map(String::as_str).collect::<Vec<_>>());
+            out
+        })
+        .collect()
+}
+
+fn json_at(p: &Path, f: &str) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(p.join(f)).unwrap()).unwrap()
+}
+
+/// The merged record holds the unsharded run's keys and values, but for its seconds (the
+/// shards' summed) and `merged_from` (each shard folder with its shard id).
+#[track_caller]
+fn merged_record_is_the_whole_ones(p: &Path, record: &str, shards: &[String]) {
+    let (whole, merged) = (json_at(p, &format!("whole/{record}")), json_at(p, &format!("m/{record}")));
+    let keys = |v: &serde_json::Value| v.as_object().unwrap().keys().cloned().collect::<Vec<_>>();
+    let mut want = keys(&whole);
+    want.push("merged_from".into());
+    want.sort();
+    assert_eq!(keys(&merged), want);
+    for k in keys(&whole).iter().filter(|k| *k != "seconds") {
+        assert_eq!(merged[k], whole[k], "{record}: `{k}`");
+    }
+    let summed: f64 = shards.iter().map(|s| json_at(p, &format!("{s}/{record}"))["seconds"].as_f64().unwrap()).sum();
+    assert!((merged["seconds"].as_f64().unwrap() - summed).abs() < 1e-9, "{merged}");
+    for (i, s) in shards.iter().enumerate() {
+        let from = &merged["merged_from"][i];
+        assert_eq!((from["folder"].as_str(), from["shard"]["index"].as_u64()), (Some(s.as_str()), Some(i as u64)));
+        assert_eq!(from["shard"]["count"].as_u64(), Some(shards.len() as u64));
+    }
+}
+
+/// The merged `index.html` is the unsharded one but for the record it shows (HTML-escaped).
+#[track_caller]
+fn same_page_but_its_record(p: &Path, record: &str) {
+    let read = |f: &str| std::fs::read_to_string(p.join(f)).unwrap();
+    let esc = |s: String| s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;");
+    let merged = esc(read(&format!("m/{record}")));
+    let page = read("m/index.html");
+    assert!(page.contains(&merged), "the merged page does not show its {record}");
+    assert!(page.replace(&merged, &esc(read(&format!("whole/{record}")))) == read("whole/index.html"));
+}
+
+#[test]
+fn trigger_shards_merge_into_the_unsharded_map() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    write(p, "s.toml", &spec(TRIGGER_AXES, "[run]\nt_s = 2.0\n"));
+    let shards = whole_and_shards(p, &["trigger", "s.toml"], &LADDER, "t", 3);
+    let read = |f: &str| std::fs::read(p.join(f)).unwrap();
+    let csv = String::from_utf8(read("whole/trigger.csv")).unwrap();
+    // The map holds every verdict the merge must carry: no dip needed, a dip found by bisection,
+    // none up to the top rung, a slow transient.
+    for needle in [",collisional_limit_cycle,0.0,0.0,false,", ",decays,inf,10.0,false,", ",true,\n"] {
+        assert!(csv.contains(needle), "`{needle}` not in {csv}");
+    }
+    let mut args = vec!["merge", "s.toml"];
+    args.extend(shards.iter().map(String::as_str));
+    args.extend(["--out", "m", "--quiet"]);
+    let s = ok(p, &args);
+    assert!(s.contains("merged 3 shards, 6 cells"), "{s}");
+    assert_eq!(String::from_utf8(read("m/trigger.csv")).unwrap(), csv, "the merged map is the unsharded one");
+    assert!(read("m/trigger.png") == read("whole/trigger.png"), "trigger.png differs from the unsharded one");
+    merged_record_is_the_whole_ones(p, "trigger.json", &shards);
+    same_page_but_its_record(p, "trigger.json");
+    // The shards in any order give the same map.
+    ok(p, &["merge", "s.toml", "t2", "t0", "t1", "--out", "m2", "--quiet"]);
+    assert_eq!(String::from_utf8(read("m2/trigger.csv")).unwrap(), csv);
+}
+
+/// `sw.toml` (the sweep) and `tol.toml` (the tolerance over it, seed 9) in `p`.
+fn write_tolerance_map(p: &Path) {
+    write(p, "sw.toml", &spec(TOLERANCE_SWEEP, "[run]\nt_s = 2.0\n"));
+    write(p, "tol.toml", &sweep_tolerance(9));
+}
+
+#[test]
+fn tolerance_shards_merge_into_the_unsharded_map() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    write_tolerance_map(p);
+    let shards = whole_and_shards(p, &["tolerance", "tol.toml"], &["--backend", "cpu"], "p", 2);
+    let read = |f: &str| std::fs::read(p.join(f)).unwrap();
+    let csv = String::from_utf8(read("whole/probability.csv")).unwrap();
+    // Probabilities strictly between 0 and 1 somewhere, linear and integrated: real estimates.
+    assert!(csv.contains(",1,0.0625,") && csv.contains(",0,1,0.0625,"), "{csv}");
+    ok(p, &["merge", "tol.toml", "p0", "p1", "--out", "m", "--quiet"]);
+    assert_eq!(String::from_utf8(read("m/probability.csv")).unwrap(), csv, "the merged map is the unsharded one");
+    for f in ["probability.png", "probability_nonlinear.png"] {
+        assert!(read(&format!("m/{f}")) == read(&format!("whole/{f}")), "{f} differs from the unsharded one");
+    }
+    merged_record_is_the_whole_ones(p, "tolerance.json", &shards);
+    same_page_but_its_record(p, "tolerance.json");
+}
+
+/// A copy of shard folder `from` as `name` with its `file` replaced by `text`; `reseal` also
+/// rewrites the manifest's checksum of it, as a forger (or a careless script) would, so that
+/// only the check of the rows themselves can find the edit.
+fn forged(p: &Path, from: &str, name: &str, file: &str, text: &str, reseal: bool) {
+    let dir = p.join(name);
+    std::fs::create_dir_all(&dir).unwrap();
+    for e in std::fs::read_dir(p.join(from)).unwrap().flatten() {
+        std::fs::copy(e.path(), dir.join(e.file_name())).unwrap();
+    }
+    std::fs::write(dir.join(file), text).unwrap();
+    if reseal {
+        let mpath = dir.join(".pantoscope-manifest.json");
+        let mut m: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&mpath).unwrap()).unwrap();
+        m["sha256"][file] = serde_json::json!(pantoscope::io::sha256_hex(text.as_bytes()));
+        std::fs::write(&mpath, m.to_string()).unwrap();
+    }
+}
+
+/// `csv` with field `col` of line `line` (1: the first row) set to `value`.
+fn with_field(csv: &str, line: usize, col: usize, value: &str) -> String {
+    let mut lines: Vec<String> = csv.lines().map(String::from).collect();
+    let mut cols: Vec<String> = lines[line].split(',').map(String::from).collect();
+    cols[col] = value.into();
+    lines[line] = cols.join(",");
+    lines.join("\n") + "\n"
+}
+
+#[test]
+fn merge_refuses_foreign_or_tampered_trigger_shards() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    write(p, "s.toml", &spec(TRIGGER_AXES, "[run]\nt_s = 2.0\n"));
+    write(p, "other.toml", &spec(&TRIGGER_AXES.replace("gamma = 0.2", "gamma = 0.25"), "[run]\nt_s = 2.0\n"));
+    let trigger = |spec: &str, shard: &str, out: &str, extra: &[&str]| {
+        let mut args = vec!["trigger", spec, "--shard", shard, "--out", out, "--quiet"];
+        args.extend(LADDER);
+        args.extend(extra);
+        ok(p, &args);
+    };
+    trigger("s.toml", "0/2", "t0", &[]);
+    trigger("s.toml", "1/2", "t1", &[]);
+    trigger("s.toml", "1/2", "l1", &["--to-mm", "5"]);
+    trigger("other.toml", "1/2", "o1", &[]);
+    ok(p, &["atlas", "s.toml", "--shard", "1/2", "--backend", "cpu", "--out", "a1", "--quiet"]);
+    let before = std::fs::read_to_string(p.join("t0/trigger.csv")).unwrap();
+    let o = run(p, &["merge", "s.toml", "t0", "t1", "--out", "t0"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("is the shard"), "{}", stderr(&o));
+    assert_eq!(std::fs::read_to_string(p.join("t0/trigger.csv")).unwrap(), before, "the shard is intact");
+    refused(p, &["merge", "s.toml", "t0", "--out", "m"], &["do not cover the grid exactly once"]);
+    refused(p, &["merge", "s.toml", "t0", "t0", "t1", "--out", "m"], &["do not cover the grid exactly once"]);
+    refused(p, &["merge", "s.toml", "t0", "l1", "--out", "m"], &["l1", "t0", "to_mm"]);
+    refused(p, &["merge", "s.toml", "t0", "o1", "--out", "m"], &["o1", "different sweep", "gamma"]);
+    refused(p, &["merge", "s.toml", "t0", "a1", "--out", "m"], &["t0", "a1", "trigger", "atlas"]);
+    let csv = std::fs::read_to_string(p.join("t1/trigger.csv")).unwrap();
+    // Line 2 of t1 is cell 3: stable, decays, no dip up to 10 mm starts it; line 3 cell 4: a
+    // slow growth that a 0.19 mm dip (bisected from 0.05) tips into the cycle.
+    assert!(csv.lines().nth(1).unwrap().contains(",true,decays,inf,10.0,false,"), "{csv}");
+    assert!(csv.lines().nth(2).unwrap().contains(",false,grows,0.188"), "{csv}");
+    forged(p, "t1", "x0", "trigger.csv", &with_field(&csv, 1, 3, "-3.5"), false);
+    refused(
+        p,
+        &["merge", "s.toml", "t0", "x0", "--out", "m"],
+        &["x0/trigger.csv was changed after the shard was written"],
+    );
+    for (name, line, col, value, needle) in [
+        ("x1", 1, 1, "99.0", "mu = `99.0`"),
+        ("x2", 1, 3, "abc", "linear_re_max_per_s = `abc` is not a number"),
+        ("x3", 1, 3, "5.0", "linear_stable = `true` but linear_re_max_per_s = 5"),
+        ("x4", 1, 6, "wobbles", "class_no_dip = `wobbles`"),
+        ("x5", 1, 7, "NaN", "trigger_mm = NaN"),
+        ("x6", 2, 8, "0.5", "trigger_lo_mm = 0.5"),
+        ("x7", 1, 7, "0.0", "class_no_dip = decays but trigger_mm = 0"),
+        ("x8", 1, 9, "maybe", "slow_transient = `maybe`"),
+        ("x9", 2, 9, "false", "slow_transient = false"),
+    ] {
+        forged(p, "t1", name, "trigger.csv", &with_field(&csv, line, col, value), true);
+        let file = format!("{name}/trigger.csv");
+        refused(p, &["merge", "s.toml", "t0", name, "--out", "m"], &[&file, &format!("line {}", line + 1), needle]);
+    }
+    ok(p, &["merge", "s.toml", "t0", "t1", "--out", "m", "--quiet"]);
+}
+
+#[test]
+fn merge_refuses_foreign_or_tampered_tolerance_shards() {
+    let d = tempfile::tempdir().unwrap();
+    let p = d.path();
+    write_tolerance_map(p);
+    write(p, "seed.toml", &sweep_tolerance(10));
+    write(p, "design.toml", &tolerance_spec(16, TWO_PARAMS, ""));
+    for (spec, shard, out) in [("tol.toml", "0/2", "p0"), ("tol.toml", "1/2", "p1"), ("seed.toml", "1/2", "q1")] {
+        ok(p, &["tolerance", spec, "--backend", "cpu", "--shard", shard, "--out", out, "--quiet"]);
+    }
+    refused(p, &["merge", "tol.toml", "p0", "q1", "--out", "m"], &["q1", "seed"]);
+    refused(p, &["merge", "tol.toml", "p0", "--out", "m"], &["do not cover the grid exactly once"]);
+    refused(p, &["merge", "sw.toml", "p0", "p1", "--out", "m"], &["sw.toml", "tolerance spec"]);
+    refused(p, &["merge", "design.toml", "p0", "p1", "--out", "m"], &["design.toml", "sweep"]);
+    let csv = std::fs::read_to_string(p.join("p1/probability.csv")).unwrap();
+    // Line 2 of p1 is cell 4: nominally stable, none of its 16 units unstable.
+    assert!(csv.lines().nth(1).unwrap().contains(",true,16,0,0,0.0,0.0,0.19"), "{csv}");
+    forged(p, "p1", "x0", "probability.csv", &with_field(&csv, 1, 8, "0.5"), false);
+    refused(
+        p,
+        &["merge", "tol.toml", "p0", "x0", "--out", "m"],
+        &["x0/probability.csv was changed after the shard was written"],
+    );
+    for (name, col, value, needle) in [
+        ("x1", 2, "0.25", "gamma = `0.25`"),
+        ("x2", 4, "false", "nominal_linear_stable = `false` but nominal_re_max_per_s = -4.0"),
+        ("x3", 5, "15", "units = 15"),
+        ("x4", 7, "20", "unstable = 20"),
+        ("x5", 8, "0.5", "p_unstable = 0.5"),
+        ("x6", 10, "0.5", "p_hi = 0.5"),
+        ("x7", 13, "0.5", "nl_p_unstable = 0.5"),
+        ("x8", 6, "x", "failed = `x` is not a count"),
+    ] {
+        forged(p, "p1", name, "probability.csv", &with_field(&csv, 1, col, value), true);
+        let file = format!("{name}/probability.csv");
+        refused(p, &["merge", "tol.toml", "p0", name, "--out", "m"], &[&file, "line 2", needle]);
+    }
+    ok(p, &["merge", "tol.toml", "p0", "p1", "--out", "m", "--quiet"]);
+}

@@ -242,11 +242,16 @@ pub struct AtlasArgs {
 #[derive(Debug, Args)]
 #[command(allow_negative_numbers = true)]
 pub struct MergeArgs {
-    /// The sweep spec the shards were computed from.
+    /// The spec the shards were computed from: the sweep spec for atlas and trigger shards,
+    /// the tolerance spec for tolerance shards.
     pub spec: PathBuf,
-    /// Shard output directories (each with atlas.csv and atlas.json).
+    /// Shard output directories, all of one kind, read from their files: atlas (atlas.csv,
+    /// atlas.json), trigger (trigger.csv, trigger.json) or tolerance (probability.csv,
+    /// tolerance.json) shards.
     #[arg(required = true)]
     pub shards: Vec<PathBuf>,
+    /// Output directory (created): the whole map as the unsharded run writes it, figures and
+    /// index.html included.
     #[arg(long)]
     pub out: PathBuf,
 }

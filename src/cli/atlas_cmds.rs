@@ -92,18 +92,52 @@ fn run_atlas<K: SweepKind>(sweep: &K, a: &AtlasArgs, shard: Shard, measured: &[(
     Ok(())
 }
 
+/// Merge shards of the kind their folders hold, each against its own spec: atlases and
+/// trigger maps against the sweep spec they ran, tolerance maps against the tolerance spec.
 pub(super) fn merge(a: MergeArgs) -> Result<()> {
-    let r = match spec::load_any(&a.spec)? {
-        spec::AnySweep::Friction(s) => {
-            let s = match a.shards.first() {
-                Some(first) => atlas::friction::as_sharded(&s, first),
-                None => s,
-            };
-            atlas::merge(&s, &a.shards, &a.out)?
-        }
-        spec::AnySweep::Rail(s) => atlas::merge(&s, &a.shards, &a.out)?,
+    use pantoscope::atlas::shards::MapKind;
+    let kind = MapKind::of_shards(&a.shards)?;
+    // A spec of the wrong kind fails to load; the message says which spec the shards need.
+    let against = |e: anyhow::Error, what: &str| {
+        e.context(format!(
+            "{}: {} shards merge against the {what} they were run from",
+            a.spec.display(),
+            kind.command()
+        ))
     };
-    println!("merged {} shards, {} cells; {}", a.shards.len(), r.cells, wrote(&a.out));
+    let sweep = || spec::load_any(&a.spec).map_err(|e| against(e.into(), "sweep spec"));
+    let (cells, summary) = match kind {
+        MapKind::Atlas => match sweep()? {
+            spec::AnySweep::Friction(s) => {
+                let s = match a.shards.first() {
+                    Some(first) => atlas::friction::as_sharded(&s, first),
+                    None => s,
+                };
+                (atlas::merge(&s, &a.shards, &a.out)?.cells, Vec::new())
+            }
+            spec::AnySweep::Rail(s) => (atlas::merge(&s, &a.shards, &a.out)?.cells, Vec::new()),
+        },
+        MapKind::Trigger => {
+            let spec::AnySweep::Friction(sweep) = sweep()? else {
+                return Err(InputError(format!(
+                    "{}: a rail sweep; trigger shards merge against the friction sweep spec they were run from",
+                    a.spec.display()
+                ))
+                .into());
+            };
+            let r = pantoscope::trigger::merge::merge(&sweep, &a.shards, &a.out)?;
+            (sweep.cells(), r.summary)
+        }
+        MapKind::Tolerance => {
+            let tol = pantoscope::tolerance::load(&a.spec).map_err(|e| against(e.into(), "tolerance spec"))?;
+            let r = pantoscope::tolerance::merge::merge(&tol, &a.shards, &a.out)?;
+            (r.meta["cells"].as_u64().unwrap_or_default() as usize, r.summary)
+        }
+    };
+    for l in &summary {
+        println!("{l}");
+    }
+    println!("merged {} shards, {cells} cells; {}", a.shards.len(), wrote(&a.out));
     Ok(())
 }
 

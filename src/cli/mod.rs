@@ -45,7 +45,7 @@ pub enum Command {
     Bench(BenchArgs),
     /// Design-space atlas of a sweep spec: linear and nonlinear stability per cell, CSV, JSON, heatmaps.
     Atlas(AtlasArgs),
-    /// Join the shards of an atlas (from `atlas --shard i/n`) into exactly the unsharded atlas.
+    /// Join the shards of an atlas, trigger or tolerance map (from `--shard i/n`) into exactly the unsharded map.
     Merge(MergeArgs),
     /// Countermeasures side by side: atlases of a base and variants on the same axes and scale.
     Compare(CompareArgs),
