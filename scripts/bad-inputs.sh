@@ -62,6 +62,19 @@ tolspec 2 'percent = 5' 5 '' few.toml
 tolspec 64 'percent = 0' 0 '' zerospread.toml
 tolspec 64 'sigma = 1e300' 5 '' hugespread.toml
 ln -s nowhere dangling
+# Issue 28 item 7: trigger and tolerance shards (a tiny map each), tampered copies (one under
+# its old checksum, one with the manifest's checksum rewritten so that the row check must
+# catch it), and kinds mixed.
+printf '[atlas]\nname = "tg"\npreset = "frame-flutter"\n[fixed]\ngamma = 0.2\n[[axis]]\nparam = "mu"\nfrom = -2.6\nto = -2.3\ncount = 3\n[[axis]]\nparam = "ks"\nfrom = 3e5\nto = 1e6\ncount = 2\n[run]\nt_s = 2.0\n' > tg.toml
+for i in 0 1; do "$BIN" trigger tg.toml --rungs 3 --bisect 1 --backend cpu --shard $i/2 --out g$i --quiet >/dev/null 2>&1; done
+cp -r g1 gt; sed -i '2s/^\([0-9]*,[^,]*,[^,]*\),[^,]*,/\1,-3.5,/' gt/trigger.csv
+cp -r g1 gr; sed -i '2s/^\([0-9]*,[^,]*,[^,]*\),[^,]*,/\1,5.0,/' gr/trigger.csv
+sed -i "s/$(sha256sum g1/trigger.csv | cut -d' ' -f1)/$(sha256sum gr/trigger.csv | cut -d' ' -f1)/" gr/.pantoscope-manifest.json
+printf '[tolerance]\nname = "tm"\nsweep = "m.toml"\nsamples = 8\n[[param]]\nparam = "ks"\ndist = "normal"\npercent = 5\n' > tm.toml
+for i in 0 1; do "$BIN" tolerance tm.toml --shard $i/2 --out q$i --quiet >/dev/null 2>&1; done
+cp -r q1 qr; awk -F, 'NR==2{$9="0.5"}1' OFS=, q1/probability.csv > qr/probability.csv
+sed -i "s/$(sha256sum q1/probability.csv | cut -d' ' -f1)/$(sha256sum qr/probability.csv | cut -d' ' -f1)/" qr/.pantoscope-manifest.json
+sed 's/samples = 8/samples = 8\nseed = 2/' tm.toml > tm2.toml
 
 INPUTS=(
 "diagnose --data ds_fifo --out o"
@@ -159,6 +172,15 @@ INPUTS=(
 "merge m.toml s0 t2 --out o"
 "merge m.toml s0 --out o"
 "merge m.toml s0 missing --out o"
+"merge tg.toml g0 gt --out o"
+"merge tg.toml g0 gr --out o"
+"merge tg.toml g0 --out o"
+"merge tg.toml g0 s1 --out o"
+"merge m.toml g0 g1 --out o"
+"merge tm.toml q0 qr --out o"
+"merge tm2.toml q0 q1 --out o"
+"merge m.toml q0 q1 --out o"
+"merge tm.toml q0 g1 --out o"
 "compare frame-flutter frame-flutter:spam=1 --sweep m.toml --out o"
 "compare frame-flutter frame-flutter:ks=1e7 --sweep short.toml --out o"
 "rail --preset rail-thesis-1dof --speed 400000 --out o"

@@ -639,7 +639,7 @@ fn a_rail_atlas_with_no_finite_statistic_renders_and_finishes() {
     assert!(p.join("o/filtered_std.png").exists());
 }
 
-/// The bad-input campaign of `scripts/bad-inputs.sh` (123 inputs over every command): each
+/// The bad-input campaign of `scripts/bad-inputs.sh` (132 inputs over every command): each
 /// refused clearly, none accepted, panicking, hanging or leaving outputs.
 #[test]
 fn the_bad_input_campaign_is_refused_in_full() {
@@ -651,7 +651,7 @@ fn the_bad_input_campaign_is_refused_in_full() {
     let out = String::from_utf8_lossy(&o.stdout);
     let last = out.lines().last().unwrap_or("");
     let n: usize = last.split_whitespace().nth(1).and_then(|v| v.trim_end_matches(':').parse().ok()).unwrap_or(0);
-    assert!(n >= 123, "{out}");
+    assert!(n >= 132, "{out}");
     assert!(last.contains(&format!("refused clearly {n},")), "{out}");
 }
 
