@@ -10,8 +10,10 @@
 //!   estimator, bootstrap intervals) and `sensitivity.csv`;
 //! - [`tail`]: P(unstable) far in the tail (1e-3 to 1e-6): FORM, SORM and importance sampling
 //!   around the design point, which names the most likely failure;
-//! - [`stats`]: binomial intervals; [`plots`]: `probability.png`, `sensitivity.png`.
+//! - [`stats`]: binomial intervals; [`plots`]: `probability.png`, `sensitivity.png`;
+//! - [`merge`]: the shards of a map over a sweep joined into the whole map.
 
+pub mod merge;
 pub mod plots;
 pub mod run;
 pub mod sampling;
