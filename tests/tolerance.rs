@@ -245,7 +245,7 @@ fn the_cli_writes_maps_rankings_and_compare_columns() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let csv = std::fs::read_to_string(out.join("compare.csv")).unwrap();
     let lines: Vec<&str> = csv.lines().collect();
-    assert!(lines[0].ends_with(",p_unstable,p_unstable_lo,p_unstable_hi"), "{}", lines[0]);
+    assert!(lines[0].ends_with(",p_unstable,p_unstable_lo,p_unstable_hi,unstable_units,valid_units"), "{}", lines[0]);
     let p = |l: &str| l.split(',').nth(4).unwrap().parse::<f64>().unwrap();
     // The stiffer main shaft moves the boundary away from mu = -0.62: fewer units flutter.
     assert!(p(lines[1]) > 0.05 && p(lines[2]) < p(lines[1]) / 10.0, "{csv}");
@@ -286,4 +286,90 @@ fn probability_maps_name_their_5_50_95_percent_contours() {
     for want in ["P = 5 %", "P = 50 %", "P = 95 %", "P(unstable) = 5 / 50 / 95 % contours"] {
         assert!(texts.contains(&want), "{want} missing: {texts:?}");
     }
+}
+
+/// The bundled design's tolerances around `design` (a design string).
+fn tail_spec(design: &str, samples: u32) -> pantoscope::tolerance::Tolerance {
+    let text = std::fs::read_to_string(presets().join("tolerance-design.toml"))
+        .unwrap()
+        .replace("design = \"frame-flutter:mu=-0.62\"", &format!("design = \"{design}\""))
+        .replace("samples = 1024", &format!("samples = {samples}"));
+    parse(&text, "t.toml", Some(presets())).unwrap()
+}
+
+/// FORM, SORM and importance sampling against plain sampling where plain sampling reaches
+/// (P ~ 0.1 with 16384 units, ~8e-3 with 65536), and the stiff-shaft design's tail (k_s = 1e7:
+/// plain Latin-hypercube sampling of 1,048,576 units found 141 unstable, P = 1.345e-4
+/// [1.140e-4, 1.586e-4]) within +-20 % from a few thousand analyses.
+#[test]
+fn tail_probabilities_agree_with_plain_sampling_and_reach_the_stiff_shaft_tail() {
+    use pantoscope::tolerance::tail::{estimate, TailOptions};
+    for (d, n) in [("frame-flutter:mu=-0.62", 16384), ("frame-flutter:mu=-0.55", 65536)] {
+        let tol = tail_spec(d, n);
+        let Nominal::Design { model, .. } = &tol.nominal else { unreachable!() };
+        let (_, mc) = design(model, &tol, None).unwrap();
+        let t = estimate(&tol, &TailOptions::default()).unwrap();
+        let sd_mc = (mc.linear.p * (1.0 - mc.linear.p) / n as f64).sqrt();
+        let s = &t.sampled;
+        let gap = (s.p - mc.linear.p).abs();
+        assert!(gap <= 1.96 * (s.sd * s.sd + sd_mc * sd_mc).sqrt(), "{d}: sampled {} vs plain {}", s.p, mc.linear.p);
+        assert!((t.form.p / mc.linear.p - 1.0).abs() < 0.2, "{d}: FORM {} vs plain {}", t.form.p, mc.linear.p);
+        assert!((t.sorm.p / mc.linear.p - 1.0).abs() < 0.2, "{d}: SORM {} vs plain {}", t.sorm.p, mc.linear.p);
+        assert!(t.form.converged && t.form.residual < 1e-4);
+    }
+    let tol = tail_spec("frame-flutter:mu=-0.62,ks_n_per_m=1e7", 1024);
+    let t = estimate(&tol, &TailOptions::default()).unwrap();
+    let s = &t.sampled;
+    let reference = 1.345e-4;
+    assert!((s.p / reference - 1.0).abs() < 0.2, "P = {} against {reference}", s.p);
+    assert!(s.precise && (s.p_hi - s.p_lo) / 2.0 <= 0.2 * s.p, "[{}, {}]", s.p_lo, s.p_hi);
+    let e = t.evaluations;
+    assert!(e.form + e.sorm + e.sampling <= 5000, "{e:?}");
+    // The most likely failure: a soft wire-side support k_w with friction toward the boundary.
+    let names: Vec<&str> = t.form.point.iter().take(2).map(|p| p.param.as_str()).collect();
+    assert!(names.contains(&"kw_n_per_m") && names.contains(&"mu"), "{:?}", t.form.point);
+    assert!(t.form.point.iter().take(2).all(|p| p.z < -1.5), "{:?}", t.form.point);
+}
+
+#[test]
+fn tail_runs_write_their_set_and_refuse_what_they_cannot_estimate() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path();
+    let cmd = |args: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_pantoscope")).args(args).current_dir(p).output().unwrap()
+    };
+    let design = presets().join("tolerance-design.toml");
+    let design = design.to_str().unwrap();
+    let o = cmd(&["tolerance", design, "--tail", "--out", "t"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = String::from_utf8_lossy(&o.stdout);
+    for needle in [
+        "FORM: beta = ",
+        "SORM (Breitung",
+        "importance sampling at the design point: P = ",
+        "most likely failure: mu = ",
+    ] {
+        assert!(out.contains(needle), "`{needle}` not in {out}");
+    }
+    for f in ["tail.json", "design_point.csv", "index.html"] {
+        assert!(p.join("t").join(f).exists(), "{f}");
+    }
+    let unstable = p.join("u.toml");
+    std::fs::write(&unstable, std::fs::read_to_string(design).unwrap().replace("mu=-0.62", "mu=-0.9")).unwrap();
+    for (args, needle) in [
+        (vec!["tolerance", unstable.to_str().unwrap(), "--tail", "--out", "x"], "is not stable"),
+        (vec!["tolerance", design, "--tail", "--tail-samples", "5", "--out", "x"], "--tail-samples 5"),
+        (vec!["tolerance", design, "--tail", "--tail-precision", "0", "--out", "x"], "--tail-precision 0"),
+        (vec!["tolerance", design, "--tail", "--samples", "64", "--out", "x"], "no --shard or --samples"),
+    ] {
+        let o = cmd(&args);
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {e}");
+        assert!(e.contains(needle), "{args:?}: `{needle}` not in {e}");
+        assert!(!p.join("x").exists());
+    }
+    let sweep = presets().join("tolerance-mu-gamma.toml");
+    let o = cmd(&["tolerance", sweep.to_str().unwrap(), "--tail", "--out", "x"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("the spec names a sweep"));
 }

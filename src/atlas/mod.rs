@@ -290,10 +290,6 @@ pub fn compare<K: SweepKind>(
                 row[name.as_str()] = json!(values[i]);
             }
         }
-        for (name, values) in extra {
-            let cells: Vec<String> = designs.iter().zip(values).map(|(d, v)| format!("{d} {v:.4}")).collect();
-            c.lines.push(format!("{name}: {}", cells.join(", ")));
-        }
     }
     let mut files = c.files.clone();
     files.push("compare.json".into());

@@ -175,12 +175,16 @@ fn compare_on<K: SweepKind>(sweep: &K, designs: &[String], a: &CompareArgs) -> R
         note(estimate.describe_time(cells, &rate, &on) + " (rates of the first design)");
     }
     let reporter = Reporter::new("compare");
-    let extra = match &a.tolerance {
+    let (extra, lines) = match &a.tolerance {
         Some(p) => tolerance_columns(p, designs)?,
-        None => Vec::new(),
+        None => (Vec::new(), Vec::new()),
     };
     atlas::compare(sweep, designs, backend.as_deref(), &extra, &a.out, |design, done, total| {
         reporter.set(&format!("{design}: cells"), done, total)
+    })
+    .map(|mut c| {
+        c.lines.extend(lines);
+        c
     })
     .map_err(|e| match e.downcast_ref::<InputError>() {
         Some(_) => e.context(format!("{}", a.sweep.display())),
@@ -188,8 +192,10 @@ fn compare_on<K: SweepKind>(sweep: &K, designs: &[String], a: &CompareArgs) -> R
     })
 }
 
-/// P(unstable) of every design under a tolerance spec's scatter, at its operating point.
-fn tolerance_columns(path: &std::path::Path, designs: &[String]) -> Result<Vec<(String, Vec<f64>)>> {
+/// P(unstable) of every design under a tolerance spec's scatter, at its operating point: the
+/// compare.csv columns, and a line per design with the interval and counts.
+type ToleranceColumns = (Vec<(String, Vec<f64>)>, Vec<String>);
+fn tolerance_columns(path: &std::path::Path, designs: &[String]) -> Result<ToleranceColumns> {
     use pantoscope::tolerance::{self, spec::Nominal};
     let tol = tolerance::load(path)?;
     let Nominal::Design { text, .. } = &tol.nominal else {
@@ -207,7 +213,11 @@ fn tolerance_columns(path: &std::path::Path, designs: &[String]) -> Result<Vec<(
         if point.is_empty() { "each design's own parameters".to_string() } else { point.join(", ") }
     ));
     let mut cols: Vec<(String, Vec<f64>)> =
-        ["p_unstable", "p_unstable_lo", "p_unstable_hi"].iter().map(|n| (n.to_string(), Vec::new())).collect();
+        ["p_unstable", "p_unstable_lo", "p_unstable_hi", "unstable_units", "valid_units"]
+            .iter()
+            .map(|n| (n.to_string(), Vec::new()))
+            .collect();
+    let mut lines = Vec::new();
     for d in designs {
         let mut m = pantoscope::load_design(d)?;
         if let Some(p) = tol.params.iter().find(|p| m.canonical(&p.param).is_none()) {
@@ -224,6 +234,16 @@ fn tolerance_columns(path: &std::path::Path, designs: &[String]) -> Result<Vec<(
         cols[0].1.push(e.linear.p);
         cols[1].1.push(e.linear.p_lo);
         cols[2].1.push(e.linear.p_hi);
+        cols[3].1.push(e.linear.unstable as f64);
+        cols[4].1.push((e.linear.units - e.linear.failed) as f64);
+        lines.push(format!("P(unstable) of {d}: {}", e.linear.text()));
     }
-    Ok(cols)
+    if cols[3].1.iter().any(|&k| k < 10.0) {
+        lines.push(
+            "  where fewer than 10 units are unstable the interval is what is known; `tolerance SPEC --tail` \
+             estimates a design's tail (FORM, importance sampling)"
+                .to_string(),
+        );
+    }
+    Ok((cols, lines))
 }

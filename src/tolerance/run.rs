@@ -48,6 +48,11 @@ pub struct Estimate {
 }
 
 impl Estimate {
+    /// P with its interval and counts, as summaries print it.
+    pub fn text(&self) -> String {
+        super::stats::p_text(self.p, self.p_lo, self.p_hi, self.unstable, self.units - self.failed)
+    }
+
     /// The counts of `flags` (per unit: None failed, else unstable or not), P and its interval.
     pub(crate) fn of(flags: impl Iterator<Item = Option<bool>>) -> Estimate {
         let mut e = Estimate::default();
@@ -373,19 +378,13 @@ pub fn write_tolerance(
             });
             write_json(&dir.join("tolerance.json"), &meta)?;
             let mut summary = vec![format!(
-                "{text}: nominal Re(lambda)max {:.3} 1/s; P(unstable, linear) = {:.4} [{:.4}, {:.4}] over {} units ({} failed)",
+                "{text}: nominal Re(lambda)max {:.3} 1/s; P(unstable, linear) = {} ({} failed)",
                 e.nominal_re_max,
-                e.linear.p,
-                e.linear.p_lo,
-                e.linear.p_hi,
-                e.linear.units,
+                e.linear.text(),
                 e.linear.failed
             )];
             if let Some(n) = e.nonlinear {
-                summary.push(format!(
-                    "P(unstable, integrated) = {:.4} [{:.4}, {:.4}] ({} failed or undecided)",
-                    n.p, n.p_lo, n.p_hi, n.failed
-                ));
+                summary.push(format!("P(unstable, integrated) = {} ({} failed or undecided)", n.text(), n.failed));
             }
             crate::render::viewer::write_folder_page(dir, &format!("P(unstable) of {text}"), summary.clone())?;
             set.commit()?;

@@ -5,6 +5,22 @@ use statrs::distribution::{Beta, ContinuousCDF};
 /// Two-sided 95 % normal quantile.
 pub const Z95: f64 = 1.959_963_984_540_054;
 
+/// A probability as printed: 4 significant digits (scientific below 1 %), never bare: its
+/// 95 % interval and the counts it rests on ("1.345e-4 [1.140e-4, 1.586e-4] (95 %), 141
+/// unstable of 1048576 units"). With few unstable units the interval is what is known.
+pub fn p_text(p: f64, lo: f64, hi: f64, unstable: u64, valid: u64) -> String {
+    format!("{} [{}, {}] (95 %), {unstable} unstable of {valid} units", p_number(p), p_number(lo), p_number(hi))
+}
+
+/// A probability's number: 4 significant digits, scientific below 1 %.
+pub fn p_number(p: f64) -> String {
+    if p.is_finite() && p != 0.0 && p < 0.01 {
+        format!("{p:.3e}")
+    } else {
+        crate::io::sig4(p)
+    }
+}
+
 /// Wilson score interval (95 %) for `k` successes in `n` trials; (0, 1) for n = 0.
 pub fn wilson(k: u64, n: u64) -> (f64, f64) {
     if n == 0 {

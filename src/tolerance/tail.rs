@@ -303,7 +303,7 @@ fn form(g: &Counted<'_>, k: usize, g0: f64) -> Result<(Vec<f64>, usize, bool, f6
     let mut gradient_check = 0.0;
     for it in 1..=MAX_ITER {
         let gn = norm(&grad);
-        if !(gn > 0.0) {
+        if gn.is_nan() || gn <= 0.0 {
             return Err(fail("Re(lambda)max does not change with any toleranced parameter"));
         }
         // HL-RF: the point of the linearised limit state nearest the origin.
@@ -486,7 +486,7 @@ pub fn estimate_limit_state(
     let g0 = counted
         .eval(&vec![0.0; k])
         .ok_or_else(|| TailError::Input("the nominal design is refused by the model".into()))?;
-    if !(g0 > 0.0) {
+    if g0.is_nan() || g0 <= 0.0 {
         return Err(TailError::Input(format!(
             "the nominal design is not stable (Re(lambda)max = {} 1/s): a tail probability is of a design stable at \
              nominal; expected `tolerance` without --tail for its P(unstable)",
@@ -555,14 +555,7 @@ pub struct TailRun {
     pub meta: serde_json::Value,
 }
 
-/// A probability as the summary prints it: 4 significant digits, scientific below 1 %.
-fn p_text(p: f64) -> String {
-    if p.is_finite() && p != 0.0 && p < 0.01 {
-        format!("{p:.3e}")
-    } else {
-        crate::io::sig4(p)
-    }
-}
+use super::stats::p_number as p_text;
 
 /// The lines a tail run prints.
 pub fn summary(design: &str, t: &Tail, opts: &TailOptions) -> Vec<String> {
