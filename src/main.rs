@@ -7,6 +7,9 @@ use clap::Parser;
 fn main() {
     quiet_headless_vulkan();
     let cli = cli::Cli::parse();
+    if !matches!(cli.command, cli::Command::Serve(_)) {
+        stop_on_a_closed_pipe();
+    }
     if let Err(err) = cli::run(cli) {
         // Every message through one filter: no 300-digit numbers, wherever they were formatted.
         eprintln!("error: {}", pantoscope::io::tame_numbers(&err.to_string()));
@@ -14,6 +17,18 @@ fn main() {
             eprintln!("  caused by: {}", pantoscope::io::tame_numbers(&cause.to_string()));
         }
         std::process::exit(pantoscope::error::exit_code(&err));
+    }
+}
+
+/// `pantoscope ... | head -1`: Rust ignores SIGPIPE, so the first print after the reader has gone
+/// panics ("failed printing to stdout: Broken pipe") with a backtrace. A command ends there the
+/// Unix way instead, by the signal's default action; its output set is committed before it
+/// prints. Not for `serve`: a browser closing a connection must not stop the server.
+fn stop_on_a_closed_pipe() {
+    #[cfg(unix)]
+    // SAFETY: called before any other thread exists; SIG_DFL is a valid disposition.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
 }
 

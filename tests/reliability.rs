@@ -1290,3 +1290,25 @@ fn merge_refuses_foreign_or_tampered_tolerance_shards() {
     }
     ok(p, &["merge", "tol.toml", "p0", "p1", "--out", "m", "--quiet"]);
 }
+
+/// `pantoscope ... | head -1`: a reader that stops early ends the run the Unix way (SIGPIPE),
+/// not with a panic and its backtrace ("failed printing to stdout: Broken pipe").
+#[cfg(unix)]
+#[test]
+fn a_closed_stdout_ends_the_run_without_a_panic() {
+    use std::os::unix::process::ExitStatusExt;
+    let d = tempfile::tempdir().unwrap();
+    let mut child = bin()
+        .args(["modes", "--preset", "frame-flutter", "--json"])
+        .current_dir(d.path())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // The read end closes before the child has written a byte.
+    drop(child.stdout.take());
+    let o = child.wait_with_output().unwrap();
+    let e = stderr(&o);
+    assert!(!e.contains("panicked"), "{e}");
+    assert!(o.status.success() || o.status.signal() == Some(13), "{:?}: {e}", o.status);
+}
