@@ -631,7 +631,14 @@ pub fn write_tail(tol: &Tolerance, opts: &TailOptions, out: &std::path::Path) ->
     let t0 = std::time::Instant::now();
     let tail = estimate(tol, opts).map_err(|e| crate::InputError(format!("{}: {e}", tol.origin)))?;
     let Nominal::Design { text, model } = &tol.nominal else { unreachable!("estimate refuses sweeps") };
-    let summary = summary(text, &tail, opts);
+    let mut summary = summary(text, &tail, opts);
+    if tol.nonlinear {
+        summary.push(
+            "  the tail is of the linear limit state Re(lambda)max = 0: the spec's nonlinear = true is not integrated \
+             here"
+                .to_string(),
+        );
+    }
     let set = crate::io::OutputSet::begin(out)?;
     let dir = set.dir();
     let mut t = crate::io::Csv::new(&["param", "nominal", "design_point", "z_sigma", "importance"]);
