@@ -619,9 +619,10 @@ pub(crate) fn check_axes(axes: &[super::Axis], cell: usize, values: &[&str]) -> 
 }
 
 /// The sweep as its shards ran it: where the first shard's record says it was written with
-/// `atlas --linear-only` (no time integration), the sweep without integration, so such shards
-/// merge against the spec they were run from; otherwise the sweep itself (a shard that differs
-/// otherwise is refused by the merge, naming what differs).
+/// `atlas --linear-only` (no time integration), the sweep without integration, and with the
+/// refinement levels its record gives (`atlas --refine N`), so such shards merge against the
+/// spec they were run from; otherwise the sweep itself (a shard that differs otherwise is
+/// refused by the merge, naming what differs).
 pub fn as_sharded(sweep: &Sweep, first_shard: &Path) -> Sweep {
     let recorded = std::fs::read_to_string(first_shard.join("atlas.json"))
         .ok()

@@ -262,12 +262,14 @@ pub fn merge<K: SweepKind>(sweep: &K, shards: &[PathBuf], out: &Path) -> Result<
 /// Countermeasures side by side: `designs[0]` is the base, every design runs on the axes of
 /// the 2-axis `sweep` and the same scale; `compare.csv`, figures and `compare.json` in `out`.
 /// `extra` columns (name, one value per design; e.g. P(unstable) under a tolerance) are
-/// appended to the table.
+/// appended to the table, and `extra_lines` (what they say, read) to the summary the page and
+/// the caller show.
 pub fn compare<K: SweepKind>(
     sweep: &K,
     designs: &[String],
     backend: Option<&dyn Backend>,
     extra: &[(String, Vec<f64>)],
+    extra_lines: &[String],
     out: &Path,
     mut progress: impl FnMut(&str, usize, usize),
 ) -> Result<Comparison> {
@@ -291,6 +293,7 @@ pub fn compare<K: SweepKind>(
             }
         }
     }
+    c.lines.extend(extra_lines.iter().cloned());
     let mut files = c.files.clone();
     files.push("compare.json".into());
     files.push("index.html".into());

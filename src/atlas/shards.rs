@@ -135,6 +135,9 @@ impl Shards {
         out: &Path,
         same: impl Fn(&Path, &serde_json::Value) -> Result<()>,
     ) -> Result<Shards> {
+        if shards.is_empty() {
+            bail!(InputError("no shard folder to merge: expected one or more".into()));
+        }
         let out_abs = std::fs::canonicalize(out).ok();
         if let Some(d) = shards.iter().find(|d| out_abs.is_some() && std::fs::canonicalize(d).ok() == out_abs) {
             bail!(InputError(format!(

@@ -179,12 +179,8 @@ fn compare_on<K: SweepKind>(sweep: &K, designs: &[String], a: &CompareArgs) -> R
         Some(p) => tolerance_columns(p, designs)?,
         None => (Vec::new(), Vec::new()),
     };
-    atlas::compare(sweep, designs, backend.as_deref(), &extra, &a.out, |design, done, total| {
+    atlas::compare(sweep, designs, backend.as_deref(), &extra, &lines, &a.out, |design, done, total| {
         reporter.set(&format!("{design}: cells"), done, total)
-    })
-    .map(|mut c| {
-        c.lines.extend(lines);
-        c
     })
     .map_err(|e| match e.downcast_ref::<InputError>() {
         Some(_) => e.context(format!("{}", a.sweep.display())),
@@ -192,9 +188,11 @@ fn compare_on<K: SweepKind>(sweep: &K, designs: &[String], a: &CompareArgs) -> R
     })
 }
 
+/// compare.csv's tolerance columns and the summary lines that read them.
+type ToleranceColumns = (Vec<(String, Vec<f64>)>, Vec<String>);
+
 /// P(unstable) of every design under a tolerance spec's scatter, at its operating point: the
 /// compare.csv columns, and a line per design with the interval and counts.
-type ToleranceColumns = (Vec<(String, Vec<f64>)>, Vec<String>);
 fn tolerance_columns(path: &std::path::Path, designs: &[String]) -> Result<ToleranceColumns> {
     use pantoscope::tolerance::{self, spec::Nominal};
     let tol = tolerance::load(path)?;

@@ -65,6 +65,11 @@ pub fn unit_cube(sampling: Sampling, n: u32, dims: usize, seed: u32) -> Vec<Vec<
     }
 }
 
+/// Independent standard normals `z` correlated by the lower Cholesky factor `l`: `l z`.
+pub fn correlate(l: &[Vec<f64>], z: &[f64]) -> Vec<f64> {
+    (0..z.len()).map(|i| (0..=i).map(|j| l[i][j] * z[j]).sum()).collect()
+}
+
 /// Correlated standard normals of every unit (`samples` rows, one column a parameter).
 pub fn normals(tol: &Tolerance) -> Vec<Vec<f64>> {
     let k = tol.params.len();
@@ -73,7 +78,7 @@ pub fn normals(tol: &Tolerance) -> Vec<Vec<f64>> {
         .into_iter()
         .map(|u| {
             let z: Vec<f64> = u.iter().map(|&x| phi_inv(x)).collect();
-            (0..k).map(|i| (0..=i).map(|j| l[i][j] * z[j]).sum()).collect()
+            correlate(&l, &z)
         })
         .collect()
 }

@@ -29,7 +29,7 @@ use rand_distr::{Distribution, StandardNormal};
 use rayon::prelude::*;
 use serde::Serialize;
 
-use super::sampling::{cholesky, phi};
+use super::sampling::{cholesky, correlate, phi};
 use super::spec::{Nominal, Tolerance};
 use crate::model::Model;
 
@@ -174,7 +174,7 @@ impl<'a> LimitState<'a> {
 
     /// The correlated normals of `u`.
     pub fn z(&self, u: &[f64]) -> Vec<f64> {
-        (0..u.len()).map(|i| (0..=i).map(|j| self.l[i][j] * u[j]).sum()).collect()
+        correlate(&self.l, u)
     }
 
     /// The parameters' values at `u`.
@@ -236,11 +236,12 @@ fn gradient(g: &Counted<'_>, u: &[f64], h: f64) -> Option<Vec<f64>> {
 /// model first).
 fn root_along(g: &Counted<'_>, d: &[f64]) -> Option<(f64, Vec<f64>, f64)> {
     let at = |r: f64| d.iter().map(|x| r * x).collect::<Vec<f64>>();
-    let (mut lo, mut hi) = (0.0, f64::NAN);
+    let (mut lo, mut hi, mut g_hi) = (0.0, f64::NAN, f64::NAN);
     let mut r = 0.5;
     while r <= START_RADIUS {
-        if g.eval(&at(r))? < 0.0 {
-            hi = r;
+        let v = g.eval(&at(r))?;
+        if v < 0.0 {
+            (hi, g_hi) = (r, v);
             break;
         }
         lo = r;
@@ -251,15 +252,12 @@ fn root_along(g: &Counted<'_>, d: &[f64]) -> Option<(f64, Vec<f64>, f64)> {
     }
     for _ in 0..30 {
         let mid = 0.5 * (lo + hi);
-        match g.eval(&at(mid)) {
-            Some(v) if v < 0.0 => hi = mid,
-            Some(_) => lo = mid,
-            None => return None,
+        match g.eval(&at(mid))? {
+            v if v < 0.0 => (hi, g_hi) = (mid, v),
+            _ => lo = mid,
         }
     }
-    let u = at(hi);
-    let gu = g.eval(&u)?;
-    Some((hi, u, gu))
+    Some((hi, at(hi), g_hi))
 }
 
 /// Farthest a start point is searched for (sigma): failures beyond are below Phi(-8) ~ 6e-16.
@@ -273,7 +271,18 @@ const MAX_STEP: f64 = 1.0;
 /// its flat gradient points HL-RF far from any failure. The iteration starts instead from the
 /// nearest root along each axis (both signs) and the nominal gradient's descent, where the
 /// mode that fails leads.
-fn form(g: &Counted<'_>, k: usize, g0: f64) -> Result<(Vec<f64>, usize, bool, f64, f64), TailError> {
+/// Where FORM ended: the point, g and its gradient there (SORM's input), and how well.
+struct FormEnd {
+    u: Vec<f64>,
+    g: f64,
+    grad: Vec<f64>,
+    iterations: usize,
+    converged: bool,
+    residual: f64,
+    gradient_check: f64,
+}
+
+fn form(g: &Counted<'_>, k: usize, g0: f64) -> Result<FormEnd, TailError> {
     let fail = |m: &str| TailError::NoDesignPoint(m.to_string());
     let mut dirs: Vec<Vec<f64>> = Vec::with_capacity(2 * k + 1);
     for i in 0..k {
@@ -343,10 +352,11 @@ fn form(g: &Counted<'_>, k: usize, g0: f64) -> Result<(Vec<f64>, usize, bool, f6
             for (a, b) in grad.iter().zip(&half) {
                 gradient_check = f64::max(gradient_check, (a - b).abs() / scale);
             }
-            return Ok((u, it, true, residual, gradient_check));
+            return Ok(FormEnd { u, g: gu, grad, iterations: it, converged: true, residual, gradient_check });
         }
     }
-    Ok((u, MAX_ITER, false, (gu / g0).abs(), f64::NAN))
+    let residual = (gu / g0).abs();
+    Ok(FormEnd { u, g: gu, grad, iterations: MAX_ITER, converged: false, residual, gradient_check: f64::NAN })
 }
 
 /// An orthonormal basis whose last row is `alpha` (Gram-Schmidt from the unit vectors).
@@ -481,7 +491,7 @@ pub fn estimate_limit_state(
     g: &(dyn Fn(&[f64]) -> Option<f64> + Sync),
     k: usize,
     opts: &TailOptions,
-) -> Result<(Form, Sorm, Sampled, Evaluations), TailError> {
+) -> Result<Tail, TailError> {
     let counted = Counted { g, n: std::sync::atomic::AtomicU64::new(0) };
     let g0 = counted
         .eval(&vec![0.0; k])
@@ -493,33 +503,44 @@ pub fn estimate_limit_state(
             crate::io::sig4(-g0)
         )));
     }
-    let (u, iterations, converged, residual, gradient_check) = form(&counted, k, g0)?;
-    let beta = norm(&u);
+    let end = form(&counted, k, g0)?;
+    let beta = norm(&end.u);
     let n_form = counted.take();
-    let grad = gradient(&counted, &u, GRAD_STEP)
-        .ok_or_else(|| TailError::NoDesignPoint("a model at the design point is refused".into()))?;
-    let g_star = counted.eval(&u).unwrap_or(0.0);
-    let sorm = sorm(&counted, &u, &grad, g_star);
+    let sorm = sorm(&counted, &end.u, &end.grad, end.g);
     let n_sorm = counted.take();
-    let sampled = sample(&counted, &u, opts);
+    let sampled = sample(&counted, &end.u, opts);
     let n_sampling = counted.take();
-    let form =
-        Form { beta, p: phi(-beta), iterations, converged, residual, gradient_check, u: u.clone(), point: Vec::new() };
-    Ok((form, sorm, sampled, Evaluations { form: n_form, sorm: n_sorm, sampling: n_sampling }))
+    let form = Form {
+        beta,
+        p: phi(-beta),
+        iterations: end.iterations,
+        converged: end.converged,
+        residual: end.residual,
+        gradient_check: end.gradient_check,
+        u: end.u,
+        point: Vec::new(),
+    };
+    Ok(Tail {
+        nominal_re_max: -g0,
+        form,
+        sorm,
+        sampled,
+        evaluations: Evaluations { form: n_form, sorm: n_sorm, sampling: n_sampling },
+    })
 }
 
 /// The tail estimate of a tolerance spec's design.
 pub fn estimate(tol: &Tolerance, opts: &TailOptions) -> Result<Tail, TailError> {
     let Nominal::Design { model, .. } = &tol.nominal else {
-        return Err(TailError::Input(format!(
-            "{}: --tail estimates one design's tail; the spec names a sweep (expected `design = ...`)",
-            tol.origin
-        )));
+        return Err(TailError::Input(
+            "--tail estimates one design's tail; the spec names a sweep (expected `design = ...`)".into(),
+        ));
     };
     opts.check().map_err(TailError::Input)?;
     let ls = LimitState::new(model, tol);
     let g = |u: &[f64]| ls.g(u);
-    let (mut form, sorm, sampled, evaluations) = estimate_limit_state(&g, tol.params.len(), opts)?;
+    let mut tail = estimate_limit_state(&g, tol.params.len(), opts)?;
+    let form = &mut tail.form;
     let z = ls.z(&form.u);
     let x = ls.values(&form.u);
     let beta2 = (form.beta * form.beta).max(f64::MIN_POSITIVE);
@@ -537,13 +558,7 @@ pub fn estimate(tol: &Tolerance, opts: &TailOptions) -> Result<Tail, TailError> 
         .collect();
     // The most important first: what an engineer tightens.
     form.point.sort_by(|a, b| b.importance.total_cmp(&a.importance));
-    Ok(Tail {
-        nominal_re_max: -ls.g(&vec![0.0; tol.params.len()]).unwrap_or(f64::NAN),
-        form,
-        sorm,
-        sampled,
-        evaluations,
-    })
+    Ok(tail)
 }
 
 /// What a tail run wrote and found.
@@ -555,7 +570,7 @@ pub struct TailRun {
     pub meta: serde_json::Value,
 }
 
-use super::stats::p_number as p_text;
+use super::stats::p_number;
 
 /// The lines a tail run prints.
 pub fn summary(design: &str, t: &Tail, opts: &TailOptions) -> Vec<String> {
@@ -565,21 +580,21 @@ pub fn summary(design: &str, t: &Tail, opts: &TailOptions) -> Vec<String> {
     l.push(format!(
         "FORM: beta = {:.3}, P ~ Phi(-beta) = {} ({} iterations{})",
         f.beta,
-        p_text(f.p),
+        p_number(f.p),
         f.iterations,
         if f.converged { String::new() } else { ", NOT converged: the design point is uncertain".into() }
     ));
     let curv: Vec<String> = t.sorm.curvatures.iter().map(|c| format!("{c:.3}")).collect();
     l.push(if t.sorm.p.is_finite() {
-        format!("SORM (Breitung; curvatures {}): P ~ {}", curv.join(", "), p_text(t.sorm.p))
+        format!("SORM (Breitung; curvatures {}): P ~ {}", curv.join(", "), p_number(t.sorm.p))
     } else {
         format!("SORM: Breitung's formula does not apply (curvatures {}: 1 + beta kappa <= 0)", curv.join(", "))
     });
     l.push(format!(
         "importance sampling at the design point: P = {} [{}, {}] (95 %), from {} unstable of {} units{}",
-        p_text(s.p),
-        p_text(s.p_lo),
-        p_text(s.p_hi),
+        p_number(s.p),
+        p_number(s.p_lo),
+        p_number(s.p_hi),
         s.failures,
         s.samples,
         if s.refused > 0 { format!(" ({} refused by the model, left out)", s.refused) } else { String::new() }
@@ -679,7 +694,7 @@ mod tests {
         for beta0 in [1.3, 3.0, 4.5] {
             let g = move |u: &[f64]| Some(beta0 - dot(&a, u) / an);
             let opts = TailOptions { max_samples: 1 << 16, rel_half_width: 0.05, seed: 7 };
-            let (f, s, m, _) = estimate_limit_state(&g, 3, &opts).unwrap();
+            let Tail { form: f, sorm: s, sampled: m, .. } = estimate_limit_state(&g, 3, &opts).unwrap();
             assert!(f.converged);
             assert!((f.beta - beta0).abs() < 1e-6, "beta {} for {beta0}", f.beta);
             let exact = phi(-beta0);
@@ -697,7 +712,7 @@ mod tests {
         // curvatures c, c; Breitung: Phi(-beta0) / (1 + beta0 c).
         let (beta0, c) = (3.0, 0.2);
         let g = move |u: &[f64]| Some(beta0 - u[2] + 0.5 * c * (u[0] * u[0] + u[1] * u[1]));
-        let (f, s, m, _) = estimate_limit_state(&g, 3, &TailOptions::default()).unwrap();
+        let Tail { form: f, sorm: s, sampled: m, .. } = estimate_limit_state(&g, 3, &TailOptions::default()).unwrap();
         assert!((f.beta - beta0).abs() < 1e-6);
         for k in &s.curvatures {
             assert!((k - c).abs() < 1e-3, "{:?}", s.curvatures);
