@@ -48,6 +48,7 @@
 pub mod atlas;
 pub mod backend;
 pub mod bench;
+pub mod bifurcation;
 pub mod diagnose;
 pub mod error;
 pub mod fit;

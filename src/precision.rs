@@ -7,8 +7,53 @@
 use num_traits::Float;
 use serde::Serialize;
 
+/// The arithmetic the friction law is written in (`model::laws::friction_factor` and its parts):
+/// what a run's [`Real`] and the nested dual numbers of `bifurcation::normal_form` both
+/// provide, so that the Lyapunov coefficients differentiate the very law the integrators call.
+/// The method names differ from `Float`'s so that code generic over [`Real`] stays unambiguous.
+pub trait LawScalar:
+    Copy
+    + PartialOrd
+    + std::ops::Add<Output = Self>
+    + std::ops::Sub<Output = Self>
+    + std::ops::Mul<Output = Self>
+    + std::ops::Div<Output = Self>
+    + std::ops::Neg<Output = Self>
+{
+    /// An f64 constant (rounded to nearest in f32).
+    fn lit(x: f64) -> Self;
+    fn law_sqrt(self) -> Self;
+    fn law_exp(self) -> Self;
+    fn law_abs(self) -> Self;
+}
+
+macro_rules! law_scalar_float {
+    ($t:ty) => {
+        impl LawScalar for $t {
+            #[inline(always)]
+            fn lit(x: f64) -> Self {
+                x as $t
+            }
+            #[inline(always)]
+            fn law_sqrt(self) -> Self {
+                self.sqrt()
+            }
+            #[inline(always)]
+            fn law_exp(self) -> Self {
+                self.exp()
+            }
+            #[inline(always)]
+            fn law_abs(self) -> Self {
+                self.abs()
+            }
+        }
+    };
+}
+law_scalar_float!(f32);
+law_scalar_float!(f64);
+
 /// Floating-point type of a run (f32 or f64).
-pub trait Real: Float + Default + Send + Sync + std::fmt::Debug + 'static {
+pub trait Real: Float + LawScalar + Default + Send + Sync + std::fmt::Debug + 'static {
     /// Convert an f64 constant or parameter (rounded to nearest in f32).
     fn c(x: f64) -> Self;
     fn f64(self) -> f64;

@@ -11,9 +11,11 @@
 //! ```
 //!
 //! The Stribeck factor is exactly 1 for `A = 0`, so the kernels may skip it wherever no lane
-//! has Stribeck friction without changing a bit.
+//! has Stribeck friction without changing a bit. The friction factor and its parts are generic
+//! over [`LawScalar`], so `bifurcation` differentiates this law itself (dual numbers) for the
+//! Lyapunov coefficients of a Hopf point.
 
-use crate::precision::Real;
+use crate::precision::{LawScalar, Real};
 
 /// Penalty contact force of penetration `y` and its rate `yd` (N): zero when separated.
 #[inline(always)]
@@ -47,15 +49,15 @@ pub fn regularised_sign_slope<T: Real>(v: T, eps2: T) -> T {
 
 /// Coulomb friction factor `|mu| sgn_eps(v)`: S(v) without the Stribeck rise.
 #[inline(always)]
-pub fn coulomb_factor<T: Real>(mu_abs: T, v: T, eps2: T) -> T {
-    mu_abs * v / (v * v + eps2).sqrt()
+pub fn coulomb_factor<T: LawScalar>(mu_abs: T, v: T, eps2: T) -> T {
+    mu_abs * v / (v * v + eps2).law_sqrt()
 }
 
 /// The Stribeck rise `1 + A (exp(-|v|/v_s) - exp(-V/v_s))`, with `inv_vs = 1/v_s` and
 /// `e_v = exp(-V/v_s)` computed once per variant.
 #[inline(always)]
-pub fn stribeck_factor<T: Real>(a: T, v_abs: T, inv_vs: T, e_v: T) -> T {
-    T::one() + a * ((-v_abs * inv_vs).exp() - e_v)
+pub fn stribeck_factor<T: LawScalar>(a: T, v_abs: T, inv_vs: T, e_v: T) -> T {
+    T::lit(1.0) + a * ((-v_abs * inv_vs).law_exp() - e_v)
 }
 
 /// d mu_k / d|v| for kinetic friction `mu_abs * stribeck_factor`.
@@ -66,10 +68,10 @@ pub fn stribeck_slope<T: Real>(mu_abs: T, a: T, v_abs: T, inv_vs: T) -> T {
 
 /// The friction factor S(v) = mu_k(|v|) sgn_eps(v): friction force `f_X = -S f_c`.
 #[inline(always)]
-pub fn friction_factor<T: Real>(mu_abs: T, v: T, eps2: T, a: T, inv_vs: T, e_v: T) -> T {
+pub fn friction_factor<T: LawScalar>(mu_abs: T, v: T, eps2: T, a: T, inv_vs: T, e_v: T) -> T {
     let s = coulomb_factor(mu_abs, v, eps2);
-    if a != T::zero() {
-        s * stribeck_factor(a, v.abs(), inv_vs, e_v)
+    if a != T::lit(0.0) {
+        s * stribeck_factor(a, v.law_abs(), inv_vs, e_v)
     } else {
         s
     }

@@ -1,0 +1,102 @@
+//! Hopf points of a model's stability boundary: the first Lyapunov coefficient of the smooth
+//! sliding field there, the onset kind it implies, and the band of mu within which that smooth
+//! normal form describes the cycle before contact loss takes over.
+
+use serde::Serialize;
+
+use super::normal_form::{hopf_normal_form, NormalFormError};
+use super::sliding::SlidingField;
+use crate::linear::{boundary::growth_at, LinearError};
+use crate::model::Model;
+
+/// The onset kind `l1` implies for the smooth field.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HopfKind {
+    /// `l1 < 0`: a stable cycle grows from zero on the unstable side.
+    Supercritical,
+    /// `l1 > 0`: an unstable cycle on the stable side, a jump at the boundary.
+    Subcritical,
+    /// `l1 = 0` to rounding: the cubic term does not decide (a Bautin point, or a field with no
+    /// nonlinearity at third order).
+    Degenerate,
+}
+
+impl HopfKind {
+    pub fn key(self) -> &'static str {
+        match self {
+            HopfKind::Supercritical => "supercritical",
+            HopfKind::Subcritical => "subcritical",
+            HopfKind::Degenerate => "degenerate",
+        }
+    }
+}
+
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum HopfError {
+    #[error(transparent)]
+    Linear(#[from] LinearError),
+    #[error("at mu = {mu}: {source}")]
+    NormalForm { mu: f64, source: NormalFormError },
+}
+
+use thiserror::Error;
+
+/// What the normal form says at one boundary point.
+#[derive(Debug, Clone, Serialize)]
+pub struct HopfPoint {
+    pub mu: f64,
+    pub frequency_hz: f64,
+    /// First Lyapunov coefficient, Re(c1)/omega, in (normal-form amplitude)^-2 with
+    /// `x = 2 Re(w q)`, `<q, q> = 1` over the SI state (m, rad, m/s, rad/s).
+    pub l1: f64,
+    pub kind: HopfKind,
+    /// d Re(lambda)max / d|mu| at the point, toward the unstable side (1/s).
+    pub growth_slope_per_s: f64,
+    /// |w| at which the cycle opens the contact, and the static penetration (m).
+    pub opening_amplitude: f64,
+    pub static_penetration_m: f64,
+    /// |mu - mu_b| within which the normal form's cycle (`|w|^2 = sigma / -Re c1`) stays in
+    /// contact: beyond it contact loss, not the cubic term, sets the cycle.
+    pub smooth_band_mu: f64,
+    /// The model's contact damping acts only while the contact compresses (`beta max(y', 0)`):
+    /// then even the smallest cycle is outside the smooth field the coefficient is of.
+    pub one_sided_damping: bool,
+}
+
+/// The kind of `l1`: degenerate where `|l1|` is below `tol` times the scale of the field's
+/// cubic terms seen by this point (`|c1| / omega`, which includes the imaginary part).
+fn kind_of(l1: f64, c1_norm_over_omega: f64) -> HopfKind {
+    if l1 == 0.0 || l1.abs() <= 1e-9 * c1_norm_over_omega {
+        HopfKind::Degenerate
+    } else if l1 < 0.0 {
+        HopfKind::Supercritical
+    } else {
+        HopfKind::Subcritical
+    }
+}
+
+/// The normal form of `model` at the boundary point `mu` (a root of Re(lambda)max, as
+/// `linear::boundary` or the atlas' exact curves give it).
+pub fn hopf_point(model: &Model, mu: f64) -> Result<HopfPoint, HopfError> {
+    let at = model.with("mu", mu).map_err(LinearError::Param)?;
+    let sys = at.system().map_err(|e| LinearError::Model(e.to_string()))?;
+    let field = SlidingField::new(&sys)?;
+    let nf = hopf_normal_form(&field, false).map_err(|source| HopfError::NormalForm { mu, source })?;
+    let step = 1e-6 * mu.abs().max(1.0);
+    let s = mu.signum();
+    let slope = (growth_at(model, mu + s * step)? - growth_at(model, mu - s * step)?) / (2.0 * step);
+    let rho = field.opening_amplitude(&nf.q);
+    let smooth_band_mu = if slope > 0.0 { nf.c1.re.abs() * rho * rho / slope } else { f64::INFINITY };
+    Ok(HopfPoint {
+        mu,
+        frequency_hz: nf.omega / std::f64::consts::TAU,
+        l1: nf.l1,
+        kind: kind_of(nf.l1, nf.c1.norm() / nf.omega),
+        growth_slope_per_s: slope,
+        opening_amplitude: rho,
+        static_penetration_m: field.static_penetration_m(),
+        smooth_band_mu,
+        one_sided_damping: field.damping_is_one_sided(),
+    })
+}
