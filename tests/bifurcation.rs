@@ -202,3 +202,68 @@ fn the_bundled_boundaries_are_supercritical_hopf_points_and_stribeck_friction_ma
         assert!(h.smooth_band_mu > 1e-5 && h.smooth_band_mu < 1e-2, "{h:?}");
     }
 }
+
+#[test]
+fn the_sliding_field_is_the_models_force_law_away_from_the_equilibrium() {
+    // Order 0 of the jets at a finite state: the same accelerations as the model's own
+    // friction law and contact force (beta on both signs, as the field takes it).
+    let m = pantoscope::model::preset::load("frame-flutter").unwrap().with("stribeck_a", 0.4).unwrap();
+    let sys = m.with("mu", -0.9).unwrap().system().unwrap();
+    let lin = pantoscope::linear::linearise(&sys).unwrap();
+    let field = SlidingField::new(&sys).unwrap();
+    let n = sys.ndof();
+    let x: Vec<f64> = (0..2 * n).map(|i| 1e-4 * ((i as f64) * 0.7).sin()).collect();
+    let jets: Vec<Jet> = x.iter().map(|&v| jet_const(v)).collect();
+    let got: Vec<f64> = field.eval(&jets).iter().map(|j| j.re.re).collect();
+    let q = nalgebra::DVector::from_column_slice(&x[..n]);
+    let v = nalgebra::DVector::from_column_slice(&x[n..]);
+    let c = sys.contact;
+    let f_cs = lin.contact_force_n;
+    let f_c = f_cs + c.alpha * sys.g.dot(&q) + c.beta * sys.g.dot(&v);
+    let v0 = sys.friction.base_sliding_velocity();
+    let dfx = sys.friction.force(v0 + sys.h.dot(&v), f_c) - sys.friction.force(v0, f_cs);
+    let force = -&sys.stiffness * &q - &sys.damping * &v - (f_c - f_cs) * &sys.g + dfx * &sys.h;
+    let acc = sys.mass.clone().lu().solve(&force).unwrap();
+    for i in 0..n {
+        assert!((got[i] - v[i]).abs() <= 1e-15 * v[i].abs());
+        assert!((got[n + i] - acc[i]).abs() < 1e-9 * acc.abs().max(), "dof {i}: {} against {}", got[n + i], acc[i]);
+    }
+}
+
+#[test]
+fn a_bautin_point_lies_where_stribeck_friction_turns_the_hopf_point_subcritical() {
+    let m = pantoscope::model::preset::load("frame-flutter").unwrap();
+    let b = pantoscope::bifurcation::bautin_between(&m, Side::Kb, "stribeck_a", 0.0, 0.3).unwrap().unwrap();
+    assert!(b.l1_from < 0.0 && b.l1_to > 0.0, "{b:?}");
+    assert!(b.l1.abs() < 1e-6 * b.l1_to.abs(), "{b:?}");
+    // The regularised sign's curvature is all that stands against the Stribeck fall: a tiny
+    // strength tips it.
+    assert!(b.value > 0.0 && b.value < 0.01, "{b:?}");
+    assert!(b.l2.is_finite() && b.l2 != 0.0, "{b:?}");
+    assert!((b.mu - bound(&m.with("stribeck_a", b.value).unwrap())).abs() < 1e-7);
+    // Softening the plate moves the boundary far but keeps l1 < 0: no Bautin point.
+    assert!(pantoscope::bifurcation::bautin_between(&m, Side::Kb, "gamma", 1.0, 0.2).unwrap().is_none());
+}
+
+#[test]
+fn criticality_reports_l1_beside_the_ramp_and_explains_where_they_differ() {
+    use pantoscope::trigger::criticality::{hopf_reading, ramp, Onset, RampOptions};
+    let m = pantoscope::model::preset::load("frame-flutter").unwrap();
+    // The reference: a soft onset, and l1 < 0 says the same.
+    let c = ramp(&m, bound(&m), &RampOptions::default()).unwrap();
+    assert_eq!(c.onset, Onset::Soft);
+    assert_eq!(c.hopf.as_ref().unwrap().kind, HopfKind::Supercritical);
+    assert_eq!(hopf_reading(&c).0, "agree");
+    // gamma = 0.2 (issue 31's independent check): the Hopf point is supercritical, yet a
+    // collisional cycle persists on the stable side. The reading names the jump to a separate
+    // branch and how narrow the smooth cycle's band is against the ramp's steps.
+    let soft = m.with("gamma", 0.2).unwrap();
+    let c = ramp(&soft, bound(&soft), &RampOptions::default()).unwrap();
+    assert_eq!(c.onset, Onset::Subcritical);
+    let h = c.hopf.as_ref().unwrap();
+    assert_eq!(h.kind, HopfKind::Supercritical);
+    assert!(h.smooth_band_mu < 1e-3 * c.step_mu, "{h:?}");
+    let (key, text) = hopf_reading(&c);
+    assert_eq!(key, "disagree");
+    assert!(text.contains("separate collisional branch"), "{text}");
+}

@@ -3,10 +3,12 @@
 //! normal form describes the cycle before contact loss takes over.
 
 use serde::Serialize;
+use thiserror::Error;
 
 use super::normal_form::{hopf_normal_form, NormalFormError};
 use super::sliding::SlidingField;
-use crate::linear::{boundary::growth_at, LinearError};
+use crate::linear::boundary::{growth_at, refined_abs_mu};
+use crate::linear::{BoundaryOptions, LinearError, Side};
 use crate::model::Model;
 
 /// The onset kind `l1` implies for the smooth field.
@@ -38,9 +40,9 @@ pub enum HopfError {
     Linear(#[from] LinearError),
     #[error("at mu = {mu}: {source}")]
     NormalForm { mu: f64, source: NormalFormError },
+    #[error("no boundary to follow at {key} = {value} (stable up to |mu| = 3 there)")]
+    NoBoundary { key: String, value: f64 },
 }
-
-use thiserror::Error;
 
 /// What the normal form says at one boundary point.
 #[derive(Debug, Clone, Serialize)]
@@ -99,4 +101,89 @@ pub fn hopf_point(model: &Model, mu: f64) -> Result<HopfPoint, HopfError> {
         smooth_band_mu,
         one_sided_damping: field.damping_is_one_sided(),
     })
+}
+
+/// The Hopf point of `model`'s boundary on `side`, at the boundary's |mu| refined to near
+/// machine precision (the normal form needs the critical pair on the imaginary axis). `None`
+/// where the side has no boundary.
+pub fn hopf_on_side(model: &Model, side: Side) -> Result<Option<HopfPoint>, HopfError> {
+    let opts = BoundaryOptions { tolerance: 1e-8, ..Default::default() };
+    match refined_abs_mu(model, side, opts)? {
+        Some(m) if m > 0.0 => Ok(Some(hopf_point(model, side.sign() * m)?)),
+        _ => Ok(None),
+    }
+}
+
+/// A Bautin (generalised Hopf) point: where l1 changes sign along the boundary.
+#[derive(Debug, Clone, Serialize)]
+pub struct BautinPoint {
+    /// The parameter followed and its value there; the boundary's mu there.
+    pub key: String,
+    pub value: f64,
+    pub mu: f64,
+    pub frequency_hz: f64,
+    /// l1 there (zero to the bisection's resolution) and the second Lyapunov coefficient:
+    /// negative, the cycles born on either side of the point are stable where l1 < 0 and a
+    /// stable large cycle coexists with the stable sliding state where l1 > 0 (a fold of
+    /// cycles emanates from the point); positive, the reverse.
+    pub l1: f64,
+    pub l2: f64,
+    /// l1 at the two ends of the search.
+    pub l1_from: f64,
+    pub l1_to: f64,
+}
+
+/// Follow `model`'s boundary on `side` while `key` moves from `from` to `to` and find where l1
+/// changes sign (bisection on `key`, the boundary re-solved at each value). `None` where l1
+/// keeps its sign at the two ends.
+pub fn bautin_between(
+    model: &Model,
+    side: Side,
+    key: &str,
+    from: f64,
+    to: f64,
+) -> Result<Option<BautinPoint>, HopfError> {
+    let at = |v: f64| -> Result<(Model, Option<HopfPoint>), HopfError> {
+        let m = model.with(key, v).map_err(LinearError::Param)?;
+        let h = hopf_on_side(&m, side)?;
+        Ok((m, h))
+    };
+    let l1_of = |v: f64| -> Result<f64, HopfError> {
+        at(v)?.1.map(|h| h.l1).ok_or(HopfError::NoBoundary { key: key.to_string(), value: v })
+    };
+    let (l1_from, l1_to) = (l1_of(from)?, l1_of(to)?);
+    if l1_from.signum() == l1_to.signum() {
+        return Ok(None);
+    }
+    let (mut a, mut b, mut la) = (from, to, l1_from);
+    for _ in 0..60 {
+        if (b - a).abs() <= 1e-12 * a.abs().max(b.abs()).max(1e-300) {
+            break;
+        }
+        let mid = 0.5 * (a + b);
+        let lm = l1_of(mid)?;
+        if lm.signum() == la.signum() {
+            a = mid;
+            la = lm;
+        } else {
+            b = mid;
+        }
+    }
+    let value = 0.5 * (a + b);
+    let (m, h) = at(value)?;
+    let h = h.ok_or(HopfError::NoBoundary { key: key.to_string(), value })?;
+    let sys =
+        m.with("mu", h.mu).map_err(LinearError::Param)?.system().map_err(|e| LinearError::Model(e.to_string()))?;
+    let field = SlidingField::new(&sys)?;
+    let nf = hopf_normal_form(&field, true).map_err(|source| HopfError::NormalForm { mu: h.mu, source })?;
+    Ok(Some(BautinPoint {
+        key: key.to_string(),
+        value,
+        mu: h.mu,
+        frequency_hz: h.frequency_hz,
+        l1: nf.l1,
+        l2: nf.l2.unwrap_or(f64::NAN),
+        l1_from,
+        l1_to,
+    }))
 }

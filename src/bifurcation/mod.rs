@@ -12,6 +12,6 @@ pub mod hopf;
 pub mod normal_form;
 pub mod sliding;
 
-pub use hopf::{hopf_point, HopfKind, HopfPoint};
+pub use hopf::{bautin_between, hopf_on_side, hopf_point, BautinPoint, HopfError, HopfKind, HopfPoint};
 pub use normal_form::{hopf_normal_form, HopfNormalForm, NormalFormError, SmoothField};
 pub use sliding::SlidingField;

@@ -431,6 +431,10 @@ pub struct BoundaryArgs {
     /// Bisection tolerance on mu.
     #[arg(long, allow_hyphen_values = true, default_value_t = 1e-4)]
     pub tol: f64,
+    /// Follow the boundary while a parameter moves, KEY:FROM:TO (e.g. stribeck_a:0:0.3), and
+    /// find the Bautin point where the first Lyapunov coefficient changes sign, with the second.
+    #[arg(long, value_name = "KEY:FROM:TO")]
+    pub bautin: Option<String>,
     #[arg(long)]
     pub json: bool,
 }

@@ -5,6 +5,7 @@ use serde::Serialize;
 use serde_json::json;
 
 use super::{wrote, BoundaryArgs, FrfArgs, InputError, ModesArgs, SideArg, TrackArgs};
+use pantoscope::bifurcation::{self, HopfPoint};
 use pantoscope::io::Provenance;
 use pantoscope::linear::{self, outputs, Boundary, BoundaryOptions, Side};
 
@@ -68,13 +69,31 @@ pub(super) fn boundary(a: BoundaryArgs) -> Result<()> {
         side: Side,
         #[serde(flatten)]
         result: Boundary,
+        /// The normal form of the Hopf point there, or why there is none.
+        hopf: Option<HopfPoint>,
+        hopf_error: Option<String>,
     }
     let rows: Vec<Row> = sides
         .iter()
-        .map(|&side| Ok(Row { side, result: linear::boundary(&model, side, opts)? }))
+        .map(|&side| {
+            let result = linear::boundary(&model, side, opts)?;
+            let (hopf, hopf_error) = match &result {
+                Boundary::Boundary { .. } => match bifurcation::hopf_on_side(&model, side) {
+                    Ok(h) => (h, None),
+                    Err(e) => (None, Some(e.to_string())),
+                },
+                _ => (None, None),
+            };
+            Ok(Row { side, result, hopf, hopf_error })
+        })
         .collect::<Result<_>>()?;
+    let bautin = match &a.bautin {
+        Some(spec) => Some(bautin_search(&model, sides, spec)?),
+        None => None,
+    };
     if a.json {
-        let out = json!({ "provenance": Provenance::new("boundary", &model), "tolerance": a.tol, "sides": rows });
+        let out = json!({ "provenance": Provenance::new("boundary", &model), "tolerance": a.tol, "sides": rows,
+                          "bautin": bautin });
         println!("{}", serde_json::to_string_pretty(&out)?);
         return Ok(());
     }
@@ -97,8 +116,68 @@ pub(super) fn boundary(a: BoundaryArgs) -> Result<()> {
             }
         };
         println!("  {:<32} {}", r.side.label(), text);
+        if let Some(h) = &r.hopf {
+            println!("  {:<32} {}", "", hopf_text(h));
+        } else if let Some(e) = &r.hopf_error {
+            println!("  {:<32} no Hopf normal form: {e}", "");
+        }
+    }
+    if let Some(found) = &bautin {
+        for (side, b) in found {
+            match b {
+                Some(b) => println!(
+                    "  {:<32} Bautin point at {} = {} (mu = {:.6}, {:.2} Hz): l1 from {} to {}, l2 = {}",
+                    side.label(),
+                    b.key,
+                    pantoscope::io::num_short(b.value),
+                    b.mu,
+                    b.frequency_hz,
+                    pantoscope::io::num_short(b.l1_from),
+                    pantoscope::io::num_short(b.l1_to),
+                    pantoscope::io::num_short(b.l2)
+                ),
+                None => println!("  {:<32} no Bautin point: l1 keeps its sign along the range", side.label()),
+            }
+        }
     }
     Ok(())
+}
+
+/// The Hopf point in one line: l1, the kind, and the band where the smooth normal form holds.
+fn hopf_text(h: &HopfPoint) -> String {
+    format!(
+        "Hopf point: l1 = {} ({}); its cycle opens the contact within |mu - mu_b| < {}{}",
+        pantoscope::io::num_short(h.l1),
+        h.kind.key(),
+        pantoscope::io::num_short(h.smooth_band_mu),
+        if h.one_sided_damping {
+            " (l1 is of the smooth field with contact damping on both signs of y', as the linear analysis takes it)"
+        } else {
+            ""
+        }
+    )
+}
+
+/// `--bautin KEY:FROM:TO` on every side with a boundary.
+fn bautin_search(
+    model: &pantoscope::model::Model,
+    sides: &[Side],
+    spec: &str,
+) -> Result<Vec<(Side, Option<bifurcation::BautinPoint>)>> {
+    let parts: Vec<&str> = spec.split(':').collect();
+    let bad = || InputError(format!("--bautin {spec}: expected KEY:FROM:TO, e.g. stribeck_a:0:0.3"));
+    let [key, from, to] = parts.as_slice() else { return Err(bad().into()) };
+    let (from, to): (f64, f64) = (from.trim().parse().map_err(|_| bad())?, to.trim().parse().map_err(|_| bad())?);
+    if !(from.is_finite() && to.is_finite()) || from == to || *key == "mu" {
+        return Err(InputError(format!(
+            "--bautin {spec}: expected a parameter other than mu and two different finite values"
+        ))
+        .into());
+    }
+    // Both ends must be valid values of the parameter (the model's own checks, with its message).
+    model.with(key, from)?;
+    model.with(key, to)?;
+    sides.iter().map(|&side| Ok((side, bifurcation::bautin_between(model, side, key, from, to)?))).collect()
 }
 
 /// The frequency range `frf` accepts, Hz.

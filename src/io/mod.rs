@@ -64,6 +64,19 @@ pub fn num(v: f64) -> String {
     }
 }
 
+/// A computed number to 3 significant digits, for sentences: plain for 1e-3 <= |v| < 1e4,
+/// else scientific (`2.79e-8`).
+pub fn num_short(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        format!("{v}")
+    } else if (1e-3..1e4).contains(&v.abs()) {
+        let decimals = (2 - v.abs().log10().floor() as i32).max(0) as usize;
+        format!("{v:.decimals$}")
+    } else {
+        format!("{v:.2e}")
+    }
+}
+
 /// `msg` with every over-long decimal literal (over [`LONGEST_LITERAL`] characters, as `{}`
 /// prints 1e300 or 1e-300) in [`num`]'s form. A message built with `{}` of a user's number
 /// somewhere no one has routed through [`num`] still reads "1e300", not 301 digits; digits

@@ -22,6 +22,7 @@
 use anyhow::Result;
 use serde::Serialize;
 
+use crate::bifurcation::{hopf_point, HopfKind, HopfPoint};
 use crate::model::Model;
 use crate::progress::Progress;
 use crate::sim::kernel::run_block;
@@ -127,6 +128,52 @@ pub struct Criticality {
     pub growth_at_onset: f64,
     pub growth_at_extinction: f64,
     pub holds: Vec<Hold>,
+    /// The Hopf point's normal form at `mu_b` (first Lyapunov coefficient of the smooth
+    /// sliding field), or why it has none.
+    pub hopf: Option<HopfPoint>,
+    pub hopf_error: Option<String>,
+    /// Spacing of the ramp's holds in mu.
+    pub step_mu: f64,
+}
+
+/// How the Hopf point's l1 and the ramp's verdict compare at one boundary point: a key for
+/// tables (`agree`, `disagree`, `no_cycle`, `degenerate`, `none`) and the reading in words.
+pub fn hopf_reading(c: &Criticality) -> (&'static str, String) {
+    let Some(h) = &c.hopf else {
+        return ("none", format!("no normal form: {}", c.hopf_error.as_deref().unwrap_or("-")));
+    };
+    let band = format!(
+        "its cycle opens the contact within |mu - mu_b| < {} ({} of the ramp's {}-wide steps)",
+        crate::io::num_short(h.smooth_band_mu),
+        crate::io::num_short(h.smooth_band_mu / c.step_mu),
+        crate::io::num_short(c.step_mu)
+    );
+    let l1 = format!("l1 = {} ({})", crate::io::num_short(h.l1), h.kind.key());
+    match (c.onset, h.kind) {
+        (Onset::NoCycle, _) => ("no_cycle", format!("{l1}; no cycle in the ramp to compare it with")),
+        (_, HopfKind::Degenerate) => ("degenerate", format!("{l1}: the cubic term does not decide the onset")),
+        (Onset::Soft, HopfKind::Supercritical) => {
+            ("agree", format!("{l1} and the ramp's soft onset agree: a cycle grows from zero at mu_b; {band}"))
+        }
+        (Onset::Subcritical | Onset::Hard, HopfKind::Subcritical) => {
+            ("agree", format!("{l1} and the ramp's jump agree: the onset is not from a small cycle; {band}"))
+        }
+        (Onset::Subcritical, HopfKind::Supercritical) => (
+            "disagree",
+            format!(
+                "{l1}: the Hopf point itself is soft, but {band}; the cycle that persists on the stable side \
+                 is a separate collisional branch the ramp jumps to, not the Hopf cycle"
+            ),
+        ),
+        (Onset::Hard, HopfKind::Supercritical) => (
+            "disagree",
+            format!("{l1}: the Hopf point itself is soft, but {band}; the finite cycle at mu_b is the collisional one"),
+        ),
+        (Onset::Soft, HopfKind::Subcritical) => (
+            "disagree",
+            format!("{l1} implies a jump, but {band}: past that the contact loss bounds the cycle, softly"),
+        ),
+    }
 }
 
 type Vec8 = [f64; MAX_DOF];
@@ -168,6 +215,10 @@ fn ramp_told(model: &Model, mu_b: f64, opts: &RampOptions, progress: &dyn Progre
     opts.check().map_err(crate::InputError)?;
     let cfg = RunConfig::new(opts.segment_s, opts.dt_s);
     let n = opts.steps;
+    let (hopf, hopf_error) = match hopf_point(model, mu_b) {
+        Ok(h) => (Some(h), None),
+        Err(e) => (None, Some(e.to_string())),
+    };
     let up: Vec<f64> =
         (0..n).map(|i| mu_b * (1.0 - opts.width + 2.0 * opts.width * i as f64 / (n - 1) as f64)).collect();
     let path: Vec<(bool, f64)> =
@@ -248,6 +299,9 @@ fn ramp_told(model: &Model, mu_b: f64, opts: &RampOptions, progress: &dyn Progre
         growth_at_onset: onset.map_or(f64::NAN, |k| holds[k].linear_re),
         growth_at_extinction: extinction.map_or(f64::NAN, |k| holds[k].linear_re),
         holds,
+        hopf,
+        hopf_error,
+        step_mu: 2.0 * opts.width * mu_b.abs() / (n - 1) as f64,
     })
 }
 
@@ -404,12 +458,14 @@ pub fn write_design(
                     "extinction_verified": c.extinction_verified, "loss_at_onset": c.loss_at_onset,
                     "loss_at_extinction": c.loss_at_extinction, "gap_at_extinction_mm": c.gap_at_extinction_m * 1e3,
                     "largest_gap_mm": c.largest_gap_m * 1e3,
-                    "growth_at_onset_per_s": c.growth_at_onset, "growth_at_extinction_per_s": c.growth_at_extinction },
+                    "growth_at_onset_per_s": c.growth_at_onset, "growth_at_extinction_per_s": c.growth_at_extinction,
+                    "hopf": c.hopf, "hopf_error": c.hopf_error, "hopf_vs_ramp": hopf_reading(&c).0,
+                    "hopf_reading": hopf_reading(&c).1 },
         "seconds": t0.elapsed().as_secs_f64(),
         "files": files,
     });
     write_json(&dir.join("criticality.json"), &meta)?;
-    let summary = vec![format!("{label}: {}", describe(&c))];
+    let summary = vec![format!("{label}: {}", describe(&c)), format!("Hopf point: {}", hopf_reading(&c).1)];
     crate::render::viewer::write_folder_page(dir, &format!("criticality of {label}"), summary.clone())?;
     set.commit()?;
     progress.end();
@@ -499,6 +555,10 @@ pub fn write_sweep(
             "extinction_verified",
             "loss_at_extinction",
             "gap_at_extinction_mm",
+            "l1",
+            "hopf_kind",
+            "smooth_band_mu",
+            "hopf_vs_ramp",
         ]
         .map(String::from),
     );
@@ -519,6 +579,10 @@ pub fn write_sweep(
                         Cell::S(r.extinction_verified.to_string()),
                         Cell::F(r.loss_at_extinction),
                         Cell::F(r.gap_at_extinction_m * 1e3),
+                        Cell::F(r.hopf.as_ref().map_or(f64::NAN, |h| h.l1)),
+                        Cell::S(r.hopf.as_ref().map_or("", |h| h.kind.key()).into()),
+                        Cell::F(r.hopf.as_ref().map_or(f64::NAN, |h| h.smooth_band_mu)),
+                        Cell::S(hopf_reading(r).0.into()),
                     ]);
                     ramp_rows(&mut ramps, k, r);
                     k += 1;
@@ -535,6 +599,10 @@ pub fn write_sweep(
                     Cell::S(String::new()),
                     Cell::F(f64::NAN),
                     Cell::F(f64::NAN),
+                    Cell::F(f64::NAN),
+                    Cell::S(String::new()),
+                    Cell::F(f64::NAN),
+                    Cell::S(String::new()),
                 ]),
             }
             b.row(&row);
