@@ -173,7 +173,15 @@ fn the_dip_runs_the_same_on_the_gpu() {
 #[test]
 fn the_reference_onset_is_soft_and_a_soft_plate_has_a_subcritical_band() {
     use pantoscope::trigger::criticality::{ramp, Onset, RampOptions};
-    let opts = RampOptions { width: 0.06, steps: 25, segment_s: 6.0, dt_s: 2e-4, verify_s: 20.0 };
+    let opts = RampOptions {
+        width: 0.06,
+        steps: 25,
+        segment_s: 6.0,
+        dt_s: 2e-4,
+        verify_s: 20.0,
+        adapt: false,
+        lifetimes: None,
+    };
     let step = |mu_b: f64| (2.0 * opts.width * mu_b / (opts.steps - 1) as f64).abs();
     let mu_b_of = |m: &pantoscope::Model| {
         pantoscope::boundary(
@@ -272,4 +280,59 @@ fn criticality_figures_plot_what_the_verdict_reads_with_mu_on_x() {
     let s = layout("s/criticality.png");
     assert_eq!(s.axis_labels[0], "μ [-]", "{:?}", s.axis_labels);
     assert_eq!(s.axis_labels[1], "γ [-]", "{:?}", s.axis_labels);
+}
+
+fn kb_boundary(m: &pantoscope::Model) -> f64 {
+    pantoscope::boundary(m, pantoscope::Side::Kb, pantoscope::BoundaryOptions { tolerance: 1e-8, ..Default::default() })
+        .unwrap()
+        .mu()
+        .unwrap()
+}
+
+#[test]
+fn the_adaptive_ramp_finds_the_band_a_narrow_ramp_misses() {
+    use pantoscope::trigger::criticality::{ramp, Onset, RampOptions};
+    // gamma = 0.3 (issue 31): soft with the +-15 % ramp, hysteretic once a wider ramp reaches
+    // the collisional branch that appears far past mu_b.
+    let m = pantoscope::load_preset("frame-flutter").unwrap().with("gamma", 0.3).unwrap();
+    let mu_b = kb_boundary(&m);
+    let narrow = ramp(&m, mu_b, &RampOptions { adapt: false, ..Default::default() }).unwrap();
+    assert_eq!(narrow.onset, Onset::Soft, "{:?}", narrow.extinction_mu);
+    let c = ramp(&m, mu_b, &RampOptions::default()).unwrap();
+    assert_eq!(c.onset, Onset::Subcritical, "{:?}", c.widths_tried);
+    assert!(c.width > 0.15 && c.widths_tried.len() == 4, "{:?}", c.widths_tried);
+    let e = c.extinction_mu.unwrap();
+    assert!(e > mu_b + 0.03 && e < -1.55, "extinction {e} against mu_b {mu_b}");
+    assert!(!c.beyond_ramp);
+    // The same step in mu at every width.
+    assert!((c.step_mu - narrow.step_mu).abs() < 1e-12);
+    // The reference stays soft however wide the ramp.
+    let r = pantoscope::load_preset("frame-flutter").unwrap();
+    let c = ramp(&r, kb_boundary(&r), &RampOptions::default()).unwrap();
+    assert!(c.widths_tried.iter().all(|w| w.onset == Onset::Soft), "{:?}", c.widths_tried);
+}
+
+#[test]
+fn lifetimes_give_a_sustained_limit_that_holds_when_the_step_is_halved() {
+    use pantoscope::trigger::criticality::{ramp, RampOptions};
+    use pantoscope::trigger::lifetime::LifetimeOptions;
+    // gamma = 0.2: near its extinction the collisional cycle is a chaotic transient; 8 starts
+    // on the attractor held 20 s at each mu of the way down give the limit where all survive.
+    let m = pantoscope::load_preset("frame-flutter").unwrap().with("gamma", 0.2).unwrap();
+    let mu_b = kb_boundary(&m);
+    let lo = LifetimeOptions { starts: 8, hold_s: 20.0, ..Default::default() };
+    let c = ramp(&m, mu_b, &RampOptions { adapt: false, lifetimes: Some(lo), ..Default::default() }).unwrap();
+    let b = c.band.as_ref().expect("a band where the ramp found a cycle on the way down");
+    assert_eq!(b.scans.len(), 2);
+    assert_eq!(b.scans[1].0, 1e-4);
+    let lim = b.sustained_limit.unwrap();
+    assert!(lim > mu_b + 0.1 && lim < -2.3, "sustained limit {lim} against mu_b {mu_b}");
+    assert!(b.dt_change.unwrap().abs() <= 2.0 * c.step_mu + 1e-12, "{:?}", b.dt_change);
+    for (_, scan) in &b.scans {
+        // Every mu from the top down to the limit sustains all starts; past it, some die.
+        let past = scan.points.iter().find(|p| !p.sustained()).unwrap();
+        assert!(past.survived < 8 && past.median_s <= 20.0);
+        let curve: Vec<f64> = (0..=20).map(|t| past.surviving_at(t as f64)).collect();
+        assert!(curve.windows(2).all(|w| w[1] <= w[0]), "a survival curve never rises: {curve:?}");
+    }
 }

@@ -583,12 +583,25 @@ pub struct CriticalityArgs {
     /// Running direction whose boundary is ramped (design form).
     #[arg(long, value_enum, default_value = "kb")]
     pub side: SideArg,
-    /// Ramp half-width, a fraction of |mu_b|.
-    #[arg(long, allow_hyphen_values = true, default_value_t = 0.15)]
-    pub width: f64,
-    /// Holds on the way up (and down).
+    /// Ramp half-width, a fraction of |mu_b|. Without it the ramp starts at 0.15 and widens to
+    /// 0.3, 0.5 and 0.8 (the same step in mu), keeping the widest hysteresis band found; with
+    /// it, that one width only.
+    #[arg(long, allow_hyphen_values = true)]
+    pub width: Option<f64>,
+    /// Holds on the way up (and down), at the first width.
     #[arg(long, allow_hyphen_values = true, default_value_t = 31)]
     pub steps: usize,
+    /// Also hold --starts states on the attractor at each mu of the way down, at --dt and half
+    /// of it: the collisional cycle's sustained limit (all starts live --lifetime-s) and how
+    /// much it moves with the step.
+    #[arg(long)]
+    pub lifetimes: bool,
+    /// Starts on the attractor per mu (N of the sustained limit).
+    #[arg(long, allow_hyphen_values = true, default_value_t = 8)]
+    pub starts: usize,
+    /// How long each start is held (s; T of the sustained limit).
+    #[arg(long, allow_hyphen_values = true, default_value_t = 60.0)]
+    pub lifetime_s: f64,
     /// Length of each hold (s).
     #[arg(long, allow_hyphen_values = true, default_value_t = 3.0)]
     pub hold_s: f64,

@@ -89,7 +89,21 @@ pub(super) fn trigger(a: TriggerArgs) -> Result<()> {
 
 pub(super) fn criticality(a: CriticalityArgs) -> Result<()> {
     use pantoscope::trigger::criticality::{self, RampOptions};
-    let opts = RampOptions { width: a.width, steps: a.steps, segment_s: a.hold_s, dt_s: a.dt, verify_s: a.verify_s };
+    let lifetimes = a.lifetimes.then(|| pantoscope::trigger::lifetime::LifetimeOptions {
+        starts: a.starts,
+        hold_s: a.lifetime_s,
+        dt_s: a.dt,
+        ..Default::default()
+    });
+    let opts = RampOptions {
+        width: a.width.unwrap_or(RampOptions::default().width),
+        steps: a.steps,
+        segment_s: a.hold_s,
+        dt_s: a.dt,
+        verify_s: a.verify_s,
+        adapt: a.width.is_none(),
+        lifetimes,
+    };
     opts.check().map_err(InputError)?;
     let run = match (&a.design, &a.sweep) {
         (Some(d), None) => {

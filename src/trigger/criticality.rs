@@ -22,6 +22,7 @@
 use anyhow::Result;
 use serde::Serialize;
 
+use super::lifetime::{survival_scan, LifetimeOptions, SurvivalScan};
 use crate::bifurcation::{hopf_point, HopfKind, HopfPoint};
 use crate::model::Model;
 use crate::progress::Progress;
@@ -39,13 +40,23 @@ pub struct RampOptions {
     pub dt_s: f64,
     /// Length of the check of a hold in the cycle on the stable side (s).
     pub verify_s: f64,
+    /// Widen the ramp along [`WIDTH_LADDER`] and keep the widest hysteresis band found: a
+    /// collisional branch that appears only far past mu_b is reached only by a wide ramp (issue
+    /// 31: gamma = 0.3 is hysteretic at width 0.3-0.8, soft at 0.15).
+    pub adapt: bool,
+    /// Also hold `N` starts on the attractor at each mu of the way down, at the step and half
+    /// of it (`lifetime`): the sustained limit of the collisional cycle and how robust it is.
+    pub lifetimes: Option<LifetimeOptions>,
 }
 
 impl Default for RampOptions {
     fn default() -> Self {
-        RampOptions { width: 0.15, steps: 31, segment_s: 3.0, dt_s: 2e-4, verify_s: 20.0 }
+        RampOptions { width: 0.15, steps: 31, segment_s: 3.0, dt_s: 2e-4, verify_s: 20.0, adapt: true, lifetimes: None }
     }
 }
+
+/// The ramp half-widths an adaptive ramp tries past its own (fractions of |mu_b|).
+pub const WIDTH_LADDER: [f64; 3] = [0.3, 0.5, 0.8];
 
 /// Narrowest ramp (a fraction of the boundary's mu): the boundary itself moves by more than 1 %
 /// with the step (issue 31's -2.318 / -2.292 at dt = 2e-4 / 1e-4), so a narrower ramp shows
@@ -63,6 +74,20 @@ impl RampOptions {
         }
         crate::sim::check_run(self.segment_s, self.dt_s).map_err(|e| format!("ramp hold: {e}"))?;
         crate::sim::check_run(self.verify_s, self.dt_s).map_err(|e| format!("ramp check: {e}"))?;
+        if let Some(l) = &self.lifetimes {
+            if !(1..=64).contains(&l.starts) {
+                return Err(format!("--starts {}: expected 1 to 64 starts on the attractor", l.starts));
+            }
+            crate::sim::check_run(l.hold_s, 0.5 * self.dt_s).map_err(|e| format!("lifetime hold: {e}"))?;
+            if l.hold_s < 2.0 * super::lifetime::ALIVE_WITHIN_S {
+                return Err(format!(
+                    "--lifetime-s {}: expected at least {} s (a start counts as alive when it loses contact within its last {} s)",
+                    crate::io::num(l.hold_s),
+                    2.0 * super::lifetime::ALIVE_WITHIN_S,
+                    super::lifetime::ALIVE_WITHIN_S
+                ));
+            }
+        }
         Ok(())
     }
 }
@@ -134,6 +159,100 @@ pub struct Criticality {
     pub hopf_error: Option<String>,
     /// Spacing of the ramp's holds in mu.
     pub step_mu: f64,
+    /// The ramp's half-width, and every width an adaptive ramp tried with what it found.
+    pub width: f64,
+    pub widths_tried: Vec<WidthTried>,
+    /// The extinction is the ramp's last hold on the stable side: the band reaches beyond the
+    /// widest ramp tried.
+    pub beyond_ramp: bool,
+    /// The survival scans of the way down (at the step and half of it), where asked for.
+    pub band: Option<Band>,
+    /// The state at the top of the ramp (absolute q, q'): on the attractor there.
+    #[serde(skip)]
+    pub top_state: Option<(Vec8, Vec8)>,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct WidthTried {
+    pub width: f64,
+    pub onset: Onset,
+    pub extinction_mu: Option<f64>,
+}
+
+/// Where the collisional cycle is sustained on the way down, from lifetime statistics at the
+/// ramp's step and at half of it.
+#[derive(Debug, Clone, Serialize)]
+pub struct Band {
+    pub scans: Vec<(f64, SurvivalScan)>,
+    /// The sustained limit at the finer step, and its change from the coarser (halving dt).
+    pub sustained_limit: Option<f64>,
+    pub dt_change: Option<f64>,
+    /// The scans' step in mu (the ramp's).
+    pub step_mu: f64,
+}
+
+impl Band {
+    pub fn text(&self) -> String {
+        let o = &self.scans[0].1.options;
+        let lim = |v: Option<f64>| v.map_or("none".to_string(), |m| format!("{m:.4}"));
+        let mut t = format!(
+            "sustained (all {} starts live {} s) down to mu = {} at dt = {} s",
+            o.starts,
+            o.hold_s,
+            lim(self.sustained_limit),
+            self.scans.last().map_or(0.0, |s| s.0)
+        );
+        if let Some(d) = self.dt_change {
+            t += &format!(
+                ", {} at dt = {} s (halving dt moves it by {:.4}; the scan's step is {:.4})",
+                lim(self.scans[0].1.sustained_limit),
+                self.scans[0].0,
+                d,
+                self.step_mu
+            );
+        }
+        // The first mu past the limit: how the cycle dies there.
+        if let Some(p) = self.scans.last().and_then(|s| s.1.points.iter().find(|p| !p.sustained())) {
+            t += &format!(
+                "; at mu = {:.4} {} of {} survive, median lifetime {:.1} s",
+                p.mu,
+                p.survived,
+                p.lifetimes_s.len(),
+                p.median_s
+            );
+        }
+        t
+    }
+}
+
+/// What the adaptive ramp tried and kept, and whether the band reaches past it.
+pub fn width_lines(c: &Criticality) -> Vec<String> {
+    let mut out = Vec::new();
+    if c.widths_tried.len() > 1 {
+        let tried: Vec<String> = c
+            .widths_tried
+            .iter()
+            .map(|w| {
+                format!(
+                    "{} {}{}",
+                    w.width,
+                    w.onset.key(),
+                    w.extinction_mu.map_or(String::new(), |e| format!(" (to mu {e:.4})"))
+                )
+            })
+            .collect();
+        out.push(format!("ramp widths tried: {}; kept {}", tried.join(", "), c.width));
+    }
+    if c.beyond_ramp {
+        out.push(format!(
+            "the cycle persists to the ramp's stable end (mu {:.4}): the band reaches beyond the widest ramp tried",
+            c.mu_b * (1.0 - c.width)
+        ));
+    }
+    if let Some(b) = &c.band {
+        out.push(format!("lifetimes: {}", b.text()));
+    }
+    out
 }
 
 /// How the Hopf point's l1 and the ramp's verdict compare at one boundary point: a key for
@@ -205,9 +324,70 @@ fn hold(model: &Model, mu: f64, from: Option<(Vec8, Vec8)>, cfg: &RunConfig) -> 
     Ok((classify(&acc[0], cfg), linear_re, last))
 }
 
-/// Ramp mu through the boundary `mu_b` of `model` and back.
+/// Ramp mu through the boundary `mu_b` of `model` and back: at `opts.width`, and where
+/// `opts.adapt`, at the wider widths of [`WIDTH_LADDER`] too (the same step in mu), keeping
+/// the ramp with the widest hysteresis band (else the first); with `opts.lifetimes`, the
+/// survival scans of the way down.
 pub fn ramp(model: &Model, mu_b: f64, opts: &RampOptions) -> Result<Criticality> {
-    ramp_told(model, mu_b, opts, &crate::progress::Silent)
+    ramp_adaptive(model, mu_b, opts, &crate::progress::Silent)
+}
+
+fn ramp_adaptive(model: &Model, mu_b: f64, opts: &RampOptions, progress: &dyn Progress) -> Result<Criticality> {
+    let mut widths = vec![opts.width];
+    if opts.adapt {
+        widths.extend(WIDTH_LADDER.iter().copied().filter(|&w| w > opts.width));
+    }
+    let mut best: Option<Criticality> = None;
+    let mut tried = Vec::new();
+    for &w in &widths {
+        // The same step in mu as the first ramp.
+        let steps = ((opts.steps - 1) as f64 * w / opts.width).round() as usize + 1;
+        let o = RampOptions { width: w, steps: steps.min(400), ..*opts };
+        let c = ramp_told(model, mu_b, &o, progress)?;
+        tried.push(WidthTried { width: w, onset: c.onset, extinction_mu: c.extinction_mu });
+        let band = |c: &Criticality| match (c.onset, c.extinction_mu) {
+            (Onset::Subcritical, Some(e)) => (e - c.mu_b).abs(),
+            _ => 0.0,
+        };
+        if best.as_ref().is_none_or(|b| band(&c) > band(b)) {
+            best = Some(c);
+        }
+    }
+    let mut c = best.expect("one width at least");
+    c.widths_tried = tried;
+    if let Some(lo) = &opts.lifetimes {
+        c.band = band_of(model, &c, opts, lo, progress)?;
+    }
+    Ok(c)
+}
+
+/// The survival scans of `c`'s way down at `opts.dt_s` and half of it, from the state at the
+/// top of the ramp, where the ramp found a cycle on the way down.
+fn band_of(
+    model: &Model,
+    c: &Criticality,
+    opts: &RampOptions,
+    lo: &LifetimeOptions,
+    progress: &dyn Progress,
+) -> Result<Option<Band>> {
+    let (Some(top), Some(_)) = (c.top_state, c.extinction_mu) else { return Ok(None) };
+    let mu_top = c.mu_b * (1.0 + c.width);
+    let mu_bottom = c.mu_b * (1.0 - c.width);
+    let steps = ((mu_top - mu_bottom).abs() / c.step_mu).round() as usize;
+    let mut scans = Vec::new();
+    for dt in [opts.dt_s, 0.5 * opts.dt_s] {
+        progress
+            .begin(&format!("lifetimes of {} starts, {} s holds, dt = {dt} s, down the ramp", lo.starts, lo.hold_s), 0);
+        let o = LifetimeOptions { dt_s: dt, ..*lo };
+        scans.push((dt, survival_scan(model, top, mu_top, mu_bottom, steps, &o)?));
+    }
+    let coarse = scans[0].1.sustained_limit;
+    let fine = scans[1].1.sustained_limit;
+    let dt_change = match (coarse, fine) {
+        (Some(a), Some(b)) => Some(b - a),
+        _ => None,
+    };
+    Ok(Some(Band { scans, sustained_limit: fine, dt_change, step_mu: c.step_mu }))
 }
 
 /// [`ramp`], telling `progress` of every hold (the way up and down, then the verification).
@@ -279,6 +459,7 @@ fn ramp_told(model: &Model, mu_b: f64, opts: &RampOptions, progress: &dyn Progre
     let loss_at_onset = onset.map_or(f64::NAN, |k| holds[k].contact_loss_fraction);
     let largest_gap_m = holds.iter().map(|h| h.largest_gap_m).fold(0.0, f64::max);
     let gap_at_extinction_m = extinction.map_or(f64::NAN, |k| holds[k].largest_gap_m);
+    let beyond_ramp = extinction == Some(holds.len() - 1);
     // The kind is read from the way down (the way up may lag and never reach the cycle).
     let kind = match extinction {
         None => Onset::NoCycle,
@@ -302,6 +483,11 @@ fn ramp_told(model: &Model, mu_b: f64, opts: &RampOptions, progress: &dyn Progre
         hopf,
         hopf_error,
         step_mu: 2.0 * opts.width * mu_b.abs() / (n - 1) as f64,
+        width: opts.width,
+        widths_tried: Vec::new(),
+        beyond_ramp,
+        band: None,
+        top_state: starts.get(n).copied().flatten(),
     })
 }
 
@@ -381,7 +567,7 @@ pub fn write_design(
         ))
         .into());
     };
-    let c = ramp_told(model, mu_b, opts, progress)?;
+    let c = ramp_adaptive(model, mu_b, opts, progress)?;
     progress.begin("writing", 0);
     let set = OutputSet::begin(out)?;
     let dir = set.dir();
@@ -447,7 +633,11 @@ pub fn write_design(
         }],
     };
     write_atomic(&dir.join("criticality.png"), &render_png(&fig)?)?;
-    let files = vec!["ramp.csv".to_string(), "criticality.png".into(), "criticality.json".into(), "index.html".into()];
+    let mut files =
+        vec!["ramp.csv".to_string(), "criticality.png".into(), "criticality.json".into(), "index.html".into()];
+    if c.band.is_some() {
+        files.push("lifetimes.csv".into());
+    }
     let meta = serde_json::json!({
         "pantoscope_version": crate::VERSION,
         "design": label,
@@ -460,12 +650,26 @@ pub fn write_design(
                     "largest_gap_mm": c.largest_gap_m * 1e3,
                     "growth_at_onset_per_s": c.growth_at_onset, "growth_at_extinction_per_s": c.growth_at_extinction,
                     "hopf": c.hopf, "hopf_error": c.hopf_error, "hopf_vs_ramp": hopf_reading(&c).0,
-                    "hopf_reading": hopf_reading(&c).1 },
+                    "hopf_reading": hopf_reading(&c).1, "width": c.width, "widths_tried": c.widths_tried,
+                    "beyond_ramp": c.beyond_ramp, "band": c.band },
         "seconds": t0.elapsed().as_secs_f64(),
         "files": files,
     });
     write_json(&dir.join("criticality.json"), &meta)?;
-    let summary = vec![format!("{label}: {}", describe(&c)), format!("Hopf point: {}", hopf_reading(&c).1)];
+    let mut summary = vec![format!("{label}: {}", describe(&c)), format!("Hopf point: {}", hopf_reading(&c).1)];
+    summary.extend(width_lines(&c));
+    if let Some(b) = &c.band {
+        let mut t = Csv::new(&["dt_s", "mu", "start", "lifetime_s", "hold_s"]);
+        for (dt, scan) in &b.scans {
+            for p in &scan.points {
+                for (k, l) in p.lifetimes_s.iter().enumerate() {
+                    use crate::io::Cell;
+                    t.row(&[Cell::F(*dt), Cell::F(p.mu), Cell::I(k as i64), Cell::F(*l), Cell::F(scan.options.hold_s)]);
+                }
+            }
+        }
+        t.write(&dir.join("lifetimes.csv"))?;
+    }
     crate::render::viewer::write_folder_page(dir, &format!("criticality of {label}"), summary.clone())?;
     set.commit()?;
     progress.end();
@@ -559,6 +763,9 @@ pub fn write_sweep(
             "hopf_kind",
             "smooth_band_mu",
             "hopf_vs_ramp",
+            "ramp_width",
+            "beyond_ramp",
+            "sustained_limit_mu",
         ]
         .map(String::from),
     );
@@ -583,6 +790,9 @@ pub fn write_sweep(
                         Cell::S(r.hopf.as_ref().map_or("", |h| h.kind.key()).into()),
                         Cell::F(r.hopf.as_ref().map_or(f64::NAN, |h| h.smooth_band_mu)),
                         Cell::S(hopf_reading(r).0.into()),
+                        Cell::F(r.width),
+                        Cell::S(r.beyond_ramp.to_string()),
+                        Cell::F(r.band.as_ref().and_then(|b| b.sustained_limit).unwrap_or(f64::NAN)),
                     ]);
                     ramp_rows(&mut ramps, k, r);
                     k += 1;
@@ -603,6 +813,9 @@ pub fn write_sweep(
                     Cell::S(String::new()),
                     Cell::F(f64::NAN),
                     Cell::S(String::new()),
+                    Cell::F(f64::NAN),
+                    Cell::S(String::new()),
+                    Cell::F(f64::NAN),
                 ]),
             }
             b.row(&row);
@@ -769,7 +982,17 @@ pub fn write_sweep(
 /// serial f64 rate of this model's own hold, measured now.
 pub fn plan(model: &Model, opts: &RampOptions, ramps: usize, parallel: usize) -> Result<crate::resources::Plan> {
     use crate::resources::{Estimate, Plan};
-    let per_ramp = ((2 * opts.steps) as f64 * opts.segment_s + opts.verify_s) / opts.dt_s;
+    // Every width tried, at the same step in mu; the lifetime scans down the widest ramp at
+    // the step and half of it (at most every hold of the way down).
+    let widths: Vec<f64> = std::iter::once(opts.width)
+        .chain(WIDTH_LADDER.iter().copied().filter(|&w| opts.adapt && w > opts.width))
+        .collect();
+    let holds_of = |w: f64| 2.0 * ((opts.steps - 1) as f64 * w / opts.width + 1.0).min(400.0);
+    let mut per_ramp: f64 = widths.iter().map(|&w| (holds_of(w) * opts.segment_s + opts.verify_s) / opts.dt_s).sum();
+    if let Some(l) = &opts.lifetimes {
+        let widest = widths.iter().copied().fold(0.0, f64::max);
+        per_ramp += holds_of(widest) * l.starts as f64 * l.hold_s * 3.0 / opts.dt_s;
+    }
     let mu = model.params.get("mu");
     let steps_per_s = crate::atlas::measure_rate(1 << 20, |steps| {
         let cfg = RunConfig::new(steps as f64 * opts.dt_s, opts.dt_s);
@@ -780,7 +1003,7 @@ pub fn plan(model: &Model, opts: &RampOptions, ramps: usize, parallel: usize) ->
     let total = per_ramp * ramps as f64;
     Ok(Plan {
         estimate: Estimate {
-            what: format!("criticality, {ramps} ramp(s) of {} holds each way", opts.steps),
+            what: format!("criticality, {ramps} ramp(s) of {} holds each way at {} width(s)", opts.steps, widths.len()),
             bytes: ramps as f64 * (2 * opts.steps) as f64 * 4096.0,
             variant_steps: total,
         },

@@ -23,6 +23,7 @@
 //! with a finite trigger). Such cells are flagged in the CSV and counted apart.
 
 pub mod criticality;
+pub mod lifetime;
 pub mod merge;
 
 use std::path::Path;
