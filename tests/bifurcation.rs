@@ -266,4 +266,8 @@ fn criticality_reports_l1_beside_the_ramp_and_explains_where_they_differ() {
     let (key, text) = hopf_reading(&c);
     assert_eq!(key, "disagree");
     assert!(text.contains("separate collisional branch"), "{text}");
+    // A wavy wire forces the sliding state: no equilibrium, so l1 is not compared at all.
+    let wavy = m.with("wire_amplitude_mm", 0.5).unwrap();
+    let c = ramp(&wavy, bound(&wavy), &RampOptions { adapt: false, ..Default::default() }).unwrap();
+    assert_eq!(hopf_reading(&c).0, "forced", "{}", hopf_reading(&c).1);
 }

@@ -64,6 +64,9 @@ pub struct HopfPoint {
     /// The model's contact damping acts only while the contact compresses (`beta max(y', 0)`):
     /// then even the smallest cycle is outside the smooth field the coefficient is of.
     pub one_sided_damping: bool,
+    /// Amplitude of the model's wire profile (m): where it is not zero the sliding state is a
+    /// forced periodic response, not an equilibrium, and l1 is of the unforced field.
+    pub wire_amplitude_m: f64,
 }
 
 /// The kind of `l1`: degenerate where `|l1|` is below `tol` times the scale of the field's
@@ -100,6 +103,7 @@ pub fn hopf_point(model: &Model, mu: f64) -> Result<HopfPoint, HopfError> {
         static_penetration_m: field.static_penetration_m(),
         smooth_band_mu,
         one_sided_damping: field.damping_is_one_sided(),
+        wire_amplitude_m: sys.wire.amplitude_m,
     })
 }
 

@@ -146,10 +146,15 @@ pub(super) fn boundary(a: BoundaryArgs) -> Result<()> {
 /// The Hopf point in one line: l1, the kind, and the band where the smooth normal form holds.
 fn hopf_text(h: &HopfPoint) -> String {
     format!(
-        "Hopf point: l1 = {} ({}); its cycle opens the contact within |mu - mu_b| < {}{}",
+        "Hopf point: l1 = {} ({}); its cycle opens the contact within |mu - mu_b| < {}{}{}",
         pantoscope::io::num_short(h.l1),
         h.kind.key(),
         pantoscope::io::num_short(h.smooth_band_mu),
+        if h.wire_amplitude_m != 0.0 {
+            "; of the unforced field: the wire profile makes the sliding state a forced response"
+        } else {
+            ""
+        },
         if h.one_sided_damping {
             " (l1 is of the smooth field with contact damping on both signs of y', as the linear analysis takes it)"
         } else {

@@ -256,7 +256,7 @@ pub fn width_lines(c: &Criticality) -> Vec<String> {
 }
 
 /// How the Hopf point's l1 and the ramp's verdict compare at one boundary point: a key for
-/// tables (`agree`, `disagree`, `no_cycle`, `degenerate`, `none`) and the reading in words.
+/// tables (`agree`, `disagree`, `no_cycle`, `degenerate`, `forced`, `none`) and the reading in words.
 pub fn hopf_reading(c: &Criticality) -> (&'static str, String) {
     let Some(h) = &c.hopf else {
         return ("none", format!("no normal form: {}", c.hopf_error.as_deref().unwrap_or("-")));
@@ -268,6 +268,16 @@ pub fn hopf_reading(c: &Criticality) -> (&'static str, String) {
         crate::io::num_short(c.step_mu)
     );
     let l1 = format!("l1 = {} ({})", crate::io::num_short(h.l1), h.kind.key());
+    if h.wire_amplitude_m != 0.0 {
+        return (
+            "forced",
+            format!(
+                "{l1} is of the unforced field: the {} mm wire profile forces the sliding state, which is then a \
+                 periodic response, not an equilibrium with a Hopf point",
+                crate::io::num_short(h.wire_amplitude_m * 1e3)
+            ),
+        );
+    }
     match (c.onset, h.kind) {
         (Onset::NoCycle, _) => ("no_cycle", format!("{l1}; no cycle in the ramp to compare it with")),
         (_, HopfKind::Degenerate) => ("degenerate", format!("{l1}: the cubic term does not decide the onset")),
