@@ -336,3 +336,25 @@ fn lifetimes_give_a_sustained_limit_that_holds_when_the_step_is_halved() {
         assert!(curve.windows(2).all(|w| w[1] <= w[0]), "a survival curve never rises: {curve:?}");
     }
 }
+
+#[test]
+fn the_reference_collisional_branch_is_followed_by_shooting_down_to_the_boundary() {
+    use pantoscope::trigger::orbit::{continue_branch, periodic_orbit, OrbitOptions, TRIVIAL_MULTIPLIER_TOLERANCE};
+    // The reference model's collisional cycle near mu = -0.9 (checked there: periodic at 10.08
+    // Hz, contact-loss fraction 0.446, largest gap 1.30 mm) as a periodic orbit, then followed to
+    // the boundary: a soft branch, its gap shrinking to nothing at mu_b = -0.698.
+    let m = pantoscope::load_preset("frame-flutter").unwrap();
+    let opts = OrbitOptions::default();
+    let o = periodic_orbit(&m, -0.85, None, &opts).unwrap();
+    assert!((o.frequency_hz - 10.0).abs() < 0.15, "{o:?}");
+    assert!(o.stable && o.largest_multiplier < 1.0, "{o:?}");
+    let t = o.trivial_multiplier;
+    assert!(((t.0 - 1.0).powi(2) + t.1 * t.1).sqrt() <= TRIVIAL_MULTIPLIER_TOLERANCE, "{t:?}");
+    let b = continue_branch(&m, -0.85, -0.70, 15, &opts).unwrap();
+    assert!(b.ended.is_none(), "{:?}", b.ended);
+    assert_eq!(b.orbits.len(), 16);
+    assert!(b.orbits.iter().all(|o| o.stable && (o.frequency_hz - 10.0).abs() < 0.2), "{:?}", b.orbits);
+    let gaps: Vec<f64> = b.orbits.iter().map(|o| o.largest_gap_m).collect();
+    assert!(gaps.windows(2).all(|w| w[1] < w[0]), "the gap shrinks toward mu_b: {gaps:?}");
+    assert!(gaps[0] > 0.8e-3 && *gaps.last().unwrap() < 0.05e-3, "{gaps:?}");
+}

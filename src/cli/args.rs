@@ -621,6 +621,30 @@ pub struct CriticalityArgs {
     pub allow_large: bool,
 }
 
+#[derive(Debug, Args)]
+#[command(allow_negative_numbers = true)]
+pub struct ContinuationArgs {
+    /// The design (`preset` or `preset:key=value,...`).
+    #[arg(long)]
+    pub design: String,
+    /// First mu: the orbit there is reached from the protocol's start.
+    #[arg(long, allow_hyphen_values = true)]
+    pub from: f64,
+    /// Last mu; the branch is followed toward it in --steps equal steps.
+    #[arg(long, allow_hyphen_values = true)]
+    pub to: f64,
+    #[arg(long, allow_hyphen_values = true, default_value_t = 20)]
+    pub steps: usize,
+    /// Largest step (s); each orbit is integrated at its period / N.
+    #[arg(long, allow_hyphen_values = true, default_value_t = 1e-4)]
+    pub dt: f64,
+    /// Output directory (created): branch.csv, branch.png, branch.json.
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long)]
+    pub json: bool,
+}
+
 /// Where an accelerometer sits, as typed on the command line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum AccelAt {

@@ -69,6 +69,10 @@ pub enum Command {
     Trigger(TriggerArgs),
     /// Criticality of the flutter onset: a slow mu ramp through the boundary and back (subcritical, hard or soft onset).
     Criticality(CriticalityArgs),
+    /// Periodic orbits by Newton shooting (Floquet multipliers from the batched integrator),
+    /// followed in mu: largest gap, contact loss, stability and events (fold, period doubling,
+    /// torus, grazing) against mu.
+    Continuation(ContinuationArgs),
     /// Which tolerance matters: first-order and total Sobol indices of the growth rate, ranked, with bootstrap intervals.
     Sensitivity(SensitivityArgs),
     /// Serve an output folder on 127.0.0.1: its page, and a clicked atlas cell's modes and time history.
@@ -100,6 +104,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Sensitivity(a) => tolerance_cmds::sensitivity(a),
         Command::Trigger(a) => tolerance_cmds::trigger(a),
         Command::Criticality(a) => tolerance_cmds::criticality(a),
+        Command::Continuation(a) => tolerance_cmds::continuation(a),
         Command::Serve(a) => serve_cmd::serve(a),
     }
 }

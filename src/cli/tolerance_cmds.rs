@@ -6,7 +6,9 @@ use pantoscope::atlas::Shard;
 use pantoscope::tolerance::{self, spec::Nominal};
 
 use super::progress::{note, Reporter};
-use super::{wrote, CriticalityArgs, InputError, SensitivityArgs, SideArg, ToleranceArgs, TriggerArgs};
+use super::{
+    wrote, ContinuationArgs, CriticalityArgs, InputError, SensitivityArgs, SideArg, ToleranceArgs, TriggerArgs,
+};
 
 pub(super) fn tolerance(a: ToleranceArgs) -> Result<()> {
     let shard = match &a.shard {
@@ -133,6 +135,14 @@ pub(super) fn criticality(a: CriticalityArgs) -> Result<()> {
         },
         _ => return Err(InputError("give --design DESIGN or --sweep SPEC".into()).into()),
     };
+    report(a.json, &run.meta, &run.summary, &a.out)
+}
+
+pub(super) fn continuation(a: ContinuationArgs) -> Result<()> {
+    use pantoscope::trigger::orbit::{write_branch, OrbitOptions};
+    let model = pantoscope::load_design(&a.design)?;
+    let opts = OrbitOptions { dt_s: a.dt, ..Default::default() };
+    let run = write_branch(&model, &a.design, a.from, a.to, a.steps, &opts, &a.out)?;
     report(a.json, &run.meta, &run.summary, &a.out)
 }
 

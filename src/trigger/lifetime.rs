@@ -64,9 +64,9 @@ impl Lifetimes {
     }
 }
 
-/// One block of up to 8 lanes of `model` at `mu`, each from its absolute state (q, q'), for
-/// `cfg`; `observe(lane, t, y, state)` at every step's end.
-fn run_from(
+/// Blocks of 8 lanes of `model` at `mu`, each from its absolute state (q, q'), for `cfg`;
+/// `observe(start, t, y, q, q')` at every step's end, `start` indexing `starts`.
+pub(super) fn run_from(
     model: &Model,
     mu: f64,
     starts: &[(Vec8, Vec8)],
@@ -76,7 +76,7 @@ fn run_from(
     const L: usize = 8;
     let sys = model.with("mu", mu)?.system()?;
     let batch = Batch::from_systems(std::slice::from_ref(&sys), cfg)?;
-    for chunk in starts.chunks(L) {
+    for (c, chunk) in starts.chunks(L).enumerate() {
         let vars: Vec<_> = (0..L)
             .map(|l| {
                 let (q, qd) = chunk[l.min(chunk.len() - 1)];
@@ -95,11 +95,11 @@ fn run_from(
             for l in 0..chunk.len() {
                 let q: Vec8 = std::array::from_fn(|i| x.q[i][l] + q_static[i]);
                 let qd: Vec8 = std::array::from_fn(|i| x.qd[i][l]);
-                observe(l, t, s.y[l], &q, &qd);
+                observe(c * L + l, t, s.y[l], &q, &qd);
             }
         });
         if let Some(l) = (0..chunk.len()).find(|&l| acc[l].status != 0) {
-            anyhow::bail!("a run at mu = {mu} blew up (start {l} of its block)");
+            anyhow::bail!("a run at mu = {mu} blew up (start {})", c * L + l);
         }
     }
     Ok(())
@@ -138,17 +138,15 @@ pub fn lifetimes(model: &Model, mu: f64, starts: &[(Vec8, Vec8)], opts: &Lifetim
     let mut last = vec![0.0f64; starts.len()];
     let mut end_states = vec![([0.0; MAX_DOF], [0.0; MAX_DOF]); starts.len()];
     let mut bad = false;
-    for (c, chunk) in starts.chunks(8).enumerate() {
-        run_from(model, mu, chunk, &cfg, |l, t, y, q, qd| {
-            if y <= 0.0 {
-                last[c * 8 + l] = t;
-            }
-            if !q[0].is_finite() {
-                bad = true;
-            }
-            end_states[c * 8 + l] = (*q, *qd);
-        })?;
-    }
+    run_from(model, mu, starts, &cfg, |k, t, y, q, qd| {
+        if y <= 0.0 {
+            last[k] = t;
+        }
+        if !q[0].is_finite() {
+            bad = true;
+        }
+        end_states[k] = (*q, *qd);
+    })?;
     anyhow::ensure!(!bad, "a run at mu = {mu} blew up");
     let t_end = cfg.t_end();
     let lifetimes_s: Vec<f64> = last.iter().map(|&t| if t >= t_end - ALIVE_WITHIN_S { t_end } else { t }).collect();

@@ -25,6 +25,7 @@
 pub mod criticality;
 pub mod lifetime;
 pub mod merge;
+pub mod orbit;
 
 use std::path::Path;
 
