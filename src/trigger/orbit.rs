@@ -126,32 +126,18 @@ fn flow(model: &Model, mu: f64, starts: &[DVector<f64>], n: usize, steps: usize,
 
 /// The periodic orbit of `model` at `mu` reached from the protocol's start (or from `guess`: a
 /// state and a period), by Newton shooting. From the protocol's start it tries the period the
-/// settling run shows (and its multiples up to [`MAX_PERIOD_MULTIPLE`]).
+/// settling run shows (period-1 orbits only).
 pub fn periodic_orbit(
     model: &Model,
     mu: f64,
     guess: Option<((Vec8, Vec8), f64)>,
     opts: &OrbitOptions,
 ) -> Result<Orbit> {
-    if guess.is_some() {
-        return shoot(model, mu, guess, 1, opts);
-    }
-    let mut errors = Vec::new();
-    for multiple in 1..=MAX_PERIOD_MULTIPLE {
-        match shoot(model, mu, None, multiple, opts) {
-            // A period-1 orbit also closes after two or three turns: where it does, report it
-            // at its own period (and its multipliers, not their powers).
-            Ok(o) if multiple > 1 => {
-                return Ok(shoot(model, mu, Some((o.state, o.period_s / multiple as f64)), 1, opts).unwrap_or(o))
-            }
-            Ok(o) => return Ok(o),
-            Err(e) => errors.push(format!("{multiple} x the period: {e:#}")),
-        }
-    }
-    anyhow::bail!(
-        "no periodic orbit at mu = {mu} ({}); the attractor is not periodic here (a chaotic transient?): see criticality --lifetimes",
-        errors.join("; ")
-    )
+    shoot(model, mu, guess, 1, opts).map_err(|e| {
+        anyhow::anyhow!(
+            "{e:#}; the attractor is not a periodic orbit here (a chaotic transient?): see criticality --lifetimes"
+        )
+    })
 }
 
 /// How far from 1 the trivial Floquet multiplier may come out before the monodromy is taken
@@ -242,9 +228,7 @@ fn shoot(
         };
         (x0, period, DVector::from_vec(scale))
     };
-    let mut m_last = DMatrix::<f64>::identity(2 * n, 2 * n);
     let mut residual = f64::INFINITY;
-    let mut fl_last = None;
     for it in 1..=opts.max_iterations {
         let steps = (period / opts.dt_s).ceil().max(16.0) as usize;
         let dt = period / steps as f64;
@@ -293,10 +277,8 @@ fn shoot(
         let sol = a.lu().solve(&b).ok_or_else(|| anyhow::anyhow!("singular shooting system at mu = {mu}"))?;
         let du = sol.rows(0, 2 * n).into_owned();
         let dt_period = sol[2 * n];
-        m_last = m;
-        fl_last = Some((fl.loss_steps as f64 / steps as f64, fl.gap));
         if residual < opts.tolerance && du.amax() < opts.tolerance.sqrt() {
-            return finish(mu, period, &x0, n, &m_last, it, residual, fl_last.unwrap());
+            return finish(mu, period, &x0, n, &m, it, residual, (fl.loss_steps as f64 / steps as f64, fl.gap));
         }
         // Damped where the step would change the period by more than a tenth or any component
         // by more than a third of its swing.
@@ -308,7 +290,6 @@ fn shoot(
         period += dt_period * damp;
         anyhow::ensure!(period > 0.0 && period.is_finite(), "the period collapsed at mu = {mu}");
     }
-    let _ = (m_last, fl_last);
     anyhow::bail!(
         "Newton shooting did not converge at mu = {mu} in {} iterations (scaled residual {residual:.2e})",
         opts.max_iterations
